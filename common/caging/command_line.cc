@@ -1,0 +1,51 @@
+#include "caging/command_line.h"
+
+#include <algorithm>
+#include <cctype>
+
+namespace caging {
+
+CommandLine::CommandLine(int argc, char** argv, const std::vector<std::string>& value_flags,
+                         const std::vector<std::string>& switch_flags) {
+  auto known = [](const std::vector<std::string>& list, const std::string& f) {
+    return std::find(list.begin(), list.end(), f) != list.end();
+  };
+  for (int k = 1; k < argc; ++k) {
+    const std::string arg = argv[k];
+    if (known(switch_flags, arg)) {
+      values_[arg] = "";
+    } else if (known(value_flags, arg)) {
+      if (k + 1 >= argc) throw UsageError(arg + " needs a value");
+      values_[arg] = argv[++k];
+    } else {
+      throw UsageError("unknown argument '" + arg + "'");
+    }
+  }
+}
+
+std::string CommandLine::Get(const std::string& flag, const std::string& fallback) const {
+  const auto it = values_.find(flag);
+  return it == values_.end() ? fallback : it->second;
+}
+
+std::string CommandLine::Required(const std::string& flag) const {
+  const auto it = values_.find(flag);
+  if (it == values_.end()) throw UsageError(flag + " is required");
+  return it->second;
+}
+
+std::uint64_t CommandLine::GetUint(const std::string& flag, std::uint64_t fallback) const {
+  const auto it = values_.find(flag);
+  if (it == values_.end()) return fallback;
+  const std::string& v = it->second;
+  if (v.empty() || v.size() > 20 || !std::all_of(v.begin(), v.end(), [](unsigned char c) { return std::isdigit(c); })) {
+    throw UsageError(flag + " must be a non-negative integer, got '" + v + "'");
+  }
+  try {
+    return std::stoull(v);
+  } catch (const std::exception&) {
+    throw UsageError(flag + " is out of range: '" + v + "'");
+  }
+}
+
+}  // namespace caging

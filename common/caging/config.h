@@ -1,0 +1,26 @@
+// Loading a scene from protobuf text format (schema: idl/caging/config.proto).
+//
+// Two stages, as every error must name the file and, where known, the line: the parser rejects syntax errors and
+// unknown fields; then validation checks ranges (positive radii, dt > 0, ...), non-finite numbers, at least three
+// robots, robots not starting inside obstacles, each other or the object, and an object the formation can cage.
+// The first problem found is reported as "FILE:LINE:COLUMN: what is wrong" (or "FILE: ..." when the problem has
+// no single line, such as a missing section).
+#pragma once
+
+#include <stdexcept>
+#include <string>
+
+#include "caging/scene.h"
+
+namespace caging {
+
+class ConfigError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+// Throws ConfigError.
+Scene LoadScene(const std::string& path);
+Scene ParseScene(const std::string& text, const std::string& name_for_errors);
+
+}  // namespace caging

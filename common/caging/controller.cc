@@ -1,0 +1,138 @@
+#include "caging/controller.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "caging/agents.h"
+
+namespace caging {
+
+namespace {
+
+int MaxInequalityRows(int robots, const std::vector<PhaseStack>& phases, const TaskContext& context) {
+  int rows = 0;
+  for (const PhaseStack& phase : phases) {
+    for (const auto& task : phase.levels) {
+      if (task->kind() == Task::Kind::kInequality) rows = std::max(rows, task->MaxRows(robots, context));
+    }
+  }
+  return rows;
+}
+
+}  // namespace
+
+TaskStackController::TaskStackController(const RobotinoModel& model, int robots, HierarchyParams params,
+                                         const std::vector<PhaseStack>& phases, const TaskContext& context_for_sizes)
+    : model_(model),
+      robots_(robots),
+      cascade_(3 * robots, MaxInequalityRows(robots, phases, context_for_sizes), params) {
+  const int dof = 3 * robots;
+  int max_levels = 0;
+  for (const PhaseStack& phase : phases) max_levels = std::max<int>(max_levels, phase.levels.size());
+  std::vector<int> max_rows(max_levels, 0);
+  int widest = 0;
+  for (const PhaseStack& phase : phases) {
+    for (size_t l = 0; l < phase.levels.size(); ++l) {
+      max_rows[l] = std::max(max_rows[l], phase.levels[l]->MaxRows(robots, context_for_sizes));
+      widest = std::max(widest, max_rows[l]);
+    }
+  }
+  bound_.setZero(widest);
+  lock_.setZero(widest);
+  rows_.resize(max_levels);
+  drift_.resize(max_levels);
+  edot_.resize(max_levels);
+  free_.resize(max_levels);
+  for (int l = 0; l < max_levels; ++l) {
+    rows_[l].Reserve(max_rows[l], dof);
+    drift_[l].setZero(max_rows[l]);
+    edot_[l].setZero(max_rows[l]);
+    free_[l].setZero(max_rows[l]);
+  }
+  inertia_.resize(dof);
+  for (int i = 0; i < robots; ++i) inertia_.segment<3>(3 * i) = model.inertia();
+  external_acceleration_.setZero(dof);
+  wrench_world_.setZero(dof);
+  identity_target_.setZero(std::max(dof, widest));
+}
+
+void TaskStackController::AddLevels(const PhaseStack& phase, bool with_inequalities) {
+  for (int l = 0; l < levels_; ++l) {
+    const Task& task = *phase.levels[l];
+    const TaskRows& rows = rows_[l];
+    const int m = rows.count;
+    if (task.kind() == Task::Kind::kInequality) {
+      if (!with_inequalities) continue;
+      // Lower bound b = f u + (1 - f) min(free, u): the plain bound u where the free solution keeps it, a blend
+      // that fades in with the activation where it would not; those rows are locked at what they get.
+      for (int r = 0; r < m; ++r) {
+        const double u = task.gains().Reference(rows.e(r), edot_[l](r));
+        const double free = free_[l](r);
+        const double f = rows.activation(r);
+        bound_(r) = f * u + (1.0 - f) * std::min(free, u);
+        lock_(r) = free < u ? 1 : 0;
+      }
+      cascade_.AddInequalityLevel(rows.J.topRows(m), drift_[l].head(m), bound_.head(m), lock_.head(m));
+    } else if (task.identity_jacobian()) {
+      for (int r = 0; r < m; ++r) identity_target_(r) = task.gains().Reference(rows.e(r), edot_[l](r));
+      cascade_.AddIdentityLevel(identity_target_.head(m), drift_[l].head(m));
+    } else {
+      for (int r = 0; r < m; ++r) {
+        cascade_.AddRow(rows.J.row(r), drift_[l](r), task.gains().Reference(rows.e(r), edot_[l](r)));
+      }
+    }
+  }
+}
+
+void TaskStackController::Compute(const PhaseStack& phase, const TeamState& state, const TaskContext& context,
+                                  const Eigen::VectorXd& external_force, bool feed_forward, ControlOutput* out) {
+  levels_ = static_cast<int>(phase.levels.size());
+  if (feed_forward) {
+    external_acceleration_ = external_force.cwiseQuotient(inertia_);
+  } else {
+    external_acceleration_.setZero();
+  }
+  const double min_activation = cascade_.params().min_activation;
+  double error_sq = 0;
+  for (int l = 0; l < levels_; ++l) {
+    const Task& task = *phase.levels[l];
+    TaskRows& rows = rows_[l];
+    task.Evaluate(state, context, min_activation, &rows);
+    const int m = rows.count;
+    edot_[l].head(m).noalias() = rows.J.topRows(m) * state.qdot;
+    drift_[l].head(m).noalias() = rows.Jdot.topRows(m) * state.qdot;
+    drift_[l].head(m).noalias() += rows.J.topRows(m) * external_acceleration_;
+    if (task.in_phase_error()) {
+      if (task.kind() == Task::Kind::kInequality) {
+        error_sq += rows.e.head(m).cwiseMin(0.0).squaredNorm();
+      } else {
+        error_sq += rows.e.head(m).squaredNorm();
+      }
+    }
+  }
+
+  // Pass 1: the equality levels alone, and what they would do to each inequality row.
+  cascade_.Start(inertia_);
+  AddLevels(phase, false);
+  for (int l = 0; l < levels_; ++l) {
+    if (phase.levels[l]->kind() != Task::Kind::kInequality) continue;
+    for (int r = 0; r < rows_[l].count; ++r) free_[l](r) = cascade_.Predict(rows_[l].J.row(r), drift_[l](r));
+  }
+  // Pass 2: the whole stack.
+  cascade_.Start(inertia_);
+  AddLevels(phase, true);
+  cascade_.Wrench(&wrench_world_);
+
+  out->wrench_body.resize(3 * robots_);
+  out->wheel_torques.resize(3 * robots_);
+  for (int i = 0; i < robots_; ++i) {
+    const Eigen::Vector3d tau_B = Rotation(state.heading(i)).transpose() * wrench_world_.segment<3>(3 * i);
+    out->wrench_body.segment<3>(3 * i) = tau_B;
+    out->wheel_torques.segment<3>(3 * i) = model_.ScaleWheelTorques(model_.WheelTorquesFromWrench(tau_B));
+  }
+  out->phase_error_norm = std::sqrt(error_sq);
+  out->alpha = PhaseMeasure(out->phase_error_norm);
+  out->rank = cascade_.rank();
+}
+
+}  // namespace caging

@@ -1,0 +1,158 @@
+#include "caging/run_output.h"
+
+#include <cerrno>
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <stdexcept>
+
+namespace caging {
+
+namespace {
+
+std::string Number(double v, const char* format) {
+  char buffer[40];
+  std::snprintf(buffer, sizeof buffer, format, v);
+  return buffer;
+}
+
+std::string JsonNumber(double v) {
+  if (!std::isfinite(v)) return "null";  // JSON has no infinity; a clearance with nothing to measure is null
+  return Number(v, "%.17g");
+}
+
+std::string JsonString(const std::string& s) {
+  std::string out = "\"";
+  for (char c : s) {
+    if (c == '"' || c == '\\') out += '\\';
+    if (static_cast<unsigned char>(c) < 0x20) {
+      out += Number(static_cast<unsigned char>(c), "\\u%04x");
+      continue;
+    }
+    out += c;
+  }
+  return out + "\"";
+}
+
+void WriteAtomically(const std::filesystem::path& path, const std::string& content) {
+  const std::filesystem::path partial = path.string() + ".partial";
+  {
+    std::ofstream out(partial, std::ios::binary | std::ios::trunc);
+    out << content;
+    out.flush();
+    if (!out) throw std::runtime_error(partial.string() + ": write failed");
+  }
+  std::filesystem::rename(partial, path);
+}
+
+}  // namespace
+
+std::string SummaryJson(const MissionSummary& s, bool include_wall_time) {
+  std::string j = "{\n";
+  auto field = [&j](const std::string& key, const std::string& value) {
+    if (j.size() > 2) j += ",\n";
+    j += "  " + JsonString(key) + ": " + value;
+  };
+  field("scene", JsonString(s.scene));
+  field("success", s.success ? "true" : "false");
+  std::string failures = "[";
+  for (size_t k = 0; k < s.failures.size(); ++k) failures += (k ? ", " : "") + JsonString(s.failures[k]);
+  field("failures", failures + "]");
+  field("agent", JsonString(AgentName(s.agent)));
+  field("seed", std::to_string(s.seed));
+  field("robots", std::to_string(s.robots));
+  field("sim_time_s", JsonNumber(s.sim_time_s));
+  field("steps", std::to_string(s.steps));
+  if (include_wall_time) field("wall_time_s", JsonNumber(s.wall_time_s));
+  std::string entries = "{";
+  for (int p = 0; p <= kPhaseCount; ++p) {
+    entries += std::string(p ? ", " : "") + JsonString(PhaseName(static_cast<PhaseId>(p))) + ": " +
+               (s.phase_entry_times_s[p] ? JsonNumber(*s.phase_entry_times_s[p]) : "null");
+  }
+  field("phase_entry_times_s", entries + "}");
+  field("final_object_error_m", JsonNumber(s.final_object_error_m));
+  field("final_parking_error_m", JsonNumber(s.final_parking_error_m));
+  field("min_robot_obstacle_clearance_m", JsonNumber(s.min_robot_obstacle_clearance_m));
+  field("min_obstacle_margin_m", JsonNumber(s.min_obstacle_margin_m));
+  field("min_robot_robot_clearance_m", JsonNumber(s.min_robot_robot_clearance_m));
+  field("min_robot_object_clearance_m", JsonNumber(s.min_robot_object_clearance_m));
+  field("caged_fraction_in_manipulation", JsonNumber(s.caged_fraction_in_manipulation));
+  field("manipulation_steps", std::to_string(s.manipulation_steps));
+  return j + "\n}\n";
+}
+
+void WriteSummary(const std::string& directory, const MissionSummary& summary) {
+  WriteAtomically(std::filesystem::path(directory) / "summary.json", SummaryJson(summary));
+}
+
+StepLogWriter::StepLogWriter(const std::string& directory, int robots) : robots_(robots) {
+  final_path_ = (std::filesystem::path(directory) / "steps.csv").string();
+  partial_path_ = final_path_ + ".partial";
+  file_ = std::fopen(partial_path_.c_str(), "wb");
+  if (!file_) throw std::runtime_error(partial_path_ + ": " + std::strerror(errno));
+  std::string header = "step,t_s,phase,alpha,phase_error,object_x,object_y,object_vx,object_vy";
+  for (int i = 0; i < robots; ++i) {
+    const std::string r = "r" + std::to_string(i) + "_";
+    for (const char* c : {"x", "y", "theta", "u", "v", "omega", "Fx", "Fy", "Mz", "tau0", "tau1", "tau2"}) {
+      header += "," + r + c;
+    }
+  }
+  for (int i = 0; i < robots; ++i) {
+    const std::string r = "r" + std::to_string(i) + "_";
+    for (const char* c : {"obstacle_margin", "collision_margin", "permissible_margin", "circle_error",
+                          "regulation_x", "regulation_y", "regulation_theta"}) {
+      header += "," + r + c;
+    }
+  }
+  header += ",cooperative_x,cooperative_y\n";
+  std::fputs(header.c_str(), file_);
+}
+
+StepLogWriter::~StepLogWriter() {
+  if (file_) std::fclose(file_);  // an unclosed log stays behind as steps.csv.partial: visibly incomplete
+}
+
+void StepLogWriter::Append(const StepRecord& r) {
+  const char* f = "%.10g";
+  line_.clear();
+  auto put = [&](double v) { line_ += "," + Number(v, f); };
+  auto put_if = [&](bool present, double v) { line_ += present ? "," + Number(v, f) : ","; };
+  line_ += std::to_string(r.step) + "," + Number(r.time_s, f) + "," + PhaseName(r.phase);
+  put(r.alpha);
+  put(r.phase_error_norm);
+  put(r.object.position.x());
+  put(r.object.position.y());
+  put(r.object.velocity.x());
+  put(r.object.velocity.y());
+  for (int i = 0; i < robots_; ++i) {
+    for (int k = 0; k < 3; ++k) put(r.pose(3 * i + k));
+    for (int k = 0; k < 3; ++k) put(r.body_twist(3 * i + k));
+    for (int k = 0; k < 3; ++k) put(r.wrench_requested(3 * i + k));
+    for (int k = 0; k < 3; ++k) put(r.wheel_torques(3 * i + k));
+  }
+  const TaskErrorLog& e = r.errors;
+  for (int i = 0; i < robots_; ++i) {
+    // A margin of +infinity (nothing to be near) is written as an empty cell too.
+    put_if(e.has_obstacle && std::isfinite(e.obstacle_margin(i)), e.has_obstacle ? e.obstacle_margin(i) : 0);
+    put_if(e.has_collision && std::isfinite(e.collision_margin(i)), e.has_collision ? e.collision_margin(i) : 0);
+    put_if(e.has_permissible, e.has_permissible ? e.permissible_margin(i) : 0);
+    put_if(e.has_circle, e.has_circle ? e.circle(i) : 0);
+    for (int k = 0; k < 3; ++k) put_if(e.has_regulation, e.has_regulation ? e.regulation(3 * i + k) : 0);
+  }
+  put_if(e.has_cooperative, e.cooperative.x());
+  put_if(e.has_cooperative, e.cooperative.y());
+  line_ += '\n';
+  if (std::fputs(line_.c_str(), file_) < 0) throw std::runtime_error(partial_path_ + ": write failed");
+}
+
+void StepLogWriter::Close() {
+  if (!file_) return;
+  const bool ok = std::fflush(file_) == 0;
+  std::fclose(file_);
+  file_ = nullptr;
+  if (!ok) throw std::runtime_error(partial_path_ + ": write failed");
+  std::filesystem::rename(partial_path_, final_path_);
+}
+
+}  // namespace caging
