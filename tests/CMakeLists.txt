@@ -1,1 +1,38 @@
-find_package(GTest REQUIRED)
+find_package(GTest 1.12 REQUIRED)
+include(GoogleTest)
+
+# Unit tests of the core: each derivative against finite differences, the invariants of the model, the cascade
+# and the agents, the caging oracle, the config loader.
+add_executable(caging_unit_tests
+  unit/test_agents.cc
+  unit/test_caging.cc
+  unit/test_config.cc
+  unit/test_hierarchy.cc
+  unit/test_obstacles.cc
+  unit/test_phases.cc
+  unit/test_physics.cc
+  unit/test_robot_model.cc
+  unit/test_tasks.cc)
+target_link_libraries(caging_unit_tests PRIVATE caging_io GTest::gtest_main)
+gtest_discover_tests(caging_unit_tests PROPERTIES LABELS unit)
+
+# The control step and the plant step must not touch the heap: malloc and operator new are counted.
+add_executable(caging_allocation_tests unit/test_no_allocation.cc)
+target_link_libraries(caging_allocation_tests PRIVATE caging_io GTest::gtest)
+gtest_discover_tests(caging_allocation_tests PROPERTIES LABELS unit)
+
+# End to end: caging-sim run as a user runs it, on every shipped scene, with both agents; bad input refused.
+add_executable(caging_e2e_tests e2e/test_sim_missions.cc e2e/test_sim_bad_input.cc)
+target_link_libraries(caging_e2e_tests PRIVATE caging_io GTest::gtest_main)
+target_compile_definitions(caging_e2e_tests PRIVATE
+  CAGING_SIM_BINARY="$<TARGET_FILE:caging-sim>"
+  CAGING_CONFIG_DIR="${PROJECT_SOURCE_DIR}/config")
+add_dependencies(caging_e2e_tests caging-sim)
+gtest_discover_tests(caging_e2e_tests PROPERTIES LABELS e2e DISCOVERY_TIMEOUT 30)
+
+if(CAGING_BUILD_BENCHMARKS)
+  find_package(benchmark REQUIRED)
+  add_executable(caging-bench bench/bench_control_step.cc)
+  target_link_libraries(caging-bench PRIVATE caging_io benchmark::benchmark)
+  target_compile_definitions(caging-bench PRIVATE CAGING_CONFIG_DIR="${PROJECT_SOURCE_DIR}/config")
+endif()

@@ -1,0 +1,139 @@
+// Benchmarks of the core (Google Benchmark). Run with
+//   build/bin/caging-bench --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
+// and read the medians. Figures are recorded in docs/benchmarks.md.
+//
+// - ControlStep: one control period's controller work (every task of the phase, both cascade passes, wheel
+//   torques) for n robots caging an object, in the formation and the manipulation phase.
+// - ObstacleQueries: the FCL nearest-point queries of one step (every robot against every obstacle).
+// - PlantStep: one control period of the plant (10 contact sub-steps).
+// - WholeScene: config/paper_scene.textproto from start to done in one process, DTMC, no log.
+#include <benchmark/benchmark.h>
+
+#include <cmath>
+#include <random>
+
+#include "caging/config.h"
+#include "caging/controller.h"
+#include "caging/mission.h"
+#include "caging/phases.h"
+#include "caging/physics.h"
+
+namespace caging {
+namespace {
+
+Scene PaperScene() { return LoadScene(std::string(CAGING_CONFIG_DIR) + "/paper_scene.textproto"); }
+
+// The paper's scene with n robots on their formation circle around the object, the circle widened where n robots
+// would not fit on 2.5 m, and the object sized into the caging band.
+Scene SceneWithRobots(int n) {
+  Scene scene = PaperScene();
+  const double r = scene.robot.body_radius_m;
+  scene.formation_radius_m = std::max(2.5, 1.0 / (2 * std::sin(M_PI / n)));  // chord >= 1 m
+  scene.object.radius_m = scene.formation_radius_m - r - 0.05;
+  scene.robot_start.clear();
+  scene.parking.clear();
+  for (int i = 0; i < n; ++i) {
+    const double angle = 2 * M_PI * i / n;
+    const Eigen::Vector2d on_circle = scene.object_start + scene.formation_radius_m * Eigen::Vector2d(std::cos(angle), std::sin(angle));
+    scene.robot_start.emplace_back(on_circle.x(), on_circle.y(), 0.0);
+    const Eigen::Vector2d parked = scene.object_goal + (scene.formation_radius_m + 2) * Eigen::Vector2d(std::cos(angle), std::sin(angle));
+    scene.parking.emplace_back(parked.x(), parked.y(), angle);
+  }
+  return scene;
+}
+
+// Everything one control step needs, built once.
+struct Bench {
+  explicit Bench(int n)
+      : scene(SceneWithRobots(n)),
+        model(scene.robot),
+        obstacles(scene.obstacles, scene.obstacle_height_m),
+        phases(BuildPhases(scene)),
+        context{&obstacles, scene.object_start, scene.object.radius_m},
+        controller(model, n, scene.hierarchy, phases, context),
+        physics(model, obstacles, scene.object, scene.contact, n),
+        team(n),
+        contact(Eigen::VectorXd::Zero(3 * n)) {
+    std::mt19937_64 rng(42);
+    std::normal_distribution<double> jitter(0.0, 0.05);
+    for (int i = 0; i < n; ++i) {
+      team.q.segment<3>(3 * i) = scene.robot_start[i];
+      // Robots a little off the circle and moving, so that inequality rows are present and active.
+      team.q(3 * i) += jitter(rng);
+      team.q(3 * i + 1) += jitter(rng);
+      team.qdot(3 * i) = 4 * jitter(rng);
+      team.qdot(3 * i + 1) = 4 * jitter(rng);
+    }
+    object.position = scene.object_start;
+    out.wrench_body.setZero(3 * n);
+    out.wheel_torques.setZero(3 * n);
+  }
+  Scene scene;
+  RobotinoModel model;
+  ObstacleField obstacles;
+  std::vector<PhaseStack> phases;
+  TaskContext context;
+  TaskStackController controller;
+  PhysicsWorld physics;
+  TeamState team;
+  ObjectState object;
+  Eigen::VectorXd contact;
+  ControlOutput out;
+};
+
+void ControlStep(benchmark::State& state) {
+  Bench b(static_cast<int>(state.range(0)));
+  const PhaseStack& phase = b.phases[state.range(1)];
+  for (auto _ : state) {
+    b.controller.Compute(phase, b.team, b.context, b.contact, true, &b.out);
+    benchmark::DoNotOptimize(b.out.wheel_torques.data());
+  }
+  state.SetLabel(PhaseName(phase.id));
+  state.counters["rank"] = b.out.rank;
+}
+BENCHMARK(ControlStep)
+    ->ArgsProduct({{3, 6, 12, 24, 48}, {static_cast<int>(PhaseId::kFormation), static_cast<int>(PhaseId::kManipulation)}})
+    ->Unit(benchmark::kMicrosecond);
+
+void ObstacleQueries(benchmark::State& state) {
+  Bench b(static_cast<int>(state.range(0)));
+  for (auto _ : state) {
+    double sum = 0;
+    for (int i = 0; i < b.team.robots(); ++i) {
+      for (int k = 0; k < b.obstacles.size(); ++k) sum += b.obstacles.Query(k, b.team.position(i)).distance_m;
+    }
+    benchmark::DoNotOptimize(sum);
+  }
+  state.counters["queries"] = b.team.robots() * b.obstacles.size();
+}
+BENCHMARK(ObstacleQueries)->Arg(3)->Arg(6)->Arg(12)->Arg(24)->Arg(48)->Unit(benchmark::kMicrosecond);
+
+void PlantStep(benchmark::State& state) {
+  Bench b(static_cast<int>(state.range(0)));
+  const TeamState start = b.team;
+  const Eigen::VectorXd torques = Eigen::VectorXd::Zero(3 * b.team.robots());
+  for (auto _ : state) {
+    b.team = start;  // stay where contacts and obstacles are what they were
+    b.physics.Step(b.scene.dt_s, torques, &b.team, &b.object, &b.contact);
+    benchmark::DoNotOptimize(b.team.q.data());
+  }
+}
+BENCHMARK(PlantStep)->Arg(3)->Arg(6)->Arg(12)->Arg(24)->Arg(48)->Unit(benchmark::kMicrosecond);
+
+void WholeScene(benchmark::State& state) {
+  const Scene scene = PaperScene();
+  long steps = 0;
+  for (auto _ : state) {
+    Mission mission(scene, AgentKind::kDtmc, scene.agent.default_seed);
+    while (!mission.finished()) mission.Step();
+    steps = mission.Summarize(0).steps;
+    benchmark::DoNotOptimize(steps);
+  }
+  state.counters["steps"] = static_cast<double>(steps);
+}
+BENCHMARK(WholeScene)->Unit(benchmark::kMillisecond);
+
+}  // namespace
+}  // namespace caging
+
+BENCHMARK_MAIN();
