@@ -213,12 +213,16 @@ Scene Convert(const pb::Scene& m, const Where& root) {
   Require(mi.max_sim_time_s() > 0, mission, "max_sim_time_s", "must be positive");
   Require(mi.formation_radius_m() > 0, mission, "formation_radius_m", "must be positive");
   Require(mi.parking_tolerance_m() > 0, mission, "parking_tolerance_m", "must be positive");
+  Require(mi.parking_heading_tolerance_rad() > 0, mission, "parking_heading_tolerance_rad", "must be positive");
+  Require(mi.rest_speed_m_s() > 0, mission, "rest_speed_m_s", "must be positive");
   Require(mi.obstacle_clearance_tolerance_m() >= 0, mission, "obstacle_clearance_tolerance_m",
           "must not be negative");
   s.dt_s = mi.dt_s();
   s.max_sim_time_s = mi.max_sim_time_s();
   s.formation_radius_m = mi.formation_radius_m();
   s.parking_tolerance_m = mi.parking_tolerance_m();
+  s.parking_heading_tolerance_rad = mi.parking_heading_tolerance_rad();
+  s.rest_speed_m_s = mi.rest_speed_m_s();
   s.obstacle_clearance_tolerance_m = mi.obstacle_clearance_tolerance_m();
 
   const Where robot = root.Sub("robot");

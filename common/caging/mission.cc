@@ -117,7 +117,9 @@ const StepRecord& Mission::Step() {
     if (oracle_.Check(object_.position, team_).caged) ++caged_steps_;
   }
   const PhaseId current = phase_;
-  const bool advance = agent_->Advance(control_.alpha);
+  // The agent decides the transitions between the four phases; waiting is the last of them, and the mission is
+  // done when its task is accomplished (ParkedAndAtRest), not by a decision.
+  const bool advance = current != PhaseId::kWaiting && agent_->Advance(control_.alpha);
 
   physics_.Step(scene_.dt_s, control_.wheel_torques, &team_, &object_, &contact_force_);
   ++steps_;
@@ -127,7 +129,18 @@ const StepRecord& Mission::Step() {
   }
   UpdateSafety();
   if (advance) EnterPhase(static_cast<PhaseId>(static_cast<int>(current) + 1));
+  if (current == PhaseId::kWaiting && ParkedAndAtRest()) EnterPhase(PhaseId::kDone);
   return record_;
+}
+
+bool Mission::ParkedAndAtRest() const {
+  for (int i = 0; i < team_.robots(); ++i) {
+    const Eigen::Vector3d& slot = scene_.parking[parking_slot_[i]];
+    if ((team_.position(i) - slot.head<2>()).norm() > scene_.parking_tolerance_m) return false;
+    if (std::abs(WrapAngle(team_.heading(i) - slot.z())) > scene_.parking_heading_tolerance_rad) return false;
+    if (team_.velocity(i).norm() > scene_.rest_speed_m_s) return false;
+  }
+  return true;
 }
 
 void Mission::FillTaskErrors(const PhaseStack& stack) {

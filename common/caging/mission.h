@@ -2,8 +2,10 @@
 //
 // Per control period: the controller computes wheel torques for the active phase from the current state; the agent
 // decides from that phase's alpha whether the next period runs the next phase; the plant advances by dt; the step's
-// record is checked for non-finite values and the safety and caging figures are updated. The mission ends when
-// the agent leaves the waiting phase (the task is done), or at max_sim_time_s.
+// record is checked for non-finite values and the safety and caging figures are updated. The agent decides the
+// transitions formation -> grip -> manipulation -> waiting; waiting is the last phase (the chain's absorbing
+// state), and the mission is done when its task is accomplished: every robot within parking_tolerance_m and
+// parking_heading_tolerance_rad of its slot and slower than rest_speed_m_s. Otherwise it ends at max_sim_time_s.
 #pragma once
 
 #include <Eigen/Core>
@@ -101,6 +103,7 @@ class Mission {
 
  private:
   void EnterPhase(PhaseId next);
+  bool ParkedAndAtRest() const;
   void FillTaskErrors(const PhaseStack& phase);
   void UpdateSafety();
   void CheckFinite() const;

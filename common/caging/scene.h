@@ -66,6 +66,8 @@ struct Scene {
   double max_sim_time_s = 120;
   double formation_radius_m = 2.5;
   double parking_tolerance_m = 0.05;
+  double parking_heading_tolerance_rad = 0.05;
+  double rest_speed_m_s = 0.01;
   double obstacle_clearance_tolerance_m = 0.02;
 
   RobotParams robot;
