@@ -3,7 +3,8 @@
 //   (a) no robot overlaps it: |c - p_i| >= R + r (less the contact's allowed compression);
 //   (b) no gap between angular neighbours lets it through: |p_i - p_{i+1}| < 2 (R + r);
 //   (c) its centre lies strictly inside the robots' polygon: every angular gap seen from c is below pi.
-// For a circle formation of radius rho this is (R + r) <= rho < (R + r) / sin(pi / n).
+// For a circle formation of radius rho this is (R + r) < rho < (R + r) / sin(pi / n) (strict on the left too: a
+// formation touching the object could not move without pushing it).
 #pragma once
 
 #include <Eigen/Core>

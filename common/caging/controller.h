@@ -6,9 +6,13 @@
 //   1. solve the equality levels alone; read off the acceleration each inequality row would get ("free");
 //   2. solve the whole stack; an inequality level is a small QP (hierarchy.h) with the bounds
 //      b = f u + (1 - f) min(free, u), f the paper's tanh activation (eq. 15). Rows the free solution would
-//      violate (free < u) are locked, so that the lower levels that wanted to violate them cannot.
-// The bound is continuous where the free solution starts to violate a row (free = u) and where the activation
-// fades (f -> 0 gives a bound the free solution meets), so rows coming and going cause no jumps in the wrench.
+//      violate (free < u) are locked at what their level gives them (>= b), so that the lower levels that wanted
+//      to violate them cannot.
+// The bound is continuous where the free solution starts to violate a row (free = u) and where the activation fades
+// (f -> 0 gives a bound the free solution meets). What is not continuous is the lock itself: when a row becomes
+// needed, lower levels stop acting along it, so its acceleration changes from about `free` to what the levels
+// above it leave it, at least b. Holding locked rows at exactly b instead would be continuous, but it also holds
+// a robot at a constraint it could leave, and deadlocks the formation (seen in the grip phase with 4 robots).
 // See docs/mathematics.md.
 //
 // The measured contact forces on the robots can be fed forward in the drift (Scene::compensate_contact_forces).

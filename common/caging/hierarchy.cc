@@ -68,6 +68,8 @@ bool PriorityCascade::AddRow(const JacobianRow& J_row, double drift, double targ
   const double projected_sq = a_.squaredNorm();
   const double relative_sq = projected_sq / row_norm_sq;
   if (relative_sq < params_.rank_tolerance * params_.rank_tolerance || rank_ == dof()) return false;
+  // Damping only where the row is close to dependent: gain = min(1, s^2 / damping^2), s = |a_proj| / |a|. The step
+  // is then at most |residual| / (damping |a|), and a well-conditioned row gets exactly its target.
   const double gain = relative_sq / (relative_sq + params_.damping * params_.damping);
   // a . (a_proj t) = |a_proj|^2 t: the step meets the residual (times the damping gain) along a_proj only.
   z_ += a_ * (gain * residual / projected_sq);
@@ -86,6 +88,8 @@ int PriorityCascade::AddInequalityLevel(const Eigen::Ref<const Eigen::MatrixXd>&
   }
   if (exhausted_ || m == 0) return 0;
   const double tol_sq = params_.rank_tolerance * params_.rank_tolerance;
+  // Regularisation of the dual: bounds the multipliers where rows conflict or depend on each other, at the price of
+  // a small shortfall on rows at their bound.
   const double reg = params_.damping * params_.damping;
   double scale = 0;
   for (int j = 0; j < m; ++j) {

@@ -9,14 +9,16 @@
 // joins B. A row added later can therefore never change what an earlier row gets: priorities do not interfere.
 //
 // Rank loss: a row whose projected norm falls below rank_tolerance times its own norm depends on higher rows and is
-// dropped; near that, the step along it is damped, gain s^2 / (s^2 + damping^2) with s the relative projected norm,
-// so the wrench stays bounded however close to singular a level comes. Damping never leaks into higher rows.
+// dropped; otherwise the step along it is damped, gain s^2 / (s^2 + damping^2) with s the relative projected norm,
+// so the wrench stays bounded (|step| <= |residual| / (2 damping |row|)) however close to singular a level comes.
+// A well-conditioned row (s = 1) gets 1 / (1 + damping^2) of its target (99 % at damping 0.1); the PD loops
+// absorb that as a slightly lower gain. Damping never leaks into higher rows.
 //
 // Inequality levels (AddInequalityLevel) ask eddot_j >= b_j of their rows: the smallest step in the free directions
-// that meets every bound is found by projected Gauss-Seidel on the level's dual (a bound-constrained QP, with the
-// damping as regularisation, so dependent or conflicting rows share the shortfall instead of one being dropped).
-// The rows that end up at their bound, and those the caller marks, then take their directions: lower levels
-// cannot change their accelerations.
+// that meets every bound is found by projected Gauss-Seidel on the level's dual (a bound-constrained QP, with
+// damping^2 as regularisation, so dependent or conflicting rows share the shortfall instead of one being dropped).
+// The rows that end at their bound, and those the caller marks, then take their directions: lower levels cannot
+// change their accelerations.
 //
 // Equality rows added one by one form levels by the caller's convention; within a level, rows that conflict are
 // resolved in the order they are added. A level whose Jacobian is the identity (every coordinate, as the damping
@@ -32,8 +34,8 @@ namespace caging {
 
 struct HierarchyParams {
   double rank_tolerance = 1e-6;
-  double damping = 1e-3;
-  double min_activation = 1e-3;
+  double damping = 0.1;
+  double min_activation = 0.01;
 };
 
 // A row of a task Jacobian as stored in a column-major matrix (inner stride = rows).

@@ -136,7 +136,7 @@ void StepLogWriter::Append(const StepRecord& r) {
     // A margin of +infinity (nothing to be near) is written as an empty cell too.
     put_if(e.has_obstacle && std::isfinite(e.obstacle_margin(i)), e.has_obstacle ? e.obstacle_margin(i) : 0);
     put_if(e.has_collision && std::isfinite(e.collision_margin(i)), e.has_collision ? e.collision_margin(i) : 0);
-    put_if(e.has_permissible, e.has_permissible ? e.permissible_margin(i) : 0);
+    put_if(e.has_permissible && std::isfinite(e.permissible_margin(i)), e.has_permissible ? e.permissible_margin(i) : 0);
     put_if(e.has_circle, e.has_circle ? e.circle(i) : 0);
     for (int k = 0; k < 3; ++k) put_if(e.has_regulation, e.has_regulation ? e.regulation(3 * i + k) : 0);
   }

@@ -15,14 +15,14 @@
 namespace caging {
 
 struct ObjectParams {
-  double radius_m = 2.1;
+  double radius_m = 2.25;
   double mass_kg = 2.0;
   double friction_coefficient = 0.3;
 };
 
 struct ContactParams {
   double stiffness_n_per_m = 2e4;
-  double damping_ns_per_m = 200;
+  double damping_ns_per_m = 100;
   int substeps = 10;
   double overlap_tolerance_m = 0.01;
 };
@@ -42,7 +42,7 @@ struct FormationPhaseParams {
 struct ManipulationPhaseParams {
   InequalitySpec obstacle;
   InequalitySpec collision;
-  double permissible_radius_m = 2.6;
+  double permissible_radius_m = 2.5;
   InequalitySpec permissible;
   Gains cooperative;
 };

@@ -3,7 +3,8 @@
 //   caging-sim --config FILE --out DIR [--agent dtmc|fsm] [--seed N] [--quiet]
 //
 // Writes DIR/summary.json and DIR/steps.csv. Exit code: 0 the mission succeeded, 1 it failed, 2 bad input
-// (flags or config; nothing is written), 3 the run stopped on a numerical fault.
+// (flags, config or an output directory that cannot be made; nothing is written), 3 the run stopped on an error:
+// a numerical fault (named in summary.json) or an output that could not be written.
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -48,6 +49,9 @@ int main(int argc, char** argv) {
     scene = caging::LoadScene(flags.Required("--config"));
     seed = flags.GetUint("--seed", scene.agent.default_seed);
     quiet = flags.has("--quiet");
+    std::error_code error;
+    std::filesystem::create_directories(out_dir, error);
+    if (error) throw caging::UsageError("--out " + out_dir + ": cannot create the directory: " + error.message());
   } catch (const caging::UsageError& e) {
     std::cerr << "caging-sim: " << e.what() << "\n" << kUsage;
     return 2;
@@ -57,7 +61,6 @@ int main(int argc, char** argv) {
   }
 
   try {
-    std::filesystem::create_directories(out_dir);
     caging::Mission mission(scene, agent, seed);
     caging::StepLogWriter log(out_dir, scene.robots());
     const auto start = std::chrono::steady_clock::now();
