@@ -328,7 +328,7 @@ Scene Convert(const pb::Scene& m, const Where& root) {
   const Where hierarchy = root.Sub("hierarchy");
   const pb::Hierarchy& hi = m.hierarchy();
   Require(hi.rank_tolerance() > 0 && hi.rank_tolerance() < 1, hierarchy, "rank_tolerance", "must lie in (0, 1)");
-  Require(hi.damping() >= 0, hierarchy, "damping", "must not be negative");
+  Require(hi.damping() > 0 && hi.damping() < 1, hierarchy, "damping", "must lie in (0, 1)");
   Require(hi.min_activation() > 0 && hi.min_activation() < 0.5, hierarchy, "min_activation", "must lie in (0, 0.5)");
   s.hierarchy = HierarchyParams{hi.rank_tolerance(), hi.damping(), hi.min_activation()};
 

@@ -2,17 +2,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 #include <string>
 
 namespace caging {
-
-namespace {
-// Projected Gauss-Seidel stops when no multiplier moves the solution by more than this (relative), or after
-// kMaxSweeps sweeps; both are fixed, so the result is deterministic.
-constexpr int kMaxSweeps = 200;
-constexpr double kSweepTolerance = 1e-12;
-}  // namespace
 
 PriorityCascade::PriorityCascade(int dof, int max_inequality_rows, HierarchyParams params)
     : params_(params),
@@ -27,7 +21,12 @@ PriorityCascade::PriorityCascade(int dof, int max_inequality_rows, HierarchyPara
       residual_(Eigen::VectorXd::Zero(std::max(max_inequality_rows, 1))),
       norm_sq_(Eigen::VectorXd::Zero(std::max(max_inequality_rows, 1))),
       row_norm_sq_(Eigen::VectorXd::Zero(std::max(max_inequality_rows, 1))),
-      step_(Eigen::VectorXd::Zero(std::max(dof, 1))) {
+      step_(Eigen::VectorXd::Zero(std::max(dof, 1))),
+      gram_(Eigen::MatrixXd::Zero(std::max(max_inequality_rows, 1), std::max(max_inequality_rows, 1))),
+      chol_(Eigen::MatrixXd::Zero(std::max(max_inequality_rows, 1), std::max(max_inequality_rows, 1))),
+      candidate_(Eigen::VectorXd::Zero(std::max(max_inequality_rows, 1))),
+      active_(Eigen::VectorXi::Zero(std::max(max_inequality_rows, 1))),
+      in_active_(Eigen::VectorXi::Zero(std::max(max_inequality_rows, 1))) {
   if (dof <= 0) throw std::invalid_argument("PriorityCascade: dof must be positive, got " + std::to_string(dof));
   if (max_inequality_rows < 0) throw std::invalid_argument("PriorityCascade: max_inequality_rows must be >= 0");
   if (!(params.rank_tolerance > 0) || !(params.damping >= 0)) {
@@ -88,9 +87,10 @@ int PriorityCascade::AddInequalityLevel(const Eigen::Ref<const Eigen::MatrixXd>&
   }
   if (exhausted_ || m == 0) return 0;
   const double tol_sq = params_.rank_tolerance * params_.rank_tolerance;
-  // Regularisation of the dual: bounds the multipliers where rows conflict or depend on each other, at the price of
-  // a small shortfall on rows at their bound.
-  const double reg = params_.damping * params_.damping;
+  // Regularisation of the dual: it makes rows that conflict share the shortfall (and keeps the dual's matrix
+  // positive definite); a feasible row at its bound falls short by about reg times its residual.
+  // The floor keeps it positive definite with no damping at all.
+  const double reg = 1e-4 * params_.damping * params_.damping + 1e-12;
   double scale = 0;
   for (int j = 0; j < m; ++j) {
     a_ = J.row(j).transpose().cwiseProduct(inv_sqrt_inertia_);
@@ -102,24 +102,11 @@ int PriorityCascade::AddInequalityLevel(const Eigen::Ref<const Eigen::MatrixXd>&
     multiplier_(j) = 0;
     scale = std::max(scale, std::abs(residual_(j)));
   }
-  // Projected Gauss-Seidel on the dual: step = sum_j multiplier_j projected_j, multiplier_j >= 0.
-  step_.setZero();
-  for (int sweep = 0; sweep < kMaxSweeps; ++sweep) {
-    double largest_move = 0;
-    for (int j = 0; j < m; ++j) {
-      if (norm_sq_(j) <= tol_sq * row_norm_sq_(j)) continue;  // fixed by higher levels: nothing to move
-      const double shortfall = residual_(j) - projected_.col(j).dot(step_);
-      const double updated =
-          std::max(0.0, multiplier_(j) + shortfall / (norm_sq_(j) + reg * row_norm_sq_(j)));
-      const double change = updated - multiplier_(j);
-      if (change != 0) {
-        step_ += change * projected_.col(j);
-        multiplier_(j) = updated;
-        largest_move = std::max(largest_move, std::abs(change) * std::sqrt(norm_sq_(j)));
-      }
-    }
-    if (largest_move <= kSweepTolerance * (1.0 + scale)) break;
-  }
+  // The dual H = P^T P + reg diag(|a_j|^2), P the projected rows.
+  gram_.topLeftCorner(m, m).noalias() = projected_.leftCols(m).transpose() * projected_.leftCols(m);
+  for (int j = 0; j < m; ++j) gram_(j, j) += reg * row_norm_sq_(j);
+  SolveDual(m, tol_sq, 1e-12 * (1.0 + scale));
+  step_.noalias() = projected_.leftCols(m) * multiplier_.head(m);
   z_ += step_;
   int at_bound = 0;
   for (int j = 0; j < m; ++j) {
@@ -131,6 +118,90 @@ int PriorityCascade::AddInequalityLevel(const Eigen::Ref<const Eigen::MatrixXd>&
     if (a_.squaredNorm() > tol_sq * row_norm_sq_(j)) TakeDirection();
   }
   return at_bound;
+}
+
+// Minimises 1/2 l^T H l - l^T r over l >= 0 (H = gram_, r = residual_), exactly, by the active-set method of
+// Lawson and Hanson: add the row whose bound is most violated to the active set, solve the active rows as
+// equalities (Cholesky of H restricted to them), and step back to the feasible boundary whenever a multiplier would
+// turn negative. H is positive definite, so it ends after finitely many changes of the set; the cap only guards
+// against round-off cycling.
+void PriorityCascade::SolveDual(int m, double tol_sq, double tolerance) {
+  const int max_changes = 3 * m + 10;
+  active_count_ = 0;
+  factored_count_ = 0;
+  for (int j = 0; j < m; ++j) in_active_(j) = 0;
+  for (int change = 0; change < max_changes; ++change) {
+    // Negative gradient w = r - H l; the most violated row outside the set enters it.
+    int entering = -1;
+    double most = tolerance;
+    for (int j = 0; j < m; ++j) {
+      if (in_active_(j) || norm_sq_(j) <= tol_sq * row_norm_sq_(j)) continue;
+      const double w = residual_(j) - gram_.row(j).head(m).dot(multiplier_.head(m));
+      if (w > most) {
+        most = w;
+        entering = j;
+      }
+    }
+    if (entering < 0) return;
+    in_active_(entering) = 1;
+    active_(active_count_++) = entering;
+    for (;;) {
+      SolveActive();  // candidate_ on the active rows
+      double alpha = 1.0;
+      for (int k = 0; k < active_count_; ++k) {
+        const int j = active_(k);
+        if (candidate_(k) <= 0) alpha = std::min(alpha, multiplier_(j) / (multiplier_(j) - candidate_(k)));
+      }
+      for (int k = 0; k < active_count_; ++k) {
+        const int j = active_(k);
+        multiplier_(j) += alpha * (candidate_(k) - multiplier_(j));
+      }
+      if (alpha >= 1.0) break;
+      // Rows whose multiplier reached zero leave the set.
+      int kept = 0;
+      for (int k = 0; k < active_count_; ++k) {
+        const int j = active_(k);
+        if (multiplier_(j) > 0) {
+          active_(kept++) = j;
+        } else {
+          multiplier_(j) = 0;
+          in_active_(j) = 0;
+          factored_count_ = std::min(factored_count_, kept);  // the factor's rows from here on are stale
+        }
+      }
+      active_count_ = kept;
+      if (active_count_ == 0) break;
+    }
+  }
+}
+
+// candidate_ = H_AA^{-1} r_A by Cholesky of the active block into chol_ (in place, no allocation). Row a of the
+// factor depends only on rows before it, so only the rows after the last change are computed: appending a row to
+// the set costs O(k^2), not O(k^3).
+void PriorityCascade::SolveActive() {
+  const int k = active_count_;
+  for (int a = factored_count_; a < k; ++a) {
+    for (int b = 0; b <= a; ++b) {
+      double sum = gram_(active_(a), active_(b));
+      for (int c = 0; c < b; ++c) sum -= chol_(a, c) * chol_(b, c);
+      if (a == b) {
+        chol_(a, a) = std::sqrt(std::max(sum, std::numeric_limits<double>::min()));
+      } else {
+        chol_(a, b) = sum / chol_(b, b);
+      }
+    }
+  }
+  factored_count_ = k;
+  for (int a = 0; a < k; ++a) {  // forward: L y = r_A
+    double sum = residual_(active_(a));
+    for (int c = 0; c < a; ++c) sum -= chol_(a, c) * candidate_(c);
+    candidate_(a) = sum / chol_(a, a);
+  }
+  for (int a = k - 1; a >= 0; --a) {  // back: L^T x = y
+    double sum = candidate_(a);
+    for (int c = a + 1; c < k; ++c) sum -= chol_(c, a) * candidate_(c);
+    candidate_(a) = sum / chol_(a, a);
+  }
 }
 
 void PriorityCascade::AddIdentityLevel(const Eigen::Ref<const Eigen::VectorXd>& target_eddot,

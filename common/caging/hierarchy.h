@@ -15,8 +15,9 @@
 // absorb that as a slightly lower gain. Damping never leaks into higher rows.
 //
 // Inequality levels (AddInequalityLevel) ask eddot_j >= b_j of their rows: the smallest step in the free directions
-// that meets every bound is found by projected Gauss-Seidel on the level's dual (a bound-constrained QP, with
-// damping^2 as regularisation, so dependent or conflicting rows share the shortfall instead of one being dropped).
+// that meets every bound solves a small QP, solved exactly through its dual (a non-negative least-squares problem,
+// by an active-set method), regularised so that dependent or conflicting rows share the shortfall instead of one
+// being dropped.
 // The rows that end at their bound, and those the caller marks, then take their directions: lower levels cannot
 // change their accelerations.
 //
@@ -82,10 +83,17 @@ class PriorityCascade {
   // Workspace.
   bool ProjectOffBasis();  // a_ -= B B^T a_ (twice); returns false if nothing of it is left
   void TakeDirection();    // appends a_ (projected) to B
+  void SolveDual(int m, double tol_sq, double tolerance);
+  void SolveActive();
   Eigen::VectorXd a_;
   Eigen::VectorXd coefficients_;
   Eigen::MatrixXd projected_;  // dof x max_inequality_rows: the level's rows in the free directions
   Eigen::VectorXd multiplier_, residual_, norm_sq_, row_norm_sq_, step_;
+  Eigen::MatrixXd gram_, chol_;  // the dual's matrix and the Cholesky factor of its active block
+  Eigen::VectorXd candidate_;
+  Eigen::VectorXi active_, in_active_;
+  int active_count_ = 0;
+  int factored_count_ = 0;  // leading active rows whose Cholesky rows are current
 };
 
 }  // namespace caging

@@ -30,6 +30,7 @@ Scene SceneWithRobots(int n) {
   const double r = scene.robot.body_radius_m;
   scene.formation_radius_m = std::max(2.5, 1.0 / (2 * std::sin(M_PI / n)));  // chord >= 1 m
   scene.object.radius_m = scene.formation_radius_m - r - 0.05;
+  scene.manipulation.permissible_radius_m = scene.formation_radius_m;
   scene.robot_start.clear();
   scene.parking.clear();
   for (int i = 0; i < n; ++i) {
