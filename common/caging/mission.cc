@@ -11,12 +11,18 @@ namespace {
 
 constexpr double kInfinity = std::numeric_limits<double>::infinity();
 
-TaskContext MakeContext(const ObstacleField& obstacles, const Scene& scene, const Eigen::Vector2d& object) {
+TaskContext MakeContext(const ProximityTable& proximity, const Scene& scene, const Eigen::Vector2d& object) {
   TaskContext context;
-  context.obstacles = &obstacles;
+  context.proximity = &proximity;
   context.object_position = object;
   context.object_radius_m = scene.object.radius_m;
   return context;
+}
+
+ProximityTable MakeProximityTable(const Scene& scene) {
+  ProximityTable table;
+  table.Resize(scene.robots(), static_cast<int>(scene.obstacles.size()));
+  return table;
 }
 
 std::string Describe(double time_s, const std::string& what) {
@@ -49,11 +55,12 @@ Mission::Mission(const Scene& scene, AgentKind agent, std::uint64_t seed)
       seed_(seed),
       model_(scene.robot),
       obstacles_(scene.obstacles, scene.obstacle_height_m),
+      proximity_(MakeProximityTable(scene)),
       phases_(BuildPhases(scene)),
       agent_(MakeAgent(agent, scene.agent.p_stay, scene.agent.fsm_alpha_threshold, seed)),
-      context_(MakeContext(obstacles_, scene, scene.object_start)),
+      context_(MakeContext(proximity_, scene, scene.object_start)),
       controller_(model_, scene.robots(), scene.hierarchy, phases_, context_),
-      physics_(model_, obstacles_, scene.object, scene.contact, scene.robots()),
+      physics_(model_, obstacles_, scene.object, scene.contact),
       oracle_(scene.object.radius_m, scene.robot.body_radius_m, scene.contact.overlap_tolerance_m, scene.robots()),
       team_(scene.robots()) {
   const int n = scene.robots();
@@ -195,6 +202,8 @@ void Mission::CheckFinite() const {
 }
 
 void Mission::UpdateSafety() {
+  // The proximities of the new state: what the next period's controller reads, and the clearances checked here.
+  obstacles_.QueryAll(team_, &proximity_);
   const int n = team_.robots();
   const double r = scene_.robot.body_radius_m;
   double d_M = 0;
@@ -207,7 +216,7 @@ void Mission::UpdateSafety() {
   for (int i = 0; i < n; ++i) {
     const Eigen::Vector2d p = team_.position(i);
     for (int k = 0; k < obstacles_.size(); ++k) {
-      const double d = obstacles_.Query(k, p).distance_m;
+      const double d = proximity_.at(i, k).distance_m;
       min_obstacle_clearance_ = std::min(min_obstacle_clearance_, d - r);
       min_obstacle_margin_ = std::min(min_obstacle_margin_, d - d_M);
     }

@@ -113,6 +113,7 @@ class Mission {
   std::uint64_t seed_;
   RobotinoModel model_;
   ObstacleField obstacles_;
+  ProximityTable proximity_;  // of the current state
   std::vector<PhaseStack> phases_;
   std::unique_ptr<DecisionAgent> agent_;
   TaskContext context_;

@@ -110,6 +110,23 @@ Proximity ObstacleField::Query(int k, const Eigen::Vector2d& point) const {
   return {distance, nearest, normal, curvature_radius};
 }
 
+void ProximityTable::Resize(int robots, int obstacles) {
+  robots_ = robots;
+  obstacles_ = obstacles;
+  entries_.assign(static_cast<size_t>(robots) * obstacles, Proximity{});
+}
+
+void ObstacleField::QueryAll(const TeamState& team, ProximityTable* table) const {
+  if (table->robots() != team.robots() || table->obstacles() != size()) {
+    throw std::invalid_argument("ObstacleField::QueryAll: table is " + std::to_string(table->robots()) + " x " +
+                                std::to_string(table->obstacles()) + ", needs " + std::to_string(team.robots()) +
+                                " x " + std::to_string(size()));
+  }
+  for (int i = 0; i < team.robots(); ++i) {
+    for (int k = 0; k < size(); ++k) table->at(i, k) = Query(k, team.position(i));
+  }
+}
+
 Eigen::Vector2d NormalRate(const Proximity& proximity, const Eigen::Vector2d& pdot) {
   if (std::isinf(proximity.radius_of_curvature_m)) return Eigen::Vector2d::Zero();
   const Eigen::Vector2d& l = proximity.normal;

@@ -13,6 +13,8 @@
 #include <string>
 #include <vector>
 
+#include "caging/team_state.h"
+
 namespace caging {
 
 struct CylinderShape {
@@ -41,6 +43,22 @@ struct Proximity {
   double radius_of_curvature_m;    // +infinity on a flat face, 0 at a corner.
 };
 
+// Every robot's proximity to every obstacle at one instant: what the environment measures (and, in the distributed
+// system, publishes) and the obstacle-avoidance task reads.
+class ProximityTable {
+ public:
+  void Resize(int robots, int obstacles);
+  int robots() const { return robots_; }
+  int obstacles() const { return obstacles_; }
+  Proximity& at(int robot, int obstacle) { return entries_[robot * obstacles_ + obstacle]; }
+  const Proximity& at(int robot, int obstacle) const { return entries_[robot * obstacles_ + obstacle]; }
+
+ private:
+  int robots_ = 0;
+  int obstacles_ = 0;
+  std::vector<Proximity> entries_;
+};
+
 class ObstacleField {
  public:
   ObstacleField(std::vector<ObstacleSpec> specs, double height_m);
@@ -54,6 +72,8 @@ class ObstacleField {
   // Nearest-point query from FCL. Does not allocate. A point inside an obstacle gets distance <= 0 and the normal
   // of the nearest face (computed from the shape, since FCL reports no separating normal then).
   Proximity Query(int k, const Eigen::Vector2d& point) const;
+  // Every robot against every obstacle. The table must have been sized for the team (no allocation here).
+  void QueryAll(const TeamState& team, ProximityTable* table) const;
 
  private:
   struct Impl;

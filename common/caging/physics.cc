@@ -6,13 +6,11 @@
 namespace caging {
 
 PhysicsWorld::PhysicsWorld(const RobotinoModel& model, const ObstacleField& obstacles, ObjectParams object,
-                           ContactParams contact, int robots)
+                           ContactParams contact)
     : model_(model),
       obstacles_(obstacles),
       object_(object),
-      contact_(contact),
-      applied_world_(Eigen::VectorXd::Zero(3 * robots)),
-      contact_force_(Eigen::VectorXd::Zero(3 * robots)) {
+      contact_(contact) {
   if (contact.substeps < 1) throw std::invalid_argument("PhysicsWorld: substeps must be at least 1");
 }
 
@@ -44,45 +42,61 @@ Eigen::Vector2d PhysicsWorld::DiscObstacleForce(const Eigen::Vector2d& p, const 
   return force;
 }
 
-void PhysicsWorld::Step(double dt, const Eigen::VectorXd& wheel_torques, TeamState* team, ObjectState* object,
-                        Eigen::VectorXd* mean_contact_force) {
-  const int n = team->robots();
-  const double h = dt / contact_.substeps;
+void PhysicsWorld::ComputeContacts(const TeamState& team, const ObjectState& object, Eigen::VectorXd* on_robots,
+                                   Eigen::Vector2d* on_object) const {
+  const int n = team.robots();
   const double r = model_.params().body_radius_m;
-  const double R = object_.radius_m;
-  const Eigen::Vector3d& inertia = model_.inertia();
-  mean_contact_force->setZero();
-  for (int sub = 0; sub < contact_.substeps; ++sub) {
-    contact_force_.setZero();
-    Eigen::Vector2d object_force = DiscObstacleForce(object->position, object->velocity, R);
-    for (int i = 0; i < n; ++i) {
-      const Eigen::Vector2d p = team->position(i), v = team->velocity(i);
-      Eigen::Vector2d f = DiscObstacleForce(p, v, r);
-      const Eigen::Vector2d on_robot = DiscDiscForce(p, v, r, object->position, object->velocity, R);
-      f += on_robot;
-      object_force -= on_robot;
-      for (int j = i + 1; j < n; ++j) {
-        const Eigen::Vector2d fij = DiscDiscForce(p, v, r, team->position(j), team->velocity(j), r);
-        f += fij;
-        contact_force_.segment<2>(3 * j) -= fij;
-      }
-      contact_force_.segment<2>(3 * i) += f;
+  on_robots->setZero();
+  on_object->setZero();
+  for (int i = 0; i < n; ++i) {
+    const Eigen::Vector2d p = team.position(i), v = team.velocity(i);
+    Eigen::Vector2d f = DiscObstacleForce(p, v, r);
+    const Eigen::Vector2d from_object = DiscDiscForce(p, v, r, object.position, object.velocity, object_.radius_m);
+    f += from_object;
+    *on_object -= from_object;
+    for (int j = i + 1; j < n; ++j) {
+      const Eigen::Vector2d fij = DiscDiscForce(p, v, r, team.position(j), team.velocity(j), r);
+      f += fij;
+      on_robots->segment<2>(3 * j) -= fij;
     }
-    for (int i = 0; i < n; ++i) {
-      const Eigen::Vector3d tau_phi = model_.ClipWheelTorques(wheel_torques.segment<3>(3 * i));
-      const Eigen::Vector3d force = Rotation(team->heading(i)) * model_.WrenchFromWheelTorques(tau_phi);
-      team->qdot.segment<3>(3 * i) += h * (force + contact_force_.segment<3>(3 * i)).cwiseQuotient(inertia);
-      team->q.segment<3>(3 * i) += h * team->qdot.segment<3>(3 * i);
-    }
-    // Object: contacts, then Coulomb friction as an impulse that at most stops it.
-    Eigen::Vector2d v_trial = object->velocity + h * object_force / object_.mass_kg;
-    const double friction_dv = object_.friction_coefficient * kGravity * h;
-    const double speed = v_trial.norm();
-    object->velocity = speed <= friction_dv ? Eigen::Vector2d::Zero() : Eigen::Vector2d(v_trial * (1 - friction_dv / speed));
-    object->position += h * object->velocity;
-    *mean_contact_force += contact_force_;
+    on_robots->segment<2>(3 * i) += f;
   }
-  *mean_contact_force /= contact_.substeps;
+}
+
+void PhysicsWorld::AdvanceObject(double dt, const Eigen::Vector2d& on_object, ObjectState* object) const {
+  const double h = dt / contact_.substeps;
+  const double friction_dv = object_.friction_coefficient * kGravity * h;
+  for (int sub = 0; sub < contact_.substeps; ++sub) {
+    const Eigen::Vector2d force = on_object + DiscObstacleForce(object->position, object->velocity, object_.radius_m);
+    // Coulomb friction as an impulse that at most stops the object.
+    const Eigen::Vector2d v_trial = object->velocity + h * force / object_.mass_kg;
+    const double speed = v_trial.norm();
+    object->velocity =
+        speed <= friction_dv ? Eigen::Vector2d::Zero() : Eigen::Vector2d(v_trial * (1 - friction_dv / speed));
+    object->position += h * object->velocity;
+  }
+}
+
+void PhysicsWorld::Step(double dt, const Eigen::VectorXd& wheel_torques, TeamState* team, ObjectState* object,
+                        Eigen::VectorXd* contact_force) {
+  ComputeContacts(*team, *object, contact_force, &push_on_object_);
+  for (int i = 0; i < team->robots(); ++i) {
+    AdvanceRobot(model_, dt, contact_.substeps, wheel_torques.segment<3>(3 * i), contact_force->segment<2>(3 * i),
+                 team->q.segment<3>(3 * i), team->qdot.segment<3>(3 * i));
+  }
+  AdvanceObject(dt, push_on_object_, object);
+}
+
+void AdvanceRobot(const RobotinoModel& model, double dt, int substeps, const Eigen::Vector3d& wheel_torques,
+                  const Eigen::Vector2d& contact_force, Eigen::Ref<Eigen::Vector3d> q, Eigen::Ref<Eigen::Vector3d> qdot) {
+  const double h = dt / substeps;
+  const Eigen::Vector3d tau_B = model.WrenchFromWheelTorques(model.ClipWheelTorques(wheel_torques));
+  const Eigen::Vector3d contact(contact_force.x(), contact_force.y(), 0.0);
+  for (int sub = 0; sub < substeps; ++sub) {
+    // The body turns within the period, and the wheels push along the body's axes.
+    qdot += h * (Rotation(q.z()) * tau_B + contact).cwiseQuotient(model.inertia());
+    q += h * qdot;
+  }
 }
 
 }  // namespace caging

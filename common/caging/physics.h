@@ -6,10 +6,17 @@
 // robot-object) and between a disc and an obstacle (FCL nearest points); they push along the line of centres (or
 // the obstacle's normal), so they exert no torque on a robot.
 //
+// A period is three steps, in this order, which is also how the distributed system divides the work (each robot is
+// its own process, the environment owns the object and the contacts):
+//   1. ComputeContacts: the environment finds every contact force at the period's start;
+//   2. AdvanceRobot: each robot integrates its own dynamics with its wheel torques and its contact force held;
+//   3. AdvanceObject: the environment integrates the object with the robots' pushes held, its obstacle contacts
+//      and friction evaluated in every sub-step.
 // Integration: semi-implicit (symplectic) Euler in `substeps` sub-steps of the period: v += h a(q, v); q += h v.
 // For a free robot it is exact in velocity, so kinetic energy is conserved with zero torque. Friction is
 // integrated implicitly (stick when the friction impulse can stop the object in a sub-step), so the object rests
-// exactly instead of creeping.
+// exactly instead of creeping. Holding the robots' contact forces over a period is stable while
+// sqrt(stiffness / mass) dt < 2 for the lighter body in contact (0.44 for a robot, 1.0 for the object at 2e4 N/m).
 #pragma once
 
 #include <Eigen/Core>
@@ -29,12 +36,19 @@ struct ObjectState {
 class PhysicsWorld {
  public:
   PhysicsWorld(const RobotinoModel& model, const ObstacleField& obstacles, ObjectParams object,
-               ContactParams contact, int robots);
+               ContactParams contact);
 
-  // Advances by dt. wheel_torques: 3n, clipped here. Writes the contact force on each robot averaged over the
-  // period (world frame, 3n with zero torque rows) into mean_contact_force. Does not allocate.
+  // One period: the three steps below for the whole team. wheel_torques: 3n, clipped per wheel. Writes the
+  // contact force on each robot over the period (world frame, 3n with zero torque rows). Does not allocate.
   void Step(double dt, const Eigen::VectorXd& wheel_torques, TeamState* team, ObjectState* object,
-            Eigen::VectorXd* mean_contact_force);
+            Eigen::VectorXd* contact_force);
+
+  // The contact forces at a state: on each robot (3n, zero torque rows), and the robots' total push on the object.
+  void ComputeContacts(const TeamState& team, const ObjectState& object, Eigen::VectorXd* on_robots,
+                       Eigen::Vector2d* on_object) const;
+  // The object over dt, pushed by the robots with on_object, its obstacle contacts and friction in sub-steps.
+  void AdvanceObject(double dt, const Eigen::Vector2d& on_object, ObjectState* object) const;
+  int substeps() const { return contact_.substeps; }
 
   static constexpr double kGravity = 9.81;
 
@@ -45,10 +59,14 @@ class PhysicsWorld {
 
   const RobotinoModel& model_;
   const ObstacleField& obstacles_;
+  Eigen::Vector2d push_on_object_ = Eigen::Vector2d::Zero();
   ObjectParams object_;
   ContactParams contact_;
-  Eigen::VectorXd applied_world_;  // R(theta) E^T tau_phi per robot
-  Eigen::VectorXd contact_force_;  // per sub-step
 };
+
+// One robot over dt: the wheel torques (clipped per wheel) and the world-frame contact force held, in `substeps`
+// semi-implicit Euler sub-steps. What a robot's own process runs.
+void AdvanceRobot(const RobotinoModel& model, double dt, int substeps, const Eigen::Vector3d& wheel_torques,
+                  const Eigen::Vector2d& contact_force, Eigen::Ref<Eigen::Vector3d> q, Eigen::Ref<Eigen::Vector3d> qdot);
 
 }  // namespace caging

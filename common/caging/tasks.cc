@@ -79,14 +79,14 @@ ObstacleAvoidanceTask::ObstacleAvoidanceTask(InequalityParams params, Gains gain
     : Task("obstacle_avoidance", Kind::kInequality, gains), params_(params), object_(object) {}
 
 int ObstacleAvoidanceTask::MaxRows(int robots, const TaskContext& ctx) const {
-  const int obstacles = ctx.obstacles ? ctx.obstacles->size() : 0;
+  const int obstacles = ctx.proximity ? ctx.proximity->obstacles() : 0;
   return robots * (obstacles + (object_ ? 1 : 0));
 }
 
 void ObstacleAvoidanceTask::Evaluate(const TeamState& s, const TaskContext& ctx, double min_activation,
                                      TaskRows* out) const {
   out->count = 0;
-  const int obstacles = ctx.obstacles ? ctx.obstacles->size() : 0;
+  const int obstacles = ctx.proximity ? ctx.proximity->obstacles() : 0;
   for (int i = 0; i < s.robots(); ++i) {
     const Eigen::Vector2d p = s.position(i);
     const Eigen::Vector2d pdot = s.velocity(i);
@@ -94,7 +94,7 @@ void ObstacleAvoidanceTask::Evaluate(const TeamState& s, const TaskContext& ctx,
       Proximity prox;
       const InequalityParams& params = k < obstacles ? params_ : *object_;
       if (k < obstacles) {
-        prox = ctx.obstacles->Query(k, p);
+        prox = ctx.proximity->at(i, k);
       } else {  // The object: a disc, exactly as a cylinder obstacle.
         const Eigen::Vector2d offset = p - ctx.object_position;
         const double r = offset.norm();

@@ -32,9 +32,10 @@ struct InequalityParams {
   double Activation(double d) const;  // f(d) = 1/2 + 1/2 tanh(gamma (d - d_f))
 };
 
-// Everything a task reads besides the team state.
+// Everything a task reads besides the team state. The proximities must be those of the state the task is evaluated
+// at (ObstacleField::QueryAll, or what the environment published for it).
 struct TaskContext {
-  const ObstacleField* obstacles = nullptr;
+  const ProximityTable* proximity = nullptr;  // null: no obstacles
   Eigen::Vector2d object_position = Eigen::Vector2d::Zero();
   double object_radius_m = 0;
 };

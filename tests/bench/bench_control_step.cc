@@ -43,6 +43,12 @@ Scene SceneWithRobots(int n) {
   return scene;
 }
 
+ProximityTable MakeTable(int robots, int obstacles) {
+  ProximityTable table;
+  table.Resize(robots, obstacles);
+  return table;
+}
+
 // Everything one control step needs, built once.
 struct Bench {
   explicit Bench(int n)
@@ -50,9 +56,10 @@ struct Bench {
         model(scene.robot),
         obstacles(scene.obstacles, scene.obstacle_height_m),
         phases(BuildPhases(scene)),
-        context{&obstacles, scene.object_start, scene.object.radius_m},
+        proximity(MakeTable(n, obstacles.size())),
+        context{&proximity, scene.object_start, scene.object.radius_m},
         controller(model, n, scene.hierarchy, phases, context),
-        physics(model, obstacles, scene.object, scene.contact, n),
+        physics(model, obstacles, scene.object, scene.contact),
         team(n),
         contact(Eigen::VectorXd::Zero(3 * n)) {
     std::mt19937_64 rng(42);
@@ -66,6 +73,7 @@ struct Bench {
       team.qdot(3 * i + 1) = 4 * jitter(rng);
     }
     object.position = scene.object_start;
+    obstacles.QueryAll(team, &proximity);
     out.wrench_body.setZero(3 * n);
     out.wheel_torques.setZero(3 * n);
   }
@@ -73,6 +81,7 @@ struct Bench {
   RobotinoModel model;
   ObstacleField obstacles;
   std::vector<PhaseStack> phases;
+  ProximityTable proximity;
   TaskContext context;
   TaskStackController controller;
   PhysicsWorld physics;
@@ -86,6 +95,7 @@ void ControlStep(benchmark::State& state) {
   Bench b(static_cast<int>(state.range(0)));
   const PhaseStack& phase = b.phases[state.range(1)];
   for (auto _ : state) {
+    b.obstacles.QueryAll(b.team, &b.proximity);  // the step's FCL queries, as the environment makes them
     b.controller.Compute(phase, b.team, b.context, b.contact, true, &b.out);
     benchmark::DoNotOptimize(b.out.wheel_torques.data());
   }
@@ -99,11 +109,8 @@ BENCHMARK(ControlStep)
 void ObstacleQueries(benchmark::State& state) {
   Bench b(static_cast<int>(state.range(0)));
   for (auto _ : state) {
-    double sum = 0;
-    for (int i = 0; i < b.team.robots(); ++i) {
-      for (int k = 0; k < b.obstacles.size(); ++k) sum += b.obstacles.Query(k, b.team.position(i)).distance_m;
-    }
-    benchmark::DoNotOptimize(sum);
+    b.obstacles.QueryAll(b.team, &b.proximity);
+    benchmark::DoNotOptimize(b.proximity.at(0, 0).distance_m);
   }
   state.counters["queries"] = b.team.robots() * b.obstacles.size();
 }

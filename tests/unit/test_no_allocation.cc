@@ -75,12 +75,14 @@ TEST_P(NoAllocationTest, ControlAndPlantStepsDoNotAllocate) {
   const RobotinoModel model(scene.robot);
   const ObstacleField obstacles(scene.obstacles, scene.obstacle_height_m);
   std::vector<PhaseStack> phases = BuildPhases(scene);
+  ProximityTable proximity;
+  proximity.Resize(scene.robots(), obstacles.size());
   TaskContext context;
-  context.obstacles = &obstacles;
+  context.proximity = &proximity;
   context.object_position = scene.object_start;
   context.object_radius_m = scene.object.radius_m;
   TaskStackController controller(model, scene.robots(), scene.hierarchy, phases, context);
-  PhysicsWorld physics(model, obstacles, scene.object, scene.contact, scene.robots());
+  PhysicsWorld physics(model, obstacles, scene.object, scene.contact);
 
   TeamState team(scene.robots());
   for (int i = 0; i < scene.robots(); ++i) team.q.segment<3>(3 * i) = scene.robot_start[i];
@@ -99,6 +101,7 @@ TEST_P(NoAllocationTest, ControlAndPlantStepsDoNotAllocate) {
     for (int step = 0; step < 400; ++step) {
       context.object_position = object.position;
       AllocationCounter counter;
+      obstacles.QueryAll(team, &proximity);
       controller.Compute(phase, team, context, contact, scene.compensate_contact_forces, &out);
       physics.Step(scene.dt_s, out.wheel_torques, &team, &object, &contact);
       seen += counter.count();

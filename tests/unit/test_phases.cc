@@ -110,8 +110,10 @@ TEST(Phases, StacksCarryTheScenesParameters) {
   const Scene& scene = PaperScene();
   std::vector<PhaseStack> phases = BuildPhases(scene);
   const ObstacleField field(scene.obstacles, scene.obstacle_height_m);
+  ProximityTable proximity;
+  proximity.Resize(scene.robots(), field.size());
   TaskContext ctx;
-  ctx.obstacles = &field;
+  ctx.proximity = &proximity;
   ctx.object_position = scene.object_start;
   ctx.object_radius_m = scene.object.radius_m;
   const int n = scene.robots();

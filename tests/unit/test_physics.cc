@@ -57,7 +57,7 @@ const ObstacleField& NoObstacles() {
 
 TEST(Physics, FreeMotionConservesEnergyAndVelocity) {
   const RobotinoModel model{RobotParams{}};
-  PhysicsWorld world(model, NoObstacles(), Object(0.5, 2.0, 0.3), Contact(10), 3);
+  PhysicsWorld world(model, NoObstacles(), Object(0.5, 2.0, 0.3), Contact(10));
   TeamState team(3);
   team.q << 0, 0, 0.1, 10, 0, -1.0, 0, 10, 2.0;
   team.qdot << 0.3, -0.2, 0.0,  // translating
@@ -91,7 +91,7 @@ TEST(Physics, ConstantWheelTorquesGiveWorldAcceleration) {
   const double theta0 = 0.7, dt = 0.01;
   // tau_phi summing to zero exerts no body torque, so the heading stays fixed and the acceleration is constant.
   {
-    PhysicsWorld world(model, NoObstacles(), Object(0.5, 2.0, 0.3), Contact(10), 1);
+    PhysicsWorld world(model, NoObstacles(), Object(0.5, 2.0, 0.3), Contact(10));
     TeamState team(1);
     team.q << 1.0, 2.0, theta0;
     team.qdot << 0.2, -0.1, 0.0;
@@ -113,7 +113,7 @@ TEST(Physics, ConstantWheelTorquesGiveWorldAcceleration) {
   }
   // Any torques, one sub-step: qdot = qdot0 + dt R(theta0) E^T tau / Mbar, torque included.
   {
-    PhysicsWorld world(model, NoObstacles(), Object(0.5, 2.0, 0.3), Contact(1), 1);
+    PhysicsWorld world(model, NoObstacles(), Object(0.5, 2.0, 0.3), Contact(1));
     TeamState team(1);
     team.q << 0.0, 0.0, theta0;
     team.qdot << 0.0, 0.3, 0.5;
@@ -129,7 +129,7 @@ TEST(Physics, ConstantWheelTorquesGiveWorldAcceleration) {
   }
   // Torques beyond the limit are clipped per wheel (1.5 N m).
   {
-    PhysicsWorld world(model, NoObstacles(), Object(0.5, 2.0, 0.3), Contact(1), 1);
+    PhysicsWorld world(model, NoObstacles(), Object(0.5, 2.0, 0.3), Contact(1));
     TeamState team(1);
     team.q << 0.0, 0.0, theta0;
     ObjectState object;
@@ -144,7 +144,7 @@ TEST(Physics, ConstantWheelTorquesGiveWorldAcceleration) {
 TEST(Physics, ObjectWithFrictionComesToRestAndStays) {
   const RobotinoModel model{RobotParams{}};
   const double mu = 0.3;
-  PhysicsWorld world(model, NoObstacles(), Object(0.5, 2.0, mu), Contact(10), 1);
+  PhysicsWorld world(model, NoObstacles(), Object(0.5, 2.0, mu), Contact(10));
   TeamState team(1);
   team.q << -20.0, -20.0, 0.0;
   ObjectState object;
@@ -173,7 +173,7 @@ TEST(Physics, RobotPushesObjectWithConsistentMomentum) {
   const RobotParams params;
   const RobotinoModel model{params};
   const double mu = 0.3, mass = 2.0, R = 0.5, h = 1e-3;
-  PhysicsWorld world(model, NoObstacles(), Object(R, mass, mu), Contact(1), 1);
+  PhysicsWorld world(model, NoObstacles(), Object(R, mass, mu), Contact(1));
   TeamState team(1);
   team.q << -(R + params.body_radius_m) - 0.01, 0.0, 0.0;
   team.qdot << 0.3, 0.0, 0.0;
@@ -217,7 +217,7 @@ TEST(Physics, ContactForcesAreEqualAndOpposite) {
   // impulse, and the total momentum of robots and object is conserved.
   const RobotinoModel model{RobotParams{}};
   const double mass = 2.0, R = 0.5, dt = 0.01;
-  PhysicsWorld world(model, NoObstacles(), Object(R, mass, 0.0), Contact(10), 3);
+  PhysicsWorld world(model, NoObstacles(), Object(R, mass, 0.0), Contact(10));
   TeamState team(3);
   const double rho = R + 0.2 - 0.01;  // every robot slightly in contact with the object
   const double angles[3] = {0.0, 32 * M_PI / 180, 200 * M_PI / 180};  // robots 0 and 1 also touch each other
@@ -242,7 +242,7 @@ TEST(Physics, ContactForcesAreEqualAndOpposite) {
   }
   EXPECT_GT(largest, 10.0);  // the contacts were real
   // Two robots alone: their mean contact forces cancel.
-  PhysicsWorld pair(model, NoObstacles(), Object(R, mass, 0.0), Contact(10), 2);
+  PhysicsWorld pair(model, NoObstacles(), Object(R, mass, 0.0), Contact(10));
   TeamState two(2);
   two.q << 0.0, 0.0, 0.0, 0.39, 0.05, 0.0;
   two.qdot << 0.2, 0.0, 0.0, -0.2, 0.0, 0.0;
@@ -262,7 +262,7 @@ TEST(Physics, DiscDoesNotPassThroughCylinder) {
   cylinder.kind = ObstacleSpec::Kind::kCylinder;
   cylinder.cylinder = CylinderShape{Eigen::Vector2d(0.0, 0.0), 1.0};
   const ObstacleField field({cylinder}, 1.0);
-  PhysicsWorld world(model, field, Object(0.5, 2.0, 0.0), Contact(10), 1);
+  PhysicsWorld world(model, field, Object(0.5, 2.0, 0.0), Contact(10));
   TeamState team(1);
   // On the axis (so it cannot slide round the frictionless cylinder), starting 5 cm from contact, at rest.
   team.q << -1.25, 0.0, 0.0;
@@ -283,7 +283,7 @@ TEST(Physics, DiscDoesNotPassThroughCylinder) {
   EXPECT_LT(closest, params.body_radius_m);  // it was pressed against the surface
   EXPECT_LT(team.position(0).x(), 0.0);      // and is still on its own side
   // The object thrown at the cylinder bounces off.
-  PhysicsWorld world2(model, field, Object(0.5, 2.0, 0.0), Contact(10), 1);
+  PhysicsWorld world2(model, field, Object(0.5, 2.0, 0.0), Contact(10));
   TeamState away(1);
   away.q << 20.0, 20.0, 0.0;
   ObjectState thrown;

@@ -28,7 +28,27 @@ struct Rows {
   Eigen::VectorXi robot, partner;
 };
 
-Rows Evaluate(const Task& task, const TeamState& s, const TaskContext& ctx, double min_activation = 0.0) {
+// The obstacles a context's proximities come from: Evaluate queries them at the state it evaluates, as the
+// environment does for every state, so that finite differences see the proximities move with the robots.
+struct ObstacleContext {
+  const ObstacleField* field = nullptr;
+};
+thread_local ObstacleContext current_obstacles;
+
+class UseObstacles {
+ public:
+  explicit UseObstacles(const ObstacleField& field) { current_obstacles.field = &field; }
+  ~UseObstacles() { current_obstacles.field = nullptr; }
+};
+
+Rows Evaluate(const Task& task, const TeamState& s, const TaskContext& given, double min_activation = 0.0) {
+  TaskContext ctx = given;
+  ProximityTable table;
+  if (current_obstacles.field) {
+    table.Resize(s.robots(), current_obstacles.field->size());
+    current_obstacles.field->QueryAll(s, &table);
+    ctx.proximity = &table;
+  }
   TaskRows rows;
   rows.Reserve(task.MaxRows(s.robots(), ctx), 3 * s.robots());
   task.Evaluate(s, ctx, min_activation, &rows);
@@ -223,12 +243,16 @@ void CheckObstacleAvoidance(int n, const std::vector<ObstacleSpec>& specs, bool 
   const std::optional<InequalityParams> object =
       with_object ? std::optional<InequalityParams>(Ineq(0.1, 0.2, -15)) : std::nullopt;
   const ObstacleAvoidanceTask task(params, kGains, object);
+  const UseObstacles use(field);
   TaskContext ctx;
-  ctx.obstacles = &field;
   ctx.object_position = kObject;
   ctx.object_radius_m = kObjectRadius;
   const int per_robot = static_cast<int>(specs.size()) + (with_object ? 1 : 0);
-  EXPECT_EQ(task.MaxRows(n, ctx), n * per_robot);
+  ProximityTable sizes;
+  sizes.Resize(n, field.size());
+  TaskContext sized = ctx;
+  sized.proximity = &sizes;
+  EXPECT_EQ(task.MaxRows(n, sized), n * per_robot);
   for (int trial = 0; trial < 5; ++trial) {
     const TeamState s = RandomState(n, specs, &rng);
     ExpectDerivatives(task, s, ctx, label + " n=" + std::to_string(n));
@@ -398,8 +422,8 @@ TEST(Tasks, RowsBelowMinActivationAreLeftOut) {
 
   // Obstacle avoidance: robot 0 near the cylinder, robot 1 near the object, robot 2 far from both.
   const ObstacleField field({Cylinder({0.0, 5.0}, 1.0)}, 1.0);
+  const UseObstacles use(field);
   TaskContext octx;
-  octx.obstacles = &field;
   octx.object_position = Eigen::Vector2d(10.0, -5.0);
   octx.object_radius_m = 1.0;
   TeamState t(3);
