@@ -5,6 +5,9 @@ add_library(caging_core STATIC
   caging/controller.cc
   caging/hierarchy.cc
   caging/mission.cc
+  caging/mission_control.cc
+  caging/mission_recorder.cc
+  caging/mission_types.cc
   caging/obstacles.cc
   caging/phases.cc
   caging/physics.cc

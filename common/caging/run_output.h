@@ -8,7 +8,7 @@
 #include <cstdio>
 #include <string>
 
-#include "caging/mission.h"
+#include "caging/mission_types.h"
 
 namespace caging {
 

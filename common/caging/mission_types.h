@@ -1,0 +1,80 @@
+// What a mission produces, whoever runs it (one process, or the distributed system): the record of each control
+// period, the summary, and the numerical fault that stops a run.
+#pragma once
+
+#include <Eigen/Core>
+#include <array>
+#include <cstdint>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "caging/agents.h"
+#include "caging/phases.h"
+#include "caging/physics.h"
+
+namespace caging {
+
+// A NaN or infinity inside a run: which step and which quantity.
+class NumericalFault : public std::runtime_error {
+ public:
+  NumericalFault(long step, double time_s, const std::string& quantity);
+  long step() const { return step_; }
+  const std::string& quantity() const { return quantity_; }
+
+ private:
+  long step_;
+  std::string quantity_;
+};
+
+// The active phase's task errors as logged: per robot for the inequality tasks (its smallest d - d_M over
+// obstacles, over other robots, to the permissible boundary), the equality tasks' errors as they are.
+struct TaskErrorLog {
+  bool has_obstacle = false, has_collision = false, has_permissible = false;
+  bool has_circle = false, has_cooperative = false, has_regulation = false;
+  Eigen::VectorXd obstacle_margin, collision_margin, permissible_margin;  // n each
+  Eigen::VectorXd circle;        // n
+  Eigen::Vector2d cooperative = Eigen::Vector2d::Zero();
+  Eigen::VectorXd regulation;    // 3n
+};
+
+struct StepRecord {
+  long step = 0;
+  double time_s = 0;                 // at the start of the period
+  PhaseId phase = PhaseId::kFormation;
+  double alpha = 0;
+  double phase_error_norm = 0;
+  Eigen::VectorXd pose;              // 3n at the start of the period
+  Eigen::VectorXd body_twist;        // 3n, eta_B
+  Eigen::VectorXd wrench_requested;  // 3n, tau_B from the cascade
+  Eigen::VectorXd wheel_torques;     // 3n, as applied (after scaling and clipping)
+  ObjectState object;
+  TaskErrorLog errors;
+};
+
+struct MissionSummary {
+  std::string scene;
+  bool success = false;
+  std::vector<std::string> failures;
+  AgentKind agent = AgentKind::kDtmc;
+  std::uint64_t seed = 0;
+  int robots = 0;
+  double sim_time_s = 0;
+  long steps = 0;
+  double wall_time_s = 0;
+  std::array<std::optional<double>, kPhaseCount + 1> phase_entry_times_s;  // formation .. waiting, then done
+  double final_object_error_m = 0;
+  double final_parking_error_m = 0;
+  double min_robot_obstacle_clearance_m = 0;
+  double min_robot_robot_clearance_m = 0;
+  double min_robot_object_clearance_m = 0;
+  double min_obstacle_margin_m = 0;  // clearance less the active phase's d_M - r: >= -tolerance when safe
+  double caged_fraction_in_manipulation = 0;
+  long manipulation_steps = 0;
+};
+
+// Throws NumericalFault naming the first non-finite quantity of the record.
+void CheckRecordFinite(const StepRecord& record);
+
+}  // namespace caging
