@@ -12,10 +12,15 @@ add_compile_options(-Wall -Wextra -Wpedantic)
 
 option(CAGING_BUILD_TESTS "Build the tests" ON)
 option(CAGING_BUILD_BENCHMARKS "Build the benchmarks" ON)
+option(CAGING_BUILD_DDS "Build the distributed system over Fast DDS" ON)
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(fcl 0.7 REQUIRED)
 find_package(Protobuf 3.21 REQUIRED)
+if(CAGING_BUILD_DDS)
+  find_package(fastcdr REQUIRED)
+  find_package(fastrtps 2.9 REQUIRED)
+endif()
 
 add_subdirectory(idl)
 add_subdirectory(common)

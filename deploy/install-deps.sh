@@ -7,7 +7,8 @@ packages=(
   libeigen3-dev libfcl-dev libccd-dev
   libprotobuf-dev protobuf-compiler
   libgtest-dev libgmock-dev libbenchmark-dev
-  python3
+  python3 default-jre-headless
+  libfastrtps-dev libfastcdr-dev fastddsgen fastdds-tools
 )
 
 missing=()

@@ -1,2 +1,13 @@
 add_executable(caging-sim sim/main.cc)
 target_link_libraries(caging-sim PRIVATE caging_io)
+
+if(CAGING_BUILD_DDS)
+  # The DDS layer: a thin RAII wrapper, the wire conversions, and the processes.
+  add_library(caging_dds STATIC dds/bus.cc dds/wire.cc)
+  target_include_directories(caging_dds PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/dds)
+  target_link_libraries(caging_dds PUBLIC caging_msgs caging_io)
+  foreach(service robot environment coordinator launch)
+    add_executable(caging-${service} ${service}/main.cc)
+    target_link_libraries(caging-${service} PRIVATE caging_dds)
+  endforeach()
+endif()

@@ -1,7 +1,9 @@
 #include "caging/config.h"
 
 #include <google/protobuf/descriptor.h>
+#include <google/protobuf/io/coded_stream.h>
 #include <google/protobuf/io/tokenizer.h>
+#include <google/protobuf/io/zero_copy_stream_impl_lite.h>
 #include <google/protobuf/text_format.h>
 
 #include <cmath>
@@ -355,7 +357,17 @@ Scene ParseScene(const std::string& text, const std::string& file) {
   if (!parser.ParseFromString(text, &message)) {
     throw ConfigError(errors.first().empty() ? file + ": could not be parsed" : errors.first());
   }
-  return Convert(message, Where(&file, &message, &tree));
+  Scene scene = Convert(message, Where(&file, &message, &tree));
+  std::string canonical;
+  google::protobuf::io::StringOutputStream stream(&canonical);
+  google::protobuf::io::CodedOutputStream coded(&stream);
+  coded.SetSerializationDeterministic(true);
+  message.SerializeToCodedStream(&coded);
+  coded.Trim();
+  std::uint64_t hash = 0xcbf29ce484222325ULL;
+  for (unsigned char c : canonical) hash = (hash ^ c) * 0x100000001b3ULL;
+  scene.digest = hash;
+  return scene;
 }
 
 Scene LoadScene(const std::string& path) {

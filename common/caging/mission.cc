@@ -45,7 +45,7 @@ const StepRecord& Mission::Step() {
 }
 
 MissionSummary Mission::Summarize(double wall_time_s) const {
-  return recorder_.Summarize(control_, team_, object_, wall_time_s);
+  return recorder_.Summarize(control_.Outcome(), team_, object_, wall_time_s);
 }
 
 }  // namespace caging

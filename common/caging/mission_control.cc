@@ -57,6 +57,10 @@ MissionControl::MissionControl(const Scene& scene, AgentKind agent, std::uint64_
   entry_times_[0] = 0.0;
 }
 
+MissionOutcome MissionControl::Outcome() const {
+  return MissionOutcome{agent_kind_, seed_, steps_, time_s(), phase_, entry_times_, parking_slot_};
+}
+
 bool MissionControl::finished() const {
   return phase_ == PhaseId::kDone || time_s() >= scene_.max_sim_time_s - 0.5 * scene_.dt_s;
 }

@@ -42,6 +42,7 @@ class MissionControl {
   const std::array<std::optional<double>, kPhaseCount + 1>& entry_times() const { return entry_times_; }
   // Parking slot of each robot (identity until the waiting phase is entered).
   const std::vector<int>& parking_slots() const { return parking_slot_; }
+  MissionOutcome Outcome() const;
 
   // The period's control from the state at its start. Fills the record's control part (step, time, phase, alpha,
   // phase error, requested wrench, commanded wheel torques, task errors) and draws the agent's decision.

@@ -67,21 +67,21 @@ void MissionRecorder::ObservePeriod(const TeamState& team, const ObjectState& ob
   if (oracle_.Check(object.position, team).caged) ++caged_steps_;
 }
 
-MissionSummary MissionRecorder::Summarize(const MissionControl& control, const TeamState& team,
+MissionSummary MissionRecorder::Summarize(const MissionOutcome& outcome, const TeamState& team,
                                           const ObjectState& object, double wall_time_s) const {
   MissionSummary s;
   s.scene = scene_.name;
-  s.agent = control.agent();
-  s.seed = control.seed();
+  s.agent = outcome.agent;
+  s.seed = outcome.seed;
   s.robots = team.robots();
-  s.sim_time_s = control.time_s();
-  s.steps = control.steps();
+  s.sim_time_s = outcome.time_s;
+  s.steps = outcome.steps;
   s.wall_time_s = wall_time_s;
-  s.phase_entry_times_s = control.entry_times();
+  s.phase_entry_times_s = outcome.entry_times_s;
   s.final_object_error_m = (object.position - scene_.object_goal).norm();
   double parking_error = 0;
   for (int i = 0; i < team.robots(); ++i) {
-    const Eigen::Vector2d slot = scene_.parking[control.parking_slots()[i]].head<2>();
+    const Eigen::Vector2d slot = scene_.parking[outcome.parking_slots[i]].head<2>();
     parking_error = std::max(parking_error, (team.position(i) - slot).norm());
   }
   s.final_parking_error_m = parking_error;
@@ -93,12 +93,12 @@ MissionSummary MissionRecorder::Summarize(const MissionControl& control, const T
   s.caged_fraction_in_manipulation =
       manipulation_steps_ > 0 ? static_cast<double>(caged_steps_) / manipulation_steps_ : 0.0;
 
-  if (control.phase() != PhaseId::kDone) {
+  if (outcome.phase != PhaseId::kDone) {
     std::ostringstream what;
-    what << "mission not finished (in phase " << PhaseName(control.phase()) << ") at t=" << control.time_s() << " s";
+    what << "mission not finished (in phase " << PhaseName(outcome.phase) << ") at t=" << outcome.time_s << " s";
     s.failures.push_back(what.str());
   }
-  const auto& entries = control.entry_times();
+  const auto& entries = outcome.entry_times_s;
   for (int p = 1; p <= kPhaseCount; ++p) {
     if (entries[p] && entries[p - 1] && *entries[p] < *entries[p - 1]) s.failures.push_back("phases entered out of order");
   }

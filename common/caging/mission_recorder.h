@@ -7,7 +7,6 @@
 #include <Eigen/Core>
 
 #include "caging/caging.h"
-#include "caging/mission_control.h"
 #include "caging/mission_types.h"
 #include "caging/obstacles.h"
 #include "caging/scene.h"
@@ -28,7 +27,7 @@ class MissionRecorder {
   void ObservePeriod(const TeamState& team, const ObjectState& object, PhaseId phase);
 
   // The verdict after the last period, with the final state.
-  MissionSummary Summarize(const MissionControl& control, const TeamState& team, const ObjectState& object,
+  MissionSummary Summarize(const MissionOutcome& outcome, const TeamState& team, const ObjectState& object,
                            double wall_time_s) const;
 
  private:

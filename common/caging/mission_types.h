@@ -74,6 +74,17 @@ struct MissionSummary {
   long manipulation_steps = 0;
 };
 
+// How the deciding part left the mission: what the verdict needs besides the states.
+struct MissionOutcome {
+  AgentKind agent = AgentKind::kDtmc;
+  std::uint64_t seed = 0;
+  long steps = 0;
+  double time_s = 0;
+  PhaseId phase = PhaseId::kFormation;
+  std::array<std::optional<double>, kPhaseCount + 1> entry_times_s;
+  std::vector<int> parking_slots;
+};
+
 // Throws NumericalFault naming the first non-finite quantity of the record.
 void CheckRecordFinite(const StepRecord& record);
 

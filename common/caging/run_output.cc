@@ -48,6 +48,13 @@ void WriteAtomically(const std::filesystem::path& path, const std::string& conte
 
 }  // namespace
 
+std::string ProgressLine(const StepRecord& record, const Eigen::Vector2d& goal) {
+  char line[160];
+  std::snprintf(line, sizeof line, "t=%7.2f s  phase=%-12s  alpha=%.6f  object->goal=%7.3f m\n", record.time_s,
+                PhaseName(record.phase), record.alpha, (record.object.position - goal).norm());
+  return line;
+}
+
 std::string SummaryJson(const MissionSummary& s, bool include_wall_time) {
   std::string j = "{\n";
   auto field = [&j](const std::string& key, const std::string& value) {

@@ -12,6 +12,9 @@
 
 namespace caging {
 
+// The progress line both runners print: simulated time, phase, alpha, the object's distance to its goal.
+std::string ProgressLine(const StepRecord& record, const Eigen::Vector2d& goal);
+
 std::string SummaryJson(const MissionSummary& summary, bool include_wall_time = true);
 // Writes DIR/summary.json atomically.
 void WriteSummary(const std::string& directory, const MissionSummary& summary);

@@ -62,6 +62,8 @@ struct AgentParams {
 
 struct Scene {
   std::string name;
+  // FNV-1a of the parsed config, serialized deterministically: equal for two files that say the same thing.
+  std::uint64_t digest = 0;
   double dt_s = 0.01;
   double max_sim_time_s = 120;
   double formation_radius_m = 2.5;

@@ -20,11 +20,6 @@ namespace {
 constexpr const char* kUsage =
     "usage: caging-sim --config FILE --out DIR [--agent dtmc|fsm] [--seed N] [--quiet]\n";
 
-void ShowProgress(const caging::Mission& mission, const caging::StepRecord& record) {
-  std::fprintf(stderr, "t=%7.2f s  phase=%-12s  alpha=%.6f  object->goal=%7.3f m\n", record.time_s,
-               caging::PhaseName(record.phase), record.alpha,
-               (record.object.position - mission.scene().object_goal).norm());
-}
 
 }  // namespace
 
@@ -70,7 +65,9 @@ int main(int argc, char** argv) {
       while (!mission.finished()) {
         const caging::StepRecord& record = mission.Step();
         log.Append(record);
-        if (!quiet && record.step % progress_every == 0) ShowProgress(mission, record);
+        if (!quiet && record.step % progress_every == 0) {
+          std::fputs(caging::ProgressLine(record, scene.object_goal).c_str(), stderr);
+        }
       }
     } catch (const caging::NumericalFault& e) {
       fault = e.what();

@@ -1,0 +1,156 @@
+// caging-coordinator: the decision agent and the task hierarchy (MissionControl). From the robots' states and the
+// environment's measurements it computes every robot's wheel torques, broadcasts them, and publishes the phase and
+// what the controller computed for each period.
+//
+//   caging-coordinator --config FILE [--agent dtmc|fsm] [--seed N] [--id ID] [--domain D] [--transport shm|udp]
+//                      [--discovery-server IP:PORT] [--profiles FILE] [--stats FILE]
+//
+// Lockstep: period `tick` runs when every robot's state, every robot's measurement and the object for `tick` are in.
+// The mission's end is published as a StepStatus with `finished` set. Exit code: 0 when the mission ended (done or
+// out of time), 2 bad input, 3 a runtime error or a numerical fault.
+#include <csignal>
+#include <iostream>
+
+#include "caging/mission_control.h"
+#include "wire.h"
+
+namespace {
+
+volatile std::sig_atomic_t stop_requested = 0;
+void OnSignal(int) { stop_requested = 1; }
+
+constexpr auto kStartTimeout = std::chrono::seconds(30);
+constexpr auto kStepTimeout = std::chrono::seconds(10);
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  using namespace caging;
+  std::signal(SIGINT, OnSignal);
+  std::signal(SIGTERM, OnSignal);
+  wire::ServiceOptions options;
+  Scene scene;
+  AgentKind agent = AgentKind::kDtmc;
+  std::uint64_t seed = 0;
+  std::uint32_t coordinator_id = 1;
+  try {
+    std::vector<std::string> value_flags = wire::ServiceValueFlags();
+    for (const char* f : {"--agent", "--seed", "--id"}) value_flags.push_back(f);
+    const CommandLine flags(argc, argv, value_flags, {});
+    options = wire::ReadServiceOptions(flags);
+    scene = wire::LoadServiceScene(options.config);
+    const std::string agent_name = flags.Get("--agent", "dtmc");
+    if (agent_name != "dtmc" && agent_name != "fsm") {
+      throw UsageError("--agent must be 'dtmc' or 'fsm', got '" + agent_name + "'");
+    }
+    agent = agent_name == "dtmc" ? AgentKind::kDtmc : AgentKind::kFsm;
+    seed = flags.GetUint("--seed", scene.agent.default_seed);
+    coordinator_id = static_cast<std::uint32_t>(flags.GetUint("--id", 1));
+  } catch (const std::exception& e) {
+    std::cerr << "caging-coordinator: " << e.what() << "\n";
+    return 2;
+  }
+  try {
+    const int n = scene.robots();
+    MissionControl control(scene, agent, seed);
+    caging::dds::Bus bus("coordinator", options.bus);
+    caging::dds::Writer<msg::AnnouncePubSubType> announce(bus, wire::kAnnounceTopic, "announce");
+    caging::dds::Writer<msg::RobotCommandPubSubType> command_out(bus, wire::kCommandTopic, "control");
+    caging::dds::Writer<msg::StepStatusPubSubType> status_out(bus, wire::kStatusTopic, "control");
+    caging::dds::Reader<msg::RobotStatePubSubType> states(bus, wire::kRobotStateTopic, "control");
+    caging::dds::Reader<msg::RobotEnvironmentPubSubType> environment(bus, wire::kEnvironmentTopic, "control");
+    caging::dds::Reader<msg::ObjectStatePubSubType> objects(bus, wire::kObjectTopic, "control");
+    wire::Announce(announce, "coordinator", "coordinator", -1, scene.digest);
+
+    const auto wait_start = std::chrono::steady_clock::now();
+    while (command_out.matched() < n || status_out.matched() < n + 2) {
+      if (stop_requested || std::chrono::steady_clock::now() - wait_start > kStartTimeout) {
+        std::cerr << "coordinator: the robots, environment and recorder did not appear\n";
+        return 3;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
+
+    TeamState team(n);
+    ObjectState object;
+    ProximityTable proximity;
+    proximity.Resize(n, static_cast<int>(scene.obstacles.size()));
+    Eigen::VectorXd contact = Eigen::VectorXd::Zero(3 * n);
+    std::vector<bool> have_state(n), have_environment(n);
+    StepRecord record;
+    long received = 0, sent = 0;
+    std::uint64_t tick = 0;
+    for (;;) {
+      std::fill(have_state.begin(), have_state.end(), false);
+      std::fill(have_environment.begin(), have_environment.end(), false);
+      int missing = 2 * n + 1;
+      const bool ready = bus.WaitUntil(
+          [&] {
+            for (auto& q = states.queue(); !q.empty(); q.pop_front()) {
+              const msg::RobotState& s = q.front();
+              ++received;
+              const int i = static_cast<int>(s.robot_id());
+              if (i < 0 || i >= n || s.tick() != tick || have_state[i] || !wire::IsFinite(s)) continue;
+              wire::FromMessage(s, &team);
+              have_state[i] = true;
+              --missing;
+            }
+            for (auto& q = environment.queue(); !q.empty(); q.pop_front()) {
+              const msg::RobotEnvironment& e = q.front();
+              ++received;
+              const int i = static_cast<int>(e.robot_id());
+              if (i < 0 || i >= n || e.tick() != tick || have_environment[i]) continue;
+              wire::FromMessage(e, &proximity, &contact);
+              have_environment[i] = true;
+              --missing;
+            }
+            for (auto& q = objects.queue(); !q.empty(); q.pop_front()) {
+              ++received;
+              if (q.front().tick() != tick) continue;
+              object = wire::FromMessage(q.front());
+              --missing;
+            }
+            return missing == 0 || stop_requested;
+          },
+          kStepTimeout);
+      if (stop_requested) return 3;
+      if (!ready) {
+        std::cerr << "coordinator: inputs for tick " << tick << " missing after 10 s\n";
+        return 3;
+      }
+      if (tick > 0) control.Conclude(team, object);  // the state the last period reached
+      if (control.finished()) break;
+      const ControlOutput& out = control.Control(team, object, proximity, contact, &record);
+      if (!out.wheel_torques.allFinite() || !out.wrench_body.allFinite() || !std::isfinite(out.alpha)) {
+        std::cerr << "coordinator: " << NumericalFault(record.step, record.time_s, "controller output").what() << "\n";
+        return 3;
+      }
+      for (int i = 0; i < n; ++i) {
+        msg::RobotCommand c;
+        c.robot_id(static_cast<uint32_t>(i));
+        c.tick(tick);
+        c.coordinator_id(coordinator_id);
+        c.wheel_torques({out.wheel_torques(3 * i), out.wheel_torques(3 * i + 1), out.wheel_torques(3 * i + 2)});
+        c.stamp_ns(caging::dds::NowNs());
+        command_out.Write(c);
+      }
+      msg::StepStatus s = wire::ToStatus(tick, coordinator_id, record, control.phase(), control.Outcome());
+      status_out.Write(s);
+      sent += n + 1;
+      ++tick;
+    }
+    msg::StepStatus end = wire::ToStatus(tick, coordinator_id, record, control.phase(), control.Outcome());
+    end.finished(true);
+    end.phase(static_cast<uint8_t>(control.phase()));
+    status_out.Write(end);
+    // Let the reliable end-of-mission sample reach every reader before the participant goes.
+    status_out.raw()->wait_for_acknowledgments(eprosima::fastrtps::Duration_t(2, 0));
+    wire::WriteFigures(options.stats_file, {{"ticks", static_cast<double>(tick)},
+                                            {"samples_sent", static_cast<double>(sent + 1)},
+                                            {"samples_received", static_cast<double>(received)}});
+    return 0;
+  } catch (const std::exception& e) {
+    std::cerr << "coordinator: " << e.what() << "\n";
+    return 3;
+  }
+}

@@ -1,0 +1,99 @@
+#include "bus.h"
+
+#include <fastdds/dds/domain/DomainParticipantFactory.hpp>
+#include <fastdds/dds/domain/qos/DomainParticipantQos.hpp>
+#include <fastrtps/utils/IPLocator.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <unistd.h>
+
+namespace caging::dds {
+
+namespace fdds = eprosima::fastdds::dds;
+
+std::uint64_t NowNs() {
+  return static_cast<std::uint64_t>(
+      std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch()).count());
+}
+
+std::string DefaultProfilesFile() {
+  std::error_code error;
+  const std::filesystem::path exe = std::filesystem::read_symlink("/proc/self/exe", error);
+  if (!error) {
+    for (const auto& candidate : {exe.parent_path() / "../../deploy/qos/caging_profiles.xml",
+                                  exe.parent_path() / "../share/caging/caging_profiles.xml"}) {
+      if (std::filesystem::exists(candidate)) return std::filesystem::weakly_canonical(candidate).string();
+    }
+  }
+  return "deploy/qos/caging_profiles.xml";
+}
+
+Bus::Bus(const std::string& name, const BusOptions& options) {
+  if (options.transport != "shm" && options.transport != "udp") {
+    throw DdsError("transport must be 'shm' or 'udp', got '" + options.transport + "'");
+  }
+  if (options.domain < 0 || options.domain > 232) {
+    throw DdsError("domain id must lie in [0, 232], got " + std::to_string(options.domain));
+  }
+  // Only our profile file: a stray DEFAULT_FASTRTPS_PROFILES.xml in the working directory must not change the QoS.
+  setenv("SKIP_DEFAULT_XML_FILE", "1", 1);
+  auto* factory = fdds::DomainParticipantFactory::get_instance();
+  if (factory->load_XML_profiles_file(options.profiles_file) != ReturnCode_t::RETCODE_OK) {
+    throw DdsError(options.profiles_file + ": cannot load the QoS profiles");
+  }
+  fdds::DomainParticipantQos qos;
+  if (factory->get_participant_qos_from_profile("caging_" + options.transport, qos) != ReturnCode_t::RETCODE_OK) {
+    throw DdsError(options.profiles_file + ": no participant profile 'caging_" + options.transport + "'");
+  }
+  qos.name(name);
+  if (!options.discovery_server.empty()) {
+    const size_t colon = options.discovery_server.rfind(':');
+    if (colon == std::string::npos) throw DdsError("discovery server must be ip:port, got '" + options.discovery_server + "'");
+    eprosima::fastrtps::rtps::RemoteServerAttributes server;
+    server.ReadguidPrefix("44.53.00.5f.45.50.52.4f.53.49.4d.41");  // the default server id 0
+    eprosima::fastrtps::rtps::Locator_t locator;
+    eprosima::fastrtps::rtps::IPLocator::setIPv4(locator, options.discovery_server.substr(0, colon));
+    locator.port = static_cast<uint32_t>(std::stoul(options.discovery_server.substr(colon + 1)));
+    server.metatrafficUnicastLocatorList.push_back(locator);
+    qos.wire_protocol().builtin.discovery_config.discoveryProtocol = eprosima::fastrtps::rtps::DiscoveryProtocol_t::CLIENT;
+    qos.wire_protocol().builtin.discovery_config.m_DiscoveryServers.push_back(server);
+  }
+  participant_ = factory->create_participant(static_cast<fdds::DomainId_t>(options.domain), qos);
+  if (!participant_) throw DdsError("cannot create the DDS participant '" + name + "' on domain " + std::to_string(options.domain));
+  publisher_ = participant_->create_publisher(fdds::PUBLISHER_QOS_DEFAULT);
+  subscriber_ = participant_->create_subscriber(fdds::SUBSCRIBER_QOS_DEFAULT);
+  if (!publisher_ || !subscriber_) throw DdsError("cannot create the publisher and subscriber of '" + name + "'");
+}
+
+Bus::~Bus() {
+  // Endpoints are deleted by their owners (Writer, Reader) first; then what is left, in reverse order.
+  participant_->delete_publisher(publisher_);
+  participant_->delete_subscriber(subscriber_);
+  for (auto& [name, topic] : topics_) participant_->delete_topic(topic);
+  fdds::DomainParticipantFactory::get_instance()->delete_participant(participant_);
+}
+
+fdds::Topic* Bus::TopicFor(const std::string& name, fdds::TopicDataType* type) {
+  fdds::TypeSupport support(type);  // owns the type
+  const std::string type_name = support.get_type_name();
+  if (!types_.count(type_name)) {
+    if (support.register_type(participant_) != ReturnCode_t::RETCODE_OK) throw DdsError("cannot register type " + type_name);
+    types_.emplace(type_name, support);
+  }
+  auto it = topics_.find(name);
+  if (it != topics_.end()) return it->second;
+  fdds::Topic* topic = participant_->create_topic(name, type_name, fdds::TOPIC_QOS_DEFAULT);
+  if (!topic) throw DdsError("cannot create topic '" + name + "'");
+  topics_.emplace(name, topic);
+  return topic;
+}
+
+void Bus::Notify() { arrived_.notify_all(); }
+
+bool Bus::WaitUntil(const std::function<bool()>& pred, std::chrono::steady_clock::duration timeout) {
+  std::unique_lock<std::mutex> lock(mutex_);
+  return arrived_.wait_for(lock, timeout, pred);
+}
+
+}  // namespace caging::dds

@@ -1,0 +1,144 @@
+// A thin RAII layer over Fast DDS 2.9 for the services: one participant per process (a Bus), typed writers, and
+// typed readers whose listeners only copy samples into a mailbox that the process's own loop drains.
+//
+// QoS comes from one profile file (deploy/qos/caging_profiles.xml), never from code: a participant profile per
+// transport ("caging_shm", "caging_udp") and the endpoint profiles "control" and "announce".
+#pragma once
+
+#include <fastdds/dds/core/status/StatusMask.hpp>
+#include <fastdds/dds/domain/DomainParticipant.hpp>
+#include <fastdds/dds/publisher/DataWriter.hpp>
+#include <fastdds/dds/publisher/Publisher.hpp>
+#include <fastdds/dds/subscriber/DataReader.hpp>
+#include <fastdds/dds/subscriber/DataReaderListener.hpp>
+#include <fastdds/dds/subscriber/SampleInfo.hpp>
+#include <fastdds/dds/subscriber/Subscriber.hpp>
+#include <fastdds/dds/topic/Topic.hpp>
+#include <fastdds/dds/topic/TypeSupport.hpp>
+
+#include <chrono>
+#include <condition_variable>
+#include <cstdint>
+#include <deque>
+#include <functional>
+#include <map>
+#include <mutex>
+#include <stdexcept>
+#include <string>
+
+namespace caging::dds {
+
+class DdsError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+struct BusOptions {
+  int domain = 0;
+  std::string profiles_file;         // deploy/qos/caging_profiles.xml
+  std::string transport = "shm";     // "shm" or "udp": the participant profile caging_<transport>
+  std::string discovery_server;      // "ip:port", empty: simple discovery
+};
+
+// Where the profile file is when none is given: next to the executables' tree (build/bin/../../deploy/qos) or
+// installed beside them.
+std::string DefaultProfilesFile();
+
+// The steady clock in nanoseconds, for latency stamps.
+std::uint64_t NowNs();
+
+// One DomainParticipant with a publisher and a subscriber.
+class Bus {
+ public:
+  Bus(const std::string& name, const BusOptions& options);
+  ~Bus();
+  Bus(const Bus&) = delete;
+  Bus& operator=(const Bus&) = delete;
+
+  eprosima::fastdds::dds::DomainParticipant* participant() const { return participant_; }
+  eprosima::fastdds::dds::Publisher* publisher() const { return publisher_; }
+  eprosima::fastdds::dds::Subscriber* subscriber() const { return subscriber_; }
+  // The topic of that name, created (and its type registered) on first use.
+  eprosima::fastdds::dds::Topic* TopicFor(const std::string& name, eprosima::fastdds::dds::TopicDataType* type);
+
+  // Wakes the process's loop: readers call it when samples arrive.
+  void Notify();
+  // Waits until pred() holds (checked under the bus's lock after every arrival) or the timeout passes.
+  bool WaitUntil(const std::function<bool()>& pred, std::chrono::steady_clock::duration timeout);
+  std::mutex& mutex() { return mutex_; }
+
+ private:
+  eprosima::fastdds::dds::DomainParticipant* participant_ = nullptr;
+  eprosima::fastdds::dds::Publisher* publisher_ = nullptr;
+  eprosima::fastdds::dds::Subscriber* subscriber_ = nullptr;
+  std::map<std::string, eprosima::fastdds::dds::Topic*> topics_;
+  std::map<std::string, eprosima::fastdds::dds::TypeSupport> types_;
+  std::mutex mutex_;
+  std::condition_variable arrived_;
+};
+
+template <class PubSubType>
+class Writer {
+ public:
+  using Sample = typename PubSubType::type;
+  Writer(Bus& bus, const std::string& topic, const std::string& profile) : bus_(bus) {
+    writer_ = bus.publisher()->create_datawriter_with_profile(bus.TopicFor(topic, new PubSubType()), profile);
+    if (!writer_) throw DdsError("cannot create a writer on '" + topic + "' with profile '" + profile + "'");
+  }
+  ~Writer() { bus_.publisher()->delete_datawriter(writer_); }
+  Writer(const Writer&) = delete;
+  Writer& operator=(const Writer&) = delete;
+
+  bool Write(Sample& sample) { return writer_->write(&sample); }
+  int matched() const {
+    eprosima::fastdds::dds::PublicationMatchedStatus status;
+    writer_->get_publication_matched_status(status);
+    return status.current_count;
+  }
+  eprosima::fastdds::dds::DataWriter* raw() const { return writer_; }
+
+ private:
+  Bus& bus_;
+  eprosima::fastdds::dds::DataWriter* writer_ = nullptr;
+};
+
+// Keeps every sample that arrives, in order, until the loop takes it (guarded by the bus's mutex).
+template <class PubSubType>
+class Reader : public eprosima::fastdds::dds::DataReaderListener {
+ public:
+  using Sample = typename PubSubType::type;
+  Reader(Bus& bus, const std::string& topic, const std::string& profile) : bus_(bus) {
+    reader_ = bus.subscriber()->create_datareader_with_profile(bus.TopicFor(topic, new PubSubType()), profile, this,
+                                                               eprosima::fastdds::dds::StatusMask::data_available());
+    if (!reader_) throw DdsError("cannot create a reader on '" + topic + "' with profile '" + profile + "'");
+  }
+  ~Reader() override {
+    reader_->set_listener(nullptr);
+    bus_.subscriber()->delete_datareader(reader_);
+  }
+  Reader(const Reader&) = delete;
+  Reader& operator=(const Reader&) = delete;
+
+  // Listener thread: copy, queue, wake the loop. Nothing else happens here.
+  void on_data_available(eprosima::fastdds::dds::DataReader* reader) override {
+    Sample sample;
+    eprosima::fastdds::dds::SampleInfo info;
+    while (reader->take_next_sample(&sample, &info) == ReturnCode_t::RETCODE_OK) {
+      if (!info.valid_data) continue;
+      std::lock_guard<std::mutex> lock(bus_.mutex());
+      queue_.push_back(sample);
+    }
+    bus_.Notify();
+  }
+
+  // Under the bus's lock (inside WaitUntil's predicate, or with the lock held).
+  std::deque<Sample>& queue() { return queue_; }
+  eprosima::fastdds::dds::DataReader* raw() const { return reader_; }
+
+ private:
+  Bus& bus_;
+  eprosima::fastdds::dds::DataReader* reader_ = nullptr;
+  std::deque<Sample> queue_;
+};
+
+}  // namespace caging::dds

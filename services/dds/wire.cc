@@ -1,0 +1,227 @@
+#include "wire.h"
+
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+
+#include "caging/config.h"
+
+namespace caging::wire {
+
+namespace {
+
+std::vector<double> ToVector(const Eigen::VectorXd& v) { return std::vector<double>(v.data(), v.data() + v.size()); }
+
+Eigen::VectorXd FromVector(const std::vector<double>& v) {
+  return Eigen::Map<const Eigen::VectorXd>(v.data(), static_cast<Eigen::Index>(v.size()));
+}
+
+template <size_t N>
+bool AllFinite(const std::array<double, N>& a) {
+  for (double x : a) {
+    if (!std::isfinite(x)) return false;
+  }
+  return true;
+}
+
+}  // namespace
+
+std::vector<std::string> ServiceValueFlags() {
+  return {"--config", "--domain", "--transport", "--discovery-server", "--profiles", "--stats"};
+}
+
+ServiceOptions ReadServiceOptions(const CommandLine& flags) {
+  ServiceOptions options;
+  options.config = flags.Required("--config");
+  const std::uint64_t domain = flags.GetUint("--domain", 0);
+  if (domain > 232) throw UsageError("--domain must lie in [0, 232], got " + std::to_string(domain));
+  options.bus.domain = static_cast<int>(domain);
+  options.bus.transport = flags.Get("--transport", "shm");
+  if (options.bus.transport != "shm" && options.bus.transport != "udp") {
+    throw UsageError("--transport must be 'shm' or 'udp', got '" + options.bus.transport + "'");
+  }
+  options.bus.discovery_server = flags.Get("--discovery-server", "");
+  options.bus.profiles_file = flags.Get("--profiles", dds::DefaultProfilesFile());
+  options.stats_file = flags.Get("--stats", "");
+  return options;
+}
+
+Scene LoadServiceScene(const std::string& path) {
+  Scene scene = LoadScene(path);
+  if (scene.robots() > kMaxRobots) {
+    throw ConfigError(path + ": the distributed system carries at most " + std::to_string(kMaxRobots) + " robots");
+  }
+  if (static_cast<int>(scene.obstacles.size()) > kMaxObstacles) {
+    throw ConfigError(path + ": the distributed system carries at most " + std::to_string(kMaxObstacles) +
+                      " obstacles");
+  }
+  return scene;
+}
+
+void Announce(dds::Writer<msg::AnnouncePubSubType>& writer, const std::string& participant, const std::string& role,
+              int robot_id, std::uint64_t digest) {
+  msg::Announce a;
+  a.participant(participant);
+  a.role(role);
+  a.robot_id(robot_id);
+  a.config_digest(digest);
+  a.pid(static_cast<int32_t>(getpid()));
+  writer.Write(a);
+}
+
+msg::RobotState ToMessage(int robot, std::uint64_t tick, const TeamState& team, const Eigen::Vector3d& applied) {
+  msg::RobotState m;
+  m.robot_id(static_cast<uint32_t>(robot));
+  m.tick(tick);
+  for (int k = 0; k < 3; ++k) {
+    m.q()[k] = team.q(3 * robot + k);
+    m.qdot()[k] = team.qdot(3 * robot + k);
+    m.applied_wheel_torques()[k] = applied(k);
+  }
+  m.stamp_ns(dds::NowNs());
+  return m;
+}
+
+void FromMessage(const msg::RobotState& m, TeamState* team) {
+  const int i = static_cast<int>(m.robot_id());
+  for (int k = 0; k < 3; ++k) {
+    team->q(3 * i + k) = m.q()[k];
+    team->qdot(3 * i + k) = m.qdot()[k];
+  }
+}
+
+msg::RobotEnvironment ToMessage(int robot, std::uint64_t tick, const ProximityTable& table,
+                                const Eigen::VectorXd& contact_force) {
+  msg::RobotEnvironment m;
+  m.robot_id(static_cast<uint32_t>(robot));
+  m.tick(tick);
+  for (int k = 0; k < table.obstacles(); ++k) {
+    const Proximity& p = table.at(robot, k);
+    msg::Proximity w;
+    w.distance_m(p.distance_m);
+    w.nearest_point({p.nearest_point.x(), p.nearest_point.y()});
+    w.normal({p.normal.x(), p.normal.y()});
+    w.radius_of_curvature_m(std::isinf(p.radius_of_curvature_m) ? -1.0 : p.radius_of_curvature_m);
+    m.obstacles().push_back(w);
+  }
+  m.contact_force({contact_force(3 * robot), contact_force(3 * robot + 1)});
+  m.stamp_ns(dds::NowNs());
+  return m;
+}
+
+void FromMessage(const msg::RobotEnvironment& m, ProximityTable* table, Eigen::VectorXd* contact_force) {
+  const int i = static_cast<int>(m.robot_id());
+  for (int k = 0; k < table->obstacles() && k < static_cast<int>(m.obstacles().size()); ++k) {
+    const msg::Proximity& w = m.obstacles()[k];
+    Proximity& p = table->at(i, k);
+    p.distance_m = w.distance_m();
+    p.nearest_point = Eigen::Vector2d(w.nearest_point()[0], w.nearest_point()[1]);
+    p.normal = Eigen::Vector2d(w.normal()[0], w.normal()[1]);
+    p.radius_of_curvature_m =
+        w.radius_of_curvature_m() < 0 ? std::numeric_limits<double>::infinity() : w.radius_of_curvature_m();
+  }
+  (*contact_force)(3 * i) = m.contact_force()[0];
+  (*contact_force)(3 * i + 1) = m.contact_force()[1];
+  (*contact_force)(3 * i + 2) = 0.0;
+}
+
+msg::ObjectState ToMessage(std::uint64_t tick, const ObjectState& object) {
+  msg::ObjectState m;
+  m.tick(tick);
+  m.position({object.position.x(), object.position.y()});
+  m.velocity({object.velocity.x(), object.velocity.y()});
+  m.stamp_ns(dds::NowNs());
+  return m;
+}
+
+ObjectState FromMessage(const msg::ObjectState& m) {
+  ObjectState o;
+  o.position = Eigen::Vector2d(m.position()[0], m.position()[1]);
+  o.velocity = Eigen::Vector2d(m.velocity()[0], m.velocity()[1]);
+  return o;
+}
+
+msg::StepStatus ToStatus(std::uint64_t tick, std::uint32_t coordinator, const StepRecord& r, PhaseId next,
+                         const MissionOutcome& outcome) {
+  msg::StepStatus m;
+  m.tick(tick);
+  m.coordinator_id(coordinator);
+  m.finished(false);
+  m.phase(static_cast<uint8_t>(r.phase));
+  m.next_phase(static_cast<uint8_t>(next));
+  m.alpha(r.alpha);
+  m.phase_error(r.phase_error_norm);
+  m.wrench_requested(ToVector(r.wrench_requested));
+  m.wheel_torques(ToVector(r.wheel_torques));
+  const TaskErrorLog& e = r.errors;
+  if (e.has_obstacle) m.obstacle_margin(ToVector(e.obstacle_margin));
+  if (e.has_collision) m.collision_margin(ToVector(e.collision_margin));
+  if (e.has_permissible) m.permissible_margin(ToVector(e.permissible_margin));
+  if (e.has_circle) m.circle(ToVector(e.circle));
+  if (e.has_cooperative) m.cooperative({e.cooperative.x(), e.cooperative.y()});
+  if (e.has_regulation) m.regulation(ToVector(e.regulation));
+  m.parking_slots(std::vector<int32_t>(outcome.parking_slots.begin(), outcome.parking_slots.end()));
+  for (int p = 0; p <= kPhaseCount; ++p) m.entry_times_s()[p] = outcome.entry_times_s[p] ? *outcome.entry_times_s[p] : -1.0;
+  return m;
+}
+
+void FromStatus(const msg::StepStatus& m, StepRecord* r) {
+  r->step = static_cast<long>(m.tick());
+  r->phase = static_cast<PhaseId>(m.phase());
+  r->alpha = m.alpha();
+  r->phase_error_norm = m.phase_error();
+  r->wrench_requested = FromVector(m.wrench_requested());
+  r->wheel_torques = FromVector(m.wheel_torques());
+  TaskErrorLog& e = r->errors;
+  e = TaskErrorLog{};
+  e.has_obstacle = !m.obstacle_margin().empty();
+  e.has_collision = !m.collision_margin().empty();
+  e.has_permissible = !m.permissible_margin().empty();
+  e.has_circle = !m.circle().empty();
+  e.has_cooperative = !m.cooperative().empty();
+  e.has_regulation = !m.regulation().empty();
+  if (e.has_obstacle) e.obstacle_margin = FromVector(m.obstacle_margin());
+  if (e.has_collision) e.collision_margin = FromVector(m.collision_margin());
+  if (e.has_permissible) e.permissible_margin = FromVector(m.permissible_margin());
+  if (e.has_circle) e.circle = FromVector(m.circle());
+  if (e.has_cooperative) e.cooperative = Eigen::Vector2d(m.cooperative()[0], m.cooperative()[1]);
+  if (e.has_regulation) e.regulation = FromVector(m.regulation());
+}
+
+MissionOutcome OutcomeFromStatus(const msg::StepStatus& m, AgentKind agent, std::uint64_t seed, double dt_s) {
+  MissionOutcome o;
+  o.agent = agent;
+  o.seed = seed;
+  o.steps = static_cast<long>(m.tick());
+  o.time_s = o.steps * dt_s;
+  o.phase = static_cast<PhaseId>(m.next_phase());
+  for (int p = 0; p <= kPhaseCount; ++p) {
+    if (m.entry_times_s()[p] >= 0) o.entry_times_s[p] = m.entry_times_s()[p];
+  }
+  o.parking_slots.assign(m.parking_slots().begin(), m.parking_slots().end());
+  return o;
+}
+
+bool IsFinite(const msg::RobotCommand& c) { return AllFinite(c.wheel_torques()); }
+
+bool IsFinite(const msg::RobotState& s) { return AllFinite(s.q()) && AllFinite(s.qdot()); }
+
+void WriteFigures(const std::string& path, const std::vector<std::pair<std::string, double>>& figures) {
+  if (path.empty()) return;
+  std::string json = "{";
+  for (size_t k = 0; k < figures.size(); ++k) {
+    char number[40];
+    std::snprintf(number, sizeof number, "%.10g", std::isfinite(figures[k].second) ? figures[k].second : 0.0);
+    json += std::string(k ? ", " : "") + "\"" + figures[k].first + "\": " + number;
+  }
+  json += "}\n";
+  const std::string partial = path + ".partial";
+  std::ofstream(partial) << json;
+  std::filesystem::rename(partial, path);
+}
+
+}  // namespace caging::wire

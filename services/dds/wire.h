@@ -1,0 +1,68 @@
+// Between the core's types and the DDS messages (idl/caging/messages.idl), and the shared pieces of the services:
+// topic names, participant names, the flags every process takes. Every double is copied as it is, so what a
+// process computes from received data is what caging-sim computes from memory.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "bus.h"
+#include "caging/command_line.h"
+#include "caging/messagesPubSubTypes.h"
+#include "caging/mission_types.h"
+#include "caging/obstacles.h"
+#include "caging/scene.h"
+#include "caging/team_state.h"
+
+namespace caging::wire {
+
+// Topic names.
+inline const char* kAnnounceTopic = "caging/announce";
+inline const char* kRobotStateTopic = "caging/robot_state";
+inline const char* kEnvironmentTopic = "caging/environment";
+inline const char* kObjectTopic = "caging/object";
+inline const char* kCommandTopic = "caging/command";
+inline const char* kStatusTopic = "caging/status";
+
+// The largest scene the messages carry (their sequence bounds).
+constexpr int kMaxRobots = 256;
+constexpr int kMaxObstacles = 64;
+
+// Flags every process takes: --config FILE --domain D --transport shm|udp --discovery-server IP:PORT
+// --profiles FILE --stats FILE. Throws UsageError.
+struct ServiceOptions {
+  std::string config;
+  dds::BusOptions bus;
+  std::string stats_file;  // where the process writes its figures at exit (JSON), empty: nowhere
+};
+std::vector<std::string> ServiceValueFlags();
+ServiceOptions ReadServiceOptions(const CommandLine& flags);
+// The scene, refused if the messages cannot carry it.
+Scene LoadServiceScene(const std::string& path);
+
+void Announce(dds::Writer<msg::AnnouncePubSubType>& writer, const std::string& participant, const std::string& role,
+              int robot_id, std::uint64_t digest);
+
+// Conversions.
+msg::RobotState ToMessage(int robot, std::uint64_t tick, const TeamState& team, const Eigen::Vector3d& applied);
+void FromMessage(const msg::RobotState& m, TeamState* team);
+msg::RobotEnvironment ToMessage(int robot, std::uint64_t tick, const ProximityTable& table,
+                                const Eigen::VectorXd& contact_force);
+void FromMessage(const msg::RobotEnvironment& m, ProximityTable* table, Eigen::VectorXd* contact_force);
+msg::ObjectState ToMessage(std::uint64_t tick, const ObjectState& object);
+ObjectState FromMessage(const msg::ObjectState& m);
+// The control part of a record, the parking slots and entry times.
+msg::StepStatus ToStatus(std::uint64_t tick, std::uint32_t coordinator, const StepRecord& record, PhaseId next,
+                         const MissionOutcome& outcome);
+void FromStatus(const msg::StepStatus& m, StepRecord* record);
+MissionOutcome OutcomeFromStatus(const msg::StepStatus& m, AgentKind agent, std::uint64_t seed, double dt_s);
+
+// Whether every number a robot would act on is finite.
+bool IsFinite(const msg::RobotCommand& command);
+bool IsFinite(const msg::RobotState& state);
+
+// Writes a flat JSON object of named figures to path (atomically); does nothing for an empty path.
+void WriteFigures(const std::string& path, const std::vector<std::pair<std::string, double>>& figures);
+
+}  // namespace caging::wire
