@@ -56,6 +56,9 @@
         <reliability><kind>RELIABLE</kind></reliability>
         <durability><kind>VOLATILE</kind></durability>
         <publishMode><kind>SYNCHRONOUS</kind></publishMode>
+        <!-- Data-sharing (automatic for bounded unkeyed types on one host) lets a reader that joins mid-run lose
+             samples of a KEEP_LAST history; the lockstep cycle cannot lose one. Shared memory transport stays. -->
+        <data_sharing><kind>OFF</kind></data_sharing>
       </qos>
     </data_writer>
     <data_reader profile_name="control">
@@ -65,6 +68,7 @@
       <qos>
         <reliability><kind>RELIABLE</kind></reliability>
         <durability><kind>VOLATILE</kind></durability>
+        <data_sharing><kind>OFF</kind></data_sharing>
       </qos>
     </data_reader>
 

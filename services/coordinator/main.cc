@@ -10,6 +10,8 @@
 // out of time), 2 bad input, 3 a runtime error or a numerical fault.
 #include <csignal>
 #include <iostream>
+#include <map>
+#include <sstream>
 
 #include "caging/mission_control.h"
 #include "wire.h"
@@ -60,10 +62,36 @@ int main(int argc, char** argv) {
     caging::dds::Reader<msg::RobotStatePubSubType> states(bus, wire::kRobotStateTopic, "control");
     caging::dds::Reader<msg::RobotEnvironmentPubSubType> environment(bus, wire::kEnvironmentTopic, "control");
     caging::dds::Reader<msg::ObjectStatePubSubType> objects(bus, wire::kObjectTopic, "control");
+    caging::dds::Reader<msg::AnnouncePubSubType> announcements(bus, wire::kAnnounceTopic, "announce");
     wire::Announce(announce, "coordinator", "coordinator", -1, scene.digest);
 
+    // No mission starts with a participant that loaded another scene: every robot, the environment and the recorder
+    // must have announced the same digest.
+    std::map<std::string, std::uint64_t> digests;
+    std::string mismatch;
+    auto everyone_announced = [&] {
+      std::lock_guard<std::mutex> lock(bus.mutex());
+      for (auto& q = announcements.queue(); !q.empty(); q.pop_front()) {
+        digests[q.front().participant().to_string()] = q.front().config_digest();
+      }
+      int expected = 0;
+      for (const auto& [who, digest] : digests) {
+        if (digest != scene.digest && mismatch.empty()) {
+          std::ostringstream what;
+          what << who << " loaded another scene (config digest " << std::hex << digest << ", ours " << scene.digest
+               << "): not starting the mission";
+          mismatch = what.str();
+        }
+        if (who.rfind("robot-", 0) == 0 || who == "environment" || who == "recorder") ++expected;
+      }
+      return expected >= n + 2;
+    };
     const auto wait_start = std::chrono::steady_clock::now();
-    while (command_out.matched() < n || status_out.matched() < n + 2) {
+    while (command_out.matched() < n || status_out.matched() < n + 2 || !everyone_announced()) {
+      if (!mismatch.empty()) {
+        std::cerr << "coordinator: " << mismatch << "\n";
+        return 2;
+      }
       if (stop_requested || std::chrono::steady_clock::now() - wait_start > kStartTimeout) {
         std::cerr << "coordinator: the robots, environment and recorder did not appear\n";
         return 3;

@@ -9,6 +9,7 @@
 // never applied. Exit code: 0 when the coordinator ends the mission, 2 bad input, 3 a runtime error.
 #include <csignal>
 #include <iostream>
+#include <unistd.h>
 
 #include "caging/physics.h"
 #include "wire.h"
@@ -54,6 +55,7 @@ int main(int argc, char** argv) {
     caging::dds::Reader<msg::RobotCommandPubSubType> commands(bus, wire::kCommandTopic, "control");
     caging::dds::Reader<msg::RobotEnvironmentPubSubType> environment(bus, wire::kEnvironmentTopic, "control");
     caging::dds::Reader<msg::StepStatusPubSubType> status(bus, wire::kStatusTopic, "control");
+    caging::dds::Reader<msg::AnnouncePubSubType> announcements(bus, wire::kAnnounceTopic, "announce");
     wire::Announce(announce, name, "robot", id, scene.digest);
 
     TeamState team(scene.robots());  // only this robot's entries are used
@@ -63,7 +65,21 @@ int main(int argc, char** argv) {
     const auto wait_start = std::chrono::steady_clock::now();
     // Reliable, volatile topics deliver only to matched readers: wait for the environment, the coordinator and the
     // recorder before the first state.
+    // A second process for this robot refuses to run (both refuse if they start at the same moment).
+    auto another_instance = [&]() -> int {
+      std::lock_guard<std::mutex> lock(bus.mutex());
+      for (auto& q = announcements.queue(); !q.empty(); q.pop_front()) {
+        if (q.front().participant().to_string() == name && q.front().pid() != static_cast<int32_t>(getpid())) {
+          return q.front().pid();
+        }
+      }
+      return 0;
+    };
     while (state_out.matched() < 3) {
+      if (const int other = another_instance()) {
+        std::cerr << name << ": robot " << id << " is already running (pid " << other << "): refusing to start\n";
+        return 2;
+      }
       if (stop_requested || std::chrono::steady_clock::now() - wait_start > kStartTimeout) {
         std::cerr << name << ": the environment, coordinator and recorder did not appear\n";
         return 3;
