@@ -36,3 +36,17 @@ if(CAGING_BUILD_BENCHMARKS)
   target_link_libraries(caging-bench PRIVATE caging_io benchmark::benchmark)
   target_compile_definitions(caging-bench PRIVATE CAGING_CONFIG_DIR="${PROJECT_SOURCE_DIR}/config")
 endif()
+
+# The distributed system: real processes over real Fast DDS, each test on a domain id of its own.
+if(CAGING_BUILD_DDS)
+  add_executable(caging_integration_tests integration/test_distributed.cc)
+  target_link_libraries(caging_integration_tests PRIVATE caging_dds GTest::gtest_main)
+  target_compile_definitions(caging_integration_tests PRIVATE
+    CAGING_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}"
+    CAGING_CONFIG_DIR="${PROJECT_SOURCE_DIR}/config")
+  add_dependencies(caging_integration_tests caging-sim caging-launch caging-robot caging-environment
+    caging-coordinator caging-monitor)
+  # One at a time: they count processes and shared-memory files, which a concurrent test would add to.
+  gtest_discover_tests(caging_integration_tests PROPERTIES LABELS integration RUN_SERIAL TRUE TIMEOUT 300
+    DISCOVERY_TIMEOUT 30)
+endif()

@@ -49,6 +49,11 @@
 
     <!-- The control loop's samples: every tick must arrive (lockstep), in order, and only recent ticks matter. -->
     <data_writer profile_name="control">
+      <!-- Heartbeats every 50 ms: a lost sample is repaired within a few periods, not after the 3 s default. -->
+      <times>
+        <initialHeartbeatDelay><sec>0</sec><nanosec>1000000</nanosec></initialHeartbeatDelay>
+        <heartbeatPeriod><sec>0</sec><nanosec>50000000</nanosec></heartbeatPeriod>
+      </times>
       <topic>
         <historyQos><kind>KEEP_LAST</kind><depth>8</depth></historyQos>
       </topic>
@@ -74,6 +79,11 @@
 
     <!-- Who is on the bus: kept for late joiners. -->
     <data_writer profile_name="announce">
+      <!-- A late joiner gets the announcement at the next heartbeat: keep it short. -->
+      <times>
+        <initialHeartbeatDelay><sec>0</sec><nanosec>1000000</nanosec></initialHeartbeatDelay>
+        <heartbeatPeriod><sec>0</sec><nanosec>100000000</nanosec></heartbeatPeriod>
+      </times>
       <topic>
         <historyQos><kind>KEEP_LAST</kind><depth>1</depth></historyQos>
       </topic>

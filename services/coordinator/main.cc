@@ -87,11 +87,13 @@ int main(int argc, char** argv) {
       return expected >= n + 2;
     };
     const auto wait_start = std::chrono::steady_clock::now();
-    while (command_out.matched() < n || status_out.matched() < n + 2 || !everyone_announced()) {
+    for (;;) {
+      const bool announced = everyone_announced();  // first: a mismatch is reported however far matching got
       if (!mismatch.empty()) {
         std::cerr << "coordinator: " << mismatch << "\n";
         return 2;
       }
+      if (announced && command_out.matched() >= n && status_out.matched() >= n + 2) break;
       if (stop_requested || std::chrono::steady_clock::now() - wait_start > kStartTimeout) {
         std::cerr << "coordinator: the robots, environment and recorder did not appear\n";
         return 3;

@@ -4,6 +4,7 @@
 #include <fastdds/dds/domain/qos/DomainParticipantQos.hpp>
 #include <fastrtps/utils/IPLocator.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <filesystem>
 #include <unistd.h>
@@ -92,8 +93,15 @@ fdds::Topic* Bus::TopicFor(const std::string& name, fdds::TopicDataType* type) {
 void Bus::Notify() { arrived_.notify_all(); }
 
 bool Bus::WaitUntil(const std::function<bool()>& pred, std::chrono::steady_clock::duration timeout) {
+  // In slices, so that a predicate that also looks at a signal flag sees it even when no sample arrives.
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
   std::unique_lock<std::mutex> lock(mutex_);
-  return arrived_.wait_for(lock, timeout, pred);
+  while (!pred()) {
+    const auto now = std::chrono::steady_clock::now();
+    if (now >= deadline) return false;
+    arrived_.wait_for(lock, std::min<std::chrono::steady_clock::duration>(deadline - now, std::chrono::milliseconds(20)));
+  }
+  return true;
 }
 
 }  // namespace caging::dds

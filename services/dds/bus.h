@@ -63,7 +63,8 @@ class Bus {
 
   // Wakes the process's loop: readers call it when samples arrive.
   void Notify();
-  // Waits until pred() holds (checked under the bus's lock after every arrival) or the timeout passes.
+  // Waits until pred() holds (checked under the bus's lock after every arrival, and every 20 ms) or the timeout
+  // passes.
   bool WaitUntil(const std::function<bool()>& pred, std::chrono::steady_clock::duration timeout);
   std::mutex& mutex() { return mutex_; }
 

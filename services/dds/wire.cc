@@ -62,6 +62,12 @@ Scene LoadServiceScene(const std::string& path) {
   return scene;
 }
 
+std::uint64_t ProcessStartUnixNs() {
+  static const std::uint64_t started = static_cast<std::uint64_t>(
+      std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::system_clock::now().time_since_epoch()).count());
+  return started;
+}
+
 void Announce(dds::Writer<msg::AnnouncePubSubType>& writer, const std::string& participant, const std::string& role,
               int robot_id, std::uint64_t digest) {
   msg::Announce a;
@@ -70,6 +76,7 @@ void Announce(dds::Writer<msg::AnnouncePubSubType>& writer, const std::string& p
   a.robot_id(robot_id);
   a.config_digest(digest);
   a.pid(static_cast<int32_t>(getpid()));
+  a.started_unix_ns(ProcessStartUnixNs());
   writer.Write(a);
 }
 

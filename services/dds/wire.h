@@ -41,6 +41,9 @@ ServiceOptions ReadServiceOptions(const CommandLine& flags);
 // The scene, refused if the messages cannot carry it.
 Scene LoadServiceScene(const std::string& path);
 
+// The wall-clock time this process first asked (taken once, at its first call).
+std::uint64_t ProcessStartUnixNs();
+
 void Announce(dds::Writer<msg::AnnouncePubSubType>& writer, const std::string& participant, const std::string& role,
               int robot_id, std::uint64_t digest);
 

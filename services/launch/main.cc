@@ -17,7 +17,9 @@
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
+#include <fstream>
 #include <map>
+#include <set>
 
 #include "caging/mission_recorder.h"
 #include "caging/run_output.h"
@@ -81,8 +83,34 @@ const Child* Reap(std::vector<Child>& children) {
   return failed;
 }
 
-// Asks every process still running to stop, and makes sure it does.
+// A killed participant leaves its shared-memory files in /dev/shm (Fast DDS 2.9's `fastdds shm clean` does not
+// recognise them as zombies). A Fast DDS file no live process maps is debris: it is removed with its lock file and
+// semaphore. Files other participants still use, of this mission or any other, are mapped and stay.
+void RemoveSharedMemoryDebris() {
+  namespace fs = std::filesystem;
+  std::set<std::string> mapped;
+  std::error_code error;
+  for (const auto& proc : fs::directory_iterator("/proc", error)) {
+    std::ifstream maps(proc.path() / "maps");
+    std::string line;
+    while (std::getline(maps, line)) {
+      const size_t at = line.find("/dev/shm/");
+      if (at != std::string::npos) mapped.insert(line.substr(at + 9));
+    }
+  }
+  for (const auto& entry : fs::directory_iterator("/dev/shm", error)) {
+    const std::string name = entry.path().filename();
+    if (name.rfind("fastrtps_", 0) != 0 || (name.size() > 3 && name.substr(name.size() - 3) == "_el")) continue;
+    if (mapped.count(name)) continue;
+    fs::remove(entry.path(), error);
+    fs::remove(fs::path("/dev/shm") / (name + "_el"), error);
+    fs::remove(fs::path("/dev/shm") / ("sem." + name + "_mutex"), error);
+  }
+}
+
+// Asks every process still running to stop, and makes sure it does, cleaning after any it had to kill.
 void StopAll(std::vector<Child>& children, std::chrono::milliseconds grace) {
+  bool killed = false;
   for (Child& c : children) {
     if (!c.exited) kill(c.pid, SIGTERM);
   }
@@ -98,11 +126,14 @@ void StopAll(std::vector<Child>& children, std::chrono::milliseconds grace) {
         waitpid(c.pid, &status, 0);
         c.exited = true;
         c.status = status;
+        killed = true;
       } else {
         std::this_thread::sleep_for(std::chrono::milliseconds(5));
       }
     }
+    if (WIFSIGNALED(c.status) && WTERMSIG(c.status) == SIGKILL) killed = true;
   }
+  if (killed) RemoveSharedMemoryDebris();
 }
 
 std::string Describe(const Child& c) {
@@ -269,7 +300,7 @@ int main(int argc, char** argv) {
     }
     if (stop_requested && failure.empty()) failure = "interrupted";
     log.Close();
-    StopAll(children, failure.empty() ? std::chrono::milliseconds(5000) : std::chrono::milliseconds(1000));
+    StopAll(children, failure.empty() ? std::chrono::milliseconds(5000) : std::chrono::milliseconds(3000));
     const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 
     MissionSummary summary;
@@ -311,7 +342,7 @@ int main(int argc, char** argv) {
     if (exit_code == 0) exit_code = summary.success ? 0 : 1;
   } catch (const std::exception& e) {
     std::cerr << "caging-launch: " << e.what() << "\n";
-    StopAll(children, std::chrono::milliseconds(1000));
+    StopAll(children, std::chrono::milliseconds(3000));
     return 3;
   }
   return exit_code;

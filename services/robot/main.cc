@@ -1,7 +1,7 @@
 // caging-robot: one Robotino. It owns that robot's dynamics: it publishes its state, applies the wheel torques it
 // is commanded (clipped per wheel) with the contact force the environment measured, and integrates.
 //
-//   caging-robot --id K --config FILE [--domain D] [--transport shm|udp] [--discovery-server IP:PORT]
+//   caging-robot --id K --config FILE [--coordinator-id C] [--domain D] [--transport shm|udp] [--discovery-server IP:PORT]
 //                [--profiles FILE] [--stats FILE]
 //
 // Lockstep: period `tick` runs when both the command and the environment's measurement for `tick` are in. A
@@ -31,12 +31,15 @@ int main(int argc, char** argv) {
   wire::ServiceOptions options;
   Scene scene;
   int id = -1;
+  std::uint32_t coordinator_id = 1;  // the only coordinator whose commands are applied
   try {
     std::vector<std::string> value_flags = wire::ServiceValueFlags();
     value_flags.push_back("--id");
+    value_flags.push_back("--coordinator-id");
     const CommandLine flags(argc, argv, value_flags, {});
     options = wire::ReadServiceOptions(flags);
     id = static_cast<int>(flags.GetUint("--id", 0));
+    coordinator_id = static_cast<std::uint32_t>(flags.GetUint("--coordinator-id", 1));
     if (!flags.has("--id")) throw UsageError("--id is required");
     scene = wire::LoadServiceScene(options.config);
     if (id >= scene.robots()) {
@@ -47,6 +50,7 @@ int main(int argc, char** argv) {
     return 2;
   }
   const std::string name = "robot-" + std::to_string(id);
+  wire::ProcessStartUnixNs();  // fixes this process's start time now
   try {
     const RobotinoModel model(scene.robot);
     caging::dds::Bus bus(name, options.bus);
@@ -65,18 +69,20 @@ int main(int argc, char** argv) {
     const auto wait_start = std::chrono::steady_clock::now();
     // Reliable, volatile topics deliver only to matched readers: wait for the environment, the coordinator and the
     // recorder before the first state.
-    // A second process for this robot refuses to run (both refuse if they start at the same moment).
-    auto another_instance = [&]() -> int {
+    // Of two processes for one robot, the one that started later refuses to run.
+    const std::uint64_t started = wire::ProcessStartUnixNs();
+    const auto me = static_cast<int32_t>(getpid());
+    auto earlier_instance = [&]() -> int {
       std::lock_guard<std::mutex> lock(bus.mutex());
       for (auto& q = announcements.queue(); !q.empty(); q.pop_front()) {
-        if (q.front().participant().to_string() == name && q.front().pid() != static_cast<int32_t>(getpid())) {
-          return q.front().pid();
-        }
+        const msg::Announce& a = q.front();
+        if (a.participant().to_string() != name || a.pid() == me) continue;
+        if (a.started_unix_ns() < started || (a.started_unix_ns() == started && a.pid() < me)) return a.pid();
       }
       return 0;
     };
     while (state_out.matched() < 3) {
-      if (const int other = another_instance()) {
+      if (const int other = earlier_instance()) {
         std::cerr << name << ": robot " << id << " is already running (pid " << other << "): refusing to start\n";
         return 2;
       }
@@ -102,10 +108,14 @@ int main(int argc, char** argv) {
               const msg::RobotCommand& c = q.front();
               if (static_cast<int>(c.robot_id()) != id) continue;
               ++received;
-              if (c.tick() != tick || !wire::IsFinite(c)) {
+              const char* reason = !wire::IsFinite(c)                   ? "not finite"
+                                   : c.coordinator_id() != coordinator_id ? "from an unexpected coordinator"
+                                   : c.tick() != tick                     ? "for another tick"
+                                                                          : nullptr;
+              if (reason) {
                 ++rejected;
-                std::cerr << name << ": rejected a command for tick " << c.tick() << " at tick " << tick
-                          << (wire::IsFinite(c) ? "" : " (not finite)") << "\n";
+                std::cerr << name << ": rejected a command for tick " << c.tick() << " from coordinator "
+                          << c.coordinator_id() << " at tick " << tick << ": " << reason << "\n";
                 continue;
               }
               command = c;

@@ -1,0 +1,321 @@
+// The distributed system as a user runs it: real processes over real Fast DDS, each test on a domain id of its
+// own, and nothing left behind (no process, no shared-memory file).
+#include <gtest/gtest.h>
+#include <fcntl.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <regex>
+#include <set>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "bus.h"
+#include "caging/config.h"
+#include "wire.h"
+
+namespace caging::testing {
+namespace {
+
+namespace fs = std::filesystem;
+
+std::string Read(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::ostringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+std::string Bin(const std::string& name) { return std::string(CAGING_BIN_DIR) + "/" + name; }
+std::string Config(const std::string& name) { return std::string(CAGING_CONFIG_DIR) + "/" + name; }
+
+fs::path Scratch(const std::string& name) {
+  const fs::path dir = fs::temp_directory_path() / ("caging_it_" + std::to_string(getpid())) / name;
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  return dir;
+}
+
+class RemoveScratch : public ::testing::Environment {
+ public:
+  void TearDown() override { fs::remove_all(fs::temp_directory_path() / ("caging_it_" + std::to_string(getpid()))); }
+};
+const ::testing::Environment* const kRemoveScratch = ::testing::AddGlobalTestEnvironment(new RemoveScratch);
+
+// A process started from the test, with its output in a file.
+struct Process {
+  pid_t pid = -1;
+  fs::path output;
+  int Wait() {
+    int status = 0;
+    waitpid(pid, &status, 0);
+    pid = -1;
+    return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+  }
+  // Waits up to `timeout`; kills the process if it is still running then (and fails the test).
+  int WaitFor(std::chrono::seconds timeout) {
+    const auto end = std::chrono::steady_clock::now() + timeout;
+    while (std::chrono::steady_clock::now() < end) {
+      int status = 0;
+      if (waitpid(pid, &status, WNOHANG) == pid) {
+        pid = -1;
+        return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+    ADD_FAILURE() << "process " << pid << " still running after " << timeout.count() << " s";
+    kill(pid, SIGKILL);
+    return Wait();
+  }
+  ~Process() {
+    if (pid > 0) {
+      kill(pid, SIGKILL);
+      Wait();
+    }
+  }
+};
+
+Process Start(const std::vector<std::string>& args, const fs::path& output) {
+  Process p;
+  p.output = output;
+  p.pid = fork();
+  if (p.pid == 0) {
+    const int fd = open(output.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    dup2(fd, STDOUT_FILENO);
+    dup2(fd, STDERR_FILENO);
+    std::vector<char*> argv;
+    for (const std::string& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+    argv.push_back(nullptr);
+    execv(argv[0], argv.data());
+    _exit(127);
+  }
+  return p;
+}
+
+// Processes whose command line carries "--domain D": what a test on domain D may leave behind.
+std::vector<pid_t> ProcessesOnDomain(int domain) {
+  std::vector<pid_t> found;
+  for (const auto& entry : fs::directory_iterator("/proc")) {
+    const std::string name = entry.path().filename();
+    if (name.find_first_not_of("0123456789") != std::string::npos) continue;
+    std::string cmdline = Read(entry.path() / "cmdline");
+    std::replace(cmdline.begin(), cmdline.end(), '\0', ' ');
+    if (cmdline.find("caging-") != std::string::npos &&
+        cmdline.find("--domain " + std::to_string(domain) + " ") != std::string::npos) {
+      found.push_back(std::stoi(name));
+    }
+  }
+  return found;
+}
+
+std::set<std::string> SharedMemoryFiles() {
+  std::set<std::string> files;
+  for (const auto& entry : fs::directory_iterator("/dev/shm")) files.insert(entry.path().filename());
+  return files;
+}
+
+std::string WithoutWallTime(const std::string& summary) {
+  return std::regex_replace(summary, std::regex("\\n  \"wall_time_s\": [^\\n]*"), "");
+}
+
+TEST(Lockstep, MissionSucceedsAndEqualsTheOneProcessSimulatorByteForByte) {
+  const int domain = 71;
+  const std::set<std::string> shm_before = SharedMemoryFiles();
+  const fs::path dir = Scratch("lockstep");
+  Process sim = Start({Bin("caging-sim"), "--config", Config("paper_scene.textproto"), "--out", (dir / "sim").string(),
+                       "--quiet"},
+                      dir / "sim.out");
+  ASSERT_EQ(sim.WaitFor(std::chrono::seconds(60)), 0) << Read(dir / "sim.out");
+  Process launch = Start({Bin("caging-launch"), "--config", Config("paper_scene.textproto"), "--out",
+                          (dir / "launch").string(), "--domain", std::to_string(domain), "--mode", "lockstep"},
+                         dir / "launch.out");
+  ASSERT_EQ(launch.WaitFor(std::chrono::seconds(120)), 0) << Read(dir / "launch.out");
+
+  const std::string sim_log = Read(dir / "sim" / "steps.csv"), launch_log = Read(dir / "launch" / "steps.csv");
+  ASSERT_GT(sim_log.size(), 1000u);
+  EXPECT_TRUE(sim_log == launch_log) << "the distributed log differs from caging-sim's";
+  EXPECT_EQ(WithoutWallTime(Read(dir / "sim" / "summary.json")), WithoutWallTime(Read(dir / "launch" / "summary.json")));
+  EXPECT_NE(Read(dir / "launch" / "summary.json").find("\"success\": true"), std::string::npos);
+  // Progress while it ran, and every process's figures.
+  EXPECT_NE(Read(dir / "launch.out").find("phase=manipulation"), std::string::npos);
+  for (const char* who : {"coordinator", "environment", "robot-0", "robot-1", "robot-2"}) {
+    const std::string figures = Read(dir / "launch" / "logs" / (std::string(who) + ".json"));
+    EXPECT_NE(figures.find("\"ticks\": "), std::string::npos) << who << ": " << figures;
+  }
+  EXPECT_NE(Read(dir / "launch" / "logs" / "robot-0.json").find("\"commands_rejected\": 0"), std::string::npos);
+  // Nothing left behind.
+  EXPECT_TRUE(ProcessesOnDomain(domain).empty());
+  EXPECT_EQ(SharedMemoryFiles(), shm_before);
+}
+
+TEST(Shutdown, InterruptStopsEveryProcessAndLeavesNoSharedMemory) {
+  const int domain = 72;
+  const std::set<std::string> shm_before = SharedMemoryFiles();
+  const fs::path dir = Scratch("interrupt");
+  Process launch = Start({Bin("caging-launch"), "--config", Config("paper_scene.textproto"), "--out",
+                          (dir / "out").string(), "--domain", std::to_string(domain), "--quiet"},
+                         dir / "launch.out");
+  // Wait until the mission is under way (the coordinator has published periods), then Ctrl-C.
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+  while (ProcessesOnDomain(domain).size() < 6 && std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  std::this_thread::sleep_for(std::chrono::seconds(2));
+  ASSERT_EQ(ProcessesOnDomain(domain).size(), 6u) << "launcher, coordinator, environment and three robots";
+  kill(launch.pid, SIGINT);
+  EXPECT_EQ(launch.WaitFor(std::chrono::seconds(15)), 3);
+  EXPECT_TRUE(ProcessesOnDomain(domain).empty());
+  EXPECT_EQ(SharedMemoryFiles(), shm_before);
+  const std::string summary = Read(dir / "out" / "summary.json");
+  EXPECT_NE(summary.find("interrupted"), std::string::npos) << summary;
+  EXPECT_NE(summary.find("\"success\": false"), std::string::npos);
+}
+
+TEST(BadInput, RobotWithAnIdNotInTheSceneIsRefused) {
+  const fs::path dir = Scratch("bad_id");
+  Process robot = Start({Bin("caging-robot"), "--id", "7", "--config", Config("paper_scene.textproto"), "--domain",
+                         "73"},
+                        dir / "robot.out");
+  EXPECT_EQ(robot.WaitFor(std::chrono::seconds(10)), 2);
+  EXPECT_NE(Read(dir / "robot.out").find("--id 7: the scene has robots 0..2"), std::string::npos)
+      << Read(dir / "robot.out");
+}
+
+TEST(BadInput, SecondProcessForTheSameRobotIsRefused) {
+  const int domain = 74;
+  const fs::path dir = Scratch("duplicate");
+  Process first = Start({Bin("caging-robot"), "--id", "1", "--config", Config("paper_scene.textproto"), "--domain",
+                         std::to_string(domain)},
+                        dir / "first.out");
+  std::this_thread::sleep_for(std::chrono::seconds(1));
+  Process second = Start({Bin("caging-robot"), "--id", "1", "--config", Config("paper_scene.textproto"), "--domain",
+                          std::to_string(domain)},
+                         dir / "second.out");
+  EXPECT_EQ(second.WaitFor(std::chrono::seconds(15)), 2);
+  EXPECT_NE(Read(dir / "second.out").find("robot 1 is already running (pid " + std::to_string(first.pid) + ")"),
+            std::string::npos)
+      << Read(dir / "second.out");
+  kill(first.pid, SIGTERM);
+  first.WaitFor(std::chrono::seconds(10));
+  EXPECT_TRUE(ProcessesOnDomain(domain).empty());
+}
+
+TEST(BadInput, CoordinatorRefusesAParticipantWithAnotherConfig) {
+  const int domain = 75;
+  const fs::path dir = Scratch("digest");
+  // The same scene with one number changed: the environment's digest differs.
+  std::string text = Read(Config("paper_scene.textproto"));
+  text.replace(text.find("mass_kg: 2.0"), 12, "mass_kg: 2.5");
+  const fs::path other = dir / "other.textproto";
+  std::ofstream(other) << text;
+  const std::string d = std::to_string(domain);
+  Process coordinator =
+      Start({Bin("caging-coordinator"), "--config", Config("paper_scene.textproto"), "--domain", d}, dir / "c.out");
+  Process environment = Start({Bin("caging-environment"), "--config", other.string(), "--domain", d}, dir / "e.out");
+  EXPECT_EQ(coordinator.WaitFor(std::chrono::seconds(20)), 2) << Read(dir / "c.out");
+  EXPECT_NE(Read(dir / "c.out").find("environment loaded another scene"), std::string::npos) << Read(dir / "c.out");
+  kill(environment.pid, SIGTERM);
+  environment.WaitFor(std::chrono::seconds(10));
+}
+
+// A robot on its own, driven by this test as environment, coordinator and recorder: a command carrying a NaN,
+// one from an unexpected coordinator and one for a stale tick are rejected and counted, never applied.
+TEST(BadInput, RobotRejectsBadCommandsAndAppliesOnlyTheValidOne) {
+  const int domain = 76;
+  const fs::path dir = Scratch("bad_commands");
+  const Scene scene = LoadScene(Config("paper_scene.textproto"));
+  dds::BusOptions options;
+  options.domain = domain;
+  options.profiles_file = dds::DefaultProfilesFile();
+  dds::Bus bus("test-driver", options);
+  // Three readers of the robot's state stand for the environment, the coordinator and the recorder.
+  dds::Reader<msg::RobotStatePubSubType> states(bus, wire::kRobotStateTopic, "control");
+  dds::Reader<msg::RobotStatePubSubType> states2(bus, wire::kRobotStateTopic, "control");
+  dds::Reader<msg::RobotStatePubSubType> states3(bus, wire::kRobotStateTopic, "control");
+  dds::Writer<msg::RobotCommandPubSubType> commands(bus, wire::kCommandTopic, "control");
+  dds::Writer<msg::RobotEnvironmentPubSubType> environment(bus, wire::kEnvironmentTopic, "control");
+  dds::Writer<msg::StepStatusPubSubType> status(bus, wire::kStatusTopic, "control");
+  Process robot = Start({Bin("caging-robot"), "--id", "0", "--config", Config("paper_scene.textproto"), "--domain",
+                         std::to_string(domain), "--stats", (dir / "robot.json").string()},
+                        dir / "robot.out");
+  auto next_state = [&](std::uint64_t tick) {
+    std::optional<msg::RobotState> got;
+    bus.WaitUntil(
+        [&] {
+          for (auto& q = states.queue(); !q.empty(); q.pop_front()) {
+            if (q.front().tick() == tick) got = q.front();
+          }
+          return got.has_value();
+        },
+        std::chrono::seconds(20));
+    return got;
+  };
+  const auto first = next_state(0);
+  ASSERT_TRUE(first) << Read(dir / "robot.out");
+  while (commands.matched() < 1 || environment.matched() < 1 || status.matched() < 1) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  auto command = [&](std::uint64_t tick, std::uint32_t coordinator, double torque) {
+    msg::RobotCommand c;
+    c.robot_id(0);
+    c.tick(tick);
+    c.coordinator_id(coordinator);
+    c.wheel_torques({torque, 0.0, -torque});
+    commands.Write(c);
+  };
+  msg::RobotEnvironment measured;
+  measured.robot_id(0);
+  measured.tick(0);
+  measured.contact_force({0.0, 0.0});
+  environment.Write(measured);
+  command(0, 1, std::nan(""));  // not finite
+  command(0, 9, 0.5);           // another coordinator
+  command(5, 1, 0.5);           // another tick
+  command(0, 1, 0.25);          // the valid one
+  const auto second = next_state(1);
+  ASSERT_TRUE(second) << Read(dir / "robot.out");
+  EXPECT_EQ(second->applied_wheel_torques()[0], 0.25);
+  EXPECT_EQ(second->applied_wheel_torques()[2], -0.25);
+  EXPECT_TRUE(std::isfinite(second->q()[0]) && std::isfinite(second->qdot()[0]));
+  msg::StepStatus end;
+  end.tick(1);
+  end.finished(true);
+  status.Write(end);
+  EXPECT_EQ(robot.WaitFor(std::chrono::seconds(15)), 0) << Read(dir / "robot.out");
+  const std::string figures = Read(dir / "robot.json");
+  EXPECT_NE(figures.find("\"commands_rejected\": 3"), std::string::npos) << figures;
+  const std::string log = Read(dir / "robot.out");
+  EXPECT_NE(log.find("not finite"), std::string::npos) << log;
+  EXPECT_NE(log.find("from an unexpected coordinator"), std::string::npos) << log;
+  EXPECT_NE(log.find("for another tick"), std::string::npos) << log;
+}
+
+TEST(Monitor, JsonReportsEveryParticipantAndThePhase) {
+  const int domain = 77;
+  const fs::path dir = Scratch("monitor");
+  Process launch = Start({Bin("caging-launch"), "--config", Config("paper_scene.textproto"), "--out",
+                          (dir / "out").string(), "--domain", std::to_string(domain), "--quiet"},
+                         dir / "launch.out");
+  std::this_thread::sleep_for(std::chrono::seconds(4));
+  Process monitor = Start({Bin("caging-monitor"), "--domain", std::to_string(domain), "--json", "--duration", "1"},
+                          dir / "monitor.out");
+  EXPECT_EQ(monitor.WaitFor(std::chrono::seconds(20)), 0);
+  const std::string report = Read(dir / "monitor.out");
+  for (const char* who : {"coordinator", "environment", "recorder", "robot-0", "robot-1", "robot-2"}) {
+    EXPECT_TRUE(std::regex_search(report, std::regex(std::string("\\{\"name\": \"") + who + "\", \"alive\": true")))
+        << who << " in " << report;
+  }
+  EXPECT_TRUE(std::regex_search(report, std::regex("\"phase\": \"[a-z]+\", \"alpha\": [0-9.e-]+"))) << report;
+  EXPECT_TRUE(std::regex_search(report, std::regex("\"caging/robot_state\": \\{\"samples\": [1-9]"))) << report;
+  EXPECT_EQ(launch.WaitFor(std::chrono::seconds(120)), 0) << Read(dir / "launch.out");
+}
+
+}  // namespace
+}  // namespace caging::testing
