@@ -77,6 +77,36 @@
       </qos>
     </data_reader>
 
+    <!-- Realtime mode: the same, plus a DEADLINE of three control periods (30 ms at dt = 0.01 s) per instance, so
+         a robot, the environment or the coordinator that falls silent is noticed and counted. -->
+    <data_writer profile_name="control_realtime">
+      <times>
+        <initialHeartbeatDelay><sec>0</sec><nanosec>1000000</nanosec></initialHeartbeatDelay>
+        <heartbeatPeriod><sec>0</sec><nanosec>50000000</nanosec></heartbeatPeriod>
+      </times>
+      <topic>
+        <historyQos><kind>KEEP_LAST</kind><depth>8</depth></historyQos>
+      </topic>
+      <qos>
+        <reliability><kind>RELIABLE</kind></reliability>
+        <durability><kind>VOLATILE</kind></durability>
+        <publishMode><kind>SYNCHRONOUS</kind></publishMode>
+        <data_sharing><kind>OFF</kind></data_sharing>
+        <deadline><period><sec>0</sec><nanosec>30000000</nanosec></period></deadline>
+      </qos>
+    </data_writer>
+    <data_reader profile_name="control_realtime">
+      <topic>
+        <historyQos><kind>KEEP_LAST</kind><depth>8</depth></historyQos>
+      </topic>
+      <qos>
+        <reliability><kind>RELIABLE</kind></reliability>
+        <durability><kind>VOLATILE</kind></durability>
+        <data_sharing><kind>OFF</kind></data_sharing>
+        <deadline><period><sec>0</sec><nanosec>30000000</nanosec></period></deadline>
+      </qos>
+    </data_reader>
+
     <!-- Who is on the bus: kept for late joiners. -->
     <data_writer profile_name="announce">
       <!-- A late joiner gets the announcement at the next heartbeat: keep it short. -->

@@ -6,10 +6,13 @@
 //                      [--discovery-server IP:PORT] [--profiles FILE] [--stats FILE]
 //
 // Lockstep: period `tick` runs when every robot's state, every robot's measurement and the object for `tick` are in.
+// Realtime (--mode realtime): a period every dt of wall-clock time with the newest inputs.
 // The mission's end is published as a StepStatus with `finished` set. Exit code: 0 when the mission ended (done or
 // out of time), 2 bad input, 3 a runtime error or a numerical fault.
 #include <csignal>
+#include <algorithm>
 #include <iostream>
+#include <optional>
 #include <map>
 #include <sstream>
 
@@ -35,9 +38,10 @@ int main(int argc, char** argv) {
   AgentKind agent = AgentKind::kDtmc;
   std::uint64_t seed = 0;
   std::uint32_t coordinator_id = 1;
+  wire::Mode mode = wire::Mode::kLockstep;
   try {
     std::vector<std::string> value_flags = wire::ServiceValueFlags();
-    for (const char* f : {"--agent", "--seed", "--id"}) value_flags.push_back(f);
+    for (const char* f : {"--agent", "--seed", "--id", "--mode"}) value_flags.push_back(f);
     const CommandLine flags(argc, argv, value_flags, {});
     options = wire::ReadServiceOptions(flags);
     scene = wire::LoadServiceScene(options.config);
@@ -48,6 +52,7 @@ int main(int argc, char** argv) {
     agent = agent_name == "dtmc" ? AgentKind::kDtmc : AgentKind::kFsm;
     seed = flags.GetUint("--seed", scene.agent.default_seed);
     coordinator_id = static_cast<std::uint32_t>(flags.GetUint("--id", 1));
+    mode = wire::ParseMode(flags.Get("--mode", "lockstep"));
   } catch (const std::exception& e) {
     std::cerr << "caging-coordinator: " << e.what() << "\n";
     return 2;
@@ -57,11 +62,12 @@ int main(int argc, char** argv) {
     MissionControl control(scene, agent, seed);
     caging::dds::Bus bus("coordinator", options.bus);
     caging::dds::Writer<msg::AnnouncePubSubType> announce(bus, wire::kAnnounceTopic, "announce");
-    caging::dds::Writer<msg::RobotCommandPubSubType> command_out(bus, wire::kCommandTopic, "control");
+    const char* control_profile = wire::ControlProfile(mode);
+    caging::dds::Writer<msg::RobotCommandPubSubType> command_out(bus, wire::kCommandTopic, control_profile);
     caging::dds::Writer<msg::StepStatusPubSubType> status_out(bus, wire::kStatusTopic, "control");
-    caging::dds::Reader<msg::RobotStatePubSubType> states(bus, wire::kRobotStateTopic, "control");
-    caging::dds::Reader<msg::RobotEnvironmentPubSubType> environment(bus, wire::kEnvironmentTopic, "control");
-    caging::dds::Reader<msg::ObjectStatePubSubType> objects(bus, wire::kObjectTopic, "control");
+    caging::dds::Reader<msg::RobotStatePubSubType> states(bus, wire::kRobotStateTopic, control_profile);
+    caging::dds::Reader<msg::RobotEnvironmentPubSubType> environment(bus, wire::kEnvironmentTopic, control_profile);
+    caging::dds::Reader<msg::ObjectStatePubSubType> objects(bus, wire::kObjectTopic, control_profile);
     caging::dds::Reader<msg::AnnouncePubSubType> announcements(bus, wire::kAnnounceTopic, "announce");
     wire::Announce(announce, "coordinator", "coordinator", -1, scene.digest);
 
@@ -106,50 +112,47 @@ int main(int argc, char** argv) {
     ProximityTable proximity;
     proximity.Resize(n, static_cast<int>(scene.obstacles.size()));
     Eigen::VectorXd contact = Eigen::VectorXd::Zero(3 * n);
-    std::vector<bool> have_state(n), have_environment(n);
+    std::vector<bool> have_state(n), have_environment(n), fresh_environment(n);
+    std::vector<std::uint64_t> state_stamp(n, 0);
+    bool have_object = false, fresh_object = false;
     StepRecord record;
     long received = 0, sent = 0;
     std::uint64_t tick = 0;
-    for (;;) {
-      std::fill(have_state.begin(), have_state.end(), false);
-      std::fill(have_environment.begin(), have_environment.end(), false);
-      int missing = 2 * n + 1;
-      const bool ready = bus.WaitUntil(
-          [&] {
-            for (auto& q = states.queue(); !q.empty(); q.pop_front()) {
-              const msg::RobotState& s = q.front();
-              ++received;
-              const int i = static_cast<int>(s.robot_id());
-              if (i < 0 || i >= n || s.tick() != tick || have_state[i] || !wire::IsFinite(s)) continue;
-              wire::FromMessage(s, &team);
-              have_state[i] = true;
-              --missing;
-            }
-            for (auto& q = environment.queue(); !q.empty(); q.pop_front()) {
-              const msg::RobotEnvironment& e = q.front();
-              ++received;
-              const int i = static_cast<int>(e.robot_id());
-              if (i < 0 || i >= n || e.tick() != tick || have_environment[i]) continue;
-              wire::FromMessage(e, &proximity, &contact);
-              have_environment[i] = true;
-              --missing;
-            }
-            for (auto& q = objects.queue(); !q.empty(); q.pop_front()) {
-              ++received;
-              if (q.front().tick() != tick) continue;
-              object = wire::FromMessage(q.front());
-              --missing;
-            }
-            return missing == 0 || stop_requested;
-          },
-          kStepTimeout);
-      if (stop_requested) return 3;
-      if (!ready) {
-        std::cerr << "coordinator: inputs for tick " << tick << " missing after 10 s\n";
-        return 3;
+    // Takes inputs: those of `wanted` in lockstep, counting what is still missing; the newest in realtime.
+    auto drain = [&](std::optional<std::uint64_t> wanted, int* missing) {
+      for (auto& q = states.queue(); !q.empty(); q.pop_front()) {
+        const msg::RobotState& s = q.front();
+        ++received;
+        const int i = static_cast<int>(s.robot_id());
+        if (i < 0 || i >= n || !wire::IsFinite(s) || (wanted && (s.tick() != *wanted || have_state[i]))) continue;
+        wire::FromMessage(s, &team);
+        state_stamp[i] = s.stamp_ns();
+        if (!have_state[i] && missing) --*missing;
+        have_state[i] = true;
       }
+      for (auto& q = environment.queue(); !q.empty(); q.pop_front()) {
+        const msg::RobotEnvironment& e = q.front();
+        ++received;
+        const int i = static_cast<int>(e.robot_id());
+        if (i < 0 || i >= n || (wanted && (e.tick() != *wanted || have_environment[i]))) continue;
+        wire::FromMessage(e, &proximity, &contact);
+        if (!have_environment[i] && missing) --*missing;
+        have_environment[i] = true;
+        fresh_environment[i] = true;
+      }
+      for (auto& q = objects.queue(); !q.empty(); q.pop_front()) {
+        ++received;
+        if (wanted && (q.front().tick() != *wanted || have_object)) continue;
+        object = wire::FromMessage(q.front());
+        if (!have_object && missing) --*missing;
+        have_object = true;
+        fresh_object = true;
+      }
+    };
+    // One period from the inputs at hand. Returns false when the mission is over.
+    auto period_of_control = [&]() -> int {
       if (tick > 0) control.Conclude(team, object);  // the state the last period reached
-      if (control.finished()) break;
+      if (control.finished()) return 0;
       const ControlOutput& out = control.Control(team, object, proximity, contact, &record);
       if (!out.wheel_torques.allFinite() || !out.wrench_body.allFinite() || !std::isfinite(out.alpha)) {
         std::cerr << "coordinator: " << NumericalFault(record.step, record.time_s, "controller output").what() << "\n";
@@ -162,12 +165,65 @@ int main(int argc, char** argv) {
         c.coordinator_id(coordinator_id);
         c.wheel_torques({out.wheel_torques(3 * i), out.wheel_torques(3 * i + 1), out.wheel_torques(3 * i + 2)});
         c.stamp_ns(caging::dds::NowNs());
+        c.state_stamp_ns(state_stamp[i]);
         command_out.Write(c);
       }
       msg::StepStatus s = wire::ToStatus(tick, coordinator_id, record, control.phase(), control.Outcome());
       status_out.Write(s);
       sent += n + 1;
       ++tick;
+      return 1;
+    };
+    long overruns = 0;
+    if (mode == wire::Mode::kLockstep) {
+      for (;;) {
+        std::fill(have_state.begin(), have_state.end(), false);
+        std::fill(have_environment.begin(), have_environment.end(), false);
+        have_object = false;
+        int missing = 2 * n + 1;
+        const bool ready = bus.WaitUntil(
+            [&] {
+              drain(tick, &missing);
+              return missing == 0 || stop_requested;
+            },
+            kStepTimeout);
+        if (stop_requested) return 3;
+        if (!ready) {
+          std::cerr << "coordinator: inputs for tick " << tick << " missing after 10 s\n";
+          return 3;
+        }
+        const int result = period_of_control();
+        if (result != 1) {
+          if (result == 3) return 3;
+          break;
+        }
+      }
+    } else {
+      // Control as soon as every measurement of the period is in, or at the end of the period with what is newest.
+      wire::Period period(scene.dt_s);
+      for (;;) {
+        bus.WaitUntil(
+            [&] {
+              drain(std::nullopt, nullptr);
+              return stop_requested || (fresh_object && std::all_of(fresh_environment.begin(), fresh_environment.end(),
+                                                                    [](bool b) { return b; }));
+            },
+            period.next() - std::chrono::steady_clock::now());
+        if (stop_requested) return 3;
+        const bool everything = have_object && std::all_of(have_state.begin(), have_state.end(), [](bool b) { return b; }) &&
+                                std::all_of(have_environment.begin(), have_environment.end(), [](bool b) { return b; });
+        std::fill(fresh_environment.begin(), fresh_environment.end(), false);
+        fresh_object = false;
+        if (everything) {  // else the first measurements are still on their way
+          const int result = period_of_control();
+          if (result != 1) {
+            if (result == 3) return 3;
+            break;
+          }
+        }
+        period.Wait();
+      }
+      overruns = period.overruns();
     }
     msg::StepStatus end = wire::ToStatus(tick, coordinator_id, record, control.phase(), control.Outcome());
     end.finished(true);
@@ -175,9 +231,13 @@ int main(int argc, char** argv) {
     status_out.Write(end);
     // Let the reliable end-of-mission sample reach every reader before the participant goes.
     status_out.raw()->wait_for_acknowledgments(eprosima::fastrtps::Duration_t(2, 0));
-    wire::WriteFigures(options.stats_file, {{"ticks", static_cast<double>(tick)},
-                                            {"samples_sent", static_cast<double>(sent + 1)},
-                                            {"samples_received", static_cast<double>(received)}});
+    wire::WriteFigures(options.stats_file,
+                       {{"ticks", static_cast<double>(tick)},
+                        {"samples_sent", static_cast<double>(sent + 1)},
+                        {"samples_received", static_cast<double>(received)},
+                        {"deadline_misses", static_cast<double>(states.deadline_misses() + environment.deadline_misses() +
+                                                                objects.deadline_misses())},
+                        {"period_overruns", static_cast<double>(overruns)}});
     return 0;
   } catch (const std::exception& e) {
     std::cerr << "coordinator: " << e.what() << "\n";

@@ -16,6 +16,7 @@
 #include <fastdds/dds/topic/Topic.hpp>
 #include <fastdds/dds/topic/TypeSupport.hpp>
 
+#include <atomic>
 #include <chrono>
 #include <condition_variable>
 #include <cstdint>
@@ -109,8 +110,10 @@ class Reader : public eprosima::fastdds::dds::DataReaderListener {
  public:
   using Sample = typename PubSubType::type;
   Reader(Bus& bus, const std::string& topic, const std::string& profile) : bus_(bus) {
+    eprosima::fastdds::dds::StatusMask mask = eprosima::fastdds::dds::StatusMask::data_available();
+    mask << eprosima::fastdds::dds::StatusMask::requested_deadline_missed();
     reader_ = bus.subscriber()->create_datareader_with_profile(bus.TopicFor(topic, new PubSubType()), profile, this,
-                                                               eprosima::fastdds::dds::StatusMask::data_available());
+                                                               mask);
     if (!reader_) throw DdsError("cannot create a reader on '" + topic + "' with profile '" + profile + "'");
   }
   ~Reader() override {
@@ -132,6 +135,13 @@ class Reader : public eprosima::fastdds::dds::DataReaderListener {
     bus_.Notify();
   }
 
+  // A DEADLINE missed on some instance (a robot, say): counted, for the process to report.
+  void on_requested_deadline_missed(eprosima::fastdds::dds::DataReader*,
+                                    const eprosima::fastdds::dds::RequestedDeadlineMissedStatus&) override {
+    deadline_misses_.fetch_add(1, std::memory_order_relaxed);
+  }
+  long deadline_misses() const { return deadline_misses_.load(std::memory_order_relaxed); }
+
   // Under the bus's lock (inside WaitUntil's predicate, or with the lock held).
   std::deque<Sample>& queue() { return queue_; }
   eprosima::fastdds::dds::DataReader* raw() const { return reader_; }
@@ -140,6 +150,7 @@ class Reader : public eprosima::fastdds::dds::DataReaderListener {
   Bus& bus_;
   eprosima::fastdds::dds::DataReader* reader_ = nullptr;
   std::deque<Sample> queue_;
+  std::atomic<long> deadline_misses_{0};
 };
 
 }  // namespace caging::dds

@@ -2,7 +2,9 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
+#include <thread>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -211,6 +213,38 @@ MissionOutcome OutcomeFromStatus(const msg::StepStatus& m, AgentKind agent, std:
   }
   o.parking_slots.assign(m.parking_slots().begin(), m.parking_slots().end());
   return o;
+}
+
+Mode ParseMode(const std::string& text) {
+  if (text == "lockstep") return Mode::kLockstep;
+  if (text == "realtime") return Mode::kRealtime;
+  throw UsageError("--mode must be 'lockstep' or 'realtime', got '" + text + "'");
+}
+
+const char* ControlProfile(Mode mode) { return mode == Mode::kLockstep ? "control" : "control_realtime"; }
+
+Period::Period(double dt_s) : dt_(std::chrono::nanoseconds(static_cast<long long>(std::llround(dt_s * 1e9)))) {
+  // Periods start at multiples of dt of the steady clock, so that the processes of one host tick together.
+  const auto now = std::chrono::steady_clock::now().time_since_epoch();
+  next_ = std::chrono::steady_clock::time_point((now / dt_) * dt_);
+}
+
+void Period::Wait() {
+  next_ += dt_;
+  const auto now = std::chrono::steady_clock::now();
+  if (now > next_ + dt_ / 2) {
+    ++overruns_;
+    // Late: start the next period from now rather than racing to catch up.
+    next_ = now;
+    return;
+  }
+  std::this_thread::sleep_until(next_);
+}
+
+std::pair<double, double> MedianAndP99(std::vector<double>* v) {
+  if (v->empty()) return {0.0, 0.0};
+  std::sort(v->begin(), v->end());
+  return {(*v)[(v->size() - 1) / 2], (*v)[static_cast<size_t>(0.99 * (v->size() - 1))]};
 }
 
 bool IsFinite(const msg::RobotCommand& c) { return AllFinite(c.wheel_torques()); }

@@ -61,6 +61,31 @@ msg::StepStatus ToStatus(std::uint64_t tick, std::uint32_t coordinator, const St
 void FromStatus(const msg::StepStatus& m, StepRecord* record);
 MissionOutcome OutcomeFromStatus(const msg::StepStatus& m, AgentKind agent, std::uint64_t seed, double dt_s);
 
+// How the processes keep time: lockstep (a period runs when its inputs are in: deterministic, as fast as the
+// machine allows) or realtime (every process on its own wall-clock timer at the scene's dt, using the latest data).
+enum class Mode { kLockstep, kRealtime };
+Mode ParseMode(const std::string& text);  // throws UsageError
+// The endpoint profile of the control topics for a mode ("control", or "control_realtime" with a DEADLINE).
+const char* ControlProfile(Mode mode);
+
+// A wall-clock period: Wait() sleeps until the next period boundary (multiples of dt of the steady clock, so that
+// the processes of one host tick together), counting the periods it was called more than half a period late for.
+class Period {
+ public:
+  explicit Period(double dt_s);
+  void Wait();
+  std::chrono::steady_clock::time_point next() const { return next_ + dt_; }
+  long overruns() const { return overruns_; }
+
+ private:
+  std::chrono::steady_clock::time_point next_;
+  std::chrono::nanoseconds dt_;
+  long overruns_ = 0;
+};
+
+// Median and 99th percentile of a sample (sorted in place); 0 when empty.
+std::pair<double, double> MedianAndP99(std::vector<double>* values);
+
 // Whether every number a robot would act on is finite.
 bool IsFinite(const msg::RobotCommand& command);
 bool IsFinite(const msg::RobotState& state);

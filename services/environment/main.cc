@@ -5,10 +5,13 @@
 //   caging-environment --config FILE [--domain D] [--transport shm|udp] [--discovery-server IP:PORT]
 //                      [--profiles FILE] [--stats FILE]
 //
-// Lockstep: period `tick` runs when every robot's state for `tick` is in. Exit code: 0 when the coordinator ends the
-// mission, 2 bad input, 3 a runtime error.
+// Lockstep: period `tick` runs when every robot's state for `tick` is in. Realtime (--mode realtime): a period every
+// dt of wall-clock time with the newest state of each robot. Exit code: 0 when the coordinator ends the mission,
+// 2 bad input, 3 a runtime error.
 #include <csignal>
+#include <algorithm>
 #include <iostream>
+#include <optional>
 
 #include "caging/obstacles.h"
 #include "caging/physics.h"
@@ -30,9 +33,13 @@ int main(int argc, char** argv) {
   std::signal(SIGTERM, OnSignal);
   wire::ServiceOptions options;
   Scene scene;
+  wire::Mode mode = wire::Mode::kLockstep;
   try {
-    const CommandLine flags(argc, argv, wire::ServiceValueFlags(), {});
+    std::vector<std::string> value_flags = wire::ServiceValueFlags();
+    value_flags.push_back("--mode");
+    const CommandLine flags(argc, argv, value_flags, {});
     options = wire::ReadServiceOptions(flags);
+    mode = wire::ParseMode(flags.Get("--mode", "lockstep"));
     scene = wire::LoadServiceScene(options.config);
   } catch (const std::exception& e) {
     std::cerr << "caging-environment: " << e.what() << "\n";
@@ -45,9 +52,10 @@ int main(int argc, char** argv) {
     PhysicsWorld physics(model, obstacles, scene.object, scene.contact);
     caging::dds::Bus bus("environment", options.bus);
     caging::dds::Writer<msg::AnnouncePubSubType> announce(bus, wire::kAnnounceTopic, "announce");
-    caging::dds::Writer<msg::RobotEnvironmentPubSubType> environment_out(bus, wire::kEnvironmentTopic, "control");
-    caging::dds::Writer<msg::ObjectStatePubSubType> object_out(bus, wire::kObjectTopic, "control");
-    caging::dds::Reader<msg::RobotStatePubSubType> states(bus, wire::kRobotStateTopic, "control");
+    const char* control = wire::ControlProfile(mode);
+    caging::dds::Writer<msg::RobotEnvironmentPubSubType> environment_out(bus, wire::kEnvironmentTopic, control);
+    caging::dds::Writer<msg::ObjectStatePubSubType> object_out(bus, wire::kObjectTopic, control);
+    caging::dds::Reader<msg::RobotStatePubSubType> states(bus, wire::kRobotStateTopic, control);
     caging::dds::Reader<msg::StepStatusPubSubType> status(bus, wire::kStatusTopic, "control");
     wire::Announce(announce, "environment", "environment", -1, scene.digest);
 
@@ -69,35 +77,30 @@ int main(int argc, char** argv) {
     proximity.Resize(n, obstacles.size());
     Eigen::VectorXd contact = Eigen::VectorXd::Zero(3 * n);
     Eigen::Vector2d push = Eigen::Vector2d::Zero();
-    std::vector<bool> have(n);
-    long received = 0, sent = 0;
+    std::vector<bool> have(n), fresh(n);  // heard from at all; heard from since the last measurement
+    long received = 0, sent = 0, deadline_misses = 0;
     std::uint64_t tick = 0;
     bool finished = false;
-    while (!finished && !stop_requested) {
-      std::fill(have.begin(), have.end(), false);
-      int missing = n;
-      const bool ready = bus.WaitUntil(
-          [&] {
-            for (auto& q = states.queue(); !q.empty(); q.pop_front()) {
-              const msg::RobotState& s = q.front();
-              ++received;
-              const int i = static_cast<int>(s.robot_id());
-              if (i < 0 || i >= n || s.tick() != tick || have[i] || !wire::IsFinite(s)) continue;
-              wire::FromMessage(s, &team);
-              have[i] = true;
-              --missing;
-            }
-            for (auto& q = status.queue(); !q.empty(); q.pop_front()) {
-              if (q.front().finished()) finished = true;
-            }
-            return finished || missing == 0 || stop_requested;
-          },
-          kStepTimeout);
-      if (finished || stop_requested) break;
-      if (!ready) {
-        std::cerr << "environment: robot states for tick " << tick << " missing after 10 s\n";
-        return 3;
+    // Takes robot states: for `tick` in lockstep (counting the robots still missing), the newest in realtime.
+    auto drain = [&](std::optional<std::uint64_t> wanted, int* missing) {
+      for (auto& q = states.queue(); !q.empty(); q.pop_front()) {
+        const msg::RobotState& s = q.front();
+        ++received;
+        const int i = static_cast<int>(s.robot_id());
+        if (i < 0 || i >= n || !wire::IsFinite(s) || (wanted && (s.tick() != *wanted || have[i]))) continue;
+        wire::FromMessage(s, &team);
+        if (!have[i] && missing) --*missing;
+        have[i] = true;
+        fresh[i] = true;
       }
+      for (auto& q = status.queue(); !q.empty(); q.pop_front()) {
+        if (q.front().finished() && !finished) {
+          finished = true;
+          deadline_misses = states.deadline_misses();  // what follows is the robots shutting down
+        }
+      }
+    };
+    auto measure_and_advance = [&] {
       obstacles.QueryAll(team, &proximity);
       physics.ComputeContacts(team, object, &contact, &push);
       msg::ObjectState object_message = wire::ToMessage(tick, object);
@@ -109,10 +112,49 @@ int main(int argc, char** argv) {
       sent += n + 1;
       physics.AdvanceObject(scene.dt_s, push, &object);
       ++tick;
+    };
+    long overruns = 0;
+    if (mode == wire::Mode::kLockstep) {
+      while (!finished && !stop_requested) {
+        std::fill(have.begin(), have.end(), false);
+        int missing = n;
+        const bool ready = bus.WaitUntil(
+            [&] {
+              drain(tick, &missing);
+              return finished || missing == 0 || stop_requested;
+            },
+            kStepTimeout);
+        if (finished || stop_requested) break;
+        if (!ready) {
+          std::cerr << "environment: robot states for tick " << tick << " missing after 10 s\n";
+          return 3;
+        }
+        measure_and_advance();
+      }
+    } else {
+      // Measure as soon as every robot has reported since the last measurement, or at the end of the period with
+      // what is newest.
+      wire::Period period(scene.dt_s);
+      while (!finished && !stop_requested) {
+        bus.WaitUntil(
+            [&] {
+              drain(std::nullopt, nullptr);
+              return finished || stop_requested || std::all_of(fresh.begin(), fresh.end(), [](bool b) { return b; });
+            },
+            period.next() - std::chrono::steady_clock::now());
+        if (finished || stop_requested) break;
+        // Until every robot has been heard from once there is no world to measure.
+        if (std::all_of(have.begin(), have.end(), [](bool b) { return b; })) measure_and_advance();
+        std::fill(fresh.begin(), fresh.end(), false);
+        period.Wait();
+      }
+      overruns = period.overruns();
     }
     wire::WriteFigures(options.stats_file, {{"ticks", static_cast<double>(tick)},
                                             {"samples_sent", static_cast<double>(sent)},
-                                            {"states_received", static_cast<double>(received)}});
+                                            {"states_received", static_cast<double>(received)},
+                                            {"deadline_misses", static_cast<double>(finished ? deadline_misses : states.deadline_misses())},
+                                            {"period_overruns", static_cast<double>(overruns)}});
     return 0;
   } catch (const std::exception& e) {
     std::cerr << "environment: " << e.what() << "\n";

@@ -2,7 +2,7 @@
 // process per robot of the scene, records the mission from the wire (a recorder participant of its own), shows
 // progress, and writes the same summary.json and steps.csv as caging-sim, plus every process's figures.
 //
-//   caging-launch --config FILE --out DIR [--mode lockstep] [--agent dtmc|fsm] [--seed N] [--domain D]
+//   caging-launch --config FILE --out DIR [--mode lockstep|realtime] [--agent dtmc|fsm] [--seed N] [--domain D]
 //                 [--transport shm|udp] [--discovery-server IP:PORT] [--profiles FILE] [--quiet]
 //
 // Ctrl-C, or any process dying, stops every process. Exit code: 0 the mission succeeded, 1 it failed, 2 bad input
@@ -18,6 +18,7 @@
 #include <filesystem>
 #include <iostream>
 #include <fstream>
+#include <algorithm>
 #include <map>
 #include <set>
 
@@ -33,7 +34,8 @@ volatile std::sig_atomic_t stop_requested = 0;
 void OnSignal(int) { stop_requested = 1; }
 
 constexpr const char* kUsage =
-    "usage: caging-launch --config FILE --out DIR [--mode lockstep] [--agent dtmc|fsm] [--seed N] [--domain D]\n"
+    "usage: caging-launch --config FILE --out DIR [--mode lockstep|realtime] [--agent dtmc|fsm] [--seed N]\n"
+    "                     [--domain D]\n"
     "                     [--transport shm|udp] [--discovery-server IP:PORT] [--profiles FILE] [--quiet]\n";
 
 struct Child {
@@ -157,7 +159,8 @@ int main(int argc, char** argv) {
   std::signal(SIGTERM, OnSignal);
   wire::ServiceOptions options;
   Scene scene;
-  std::string out_dir, agent_name;
+  std::string out_dir, agent_name, mode_name;
+  wire::Mode mode = wire::Mode::kLockstep;
   std::uint64_t seed = 0;
   bool quiet = false;
   std::vector<std::string> common_args;
@@ -171,8 +174,8 @@ int main(int argc, char** argv) {
     }
     options = wire::ReadServiceOptions(flags);
     out_dir = flags.Required("--out");
-    const std::string mode = flags.Get("--mode", "lockstep");
-    if (mode != "lockstep") throw UsageError("--mode must be 'lockstep' (realtime is not available yet), got '" + mode + "'");
+    mode_name = flags.Get("--mode", "lockstep");
+    mode = wire::ParseMode(mode_name);
     agent_name = flags.Get("--agent", "dtmc");
     if (agent_name != "dtmc" && agent_name != "fsm") {
       throw UsageError("--agent must be 'dtmc' or 'fsm', got '" + agent_name + "'");
@@ -183,7 +186,7 @@ int main(int argc, char** argv) {
     std::error_code error;
     std::filesystem::create_directories(std::filesystem::path(out_dir) / "logs", error);
     if (error) throw UsageError("--out " + out_dir + ": cannot create the directory: " + error.message());
-    common_args = {"--config", std::filesystem::absolute(options.config).string(), "--domain",
+    common_args = {"--mode", mode_name, "--config", std::filesystem::absolute(options.config).string(), "--domain",
                    std::to_string(options.bus.domain), "--transport", options.bus.transport, "--profiles",
                    options.bus.profiles_file};
     if (!options.bus.discovery_server.empty()) {
@@ -247,6 +250,28 @@ int main(int argc, char** argv) {
       recorder.ObserveState(team, wire::FromMessage(*t.object), proximity, phase);
     };
 
+    // The record of one period: the coordinator's account of it, the states at its start (`now`) and the torques
+    // the robots applied over it (reported with the states of `after`).
+    auto write_record = [&](const msg::StepStatus& status_message, const Tick& now, const Tick& after) {
+      wire::FromStatus(status_message, &record);
+      record.time_s = static_cast<double>(status_message.tick()) * scene.dt_s;
+      team_of(now, &team);
+      const ObjectState object = wire::FromMessage(*now.object);
+      FillStateRecord(team, object, &record);
+      for (const auto& [i, s] : after.states) {
+        for (int k = 0; k < 3; ++k) record.wheel_torques(3 * i + k) = s.applied_wheel_torques()[k];
+      }
+      recorder.ObservePeriod(team, object, record.phase);
+      CheckRecordFinite(record);
+      log.Append(record);
+      if (!quiet && status_message.tick() % progress_every == 0) {
+        std::fputs(ProgressLine(record, scene.object_goal).c_str(), stderr);
+      }
+      observe_state(after, record.phase);
+    };
+    Tick latest;                               // realtime: the newest of everything
+    std::vector<msg::StepStatus> statuses;     // realtime: reported, not yet recorded
+
     bool observed_initial = false;
     std::string failure;
     while (!stop_requested) {
@@ -267,30 +292,40 @@ int main(int argc, char** argv) {
             return true;
           },
           std::chrono::milliseconds(50));
-      if (!observed_initial && ticks.count(0) && complete_state(ticks[0])) {
-        observe_state(ticks[0], PhaseId::kFormation);
-        observed_initial = true;
-      }
-      // Record k needs its status and the states of k + 1 (the torques the robots applied over k).
-      while (observed_initial && ticks.count(next) && ticks[next].status && ticks.count(next + 1) &&
-             complete_state(ticks[next + 1])) {
-        Tick& now = ticks[next];
-        Tick& after = ticks[next + 1];
-        wire::FromStatus(*now.status, &record);
-        record.time_s = static_cast<double>(next) * scene.dt_s;
-        team_of(now, &team);
-        const ObjectState object = wire::FromMessage(*now.object);
-        FillStateRecord(team, object, &record);
-        for (const auto& [i, s] : after.states) {
-          for (int k = 0; k < 3; ++k) record.wheel_torques(3 * i + k) = s.applied_wheel_torques()[k];
+      if (mode == wire::Mode::kLockstep) {
+        if (!observed_initial && ticks.count(0) && complete_state(ticks[0])) {
+          observe_state(ticks[0], PhaseId::kFormation);
+          observed_initial = true;
         }
-        recorder.ObservePeriod(team, object, record.phase);
-        CheckRecordFinite(record);
-        log.Append(record);
-        if (!quiet && next % progress_every == 0) std::fputs(ProgressLine(record, scene.object_goal).c_str(), stderr);
-        observe_state(after, record.phase);
-        ticks.erase(next);
-        ++next;
+        // Record k needs its status and the states of k + 1 (the torques the robots applied over k).
+        while (observed_initial && ticks.count(next) && ticks[next].status && ticks.count(next + 1) &&
+               complete_state(ticks[next + 1])) {
+          Tick& now = ticks[next];
+          Tick& after = ticks[next + 1];
+          write_record(*now.status, now, after);
+          ticks.erase(next);
+          ++next;
+        }
+      } else {
+        // Realtime: the processes' ticks are their own; a period is recorded when the coordinator reports it,
+        // with the newest states and measurements seen then.
+        for (auto& [t, data] : ticks) {
+          for (auto& [i, s] : data.states) latest.states[i] = s;
+          for (auto& [i, e] : data.environment) latest.environment[i] = e;
+          if (data.object) latest.object = data.object;
+          if (data.status) statuses.push_back(*data.status);
+        }
+        ticks.clear();
+        if (!observed_initial && complete_state(latest)) {
+          observe_state(latest, PhaseId::kFormation);
+          observed_initial = true;
+        }
+        std::sort(statuses.begin(), statuses.end(), [](const auto& a, const auto& b) { return a.tick() < b.tick(); });
+        while (observed_initial && !statuses.empty()) {
+          write_record(statuses.front(), latest, latest);
+          statuses.erase(statuses.begin());
+          ++next;
+        }
       }
       if (finished && next >= finished->tick()) break;
       if (const Child* dead = Reap(children)) {
@@ -305,7 +340,7 @@ int main(int argc, char** argv) {
 
     MissionSummary summary;
     if (finished) {
-      const Tick& last = ticks[finished->tick()];
+      const Tick& last = mode == wire::Mode::kLockstep ? ticks[finished->tick()] : latest;
       TeamState final_team(n);
       team_of(last, &final_team);
       summary = recorder.Summarize(wire::OutcomeFromStatus(*finished, agent, seed, scene.dt_s), final_team,
