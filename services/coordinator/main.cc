@@ -150,7 +150,10 @@ int main(int argc, char** argv) {
       }
     };
     // One period from the inputs at hand. Returns false when the mission is over.
+    long misses_at_start = 0;
+    auto misses = [&] { return states.deadline_misses() + environment.deadline_misses() + objects.deadline_misses(); };
     auto period_of_control = [&]() -> int {
+      if (tick == 0) misses_at_start = misses();  // the first control period: the mission runs
       if (tick > 0) control.Conclude(team, object);  // the state the last period reached
       if (control.finished()) return 0;
       const ControlOutput& out = control.Control(team, object, proximity, contact, &record);
@@ -225,6 +228,7 @@ int main(int argc, char** argv) {
       }
       overruns = period.overruns();
     }
+    const long misses_during_mission = misses() - misses_at_start;  // before the others stop on the end below
     msg::StepStatus end = wire::ToStatus(tick, coordinator_id, record, control.phase(), control.Outcome());
     end.finished(true);
     end.phase(static_cast<uint8_t>(control.phase()));
@@ -235,8 +239,8 @@ int main(int argc, char** argv) {
                        {{"ticks", static_cast<double>(tick)},
                         {"samples_sent", static_cast<double>(sent + 1)},
                         {"samples_received", static_cast<double>(received)},
-                        {"deadline_misses", static_cast<double>(states.deadline_misses() + environment.deadline_misses() +
-                                                                objects.deadline_misses())},
+                        {"deadline_misses", static_cast<double>(misses_during_mission)},
+                        {"deadline_misses_total", static_cast<double>(misses())},
                         {"period_overruns", static_cast<double>(overruns)}});
     return 0;
   } catch (const std::exception& e) {

@@ -78,7 +78,7 @@ int main(int argc, char** argv) {
     Eigen::VectorXd contact = Eigen::VectorXd::Zero(3 * n);
     Eigen::Vector2d push = Eigen::Vector2d::Zero();
     std::vector<bool> have(n), fresh(n);  // heard from at all; heard from since the last measurement
-    long received = 0, sent = 0, deadline_misses = 0;
+    long received = 0, sent = 0, deadline_misses = 0, misses_at_start = 0;
     std::uint64_t tick = 0;
     bool finished = false;
     // Takes robot states: for `tick` in lockstep (counting the robots still missing), the newest in realtime.
@@ -135,6 +135,7 @@ int main(int argc, char** argv) {
       // Measure as soon as every robot has reported since the last measurement, or at the end of the period with
       // what is newest.
       wire::Period period(scene.dt_s);
+      long reported_misses = 0;
       while (!finished && !stop_requested) {
         bus.WaitUntil(
             [&] {
@@ -145,6 +146,12 @@ int main(int argc, char** argv) {
         if (finished || stop_requested) break;
         // Until every robot has been heard from once there is no world to measure.
         if (std::all_of(have.begin(), have.end(), [](bool b) { return b; })) measure_and_advance();
+        if (tick == 1) misses_at_start = states.deadline_misses();  // the first measurement: the mission runs
+        if (states.deadline_misses() != reported_misses) {
+          reported_misses = states.deadline_misses();
+          std::cerr << "environment: a robot state missed its deadline near tick " << tick << " (" << reported_misses
+                    << " so far)\n";
+        }
         std::fill(fresh.begin(), fresh.end(), false);
         period.Wait();
       }
@@ -153,7 +160,9 @@ int main(int argc, char** argv) {
     wire::WriteFigures(options.stats_file, {{"ticks", static_cast<double>(tick)},
                                             {"samples_sent", static_cast<double>(sent)},
                                             {"states_received", static_cast<double>(received)},
-                                            {"deadline_misses", static_cast<double>(finished ? deadline_misses : states.deadline_misses())},
+                                            // While the mission ran: from the first measurement to its end.
+                                            {"deadline_misses", static_cast<double>((finished ? deadline_misses : states.deadline_misses()) - misses_at_start)},
+                                            {"deadline_misses_total", static_cast<double>(states.deadline_misses())},
                                             {"period_overruns", static_cast<double>(overruns)}});
     return 0;
   } catch (const std::exception& e) {

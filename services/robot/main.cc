@@ -119,6 +119,7 @@ class Robot {
           },
           half_period);
       if (fresh) {
+        if (!command) misses_at_start_ = commands_.deadline_misses() + environment_.deadline_misses();
         command = fresh;
         command_age = 0;
         figures_.latency_us.push_back((static_cast<double>(caging::dds::NowNs()) - static_cast<double>(fresh->state_stamp_ns())) * 1e-3);
@@ -151,9 +152,10 @@ class Robot {
                               {"latency_state_to_command_us_p50", p50},
                               {"latency_state_to_command_us_p99", p99}});
   }
-  // DEADLINE misses while the mission ran (those after its end are the other processes stopping).
+  // DEADLINE misses while the mission ran, from the first command to the end (before, the others are starting;
+  // after, they are stopping).
   long deadline_misses() const {
-    return finished_ ? misses_at_end_ : commands_.deadline_misses() + environment_.deadline_misses();
+    return (finished_ ? misses_at_end_ : commands_.deadline_misses() + environment_.deadline_misses()) - misses_at_start_;
   }
 
  private:
@@ -226,6 +228,7 @@ class Robot {
   std::uint64_t state_stamp_ns_ = 0;
   bool finished_ = false;
   long misses_at_end_ = 0;
+  long misses_at_start_ = 0;
   long overruns_ = 0;
   Figures figures_;
 };

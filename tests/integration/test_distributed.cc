@@ -155,6 +155,41 @@ TEST(Lockstep, MissionSucceedsAndEqualsTheOneProcessSimulatorByteForByte) {
   EXPECT_EQ(SharedMemoryFiles(), shm_before);
 }
 
+double Figure(const std::string& json, const std::string& key) {
+  std::smatch m;
+  if (!std::regex_search(json, m, std::regex("\"" + key + "\": ([-0-9.e+]+)"))) return std::nan("");
+  return std::stod(m[1].str());
+}
+
+TEST(Realtime, MissionSucceedsAtTheScenesRateWithNoMissedDeadlines) {
+  const int domain = 78;
+  const fs::path dir = Scratch("realtime");
+  Process launch = Start({Bin("caging-launch"), "--config", Config("paper_scene.textproto"), "--out",
+                          (dir / "out").string(), "--domain", std::to_string(domain), "--mode", "realtime", "--quiet"},
+                         dir / "launch.out");
+  const auto start = std::chrono::steady_clock::now();
+  ASSERT_EQ(launch.WaitFor(std::chrono::seconds(180)), 0) << Read(dir / "launch.out");
+  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  const std::string summary = Read(dir / "out" / "summary.json");
+  EXPECT_NE(summary.find("\"success\": true"), std::string::npos) << summary;
+  // Wall-clock paced: the simulated time took at least as long to run.
+  std::smatch m;
+  ASSERT_TRUE(std::regex_search(summary, m, std::regex("\"sim_time_s\": ([0-9.]+)")));
+  EXPECT_GE(wall, 0.95 * std::stod(m[1].str()));
+  for (const char* who : {"coordinator", "environment", "robot-0", "robot-1", "robot-2"}) {
+    const std::string figures = Read(dir / "out" / "logs" / (std::string(who) + ".json"));
+    EXPECT_EQ(Figure(figures, "deadline_misses"), 0.0) << who << ": " << figures;
+  }
+  for (const char* robot : {"robot-0", "robot-1", "robot-2"}) {
+    const std::string figures = Read(dir / "out" / "logs" / (std::string(robot) + ".json"));
+    EXPECT_EQ(Figure(figures, "commands_rejected"), 0.0) << figures;
+    const double p50 = Figure(figures, "latency_state_to_command_us_p50");
+    EXPECT_GT(p50, 0.0) << figures;
+    EXPECT_LT(p50, 10000.0) << "the command computed from a state should arrive within its period: " << figures;
+  }
+  EXPECT_TRUE(ProcessesOnDomain(domain).empty());
+}
+
 TEST(Shutdown, InterruptStopsEveryProcessAndLeavesNoSharedMemory) {
   const int domain = 72;
   const std::set<std::string> shm_before = SharedMemoryFiles();
