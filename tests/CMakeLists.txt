@@ -47,6 +47,9 @@ if(CAGING_BUILD_DDS)
   add_dependencies(caging_integration_tests caging-sim caging-launch caging-robot caging-environment
     caging-coordinator caging-monitor)
   # One at a time: they count processes and shared-memory files, which a concurrent test would add to.
+  # The transport's floor for the distributed benchmark (deploy/bench-distributed.sh).
+  add_executable(caging-pingpong bench/pingpong.cc)
+  target_link_libraries(caging-pingpong PRIVATE caging_dds)
   gtest_discover_tests(caging_integration_tests PROPERTIES LABELS integration RUN_SERIAL TRUE TIMEOUT 300
     DISCOVERY_TIMEOUT 30)
 endif()

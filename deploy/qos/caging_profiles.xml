@@ -5,13 +5,18 @@
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <profiles>
     <transport_descriptors>
+      <!-- Where multicast does not reach (loopback in containers), discovery falls back to unicast initial peers,
+           one port pair per participant id on the host: the default range of 4 would hide all but the first four
+           participants of a mission from each other. 64 covers a 60-robot team on one host. -->
       <transport_descriptor>
         <transport_id>caging_udpv4</transport_id>
         <type>UDPv4</type>
+        <maxInitialPeersRange>64</maxInitialPeersRange>
       </transport_descriptor>
       <transport_descriptor>
         <transport_id>caging_shm_segment</transport_id>
         <type>SHM</type>
+        <maxInitialPeersRange>64</maxInitialPeersRange>
       </transport_descriptor>
     </transport_descriptors>
 
@@ -20,8 +25,8 @@
         <builtin>
           <discovery_config>
             <!-- The backstop for a participant that vanished: liveliness and deadlines detect it sooner. -->
-            <leaseDuration><sec>4</sec></leaseDuration>
-            <leaseAnnouncement><sec>1</sec></leaseAnnouncement>
+            <leaseDuration><sec>20</sec></leaseDuration>
+            <leaseAnnouncement><sec>3</sec></leaseAnnouncement>
           </discovery_config>
         </builtin>
         <userTransports>
@@ -36,8 +41,8 @@
       <rtps>
         <builtin>
           <discovery_config>
-            <leaseDuration><sec>4</sec></leaseDuration>
-            <leaseAnnouncement><sec>1</sec></leaseAnnouncement>
+            <leaseDuration><sec>20</sec></leaseDuration>
+            <leaseAnnouncement><sec>3</sec></leaseAnnouncement>
           </discovery_config>
         </builtin>
         <userTransports>
@@ -56,6 +61,12 @@
       </times>
       <topic>
         <historyQos><kind>KEEP_LAST</kind><depth>8</depth></historyQos>
+        <!-- One instance per robot: Fast DDS's default of 10 instances would silently drop robots beyond ten. -->
+        <resourceLimitsQos>
+          <max_samples>2400</max_samples>
+          <max_instances>300</max_instances>
+          <max_samples_per_instance>8</max_samples_per_instance>
+        </resourceLimitsQos>
       </topic>
       <qos>
         <reliability><kind>RELIABLE</kind></reliability>
@@ -69,6 +80,12 @@
     <data_reader profile_name="control">
       <topic>
         <historyQos><kind>KEEP_LAST</kind><depth>8</depth></historyQos>
+        <!-- One instance per robot: Fast DDS's default of 10 instances would silently drop robots beyond ten. -->
+        <resourceLimitsQos>
+          <max_samples>2400</max_samples>
+          <max_instances>300</max_instances>
+          <max_samples_per_instance>8</max_samples_per_instance>
+        </resourceLimitsQos>
       </topic>
       <qos>
         <reliability><kind>RELIABLE</kind></reliability>
@@ -86,6 +103,12 @@
       </times>
       <topic>
         <historyQos><kind>KEEP_LAST</kind><depth>8</depth></historyQos>
+        <!-- One instance per robot: Fast DDS's default of 10 instances would silently drop robots beyond ten. -->
+        <resourceLimitsQos>
+          <max_samples>2400</max_samples>
+          <max_instances>300</max_instances>
+          <max_samples_per_instance>8</max_samples_per_instance>
+        </resourceLimitsQos>
       </topic>
       <qos>
         <reliability><kind>RELIABLE</kind></reliability>
@@ -98,6 +121,12 @@
     <data_reader profile_name="control_realtime">
       <topic>
         <historyQos><kind>KEEP_LAST</kind><depth>8</depth></historyQos>
+        <!-- One instance per robot: Fast DDS's default of 10 instances would silently drop robots beyond ten. -->
+        <resourceLimitsQos>
+          <max_samples>2400</max_samples>
+          <max_instances>300</max_instances>
+          <max_samples_per_instance>8</max_samples_per_instance>
+        </resourceLimitsQos>
       </topic>
       <qos>
         <reliability><kind>RELIABLE</kind></reliability>
@@ -116,6 +145,11 @@
       </times>
       <topic>
         <historyQos><kind>KEEP_LAST</kind><depth>1</depth></historyQos>
+        <resourceLimitsQos>
+          <max_samples>300</max_samples>
+          <max_instances>300</max_instances>
+          <max_samples_per_instance>1</max_samples_per_instance>
+        </resourceLimitsQos>
       </topic>
       <qos>
         <reliability><kind>RELIABLE</kind></reliability>
@@ -125,6 +159,11 @@
     <data_reader profile_name="announce">
       <topic>
         <historyQos><kind>KEEP_LAST</kind><depth>1</depth></historyQos>
+        <resourceLimitsQos>
+          <max_samples>300</max_samples>
+          <max_instances>300</max_instances>
+          <max_samples_per_instance>1</max_samples_per_instance>
+        </resourceLimitsQos>
       </topic>
       <qos>
         <reliability><kind>RELIABLE</kind></reliability>

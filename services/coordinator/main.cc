@@ -24,7 +24,7 @@ namespace {
 volatile std::sig_atomic_t stop_requested = 0;
 void OnSignal(int) { stop_requested = 1; }
 
-constexpr auto kStartTimeout = std::chrono::seconds(30);
+constexpr auto kStartTimeout = std::chrono::seconds(120);
 constexpr auto kStepTimeout = std::chrono::seconds(10);
 
 }  // namespace
@@ -99,9 +99,15 @@ int main(int argc, char** argv) {
         std::cerr << "coordinator: " << mismatch << "\n";
         return 2;
       }
-      if (announced && command_out.matched() >= n && status_out.matched() >= n + 2) break;
+      if (announced && command_out.matched() >= n && status_out.matched() >= n + 2) {
+        std::cerr << "coordinator: all " << n + 2 << " participants matched after "
+                  << std::chrono::duration<double>(std::chrono::steady_clock::now() - wait_start).count() << " s\n";
+        break;
+      }
       if (stop_requested || std::chrono::steady_clock::now() - wait_start > kStartTimeout) {
-        std::cerr << "coordinator: the robots, environment and recorder did not appear\n";
+        std::cerr << "coordinator: the robots, environment and recorder did not appear (commands matched by "
+                  << command_out.matched() << " of " << n << " robots, status by " << status_out.matched() << " of "
+                  << n + 2 << " readers, " << digests.size() << " participants announced)\n";
         return 3;
       }
       std::this_thread::sleep_for(std::chrono::milliseconds(5));
@@ -189,7 +195,7 @@ int main(int argc, char** argv) {
               drain(tick, &missing);
               return missing == 0 || stop_requested;
             },
-            kStepTimeout);
+            tick == 0 ? kStartTimeout : kStepTimeout);
         if (stop_requested) return 3;
         if (!ready) {
           std::cerr << "coordinator: inputs for tick " << tick << " missing after 10 s\n";

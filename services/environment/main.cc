@@ -22,7 +22,7 @@ namespace {
 volatile std::sig_atomic_t stop_requested = 0;
 void OnSignal(int) { stop_requested = 1; }
 
-constexpr auto kStartTimeout = std::chrono::seconds(30);
+constexpr auto kStartTimeout = std::chrono::seconds(120);
 constexpr auto kStepTimeout = std::chrono::seconds(10);
 
 }  // namespace
@@ -123,7 +123,7 @@ int main(int argc, char** argv) {
               drain(tick, &missing);
               return finished || missing == 0 || stop_requested;
             },
-            kStepTimeout);
+            tick == 0 ? kStartTimeout : kStepTimeout);
         if (finished || stop_requested) break;
         if (!ready) {
           std::cerr << "environment: robot states for tick " << tick << " missing after 10 s\n";

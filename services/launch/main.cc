@@ -277,19 +277,22 @@ int main(int argc, char** argv) {
     while (!stop_requested) {
       bus.WaitUntil(
           [&] {
-            for (auto& q = states.queue(); !q.empty(); q.pop_front()) ticks[q.front().tick()].states[q.front().robot_id()] = q.front();
-            for (auto& q = environment.queue(); !q.empty(); q.pop_front()) {
+            bool any = false;
+            for (auto& q = states.queue(); !q.empty(); q.pop_front(), any = true) {
+              ticks[q.front().tick()].states[q.front().robot_id()] = q.front();
+            }
+            for (auto& q = environment.queue(); !q.empty(); q.pop_front(), any = true) {
               ticks[q.front().tick()].environment[q.front().robot_id()] = q.front();
             }
-            for (auto& q = objects.queue(); !q.empty(); q.pop_front()) ticks[q.front().tick()].object = q.front();
-            for (auto& q = status.queue(); !q.empty(); q.pop_front()) {
+            for (auto& q = objects.queue(); !q.empty(); q.pop_front(), any = true) ticks[q.front().tick()].object = q.front();
+            for (auto& q = status.queue(); !q.empty(); q.pop_front(), any = true) {
               if (q.front().finished()) {
                 finished = q.front();
               } else {
                 ticks[q.front().tick()].status = q.front();
               }
             }
-            return true;
+            return any || stop_requested;  // sleep while nothing arrives
           },
           std::chrono::milliseconds(50));
       if (mode == wire::Mode::kLockstep) {

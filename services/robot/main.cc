@@ -24,7 +24,7 @@ using namespace caging;
 volatile std::sig_atomic_t stop_requested = 0;
 void OnSignal(int) { stop_requested = 1; }
 
-constexpr auto kStartTimeout = std::chrono::seconds(30);
+constexpr auto kStartTimeout = std::chrono::seconds(120);
 constexpr auto kStepTimeout = std::chrono::seconds(10);
 constexpr int kStalePeriods = 5;
 
@@ -90,10 +90,10 @@ class Robot {
             Drain(tick, &command, &have_environment);
             return finished_ || (command && have_environment) || stop_requested;
           },
-          kStepTimeout);
+          tick == 0 ? kStartTimeout : kStepTimeout);  // the coordinator starts when it sees everyone
       if (finished_ || stop_requested) return 0;
       if (!ready) {
-        std::cerr << name_ << ": no command or measurement for tick " << tick << " within 10 s\n";
+        std::cerr << name_ << ": no command or measurement for tick " << tick << "\n";
         return 3;
       }
       Apply(*command);

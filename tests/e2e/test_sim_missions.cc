@@ -140,6 +140,8 @@ INSTANTIATE_TEST_SUITE_P(
                       Case{"paper_scene_4_robots.textproto", "fsm", 4, 2.25},
                       Case{"paper_scene_6_robots.textproto", "dtmc", 6, 2.25},
                       Case{"paper_scene_6_robots.textproto", "fsm", 6, 2.25},
+                      Case{"paper_scene_12_robots.textproto", "dtmc", 12, 2.25},
+                      Case{"paper_scene_12_robots.textproto", "fsm", 12, 2.25},
                       Case{"shelves_scene.textproto", "dtmc", 3, 2.25}, Case{"shelves_scene.textproto", "fsm", 3, 2.25}),
     [](const auto& info) {
       std::string name = info.param.config.substr(0, info.param.config.find('.')) + "_" + info.param.agent;

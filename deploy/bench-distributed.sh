@@ -1,0 +1,42 @@
+#!/usr/bin/env bash
+# The distributed system's benchmark, on this host: the transport's floor (a Fast DDS ping-pong of the control
+# loop's messages and QoS), lockstep ticks per second, and realtime latency from a robot's state to the command
+# computed from it being applied, for 3, 6 and 12 robots. Prints a Markdown table.
+#
+#   deploy/bench-distributed.sh [BUILD_DIR]        (default: build; domains 90-99 are used)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bin="${1:-build}/bin"
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
+
+"$bin/caging-pingpong" --role echo --domain 90 > /dev/null &
+floor=$("$bin/caging-pingpong" --role ping --domain 90 --count 5000)
+wait
+echo "Transport floor (ping-pong, 5000 round trips): $floor"
+echo
+echo "| robots | lockstep ticks/s | lockstep us/tick | realtime latency p50 (us) | realtime latency p99 (us) | realtime deadline misses |"
+echo "|---|---|---|---|---|---|"
+domain=91
+for scene in paper_scene paper_scene_6_robots paper_scene_12_robots; do
+  config=config/$scene.textproto
+  "$bin/caging-launch" --config "$config" --out "$work/$scene-lockstep" --domain $domain --quiet || true
+  steps=$(grep -o '"steps": [0-9]*' "$work/$scene-lockstep/summary.json" | grep -o '[0-9]*$')
+  wall=$(grep -o '"wall_time_s": [0-9.e+-]*' "$work/$scene-lockstep/summary.json" | grep -o '[0-9.e+-]*$')
+  robots=$(grep -o '"robots": [0-9]*' "$work/$scene-lockstep/summary.json" | grep -o '[0-9]*$')
+  domain=$((domain + 1))
+  # Realtime for 20 simulated seconds (formation and grip): enough periods for the latency figures.
+  sed 's/^  max_sim_time_s: .*/  max_sim_time_s: 20/' "$config" > "$work/$scene-20s.textproto"
+  "$bin/caging-launch" --config "$work/$scene-20s.textproto" --out "$work/$scene-realtime" --domain $domain \
+    --mode realtime --quiet || true
+  domain=$((domain + 1))
+  python3 - "$work/$scene-realtime/logs" "$steps" "$wall" "$robots" <<'PY'
+import glob, json, statistics, sys
+logs, steps, wall, robots = sys.argv[1], int(sys.argv[2]), float(sys.argv[3]), sys.argv[4]
+figures = [json.load(open(f)) for f in glob.glob(logs + "/robot-*.json")]
+p50 = statistics.median(f["latency_state_to_command_us_p50"] for f in figures)
+p99 = max(f["latency_state_to_command_us_p99"] for f in figures)
+misses = sum(json.load(open(f)).get("deadline_misses", 0) for f in glob.glob(logs + "/*.json"))
+print(f"| {robots} | {steps / wall:.0f} | {1e6 * wall / steps:.0f} | {p50:.0f} | {p99:.0f} | {misses:.0f} |")
+PY
+done

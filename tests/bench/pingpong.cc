@@ -1,0 +1,95 @@
+// caging-pingpong: the transport's own floor for the distributed system's benchmark. One process sends a RobotState
+// (the size and QoS of the control loop's), the other answers each with a RobotCommand; the round trip is timed.
+//
+//   caging-pingpong --role echo --domain D [--transport shm|udp]            (runs until the pinger is done)
+//   caging-pingpong --role ping --domain D [--transport shm|udp] [--count N]
+//
+// The pinger prints: round trips, median and 99th percentile of the round trip and the median one-way latency
+// (half the round trip), in microseconds.
+#include <csignal>
+#include <cstdio>
+#include <iostream>
+#include <limits>
+
+#include "wire.h"
+
+namespace {
+
+using namespace caging;
+
+volatile std::sig_atomic_t stop_requested = 0;
+void OnSignal(int) { stop_requested = 1; }
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::signal(SIGINT, OnSignal);
+  std::signal(SIGTERM, OnSignal);
+  caging::dds::BusOptions options;
+  std::string role;
+  long count = 5000;
+  try {
+    const CommandLine flags(argc, argv, {"--role", "--domain", "--transport", "--profiles", "--count"}, {});
+    role = flags.Required("--role");
+    if (role != "ping" && role != "echo") throw UsageError("--role must be 'ping' or 'echo'");
+    options.domain = static_cast<int>(flags.GetUint("--domain", 0));
+    options.transport = flags.Get("--transport", "shm");
+    options.profiles_file = flags.Get("--profiles", caging::dds::DefaultProfilesFile());
+    count = static_cast<long>(flags.GetUint("--count", 5000));
+  } catch (const std::exception& e) {
+    std::cerr << "caging-pingpong: " << e.what() << "\n";
+    return 2;
+  }
+  caging::dds::Bus bus("pingpong-" + role, options);
+  if (role == "echo") {
+    caging::dds::Reader<msg::RobotStatePubSubType> pings(bus, wire::kRobotStateTopic, "control");
+    caging::dds::Writer<msg::RobotCommandPubSubType> pongs(bus, wire::kCommandTopic, "control");
+    bool done = false;
+    while (!done && !stop_requested) {
+      std::vector<msg::RobotState> got;
+      bus.WaitUntil(
+          [&] {
+            for (auto& q = pings.queue(); !q.empty(); q.pop_front()) got.push_back(q.front());
+            return !got.empty() || stop_requested;
+          },
+          std::chrono::seconds(30));
+      if (got.empty()) break;
+      for (const msg::RobotState& s : got) {
+        if (s.tick() == std::numeric_limits<std::uint64_t>::max()) done = true;
+        msg::RobotCommand c;
+        c.tick(s.tick());
+        c.state_stamp_ns(s.stamp_ns());
+        pongs.Write(c);
+      }
+    }
+    return 0;
+  }
+  caging::dds::Writer<msg::RobotStatePubSubType> pings(bus, wire::kRobotStateTopic, "control");
+  caging::dds::Reader<msg::RobotCommandPubSubType> pongs(bus, wire::kCommandTopic, "control");
+  while (pings.matched() < 1 && !stop_requested) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));  // let the echo's writer match us too
+  std::vector<double> rtt_us;
+  TeamState team(1);
+  for (long k = 0; k < count + 100 && !stop_requested; ++k) {
+    msg::RobotState s = wire::ToMessage(0, static_cast<std::uint64_t>(k), team, Eigen::Vector3d::Zero());
+    const std::uint64_t sent = s.stamp_ns();
+    pings.Write(s);
+    bool back = false;
+    bus.WaitUntil(
+        [&] {
+          for (auto& q = pongs.queue(); !q.empty(); q.pop_front()) back = back || q.front().tick() == static_cast<std::uint64_t>(k);
+          return back || stop_requested;
+        },
+        std::chrono::seconds(5));
+    if (!back) {
+      std::cerr << "caging-pingpong: no answer to round trip " << k << "\n";
+      return 3;
+    }
+    if (k >= 100) rtt_us.push_back((static_cast<double>(caging::dds::NowNs()) - static_cast<double>(sent)) * 1e-3);  // after warm-up
+  }
+  msg::RobotState last = wire::ToMessage(0, std::numeric_limits<std::uint64_t>::max(), team, Eigen::Vector3d::Zero());
+  pings.Write(last);
+  auto [p50, p99] = wire::MedianAndP99(&rtt_us);
+  std::printf("round_trips %zu rtt_us_p50 %.1f rtt_us_p99 %.1f one_way_us_p50 %.1f\n", rtt_us.size(), p50, p99, p50 / 2);
+  return 0;
+}
