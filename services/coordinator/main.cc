@@ -183,7 +183,6 @@ int main(int argc, char** argv) {
       ++tick;
       return 1;
     };
-    long overruns = 0;
     if (mode == wire::Mode::kLockstep) {
       for (;;) {
         std::fill(have_state.begin(), have_state.end(), false);
@@ -208,7 +207,7 @@ int main(int argc, char** argv) {
         }
       }
     } else {
-      // Control as soon as every measurement of the period is in, or at the end of the period with what is newest.
+      // Control as soon as every measurement of the period is in, or at the middle of the period with what is newest.
       wire::Period period(scene.dt_s);
       for (;;) {
         bus.WaitUntil(
@@ -217,7 +216,7 @@ int main(int argc, char** argv) {
               return stop_requested || (fresh_object && std::all_of(fresh_environment.begin(), fresh_environment.end(),
                                                                     [](bool b) { return b; }));
             },
-            period.next() - std::chrono::steady_clock::now());
+            period.NextMiddle() - std::chrono::steady_clock::now());
         if (stop_requested) return 3;
         const bool everything = have_object && std::all_of(have_state.begin(), have_state.end(), [](bool b) { return b; }) &&
                                 std::all_of(have_environment.begin(), have_environment.end(), [](bool b) { return b; });
@@ -230,9 +229,7 @@ int main(int argc, char** argv) {
             break;
           }
         }
-        period.Wait();
       }
-      overruns = period.overruns();
     }
     const long misses_during_mission = misses() - misses_at_start;  // before the others stop on the end below
     msg::StepStatus end = wire::ToStatus(tick, coordinator_id, record, control.phase(), control.Outcome());
@@ -246,8 +243,7 @@ int main(int argc, char** argv) {
                         {"samples_sent", static_cast<double>(sent + 1)},
                         {"samples_received", static_cast<double>(received)},
                         {"deadline_misses", static_cast<double>(misses_during_mission)},
-                        {"deadline_misses_total", static_cast<double>(misses())},
-                        {"period_overruns", static_cast<double>(overruns)}});
+                        {"deadline_misses_total", static_cast<double>(misses())}});
     return 0;
   } catch (const std::exception& e) {
     std::cerr << "coordinator: " << e.what() << "\n";

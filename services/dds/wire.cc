@@ -241,6 +241,12 @@ void Period::Wait() {
   std::this_thread::sleep_until(next_);
 }
 
+std::chrono::steady_clock::time_point Period::NextMiddle() const {
+  const auto now = std::chrono::steady_clock::now().time_since_epoch();
+  const auto middle = (now / dt_) * dt_ + dt_ / 2;
+  return std::chrono::steady_clock::time_point(middle > now ? middle : middle + dt_);
+}
+
 std::pair<double, double> MedianAndP99(std::vector<double>* v) {
   if (v->empty()) return {0.0, 0.0};
   std::sort(v->begin(), v->end());

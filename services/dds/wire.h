@@ -75,6 +75,9 @@ class Period {
   explicit Period(double dt_s);
   void Wait();
   std::chrono::steady_clock::time_point next() const { return next_ + dt_; }
+  // The middle of the period after now: when the environment and the coordinator stop waiting for fresh inputs
+  // (robots publish on the boundaries), so that their deadline never races the robots' next states.
+  std::chrono::steady_clock::time_point NextMiddle() const;
   long overruns() const { return overruns_; }
 
  private:

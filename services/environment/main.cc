@@ -113,7 +113,6 @@ int main(int argc, char** argv) {
       physics.AdvanceObject(scene.dt_s, push, &object);
       ++tick;
     };
-    long overruns = 0;
     if (mode == wire::Mode::kLockstep) {
       while (!finished && !stop_requested) {
         std::fill(have.begin(), have.end(), false);
@@ -132,8 +131,8 @@ int main(int argc, char** argv) {
         measure_and_advance();
       }
     } else {
-      // Measure as soon as every robot has reported since the last measurement, or at the end of the period with
-      // what is newest.
+      // Measure as soon as every robot has reported since the last measurement, or at the middle of the period
+      // with what is newest.
       wire::Period period(scene.dt_s);
       long reported_misses = 0;
       while (!finished && !stop_requested) {
@@ -142,7 +141,7 @@ int main(int argc, char** argv) {
               drain(std::nullopt, nullptr);
               return finished || stop_requested || std::all_of(fresh.begin(), fresh.end(), [](bool b) { return b; });
             },
-            period.next() - std::chrono::steady_clock::now());
+            period.NextMiddle() - std::chrono::steady_clock::now());
         if (finished || stop_requested) break;
         // Until every robot has been heard from once there is no world to measure.
         if (std::all_of(have.begin(), have.end(), [](bool b) { return b; })) measure_and_advance();
@@ -153,17 +152,14 @@ int main(int argc, char** argv) {
                     << " so far)\n";
         }
         std::fill(fresh.begin(), fresh.end(), false);
-        period.Wait();
       }
-      overruns = period.overruns();
     }
     wire::WriteFigures(options.stats_file, {{"ticks", static_cast<double>(tick)},
                                             {"samples_sent", static_cast<double>(sent)},
                                             {"states_received", static_cast<double>(received)},
                                             // While the mission ran: from the first measurement to its end.
                                             {"deadline_misses", static_cast<double>((finished ? deadline_misses : states.deadline_misses()) - misses_at_start)},
-                                            {"deadline_misses_total", static_cast<double>(states.deadline_misses())},
-                                            {"period_overruns", static_cast<double>(overruns)}});
+                                            {"deadline_misses_total", static_cast<double>(states.deadline_misses())}});
     return 0;
   } catch (const std::exception& e) {
     std::cerr << "environment: " << e.what() << "\n";
