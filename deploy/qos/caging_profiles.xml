@@ -20,6 +20,13 @@
       </transport_descriptor>
     </transport_descriptors>
 
+    <!-- Fast DDS statistics topics (_fastdds_statistics_*, for DDS tools that read them) are switched on by adding,
+         inside <rtps> of the profile in use:
+           <propertiesPolicy><properties><property>
+             <name>fastdds.statistics</name>
+             <value>HISTORY_LATENCY_TOPIC;NETWORK_LATENCY_TOPIC;PUBLICATION_THROUGHPUT_TOPIC;SUBSCRIPTION_THROUGHPUT_TOPIC</value>
+           </property></properties></propertiesPolicy>
+         They cost CPU in every participant, so they are off here. -->
     <participant profile_name="caging_shm">
       <rtps>
         <builtin>

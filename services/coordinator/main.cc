@@ -229,6 +229,7 @@ int main(int argc, char** argv) {
             break;
           }
         }
+        period.Wait();  // once per period: the mission's clock is the control periods
       }
     }
     const long misses_during_mission = misses() - misses_at_start;  // before the others stop on the end below

@@ -152,6 +152,7 @@ int main(int argc, char** argv) {
                     << " so far)\n";
         }
         std::fill(fresh.begin(), fresh.end(), false);
+        period.Wait();  // once per period: the next states come on the next boundary
       }
     }
     wire::WriteFigures(options.stats_file, {{"ticks", static_cast<double>(tick)},

@@ -3,7 +3,10 @@
 // progress, and writes the same summary.json and steps.csv as caging-sim, plus every process's figures.
 //
 //   caging-launch --config FILE --out DIR [--mode lockstep|realtime] [--agent dtmc|fsm] [--seed N] [--domain D]
-//                 [--transport shm|udp] [--discovery-server IP:PORT] [--profiles FILE] [--quiet]
+//                 [--transport shm|udp] [--discovery-server IP:PORT] [--profiles FILE] [--quiet] [--record-only]
+//
+// --record-only starts no process: it records a mission whose processes were started by hand (across hosts).
+// --agent and --seed then only label the summary: they must match the coordinator's.
 //
 // Ctrl-C, or any process dying, stops every process. Exit code: 0 the mission succeeded, 1 it failed, 2 bad input
 // (nothing written), 3 a process failed or the run was interrupted.
@@ -36,7 +39,8 @@ void OnSignal(int) { stop_requested = 1; }
 constexpr const char* kUsage =
     "usage: caging-launch --config FILE --out DIR [--mode lockstep|realtime] [--agent dtmc|fsm] [--seed N]\n"
     "                     [--domain D]\n"
-    "                     [--transport shm|udp] [--discovery-server IP:PORT] [--profiles FILE] [--quiet]\n";
+    "                     [--transport shm|udp] [--discovery-server IP:PORT] [--profiles FILE] [--quiet]\n"
+    "                     [--record-only]\n";
 
 struct Child {
   std::string name;
@@ -163,11 +167,12 @@ int main(int argc, char** argv) {
   wire::Mode mode = wire::Mode::kLockstep;
   std::uint64_t seed = 0;
   bool quiet = false;
+  bool record_only = false;  // the processes run elsewhere (other hosts): only record
   std::vector<std::string> common_args;
   try {
     std::vector<std::string> value_flags = wire::ServiceValueFlags();
     for (const char* f : {"--out", "--mode", "--agent", "--seed"}) value_flags.push_back(f);
-    const CommandLine flags(argc, argv, value_flags, {"--quiet", "--help"});
+    const CommandLine flags(argc, argv, value_flags, {"--quiet", "--help", "--record-only"});
     if (flags.has("--help")) {
       std::cout << kUsage;
       return 0;
@@ -183,6 +188,7 @@ int main(int argc, char** argv) {
     scene = wire::LoadServiceScene(options.config);
     seed = flags.GetUint("--seed", scene.agent.default_seed);
     quiet = flags.has("--quiet");
+    record_only = flags.has("--record-only");
     std::error_code error;
     std::filesystem::create_directories(std::filesystem::path(out_dir) / "logs", error);
     if (error) throw UsageError("--out " + out_dir + ": cannot create the directory: " + error.message());
@@ -220,9 +226,11 @@ int main(int argc, char** argv) {
       args.insert(args.end(), {"--stats", (out / "logs" / (name + ".json")).string()});
       children.push_back(Spawn(name, (bin / binary).string(), args, (out / "logs" / (name + ".log")).string()));
     };
-    spawn("coordinator", "caging-coordinator", {"--agent", agent_name, "--seed", std::to_string(seed)});
-    spawn("environment", "caging-environment", {});
-    for (int i = 0; i < n; ++i) spawn("robot-" + std::to_string(i), "caging-robot", {"--id", std::to_string(i)});
+    if (!record_only) {
+      spawn("coordinator", "caging-coordinator", {"--agent", agent_name, "--seed", std::to_string(seed)});
+      spawn("environment", "caging-environment", {});
+      for (int i = 0; i < n; ++i) spawn("robot-" + std::to_string(i), "caging-robot", {"--id", std::to_string(i)});
+    }
 
     MissionRecorder recorder(scene);
     StepLogWriter log(out_dir, n);
