@@ -19,20 +19,9 @@
 #include "caging/mission_control.h"
 #include "wire.h"
 
-namespace {
-
-volatile std::sig_atomic_t stop_requested = 0;
-void OnSignal(int) { stop_requested = 1; }
-
-constexpr auto kStartTimeout = std::chrono::seconds(120);
-constexpr auto kStepTimeout = std::chrono::seconds(10);
-
-}  // namespace
-
 int main(int argc, char** argv) {
   using namespace caging;
-  std::signal(SIGINT, OnSignal);
-  std::signal(SIGTERM, OnSignal);
+  wire::InstallStopSignals();
   wire::ServiceOptions options;
   Scene scene;
   AgentKind agent = AgentKind::kDtmc;
@@ -104,7 +93,7 @@ int main(int argc, char** argv) {
                   << std::chrono::duration<double>(std::chrono::steady_clock::now() - wait_start).count() << " s\n";
         break;
       }
-      if (stop_requested || std::chrono::steady_clock::now() - wait_start > kStartTimeout) {
+      if (wire::StopRequested() || std::chrono::steady_clock::now() - wait_start > wire::kStartTimeout) {
         std::cerr << "coordinator: the robots, environment and recorder did not appear (commands matched by "
                   << command_out.matched() << " of " << n << " robots, status by " << status_out.matched() << " of "
                   << n + 2 << " readers, " << digests.size() << " participants announced)\n";
@@ -192,10 +181,10 @@ int main(int argc, char** argv) {
         const bool ready = bus.WaitUntil(
             [&] {
               drain(tick, &missing);
-              return missing == 0 || stop_requested;
+              return missing == 0 || wire::StopRequested();
             },
-            tick == 0 ? kStartTimeout : kStepTimeout);
-        if (stop_requested) return 3;
+            tick == 0 ? wire::kStartTimeout : wire::kStepTimeout);
+        if (wire::StopRequested()) return 3;
         if (!ready) {
           std::cerr << "coordinator: inputs for tick " << tick << " missing after 10 s\n";
           return 3;
@@ -213,11 +202,11 @@ int main(int argc, char** argv) {
         bus.WaitUntil(
             [&] {
               drain(std::nullopt, nullptr);
-              return stop_requested || (fresh_object && std::all_of(fresh_environment.begin(), fresh_environment.end(),
+              return wire::StopRequested() || (fresh_object && std::all_of(fresh_environment.begin(), fresh_environment.end(),
                                                                     [](bool b) { return b; }));
             },
             period.NextMiddle() - std::chrono::steady_clock::now());
-        if (stop_requested) return 3;
+        if (wire::StopRequested()) return 3;
         const bool everything = have_object && std::all_of(have_state.begin(), have_state.end(), [](bool b) { return b; }) &&
                                 std::all_of(have_environment.begin(), have_environment.end(), [](bool b) { return b; });
         std::fill(fresh_environment.begin(), fresh_environment.end(), false);

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <csignal>
 #include <thread>
 #include <cstdio>
 #include <filesystem>
@@ -15,6 +16,9 @@
 namespace caging::wire {
 
 namespace {
+
+volatile std::sig_atomic_t stop_requested = 0;
+void OnStopSignal(int) { stop_requested = 1; }
 
 std::vector<double> ToVector(const Eigen::VectorXd& v) { return std::vector<double>(v.data(), v.data() + v.size()); }
 
@@ -31,6 +35,13 @@ bool AllFinite(const std::array<double, N>& a) {
 }
 
 }  // namespace
+
+void InstallStopSignals() {
+  std::signal(SIGINT, OnStopSignal);
+  std::signal(SIGTERM, OnStopSignal);
+}
+
+bool StopRequested() { return stop_requested != 0; }
 
 std::vector<std::string> ServiceValueFlags() {
   return {"--config", "--domain", "--transport", "--discovery-server", "--profiles", "--stats"};

@@ -3,6 +3,7 @@
 // process computes from received data is what caging-sim computes from memory.
 #pragma once
 
+#include <chrono>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -24,6 +25,15 @@ inline const char* kEnvironmentTopic = "caging/environment";
 inline const char* kObjectTopic = "caging/object";
 inline const char* kCommandTopic = "caging/command";
 inline const char* kStatusTopic = "caging/status";
+
+// SIGINT and SIGTERM ask a service to stop: its loops look at StopRequested() and end cleanly, so that its
+// participant leaves the bus and its shared memory properly.
+void InstallStopSignals();
+bool StopRequested();
+
+// How long a service waits for its peers to appear, and for one lockstep period's inputs.
+constexpr auto kStartTimeout = std::chrono::seconds(120);
+constexpr auto kStepTimeout = std::chrono::seconds(10);
 
 // The largest scene the messages carry (their sequence bounds).
 constexpr int kMaxRobots = 256;

@@ -17,20 +17,9 @@
 #include "caging/physics.h"
 #include "wire.h"
 
-namespace {
-
-volatile std::sig_atomic_t stop_requested = 0;
-void OnSignal(int) { stop_requested = 1; }
-
-constexpr auto kStartTimeout = std::chrono::seconds(120);
-constexpr auto kStepTimeout = std::chrono::seconds(10);
-
-}  // namespace
-
 int main(int argc, char** argv) {
   using namespace caging;
-  std::signal(SIGINT, OnSignal);
-  std::signal(SIGTERM, OnSignal);
+  wire::InstallStopSignals();
   wire::ServiceOptions options;
   Scene scene;
   wire::Mode mode = wire::Mode::kLockstep;
@@ -63,7 +52,7 @@ int main(int argc, char** argv) {
     // object.
     const auto wait_start = std::chrono::steady_clock::now();
     while (environment_out.matched() < n + 2 || object_out.matched() < 2) {
-      if (stop_requested || std::chrono::steady_clock::now() - wait_start > kStartTimeout) {
+      if (wire::StopRequested() || std::chrono::steady_clock::now() - wait_start > wire::kStartTimeout) {
         std::cerr << "environment: the robots, coordinator and recorder did not appear\n";
         return 3;
       }
@@ -114,16 +103,16 @@ int main(int argc, char** argv) {
       ++tick;
     };
     if (mode == wire::Mode::kLockstep) {
-      while (!finished && !stop_requested) {
+      while (!finished && !wire::StopRequested()) {
         std::fill(have.begin(), have.end(), false);
         int missing = n;
         const bool ready = bus.WaitUntil(
             [&] {
               drain(tick, &missing);
-              return finished || missing == 0 || stop_requested;
+              return finished || missing == 0 || wire::StopRequested();
             },
-            tick == 0 ? kStartTimeout : kStepTimeout);
-        if (finished || stop_requested) break;
+            tick == 0 ? wire::kStartTimeout : wire::kStepTimeout);
+        if (finished || wire::StopRequested()) break;
         if (!ready) {
           std::cerr << "environment: robot states for tick " << tick << " missing after 10 s\n";
           return 3;
@@ -135,14 +124,14 @@ int main(int argc, char** argv) {
       // with what is newest.
       wire::Period period(scene.dt_s);
       long reported_misses = 0;
-      while (!finished && !stop_requested) {
+      while (!finished && !wire::StopRequested()) {
         bus.WaitUntil(
             [&] {
               drain(std::nullopt, nullptr);
-              return finished || stop_requested || std::all_of(fresh.begin(), fresh.end(), [](bool b) { return b; });
+              return finished || wire::StopRequested() || std::all_of(fresh.begin(), fresh.end(), [](bool b) { return b; });
             },
             period.NextMiddle() - std::chrono::steady_clock::now());
-        if (finished || stop_requested) break;
+        if (finished || wire::StopRequested()) break;
         // Until every robot has been heard from once there is no world to measure.
         if (std::all_of(have.begin(), have.end(), [](bool b) { return b; })) measure_and_advance();
         if (tick == 1) misses_at_start = states.deadline_misses();  // the first measurement: the mission runs

@@ -33,8 +33,6 @@ namespace {
 
 using namespace caging;
 
-volatile std::sig_atomic_t stop_requested = 0;
-void OnSignal(int) { stop_requested = 1; }
 
 constexpr const char* kUsage =
     "usage: caging-launch --config FILE --out DIR [--mode lockstep|realtime] [--agent dtmc|fsm] [--seed N]\n"
@@ -159,8 +157,7 @@ struct Tick {
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::signal(SIGINT, OnSignal);
-  std::signal(SIGTERM, OnSignal);
+  wire::InstallStopSignals();
   wire::ServiceOptions options;
   Scene scene;
   std::string out_dir, agent_name, mode_name;
@@ -282,7 +279,7 @@ int main(int argc, char** argv) {
 
     bool observed_initial = false;
     std::string failure;
-    while (!stop_requested) {
+    while (!wire::StopRequested()) {
       bus.WaitUntil(
           [&] {
             bool any = false;
@@ -300,7 +297,7 @@ int main(int argc, char** argv) {
                 ticks[q.front().tick()].status = q.front();
               }
             }
-            return any || stop_requested;  // sleep while nothing arrives
+            return any || wire::StopRequested();  // sleep while nothing arrives
           },
           std::chrono::milliseconds(50));
       if (mode == wire::Mode::kLockstep) {
@@ -344,7 +341,7 @@ int main(int argc, char** argv) {
         break;
       }
     }
-    if (stop_requested && failure.empty()) failure = "interrupted";
+    if (wire::StopRequested() && failure.empty()) failure = "interrupted";
     log.Close();
     StopAll(children, failure.empty() ? std::chrono::milliseconds(5000) : std::chrono::milliseconds(3000));
     const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();

@@ -23,8 +23,6 @@ namespace {
 using namespace caging;
 namespace fdds = eprosima::fastdds::dds;
 
-volatile std::sig_atomic_t stop_requested = 0;
-void OnSignal(int) { stop_requested = 1; }
 
 // Which participants DDS discovery sees, by name.
 class Discovery : public fdds::DomainParticipantListener {
@@ -72,8 +70,7 @@ std::string Hex(std::uint64_t v) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::signal(SIGINT, OnSignal);
-  std::signal(SIGTERM, OnSignal);
+  wire::InstallStopSignals();
   caging::dds::BusOptions bus_options;
   bool json = false;
   double duration_s = 2.0;
@@ -126,7 +123,7 @@ int main(int argc, char** argv) {
     // Wake as soon as anything arrives, so that latencies are measured at arrival, not at the next poll.
     auto anything = [&] {
       return !announcements.queue().empty() || !states.queue().empty() || !environment.queue().empty() ||
-             !objects.queue().empty() || !commands.queue().empty() || !status.queue().empty() || stop_requested;
+             !objects.queue().empty() || !commands.queue().empty() || !status.queue().empty() || wire::StopRequested();
     };
     const auto start = std::chrono::steady_clock::now();
     auto report = [&](double window_s) {
@@ -190,7 +187,7 @@ int main(int argc, char** argv) {
     };
 
     if (json) {
-      while (!stop_requested && std::chrono::steady_clock::now() - start < std::chrono::duration<double>(duration_s)) {
+      while (!wire::StopRequested() && std::chrono::steady_clock::now() - start < std::chrono::duration<double>(duration_s)) {
         bus.WaitUntil(anything, std::chrono::milliseconds(20));
         drain();
       }
@@ -198,7 +195,7 @@ int main(int argc, char** argv) {
       return 0;
     }
     auto window_start = std::chrono::steady_clock::now();
-    while (!stop_requested) {
+    while (!wire::StopRequested()) {
       bus.WaitUntil(anything, std::chrono::milliseconds(50));
       drain();
       const double window = std::chrono::duration<double>(std::chrono::steady_clock::now() - window_start).count();

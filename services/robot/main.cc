@@ -21,11 +21,7 @@ namespace {
 
 using namespace caging;
 
-volatile std::sig_atomic_t stop_requested = 0;
-void OnSignal(int) { stop_requested = 1; }
 
-constexpr auto kStartTimeout = std::chrono::seconds(120);
-constexpr auto kStepTimeout = std::chrono::seconds(10);
 constexpr int kStalePeriods = 5;
 
 struct Figures {
@@ -71,7 +67,7 @@ class Robot {
           }
         }
       }
-      if (stop_requested || std::chrono::steady_clock::now() - wait_start > kStartTimeout) {
+      if (wire::StopRequested() || std::chrono::steady_clock::now() - wait_start > wire::kStartTimeout) {
         std::cerr << name_ << ": the environment, coordinator and recorder did not appear\n";
         return 3;
       }
@@ -88,10 +84,10 @@ class Robot {
       const bool ready = bus_.WaitUntil(
           [&] {
             Drain(tick, &command, &have_environment);
-            return finished_ || (command && have_environment) || stop_requested;
+            return finished_ || (command && have_environment) || wire::StopRequested();
           },
-          tick == 0 ? kStartTimeout : kStepTimeout);  // the coordinator starts when it sees everyone
-      if (finished_ || stop_requested) return 0;
+          tick == 0 ? wire::kStartTimeout : wire::kStepTimeout);  // the coordinator starts when it sees everyone
+      if (finished_ || wire::StopRequested()) return 0;
       if (!ready) {
         std::cerr << name_ << ": no command or measurement for tick " << tick << "\n";
         return 3;
@@ -108,14 +104,14 @@ class Robot {
     std::optional<msg::RobotCommand> command;
     long command_age = kStalePeriods + 1;
     const auto half_period = std::chrono::nanoseconds(static_cast<long long>(scene_.dt_s * 0.5e9));
-    for (std::uint64_t tick = 0; !finished_ && !stop_requested; ++tick) {
+    for (std::uint64_t tick = 0; !finished_ && !wire::StopRequested(); ++tick) {
       Publish(tick);
       std::optional<msg::RobotCommand> fresh;
       bool have_environment = false;
       bus_.WaitUntil(
           [&] {
             Drain(std::nullopt, &fresh, &have_environment);
-            return finished_ || stop_requested || (fresh && fresh->state_stamp_ns() == state_stamp_ns_);
+            return finished_ || wire::StopRequested() || (fresh && fresh->state_stamp_ns() == state_stamp_ns_);
           },
           half_period);
       if (fresh) {
@@ -236,8 +232,7 @@ class Robot {
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::signal(SIGINT, OnSignal);
-  std::signal(SIGTERM, OnSignal);
+  wire::InstallStopSignals();
   wire::ProcessStartUnixNs();  // fixes this process's start time now
   wire::ServiceOptions options;
   Scene scene;

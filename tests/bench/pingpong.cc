@@ -17,14 +17,11 @@ namespace {
 
 using namespace caging;
 
-volatile std::sig_atomic_t stop_requested = 0;
-void OnSignal(int) { stop_requested = 1; }
 
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::signal(SIGINT, OnSignal);
-  std::signal(SIGTERM, OnSignal);
+  wire::InstallStopSignals();
   caging::dds::BusOptions options;
   std::string role;
   long count = 5000;
@@ -45,12 +42,12 @@ int main(int argc, char** argv) {
     caging::dds::Reader<msg::RobotStatePubSubType> pings(bus, wire::kRobotStateTopic, "control");
     caging::dds::Writer<msg::RobotCommandPubSubType> pongs(bus, wire::kCommandTopic, "control");
     bool done = false;
-    while (!done && !stop_requested) {
+    while (!done && !wire::StopRequested()) {
       std::vector<msg::RobotState> got;
       bus.WaitUntil(
           [&] {
             for (auto& q = pings.queue(); !q.empty(); q.pop_front()) got.push_back(q.front());
-            return !got.empty() || stop_requested;
+            return !got.empty() || wire::StopRequested();
           },
           std::chrono::seconds(30));
       if (got.empty()) break;
@@ -66,11 +63,11 @@ int main(int argc, char** argv) {
   }
   caging::dds::Writer<msg::RobotStatePubSubType> pings(bus, wire::kRobotStateTopic, "control");
   caging::dds::Reader<msg::RobotCommandPubSubType> pongs(bus, wire::kCommandTopic, "control");
-  while (pings.matched() < 1 && !stop_requested) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  while (pings.matched() < 1 && !wire::StopRequested()) std::this_thread::sleep_for(std::chrono::milliseconds(10));
   std::this_thread::sleep_for(std::chrono::milliseconds(500));  // let the echo's writer match us too
   std::vector<double> rtt_us;
   TeamState team(1);
-  for (long k = 0; k < count + 100 && !stop_requested; ++k) {
+  for (long k = 0; k < count + 100 && !wire::StopRequested(); ++k) {
     msg::RobotState s = wire::ToMessage(0, static_cast<std::uint64_t>(k), team, Eigen::Vector3d::Zero());
     const std::uint64_t sent = s.stamp_ns();
     pings.Write(s);
@@ -78,7 +75,7 @@ int main(int argc, char** argv) {
     bus.WaitUntil(
         [&] {
           for (auto& q = pongs.queue(); !q.empty(); q.pop_front()) back = back || q.front().tick() == static_cast<std::uint64_t>(k);
-          return back || stop_requested;
+          return back || wire::StopRequested();
         },
         std::chrono::seconds(5));
     if (!back) {
