@@ -9,11 +9,10 @@
 // Realtime (--mode realtime): a period every dt of wall-clock time with the newest inputs.
 // The mission's end is published as a StepStatus with `finished` set. Exit code: 0 when the mission ended (done or
 // out of time), 2 bad input, 3 a runtime error or a numerical fault.
-#include <csignal>
 #include <algorithm>
 #include <iostream>
-#include <optional>
 #include <map>
+#include <optional>
 #include <sstream>
 
 #include "caging/mission_control.h"

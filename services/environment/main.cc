@@ -8,7 +8,6 @@
 // Lockstep: period `tick` runs when every robot's state for `tick` is in. Realtime (--mode realtime): a period every
 // dt of wall-clock time with the newest state of each robot. Exit code: 0 when the coordinator ends the mission,
 // 2 bad input, 3 a runtime error.
-#include <csignal>
 #include <algorithm>
 #include <iostream>
 #include <optional>

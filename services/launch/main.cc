@@ -15,13 +15,12 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
-#include <csignal>
 #include <cstdio>
 #include <filesystem>
-#include <iostream>
 #include <fstream>
-#include <algorithm>
+#include <iostream>
 #include <map>
 #include <set>
 

@@ -9,12 +9,12 @@
 #include <fastdds/dds/domain/DomainParticipantListener.hpp>
 
 #include <algorithm>
-#include <csignal>
 #include <cstdio>
 #include <iostream>
 #include <map>
 #include <set>
 #include <sstream>
+#include <unistd.h>
 
 #include "wire.h"
 

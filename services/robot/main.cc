@@ -11,7 +11,6 @@
 // Exit code: 0 when the coordinator ends the mission, 2 bad input, 3 a runtime error.
 #include <unistd.h>
 
-#include <csignal>
 #include <iostream>
 
 #include "caging/physics.h"

@@ -6,7 +6,6 @@
 //
 // The pinger prints: round trips, median and 99th percentile of the round trip and the median one-way latency
 // (half the round trip), in microseconds.
-#include <csignal>
 #include <cstdio>
 #include <iostream>
 #include <limits>
