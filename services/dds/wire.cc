@@ -245,8 +245,9 @@ void Period::Wait() {
   const auto now = std::chrono::steady_clock::now();
   if (now > next_ + dt_ / 2) {
     ++overruns_;
-    // Late: start the next period from now rather than racing to catch up.
-    next_ = now;
+    // Late: skip to the boundary just passed rather than racing to catch up, and stay on the boundaries: a timer
+    // that drifted off them would leave this process a fixed fraction of a period behind the others.
+    next_ = std::chrono::steady_clock::time_point((now.time_since_epoch() / dt_) * dt_);
     return;
   }
   std::this_thread::sleep_until(next_);

@@ -341,11 +341,17 @@ TEST(BadInput, RobotRejectsBadCommandsAndAppliesOnlyTheValidOne) {
 TEST(Monitor, JsonReportsEveryParticipantAndThePhase) {
   const int domain = 77;
   const fs::path dir = Scratch("monitor");
-  Process launch = Start({Bin("caging-launch"), "--config", Config("paper_scene.textproto"), "--out",
-                          (dir / "out").string(), "--domain", std::to_string(domain), "--quiet"},
+  // A realtime mission of 15 simulated seconds: it is still running while the monitor watches.
+  std::string text = Read(Config("paper_scene.textproto"));
+  text.replace(text.find("max_sim_time_s: 120"), 19, "max_sim_time_s: 15");
+  const fs::path scene = dir / "scene.textproto";
+  std::ofstream(scene) << text;
+  Process launch = Start({Bin("caging-launch"), "--config", scene.string(), "--out", (dir / "out").string(),
+                          "--domain", std::to_string(domain), "--mode", "realtime", "--quiet"},
                          dir / "launch.out");
   std::this_thread::sleep_for(std::chrono::seconds(4));
-  Process monitor = Start({Bin("caging-monitor"), "--domain", std::to_string(domain), "--json", "--duration", "1"},
+  // Long enough for discovery to see every participant even on a busy machine.
+  Process monitor = Start({Bin("caging-monitor"), "--domain", std::to_string(domain), "--json", "--duration", "3"},
                           dir / "monitor.out");
   EXPECT_EQ(monitor.WaitFor(std::chrono::seconds(20)), 0);
   const std::string report = Read(dir / "monitor.out");
@@ -355,7 +361,9 @@ TEST(Monitor, JsonReportsEveryParticipantAndThePhase) {
   }
   EXPECT_TRUE(std::regex_search(report, std::regex("\"phase\": \"[a-z]+\", \"alpha\": [0-9.e-]+"))) << report;
   EXPECT_TRUE(std::regex_search(report, std::regex("\"caging/robot_state\": \\{\"samples\": [1-9]"))) << report;
-  EXPECT_EQ(launch.WaitFor(std::chrono::seconds(120)), 0) << Read(dir / "launch.out");
+  // Out of time at 15 s: the mission's verdict is "not finished", the processes still end cleanly.
+  EXPECT_EQ(launch.WaitFor(std::chrono::seconds(60)), 1) << Read(dir / "launch.out");
+  EXPECT_TRUE(ProcessesOnDomain(domain).empty());
 }
 
 }  // namespace
