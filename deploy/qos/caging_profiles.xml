@@ -101,7 +101,7 @@
       </qos>
     </data_reader>
 
-    <!-- Realtime mode: the same, plus a DEADLINE of three control periods (30 ms at dt = 0.01 s) per instance, so
+    <!-- Realtime mode: the same, plus a DEADLINE of five control periods (50 ms at dt = 0.01 s) per instance, so
          a robot, the environment or the coordinator that falls silent is noticed and counted. -->
     <data_writer profile_name="control_realtime">
       <times>
@@ -122,7 +122,7 @@
         <durability><kind>VOLATILE</kind></durability>
         <publishMode><kind>SYNCHRONOUS</kind></publishMode>
         <data_sharing><kind>OFF</kind></data_sharing>
-        <deadline><period><sec>0</sec><nanosec>30000000</nanosec></period></deadline>
+        <deadline><period><sec>0</sec><nanosec>50000000</nanosec></period></deadline>
       </qos>
     </data_writer>
     <data_reader profile_name="control_realtime">
@@ -139,7 +139,7 @@
         <reliability><kind>RELIABLE</kind></reliability>
         <durability><kind>VOLATILE</kind></durability>
         <data_sharing><kind>OFF</kind></data_sharing>
-        <deadline><period><sec>0</sec><nanosec>30000000</nanosec></period></deadline>
+        <deadline><period><sec>0</sec><nanosec>50000000</nanosec></period></deadline>
       </qos>
     </data_reader>
 

@@ -30,7 +30,7 @@ std::string DefaultProfilesFile() {
   return "deploy/qos/caging_profiles.xml";
 }
 
-Bus::Bus(const std::string& name, const BusOptions& options) {
+Bus::Bus(const std::string& name, const BusOptions& options, fdds::DomainParticipantListener* listener) {
   if (options.transport != "shm" && options.transport != "udp") {
     throw DdsError("transport must be 'shm' or 'udp', got '" + options.transport + "'");
   }
@@ -60,7 +60,8 @@ Bus::Bus(const std::string& name, const BusOptions& options) {
     qos.wire_protocol().builtin.discovery_config.discoveryProtocol = eprosima::fastrtps::rtps::DiscoveryProtocol_t::CLIENT;
     qos.wire_protocol().builtin.discovery_config.m_DiscoveryServers.push_back(server);
   }
-  participant_ = factory->create_participant(static_cast<fdds::DomainId_t>(options.domain), qos);
+  participant_ = factory->create_participant(static_cast<fdds::DomainId_t>(options.domain), qos, listener,
+                                             fdds::StatusMask::none());
   if (!participant_) throw DdsError("cannot create the DDS participant '" + name + "' on domain " + std::to_string(options.domain));
   publisher_ = participant_->create_publisher(fdds::PUBLISHER_QOS_DEFAULT);
   subscriber_ = participant_->create_subscriber(fdds::SUBSCRIBER_QOS_DEFAULT);

@@ -7,6 +7,7 @@
 
 #include <fastdds/dds/core/status/StatusMask.hpp>
 #include <fastdds/dds/domain/DomainParticipant.hpp>
+#include <fastdds/dds/domain/DomainParticipantListener.hpp>
 #include <fastdds/dds/publisher/DataWriter.hpp>
 #include <fastdds/dds/publisher/Publisher.hpp>
 #include <fastdds/dds/subscriber/DataReader.hpp>
@@ -51,7 +52,9 @@ std::uint64_t NowNs();
 // One DomainParticipant with a publisher and a subscriber.
 class Bus {
  public:
-  Bus(const std::string& name, const BusOptions& options);
+  // listener, if given, sees the participant's discovery events from its creation on.
+  Bus(const std::string& name, const BusOptions& options,
+      eprosima::fastdds::dds::DomainParticipantListener* listener = nullptr);
   ~Bus();
   Bus(const Bus&) = delete;
   Bus& operator=(const Bus&) = delete;

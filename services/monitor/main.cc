@@ -91,9 +91,8 @@ int main(int argc, char** argv) {
     return 2;
   }
   try {
-    caging::dds::Bus bus("monitor-" + std::to_string(getpid()), bus_options);
     Discovery discovery;
-    bus.participant()->set_listener(&discovery, fdds::StatusMask::none());
+    caging::dds::Bus bus("monitor-" + std::to_string(getpid()), bus_options, &discovery);
     caging::dds::Reader<msg::AnnouncePubSubType> announcements(bus, wire::kAnnounceTopic, "announce");
     caging::dds::Reader<msg::RobotStatePubSubType> states(bus, wire::kRobotStateTopic, "control");
     caging::dds::Reader<msg::RobotEnvironmentPubSubType> environment(bus, wire::kEnvironmentTopic, "control");
