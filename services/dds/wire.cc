@@ -43,22 +43,32 @@ void InstallStopSignals() {
 
 bool StopRequested() { return stop_requested != 0; }
 
+std::vector<std::string> BusValueFlags() { return {"--domain", "--transport", "--discovery-server", "--profiles"}; }
+
 std::vector<std::string> ServiceValueFlags() {
-  return {"--config", "--domain", "--transport", "--discovery-server", "--profiles", "--stats"};
+  std::vector<std::string> flags = BusValueFlags();
+  flags.insert(flags.end(), {"--config", "--stats"});
+  return flags;
+}
+
+dds::BusOptions ReadBusOptions(const CommandLine& flags) {
+  dds::BusOptions bus;
+  const std::uint64_t domain = flags.GetUint("--domain", 0);
+  if (domain > 232) throw UsageError("--domain must lie in [0, 232], got " + std::to_string(domain));
+  bus.domain = static_cast<int>(domain);
+  bus.transport = flags.Get("--transport", "shm");
+  if (bus.transport != "shm" && bus.transport != "udp") {
+    throw UsageError("--transport must be 'shm' or 'udp', got '" + bus.transport + "'");
+  }
+  bus.discovery_server = flags.Get("--discovery-server", "");
+  bus.profiles_file = flags.Get("--profiles", dds::DefaultProfilesFile());
+  return bus;
 }
 
 ServiceOptions ReadServiceOptions(const CommandLine& flags) {
   ServiceOptions options;
   options.config = flags.Required("--config");
-  const std::uint64_t domain = flags.GetUint("--domain", 0);
-  if (domain > 232) throw UsageError("--domain must lie in [0, 232], got " + std::to_string(domain));
-  options.bus.domain = static_cast<int>(domain);
-  options.bus.transport = flags.Get("--transport", "shm");
-  if (options.bus.transport != "shm" && options.bus.transport != "udp") {
-    throw UsageError("--transport must be 'shm' or 'udp', got '" + options.bus.transport + "'");
-  }
-  options.bus.discovery_server = flags.Get("--discovery-server", "");
-  options.bus.profiles_file = flags.Get("--profiles", dds::DefaultProfilesFile());
+  options.bus = ReadBusOptions(flags);
   options.stats_file = flags.Get("--stats", "");
   return options;
 }

@@ -48,6 +48,9 @@ struct ServiceOptions {
 };
 std::vector<std::string> ServiceValueFlags();
 ServiceOptions ReadServiceOptions(const CommandLine& flags);
+// Only the bus flags (--domain, --transport, --discovery-server, --profiles): for the tools that load no scene.
+std::vector<std::string> BusValueFlags();
+dds::BusOptions ReadBusOptions(const CommandLine& flags);
 // The scene, refused if the messages cannot carry it.
 Scene LoadServiceScene(const std::string& path);
 

@@ -75,14 +75,10 @@ int main(int argc, char** argv) {
   bool json = false;
   double duration_s = 2.0;
   try {
-    std::vector<std::string> value_flags = {"--domain", "--transport", "--discovery-server", "--profiles", "--duration"};
+    std::vector<std::string> value_flags = wire::BusValueFlags();
+    value_flags.push_back("--duration");
     const CommandLine flags(argc, argv, value_flags, {"--json"});
-    const std::uint64_t domain = flags.GetUint("--domain", 0);
-    if (domain > 232) throw UsageError("--domain must lie in [0, 232]");
-    bus_options.domain = static_cast<int>(domain);
-    bus_options.transport = flags.Get("--transport", "shm");
-    bus_options.discovery_server = flags.Get("--discovery-server", "");
-    bus_options.profiles_file = flags.Get("--profiles", caging::dds::DefaultProfilesFile());
+    bus_options = wire::ReadBusOptions(flags);
     json = flags.has("--json");
     duration_s = std::stod(flags.Get("--duration", "2"));
     if (!(duration_s > 0 && duration_s < 3600)) throw UsageError("--duration must lie in (0, 3600) s");

@@ -25,12 +25,12 @@ int main(int argc, char** argv) {
   std::string role;
   long count = 5000;
   try {
-    const CommandLine flags(argc, argv, {"--role", "--domain", "--transport", "--profiles", "--count"}, {});
+    std::vector<std::string> value_flags = wire::BusValueFlags();
+    value_flags.insert(value_flags.end(), {"--role", "--count"});
+    const CommandLine flags(argc, argv, value_flags, {});
     role = flags.Required("--role");
     if (role != "ping" && role != "echo") throw UsageError("--role must be 'ping' or 'echo'");
-    options.domain = static_cast<int>(flags.GetUint("--domain", 0));
-    options.transport = flags.Get("--transport", "shm");
-    options.profiles_file = flags.Get("--profiles", caging::dds::DefaultProfilesFile());
+    options = wire::ReadBusOptions(flags);
     count = static_cast<long>(flags.GetUint("--count", 5000));
   } catch (const std::exception& e) {
     std::cerr << "caging-pingpong: " << e.what() << "\n";

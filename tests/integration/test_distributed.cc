@@ -49,6 +49,17 @@ class RemoveScratch : public ::testing::Environment {
 };
 const ::testing::Environment* const kRemoveScratch = ::testing::AddGlobalTestEnvironment(new RemoveScratch);
 
+// The paper scene with one piece of text replaced, written into dir.
+fs::path EditedScene(const fs::path& dir, const std::string& find, const std::string& replace) {
+  std::string text = Read(Config("paper_scene.textproto"));
+  const size_t at = text.find(find);
+  EXPECT_NE(at, std::string::npos) << "the test's anchor text is gone from paper_scene.textproto: " << find;
+  if (at != std::string::npos) text.replace(at, find.size(), replace);
+  const fs::path path = dir / "scene.textproto";
+  std::ofstream(path) << text;
+  return path;
+}
+
 // A process started from the test, with its output in a file.
 struct Process {
   pid_t pid = -1;
@@ -257,10 +268,7 @@ TEST(BadInput, CoordinatorRefusesAParticipantWithAnotherConfig) {
   const int domain = 75;
   const fs::path dir = Scratch("digest");
   // The same scene with one number changed: the environment's digest differs.
-  std::string text = Read(Config("paper_scene.textproto"));
-  text.replace(text.find("mass_kg: 2.0"), 12, "mass_kg: 2.5");
-  const fs::path other = dir / "other.textproto";
-  std::ofstream(other) << text;
+  const fs::path other = EditedScene(dir, "mass_kg: 2.0", "mass_kg: 2.5");
   const std::string d = std::to_string(domain);
   Process coordinator =
       Start({Bin("caging-coordinator"), "--config", Config("paper_scene.textproto"), "--domain", d}, dir / "c.out");
@@ -347,10 +355,7 @@ TEST(Monitor, JsonReportsEveryParticipantAndThePhase) {
   const int domain = 77;
   const fs::path dir = Scratch("monitor");
   // A realtime mission of 15 simulated seconds: it is still running while the monitor watches.
-  std::string text = Read(Config("paper_scene.textproto"));
-  text.replace(text.find("max_sim_time_s: 120"), 19, "max_sim_time_s: 15");
-  const fs::path scene = dir / "scene.textproto";
-  std::ofstream(scene) << text;
+  const fs::path scene = EditedScene(dir, "max_sim_time_s: 120", "max_sim_time_s: 15");
   Process launch = Start({Bin("caging-launch"), "--config", scene.string(), "--out", (dir / "out").string(),
                           "--domain", std::to_string(domain), "--mode", "realtime", "--quiet"},
                          dir / "launch.out");
