@@ -39,13 +39,13 @@ endif()
 
 # The distributed system: real processes over real Fast DDS, each test on a domain id of its own.
 if(CAGING_BUILD_DDS)
-  add_executable(caging_integration_tests integration/test_distributed.cc)
+  add_executable(caging_integration_tests integration/test_distributed.cc integration/test_faults.cc)
   target_link_libraries(caging_integration_tests PRIVATE caging_dds GTest::gtest_main)
   target_compile_definitions(caging_integration_tests PRIVATE
     CAGING_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}"
     CAGING_CONFIG_DIR="${PROJECT_SOURCE_DIR}/config")
   add_dependencies(caging_integration_tests caging-sim caging-launch caging-robot caging-environment
-    caging-coordinator caging-monitor)
+    caging-coordinator caging-monitor caging-fault)
   # One at a time: they count processes and shared-memory files, which a concurrent test would add to.
   # The transport's floor for the distributed benchmark (deploy/bench-distributed.sh).
   add_executable(caging-pingpong bench/pingpong.cc)

@@ -17,6 +17,7 @@ CommandLine::CommandLine(int argc, char** argv, const std::vector<std::string>& 
     } else if (known(value_flags, arg)) {
       if (k + 1 >= argc) throw UsageError(arg + " needs a value");
       values_[arg] = argv[++k];
+      all_values_[arg].push_back(values_[arg]);
     } else {
       throw UsageError("unknown argument '" + arg + "'");
     }
@@ -26,6 +27,12 @@ CommandLine::CommandLine(int argc, char** argv, const std::vector<std::string>& 
 std::string CommandLine::Get(const std::string& flag, const std::string& fallback) const {
   const auto it = values_.find(flag);
   return it == values_.end() ? fallback : it->second;
+}
+
+const std::vector<std::string>& CommandLine::GetAll(const std::string& flag) const {
+  static const std::vector<std::string> kNone;
+  const auto it = all_values_.find(flag);
+  return it == all_values_.end() ? kNone : it->second;
 }
 
 std::string CommandLine::Required(const std::string& flag) const {

@@ -27,9 +27,12 @@ class CommandLine {
   std::string Required(const std::string& flag) const;
   // An unsigned integer; throws UsageError naming the flag if it is not one.
   std::uint64_t GetUint(const std::string& flag, std::uint64_t fallback) const;
+  // Every value of a flag that may be given more than once ("--fault A --fault B"), in order.
+  const std::vector<std::string>& GetAll(const std::string& flag) const;
 
  private:
-  std::map<std::string, std::string> values_;
+  std::map<std::string, std::string> values_;  // the last value of each flag
+  std::map<std::string, std::vector<std::string>> all_values_;
 };
 
 }  // namespace caging

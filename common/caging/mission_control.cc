@@ -79,6 +79,7 @@ const ControlOutput& MissionControl::Control(const TeamState& team, const Object
   record->phase_error_norm = control_.phase_error_norm;
   record->wrench_requested = control_.wrench_body;
   record->wheel_torques = control_.wheel_torques;
+  record->held = false;
   FillTaskErrors(stack, team, &record->errors);
   // Waiting is left when its task is done, not by a decision (see the header).
   advance_ = phase_ != PhaseId::kWaiting && agent_->Advance(control_.alpha);
@@ -90,6 +91,30 @@ void MissionControl::Conclude(const TeamState& team, const ObjectState& object) 
   ++steps_;
   if (advance_) EnterPhase(static_cast<PhaseId>(static_cast<int>(current) + 1), team, object);
   if (current == PhaseId::kWaiting && ParkedAndAtRest(team)) EnterPhase(PhaseId::kDone, team, object);
+  advance_ = false;
+}
+
+void MissionControl::Hold(StepRecord* record) {
+  record->step = steps_;
+  record->time_s = time_s();
+  record->phase = phase_;
+  record->alpha = control_.alpha;
+  record->phase_error_norm = control_.phase_error_norm;
+  record->wrench_requested.setZero(3 * scene_.robots());
+  record->wheel_torques.setZero(3 * scene_.robots());
+  record->errors = TaskErrorLog{};
+  record->held = true;
+  advance_ = false;
+}
+
+void MissionControl::Resume(const MissionOutcome& outcome) {
+  steps_ = outcome.steps;
+  phase_ = outcome.phase;
+  entry_times_ = outcome.entry_times_s;
+  if (static_cast<int>(outcome.parking_slots.size()) == scene_.robots()) parking_slot_ = outcome.parking_slots;
+  Eigen::VectorXd targets(3 * scene_.robots());
+  for (int i = 0; i < scene_.robots(); ++i) targets.segment<3>(3 * i) = scene_.parking[parking_slot_[i]];
+  WaitingRegulation(phases_[static_cast<int>(PhaseId::kWaiting)])->set_targets(targets);
   advance_ = false;
 }
 

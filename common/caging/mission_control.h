@@ -52,6 +52,14 @@ class MissionControl {
   // effect, and the waiting phase ends when the robots are parked and at rest.
   void Conclude(const TeamState& team, const ObjectState& object);
 
+  // A period run without control (the distributed system, while a participant is missing: the robots hold a
+  // safe stop): in place of Control(), it fills the record's control part with the phase and the last alpha, zero
+  // wrenches and torques and `held` set, and draws no decision. Conclude() closes it as any other period.
+  void Hold(StepRecord* record);
+  // Takes over a mission another coordinator ran up to outcome.steps: its clock, phase, entry times and parking
+  // slots (a hot standby taking over). The agent keeps its own generator.
+  void Resume(const MissionOutcome& outcome);
+
  private:
   void EnterPhase(PhaseId next, const TeamState& team, const ObjectState& object);
   bool ParkedAndAtRest(const TeamState& team) const;

@@ -51,6 +51,18 @@ struct StepRecord {
   Eigen::VectorXd wheel_torques;     // 3n, as applied (after scaling and clipping)
   ObjectState object;
   TaskErrorLog errors;
+  // The period ran without control because a participant was missing: the robots held a safe stop.
+  bool held = false;
+};
+
+// A fault a run went through: what was done to whom, and when the system noticed and got over it (mission time,
+// s). Detection and recovery are empty when they did not happen.
+struct FaultReport {
+  std::string kind;         // "kill", "freeze", "delay", "drop", "stale", or "outage" for one nobody injected
+  std::string participant;  // "robot-1", "environment", "coordinator"
+  std::string detail;       // the parameters, as given
+  double injected_s = 0;
+  std::optional<double> detected_s, recovered_s;
 };
 
 struct MissionSummary {
@@ -72,6 +84,8 @@ struct MissionSummary {
   double min_obstacle_margin_m = 0;  // clearance less the active phase's d_M - r: >= -tolerance when safe
   double caged_fraction_in_manipulation = 0;
   long manipulation_steps = 0;
+  long held_steps = 0;               // periods without control (a participant missing)
+  std::vector<FaultReport> faults;   // distributed runs: every fault, in the order injected
 };
 
 // How the deciding part left the mission: what the verdict needs besides the states.

@@ -53,6 +53,13 @@ Eigen::Vector3d RobotinoModel::ScaleWheelTorques(const Eigen::Vector3d& tau_phi)
   return peak > limit ? Eigen::Vector3d(tau_phi * (limit / peak)) : tau_phi;
 }
 
+Eigen::Vector3d RobotinoModel::SafeStopWheelTorques(const Eigen::Vector3d& eta_B, double time_constant_s) const {
+  // The body-frame Coriolis term S(omega) Mbar eta does no work (Mbar's x and y entries are equal), so opposing
+  // the momentum alone removes energy.
+  const Eigen::Vector3d wrench = -inertia_.cwiseProduct(eta_B) / time_constant_s;
+  return ScaleWheelTorques(WheelTorquesFromWrench(wrench));
+}
+
 Eigen::Vector3d RobotinoModel::BodyAcceleration(const Eigen::Vector3d& eta_B, const Eigen::Vector3d& tau_B) const {
   const double omega = eta_B.z();
   // S(omega) eta = [-omega v, omega u, 0].

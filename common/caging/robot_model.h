@@ -45,6 +45,12 @@ class RobotinoModel {
   // Uniform scaling of the three torques into the limit: keeps the direction of the wrench (the controller's choice).
   Eigen::Vector3d ScaleWheelTorques(const Eigen::Vector3d& tau_phi) const;
 
+  // The safe stop a robot falls back to when it has no valid command (a participant missing, commands stale):
+  // tau_B = -Mbar eta_B / time_constant, scaled into the wheel limits. The kinetic energy then decays (as
+  // exp(-2 t / time_constant) while no wheel saturates, and monotonically when one does: scaling keeps the wrench
+  // opposite to the motion), whatever the robot was doing.
+  Eigen::Vector3d SafeStopWheelTorques(const Eigen::Vector3d& eta_B, double time_constant_s) const;
+
   // Body-frame form: etadot = Mbar^{-1} (tau_B - S(omega) Mbar eta).
   Eigen::Vector3d BodyAcceleration(const Eigen::Vector3d& eta_B, const Eigen::Vector3d& tau_B) const;
   double KineticEnergy(const Eigen::Vector3d& qdot_W) const;
@@ -55,6 +61,9 @@ class RobotinoModel {
   Eigen::Matrix3d E_inv_;
   Eigen::Vector3d inertia_;
 };
+
+// How fast a safe stop brakes: a robot at 0.3 m/s halts within about a second.
+constexpr double kSafeStopTimeConstantS = 0.25;
 
 // R(theta) of eq. (1): maps body to world.
 Eigen::Matrix3d Rotation(double theta);

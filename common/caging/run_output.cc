@@ -86,6 +86,17 @@ std::string SummaryJson(const MissionSummary& s, bool include_wall_time) {
   field("min_robot_object_clearance_m", JsonNumber(s.min_robot_object_clearance_m));
   field("caged_fraction_in_manipulation", JsonNumber(s.caged_fraction_in_manipulation));
   field("manipulation_steps", std::to_string(s.manipulation_steps));
+  field("held_steps", std::to_string(s.held_steps));
+  std::string faults = "[";
+  for (size_t k = 0; k < s.faults.size(); ++k) {
+    const FaultReport& f = s.faults[k];
+    auto time = [](const std::optional<double>& t) { return t ? JsonNumber(*t) : std::string("null"); };
+    faults += std::string(k ? ",\n    " : "\n    ") + "{\"kind\": " + JsonString(f.kind) +
+              ", \"participant\": " + JsonString(f.participant) + ", \"detail\": " + JsonString(f.detail) +
+              ", \"injected_s\": " + JsonNumber(f.injected_s) + ", \"detected_s\": " + time(f.detected_s) +
+              ", \"recovered_s\": " + time(f.recovered_s) + "}";
+  }
+  field("faults", faults + (s.faults.empty() ? "]" : "\n  ]"));
   return j + "\n}\n";
 }
 
@@ -112,7 +123,7 @@ StepLogWriter::StepLogWriter(const std::string& directory, int robots) : robots_
       header += "," + r + c;
     }
   }
-  header += ",cooperative_x,cooperative_y\n";
+  header += ",cooperative_x,cooperative_y,held\n";
   std::fputs(header.c_str(), file_);
 }
 
@@ -149,7 +160,7 @@ void StepLogWriter::Append(const StepRecord& r) {
   }
   put_if(e.has_cooperative, e.cooperative.x());
   put_if(e.has_cooperative, e.cooperative.y());
-  line_ += '\n';
+  line_ += r.held ? ",1\n" : ",0\n";
   if (std::fputs(line_.c_str(), file_) < 0) throw std::runtime_error(partial_path_ + ": write failed");
 }
 

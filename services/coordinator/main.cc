@@ -2,11 +2,22 @@
 // environment's measurements it computes every robot's wheel torques, broadcasts them, and publishes the phase and
 // what the controller computed for each period.
 //
-//   caging-coordinator --config FILE [--agent dtmc|fsm] [--seed N] [--id ID] [--domain D] [--transport shm|udp]
+//   caging-coordinator --config FILE [--agent dtmc|fsm] [--seed N] [--id ID] [--standby] [--state-file PATH]
+//                      [--mode lockstep|realtime] [--domain D] [--transport shm|udp]
 //                      [--discovery-server IP:PORT] [--profiles FILE] [--stats FILE]
 //
 // Lockstep: period `tick` runs when every robot's state, every robot's measurement and the object for `tick` are in.
-// Realtime (--mode realtime): a period every dt of wall-clock time with the newest inputs.
+// Realtime (--mode realtime): a period every dt of wall-clock time with the newest inputs. There the coordinator
+// also watches its inputs: a robot or the environment silent for five periods is missing, and while one is, no
+// control runs: the period is held (the robots are told to hold a safe stop) and the status says who is missing.
+// A robot whose states arrive more than a period old is reported late.
+//
+// --standby: a hot standby. It follows the active coordinator's status and takes over, in the same phase and with
+// the mission's clock, when that has been silent for five periods; the periods of the gap are logged as held. A
+// coordinator that hears another one ahead of it steps back to standby, so that only one ever commands.
+// --state-file keeps the mission's state (clock, phase, entry times, parking slots) across processes: a restarted
+// coordinator resumes the mission.
+//
 // The mission's end is published as a StepStatus with `finished` set. Exit code: 0 when the mission ended (done or
 // out of time), 2 bad input, 3 a runtime error or a numerical fault.
 #include <algorithm>
@@ -18,222 +29,467 @@
 #include "caging/mission_control.h"
 #include "wire.h"
 
-int main(int argc, char** argv) {
-  using namespace caging;
-  wire::InstallStopSignals();
-  wire::ServiceOptions options;
-  Scene scene;
+namespace {
+
+using namespace caging;
+using Clock = std::chrono::steady_clock;
+
+// A participant silent for more than four periods is missing: inputs come on the period boundaries and are looked
+// at in the periods' middles, so one that stops is noticed within five periods of its last sample.
+constexpr int kSilentPeriods = 4;
+
+struct Options {
+  wire::ServiceOptions service;
   AgentKind agent = AgentKind::kDtmc;
   std::uint64_t seed = 0;
-  std::uint32_t coordinator_id = 1;
+  std::uint32_t id = 1;
   wire::Mode mode = wire::Mode::kLockstep;
-  try {
-    std::vector<std::string> value_flags = wire::ServiceValueFlags();
-    for (const char* f : {"--agent", "--seed", "--id", "--mode"}) value_flags.push_back(f);
-    const CommandLine flags(argc, argv, value_flags, {});
-    options = wire::ReadServiceOptions(flags);
-    scene = wire::LoadServiceScene(options.config);
-    const std::string agent_name = flags.Get("--agent", "dtmc");
-    if (agent_name != "dtmc" && agent_name != "fsm") {
-      throw UsageError("--agent must be 'dtmc' or 'fsm', got '" + agent_name + "'");
-    }
-    agent = agent_name == "dtmc" ? AgentKind::kDtmc : AgentKind::kFsm;
-    seed = flags.GetUint("--seed", scene.agent.default_seed);
-    coordinator_id = static_cast<std::uint32_t>(flags.GetUint("--id", 1));
-    mode = wire::ParseMode(flags.Get("--mode", "lockstep"));
-  } catch (const std::exception& e) {
-    std::cerr << "caging-coordinator: " << e.what() << "\n";
-    return 2;
-  }
-  try {
-    const int n = scene.robots();
-    MissionControl control(scene, agent, seed);
-    caging::dds::Bus bus("coordinator", options.bus);
-    caging::dds::Writer<msg::AnnouncePubSubType> announce(bus, wire::kAnnounceTopic, "announce");
-    const char* control_profile = wire::ControlProfile(mode);
-    caging::dds::Writer<msg::RobotCommandPubSubType> command_out(bus, wire::kCommandTopic, control_profile);
-    caging::dds::Writer<msg::StepStatusPubSubType> status_out(bus, wire::kStatusTopic, "control");
-    caging::dds::Reader<msg::RobotStatePubSubType> states(bus, wire::kRobotStateTopic, control_profile);
-    caging::dds::Reader<msg::RobotEnvironmentPubSubType> environment(bus, wire::kEnvironmentTopic, control_profile);
-    caging::dds::Reader<msg::ObjectStatePubSubType> objects(bus, wire::kObjectTopic, control_profile);
-    caging::dds::Reader<msg::AnnouncePubSubType> announcements(bus, wire::kAnnounceTopic, "announce");
-    wire::Announce(announce, "coordinator", "coordinator", -1, scene.digest);
+  bool standby = false;
+  std::string state_file;
+};
 
-    // No mission starts with a participant that loaded another scene: every robot, the environment and the recorder
-    // must have announced the same digest.
+class Coordinator {
+ public:
+  Coordinator(const Scene& scene, const Options& options)
+      : scene_(scene),
+        options_(options),
+        n_(scene.robots()),
+        name_(options.id == 1 ? "coordinator" : "coordinator-" + std::to_string(options.id)),
+        control_(scene, options.agent, options.seed),
+        bus_(name_, options.service.bus),
+        announce_(bus_, wire::kAnnounceTopic, "announce"),
+        command_out_(bus_, wire::kCommandTopic, wire::ControlProfile(options.mode)),
+        status_out_(bus_, wire::kStatusTopic, "control"),
+        states_(bus_, wire::kRobotStateTopic, wire::ControlProfile(options.mode)),
+        environment_(bus_, wire::kEnvironmentTopic, wire::ControlProfile(options.mode)),
+        objects_(bus_, wire::kObjectTopic, wire::ControlProfile(options.mode)),
+        status_in_(bus_, wire::kStatusTopic, "control"),
+        announcements_(bus_, wire::kAnnounceTopic, "announce"),
+        faults_(bus_, name_),
+        state_file_(options.state_file),
+        team_(scene.robots()),
+        contact_(Eigen::VectorXd::Zero(3 * scene.robots())),
+        have_state_(n_),
+        have_environment_(n_),
+        fresh_environment_(n_),
+        state_stamp_(n_, 0),
+        state_heard_(n_),
+        state_latency_ns_(n_, 0),
+        following_(options.standby) {
+    proximity_.Resize(n_, static_cast<int>(scene.obstacles.size()));
+    wire::Announce(announce_, name_, "coordinator", -1, scene.digest);
+  }
+
+  // Waits for every robot, the environment and the recorder, all with our scene. 0 ready, 2 a participant with
+  // another scene, 3 timeout or interrupted.
+  int AwaitParticipants() {
     std::map<std::string, std::uint64_t> digests;
     std::string mismatch;
     auto everyone_announced = [&] {
-      std::lock_guard<std::mutex> lock(bus.mutex());
-      for (auto& q = announcements.queue(); !q.empty(); q.pop_front()) {
+      std::lock_guard<std::mutex> lock(bus_.mutex());
+      for (auto& q = announcements_.queue(); !q.empty(); q.pop_front()) {
         digests[q.front().participant().to_string()] = q.front().config_digest();
       }
       int expected = 0;
       for (const auto& [who, digest] : digests) {
-        if (digest != scene.digest && mismatch.empty()) {
+        if (digest != scene_.digest && mismatch.empty()) {
           std::ostringstream what;
-          what << who << " loaded another scene (config digest " << std::hex << digest << ", ours " << scene.digest
+          what << who << " loaded another scene (config digest " << std::hex << digest << ", ours " << scene_.digest
                << "): not starting the mission";
           mismatch = what.str();
         }
         if (who.rfind("robot-", 0) == 0 || who == "environment" || who == "recorder") ++expected;
       }
-      return expected >= n + 2;
+      return expected >= n_ + 2;
     };
-    const auto wait_start = std::chrono::steady_clock::now();
+    const auto wait_start = Clock::now();
     for (;;) {
       const bool announced = everyone_announced();  // first: a mismatch is reported however far matching got
       if (!mismatch.empty()) {
-        std::cerr << "coordinator: " << mismatch << "\n";
+        std::cerr << name_ << ": " << mismatch << "\n";
         return 2;
       }
-      if (announced && command_out.matched() >= n && status_out.matched() >= n + 2) {
-        std::cerr << "coordinator: all " << n + 2 << " participants matched after "
-                  << std::chrono::duration<double>(std::chrono::steady_clock::now() - wait_start).count() << " s\n";
-        break;
+      if (announced && command_out_.matched() >= n_ && status_out_.matched() >= n_ + 2) {
+        std::cerr << name_ << ": all " << n_ + 2 << " participants matched after "
+                  << std::chrono::duration<double>(Clock::now() - wait_start).count() << " s\n";
+        return 0;
       }
-      if (wire::StopRequested() || std::chrono::steady_clock::now() - wait_start > wire::kStartTimeout) {
-        std::cerr << "coordinator: the robots, environment and recorder did not appear (commands matched by "
-                  << command_out.matched() << " of " << n << " robots, status by " << status_out.matched() << " of "
-                  << n + 2 << " readers, " << digests.size() << " participants announced)\n";
+      if (wire::StopRequested() || Clock::now() - wait_start > wire::kStartTimeout) {
+        std::cerr << name_ << ": the robots, environment and recorder did not appear (commands matched by "
+                  << command_out_.matched() << " of " << n_ << " robots, status by " << status_out_.matched()
+                  << " of " << n_ + 2 << " readers, " << digests.size() << " participants announced)\n";
         return 3;
       }
       std::this_thread::sleep_for(std::chrono::milliseconds(5));
     }
+  }
 
-    TeamState team(n);
-    ObjectState object;
-    ProximityTable proximity;
-    proximity.Resize(n, static_cast<int>(scene.obstacles.size()));
-    Eigen::VectorXd contact = Eigen::VectorXd::Zero(3 * n);
-    std::vector<bool> have_state(n), have_environment(n), fresh_environment(n);
-    std::vector<std::uint64_t> state_stamp(n, 0);
-    bool have_object = false, fresh_object = false;
-    StepRecord record;
-    long received = 0, sent = 0;
-    std::uint64_t tick = 0;
-    // Takes inputs: those of `wanted` in lockstep, counting what is still missing; the newest in realtime.
-    auto drain = [&](std::optional<std::uint64_t> wanted, int* missing) {
-      for (auto& q = states.queue(); !q.empty(); q.pop_front()) {
-        const msg::RobotState& s = q.front();
-        ++received;
-        const int i = static_cast<int>(s.robot_id());
-        if (i < 0 || i >= n || !wire::IsFinite(s) || (wanted && (s.tick() != *wanted || have_state[i]))) continue;
-        wire::FromMessage(s, &team);
-        state_stamp[i] = s.stamp_ns();
-        if (!have_state[i] && missing) --*missing;
-        have_state[i] = true;
-      }
-      for (auto& q = environment.queue(); !q.empty(); q.pop_front()) {
-        const msg::RobotEnvironment& e = q.front();
-        ++received;
-        const int i = static_cast<int>(e.robot_id());
-        if (i < 0 || i >= n || (wanted && (e.tick() != *wanted || have_environment[i]))) continue;
-        wire::FromMessage(e, &proximity, &contact);
-        if (!have_environment[i] && missing) --*missing;
-        have_environment[i] = true;
-        fresh_environment[i] = true;
-      }
-      for (auto& q = objects.queue(); !q.empty(); q.pop_front()) {
-        ++received;
-        if (wanted && (q.front().tick() != *wanted || have_object)) continue;
-        object = wire::FromMessage(q.front());
-        if (!have_object && missing) --*missing;
-        have_object = true;
-        fresh_object = true;
-      }
-    };
-    // One period from the inputs at hand. Returns false when the mission is over.
-    long misses_at_start = 0;
-    auto misses = [&] { return states.deadline_misses() + environment.deadline_misses() + objects.deadline_misses(); };
-    auto period_of_control = [&]() -> int {
-      if (tick == 0) misses_at_start = misses();  // the first control period: the mission runs
-      if (tick > 0) control.Conclude(team, object);  // the state the last period reached
-      if (control.finished()) return 0;
-      const ControlOutput& out = control.Control(team, object, proximity, contact, &record);
-      if (!out.wheel_torques.allFinite() || !out.wrench_body.allFinite() || !std::isfinite(out.alpha)) {
-        std::cerr << "coordinator: " << NumericalFault(record.step, record.time_s, "controller output").what() << "\n";
+  int RunLockstep() {
+    for (;;) {
+      std::fill(have_state_.begin(), have_state_.end(), false);
+      std::fill(have_environment_.begin(), have_environment_.end(), false);
+      have_object_ = false;
+      int missing = 2 * n_ + 1;
+      const bool ready = bus_.WaitUntil(
+          [&] {
+            Drain(tick_, &missing);
+            return missing == 0 || wire::StopRequested();
+          },
+          tick_ == 0 ? wire::kStartTimeout : wire::kStepTimeout);
+      if (wire::StopRequested()) return 3;
+      if (!ready) {
+        std::cerr << name_ << ": inputs for tick " << tick_ << " missing after 10 s\n";
         return 3;
       }
-      for (int i = 0; i < n; ++i) {
-        msg::RobotCommand c;
-        c.robot_id(static_cast<uint32_t>(i));
-        c.tick(tick);
-        c.coordinator_id(coordinator_id);
-        c.wheel_torques({out.wheel_torques(3 * i), out.wheel_torques(3 * i + 1), out.wheel_torques(3 * i + 2)});
-        c.stamp_ns(caging::dds::NowNs());
-        c.state_stamp_ns(state_stamp[i]);
-        command_out.Write(c);
+      const int result = PeriodOfControl();
+      if (result != 1) return result == 3 ? 3 : Finish();
+    }
+  }
+
+  // Control as soon as every measurement of the period is in, or at the middle of the period with what is newest.
+  int RunRealtime() {
+    ResumeFromStateFile();
+    wire::Period period(scene_.dt_s);
+    for (;;) {
+      faults_.Poll();
+      bus_.WaitUntil(
+          [&] {
+            Drain(std::nullopt, nullptr);
+            return wire::StopRequested() || (fresh_object_ && std::all_of(fresh_environment_.begin(),
+                                                                          fresh_environment_.end(),
+                                                                          [](bool b) { return b; }));
+          },
+          period.NextMiddle() - Clock::now());
+      if (wire::StopRequested()) return following_ ? 0 : 3;  // a standby is stopped with the mission
+      std::fill(fresh_environment_.begin(), fresh_environment_.end(), false);
+      fresh_object_ = false;
+      // This process itself was held up (descheduled on a busy host): what looks silent may only not have been
+      // taken in yet. Judge silence from the next period on.
+      const auto now = Clock::now();
+      const bool stalled = now - last_iteration_ > Periods(2);
+      last_iteration_ = now;
+      if (following_) {
+        if (leader_finished_) return 0;  // the leader ended the mission
+        if (stalled || !LeaderSilent()) {
+          period.Wait();
+          continue;
+        }
+        TakeOver();
       }
-      msg::StepStatus s = wire::ToStatus(tick, coordinator_id, record, control.phase(), control.Outcome());
-      status_out.Write(s);
-      sent += n + 1;
-      ++tick;
-      return 1;
-    };
-    if (mode == wire::Mode::kLockstep) {
-      for (;;) {
-        std::fill(have_state.begin(), have_state.end(), false);
-        std::fill(have_environment.begin(), have_environment.end(), false);
-        have_object = false;
-        int missing = 2 * n + 1;
-        const bool ready = bus.WaitUntil(
-            [&] {
-              drain(tick, &missing);
-              return missing == 0 || wire::StopRequested();
-            },
-            tick == 0 ? wire::kStartTimeout : wire::kStepTimeout);
-        if (wire::StopRequested()) return 3;
-        if (!ready) {
-          std::cerr << "coordinator: inputs for tick " << tick << " missing after 10 s\n";
-          return 3;
-        }
-        const int result = period_of_control();
-        if (result != 1) {
-          if (result == 3) return 3;
-          break;
-        }
+      const bool everything = have_object_ && std::all_of(have_state_.begin(), have_state_.end(), [](bool b) { return b; }) &&
+                              std::all_of(have_environment_.begin(), have_environment_.end(), [](bool b) { return b; });
+      if (everything) {  // else the first measurements are still on their way
+        const int result = stalled || Missing().empty() ? PeriodOfControl() : HeldPeriod();
+        if (result != 1) return result == 3 ? 3 : Finish();
       }
-    } else {
-      // Control as soon as every measurement of the period is in, or at the middle of the period with what is newest.
-      wire::Period period(scene.dt_s);
-      for (;;) {
-        bus.WaitUntil(
-            [&] {
-              drain(std::nullopt, nullptr);
-              return wire::StopRequested() || (fresh_object && std::all_of(fresh_environment.begin(), fresh_environment.end(),
-                                                                    [](bool b) { return b; }));
-            },
-            period.NextMiddle() - std::chrono::steady_clock::now());
-        if (wire::StopRequested()) return 3;
-        const bool everything = have_object && std::all_of(have_state.begin(), have_state.end(), [](bool b) { return b; }) &&
-                                std::all_of(have_environment.begin(), have_environment.end(), [](bool b) { return b; });
-        std::fill(fresh_environment.begin(), fresh_environment.end(), false);
-        fresh_object = false;
-        if (everything) {  // else the first measurements are still on their way
-          const int result = period_of_control();
-          if (result != 1) {
-            if (result == 3) return 3;
-            break;
-          }
-        }
-        period.Wait();  // once per period: the mission's clock is the control periods
+      period.Wait();  // once per period: the mission's clock is the control periods
+    }
+  }
+
+  void WriteFigures() {
+    wire::WriteFigures(options_.service.stats_file,
+                       {{"ticks", static_cast<double>(tick_)},
+                        {"samples_sent", static_cast<double>(sent_)},
+                        {"samples_received", static_cast<double>(received_)},
+                        {"held_periods", static_cast<double>(held_periods_)},
+                        {"takeovers", static_cast<double>(takeovers_)},
+                        {"late_robot_periods", static_cast<double>(late_periods_)},
+                        {"deadline_misses", static_cast<double>(misses_during_mission_)},
+                        {"deadline_misses_total", static_cast<double>(Misses())}});
+  }
+
+ private:
+  long Misses() const { return states_.deadline_misses() + environment_.deadline_misses() + objects_.deadline_misses(); }
+  Clock::duration Periods(int k) const {
+    return std::chrono::nanoseconds(static_cast<long long>(k * scene_.dt_s * 1e9));
+  }
+
+  // Under the bus's lock: takes inputs, those of `wanted` in lockstep (counting what is still missing), the newest
+  // in realtime; and other coordinators' statuses.
+  void Drain(std::optional<std::uint64_t> wanted, int* missing) {
+    const auto now = Clock::now();
+    for (auto& q = states_.queue(); !q.empty(); q.pop_front()) {
+      const msg::RobotState& s = q.front();
+      ++received_;
+      const int i = static_cast<int>(s.robot_id());
+      if (i < 0 || i >= n_ || !wire::IsFinite(s) || (wanted && (s.tick() != *wanted || have_state_[i]))) continue;
+      wire::FromMessage(s, &team_);
+      state_stamp_[i] = s.stamp_ns();
+      state_heard_[i] = now;
+      const std::uint64_t now_ns = caging::dds::NowNs();  // same host: one steady clock
+      state_latency_ns_[i] = now_ns > s.stamp_ns() ? now_ns - s.stamp_ns() : 0;
+      if (!have_state_[i] && missing) --*missing;
+      have_state_[i] = true;
+    }
+    for (auto& q = environment_.queue(); !q.empty(); q.pop_front()) {
+      const msg::RobotEnvironment& e = q.front();
+      ++received_;
+      const int i = static_cast<int>(e.robot_id());
+      if (i < 0 || i >= n_ || (wanted && (e.tick() != *wanted || have_environment_[i]))) continue;
+      wire::FromMessage(e, &proximity_, &contact_);
+      environment_heard_ = now;
+      if (!have_environment_[i] && missing) --*missing;
+      have_environment_[i] = true;
+      fresh_environment_[i] = true;
+    }
+    for (auto& q = objects_.queue(); !q.empty(); q.pop_front()) {
+      ++received_;
+      if (wanted && (q.front().tick() != *wanted || have_object_)) continue;
+      object_ = wire::FromMessage(q.front());
+      if (!have_object_ && missing) --*missing;
+      have_object_ = true;
+      fresh_object_ = true;
+    }
+    for (auto& q = status_in_.queue(); !q.empty(); q.pop_front()) {
+      const msg::StepStatus& s = q.front();
+      if (s.coordinator_id() == options_.id) continue;
+      if (s.finished()) {
+        leader_finished_ = true;
+        continue;
+      }
+      if (!leader_ || s.tick() >= leader_->tick()) leader_ = s;
+      leader_heard_ = now;
+      // Another coordinator is ahead: it took over while this one was away (frozen, cut off). Step back.
+      if (!following_ && s.tick() >= tick_) {
+        following_ = true;
+        std::cerr << name_ << ": coordinator " << s.coordinator_id() << " is at tick " << s.tick()
+                  << ", ahead of this one (" << tick_ << "): stepping back to standby\n";
       }
     }
-    const long misses_during_mission = misses() - misses_at_start;  // before the others stop on the end below
-    msg::StepStatus end = wire::ToStatus(tick, coordinator_id, record, control.phase(), control.Outcome());
+  }
+
+  // Realtime: who has been silent for five periods (robots by id, the environment as -1).
+  std::vector<int> Missing() const {
+    std::vector<int> missing;
+    const auto now = Clock::now();
+    for (int i = 0; i < n_; ++i) {
+      if (now - state_heard_[i] > Periods(kSilentPeriods)) missing.push_back(i);
+    }
+    if (now - environment_heard_ > Periods(kSilentPeriods)) missing.push_back(-1);
+    return missing;
+  }
+
+  bool LeaderSilent() const {
+    if (!leader_) return false;  // nobody to take over from yet
+    return Clock::now() - leader_heard_ > Periods(kSilentPeriods);
+  }
+
+  // The mission as it was left (the leader's last status, or this process's state file) resumes here: the periods
+  // that passed since are held, so that the clock stays the wall's and the log shows the gap.
+  void Resume(const MissionOutcome& outcome, Clock::duration since) {
+    control_.Resume(outcome);
+    tick_ = static_cast<std::uint64_t>(outcome.steps);
+    concluded_ = true;  // the period before was closed by whoever ran it
+    const long gap = std::max<long>(0, std::lround(std::chrono::duration<double>(since).count() / scene_.dt_s) - 1);
+    gap_periods_ = gap;
+  }
+
+  void TakeOver() {
+    following_ = false;
+    ++takeovers_;
+    MissionOutcome outcome = wire::OutcomeFromStatus(*leader_, options_.agent, options_.seed, scene_.dt_s);
+    outcome.steps += 1;  // the leader's status closed its period: the next one runs here
+    Resume(outcome, Clock::now() - leader_heard_);
+    std::cerr << name_ << ": coordinator " << leader_->coordinator_id() << " silent; taking over at tick " << tick_
+              << " in phase " << PhaseName(control_.phase()) << " (" << gap_periods_ << " periods held)\n";
+  }
+
+  void ResumeFromStateFile() {
+    if (following_) return;  // a standby resumes from the leader
+    const size_t size = 2 + kPhaseCount + 1 + static_cast<size_t>(n_) + 1;
+    const auto saved = state_file_.Load(size);
+    if (!saved) return;
+    MissionOutcome outcome;
+    outcome.steps = static_cast<long>((*saved)[0]);
+    outcome.phase = static_cast<PhaseId>(static_cast<int>((*saved)[1]));
+    for (int p = 0; p <= kPhaseCount; ++p) {
+      if ((*saved)[2 + p] >= 0) outcome.entry_times_s[p] = (*saved)[2 + p];
+    }
+    for (int i = 0; i < n_; ++i) outcome.parking_slots.push_back(static_cast<int>((*saved)[3 + kPhaseCount + i]));
+    const double saved_unix_s = (*saved)[size - 1];
+    const double now_unix_s = std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
+    Resume(outcome, std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(std::max(0.0, now_unix_s - saved_unix_s))));
+    std::cerr << name_ << ": resumed the mission from " << options_.state_file << " at tick " << tick_ << " in phase "
+              << PhaseName(control_.phase()) << " (" << gap_periods_ << " periods held)\n";
+  }
+
+  void SaveState() {
+    if (options_.state_file.empty()) return;
+    const MissionOutcome outcome = control_.Outcome();
+    saved_.assign({static_cast<double>(outcome.steps), static_cast<double>(static_cast<int>(outcome.phase))});
+    for (int p = 0; p <= kPhaseCount; ++p) saved_.push_back(outcome.entry_times_s[p] ? *outcome.entry_times_s[p] : -1.0);
+    for (int slot : outcome.parking_slots) saved_.push_back(slot);
+    saved_.push_back(std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count());
+    state_file_.Save(saved_);
+  }
+
+  // Closes the period before with the state it reached. False when the mission is over.
+  bool Conclude() {
+    if (tick_ == 0) misses_at_start_ = Misses();  // the first control period: the mission runs
+    if (tick_ > 0 && !concluded_) control_.Conclude(team_, object_);
+    concluded_ = false;
+    SaveState();
+    return !control_.finished();
+  }
+
+  // One period from the inputs at hand: 1 it ran, 0 the mission is over, 3 a numerical fault.
+  int PeriodOfControl() {
+    while (gap_periods_ > 0) {  // a resumed mission first logs the periods nobody controlled
+      --gap_periods_;
+      const int result = HeldPeriod();
+      if (result != 1) return result;
+    }
+    if (!Conclude()) return 0;
+    const ControlOutput& out = control_.Control(team_, object_, proximity_, contact_, &record_);
+    if (!out.wheel_torques.allFinite() || !out.wrench_body.allFinite() || !std::isfinite(out.alpha)) {
+      std::cerr << name_ << ": " << NumericalFault(record_.step, record_.time_s, "controller output").what() << "\n";
+      return 3;
+    }
+    for (int i = 0; i < n_; ++i) {
+      SendCommand(i, {out.wheel_torques(3 * i), out.wheel_torques(3 * i + 1), out.wheel_torques(3 * i + 2)}, false);
+    }
+    PublishStatus({});
+    return 1;
+  }
+
+  // A period without control (someone is missing): every robot is told to hold a safe stop.
+  int HeldPeriod() {
+    if (!Conclude()) return 0;
+    const std::vector<int> missing = Missing();
+    if (held_periods_ == 0 || missing != last_missing_) {
+      std::cerr << name_ << ": holding at tick " << tick_ << ": missing";
+      for (int who : missing) std::cerr << " " << (who < 0 ? "environment" : "robot-" + std::to_string(who));
+      std::cerr << "\n";
+    }
+    last_missing_ = missing;
+    control_.Hold(&record_);
+    for (int i = 0; i < n_; ++i) SendCommand(i, {0.0, 0.0, 0.0}, true);
+    PublishStatus(missing);
+    ++held_periods_;
+    return 1;
+  }
+
+  void SendCommand(int i, const std::array<double, 3>& torques, bool safe_stop) {
+    msg::RobotCommand c;
+    c.robot_id(static_cast<uint32_t>(i));
+    c.tick(tick_);
+    c.coordinator_id(options_.id);
+    c.wheel_torques(torques);
+    c.safe_stop(safe_stop);
+    c.stamp_ns(caging::dds::NowNs());
+    c.state_stamp_ns(state_stamp_[i]);
+    command_out_.Write(c);
+  }
+
+  void PublishStatus(const std::vector<int>& missing) {
+    msg::StepStatus s = wire::ToStatus(tick_, options_.id, record_, control_.phase(), control_.Outcome());
+    for (int who : missing) {
+      if (who < 0) {
+        s.environment_missing(true);
+      } else {
+        s.missing_robots().push_back(who);
+      }
+    }
+    const auto dt_ns = static_cast<std::uint64_t>(scene_.dt_s * 1e9);
+    for (int i = 0; i < n_; ++i) {
+      if (state_latency_ns_[i] > dt_ns) s.late_robots().push_back(i);
+    }
+    if (!s.late_robots().empty()) ++late_periods_;
+    status_out_.Write(s);
+    sent_ += n_ + 1;
+    ++tick_;
+  }
+
+  int Finish() {
+    misses_during_mission_ = Misses() - misses_at_start_;  // before the others stop on the end below
+    msg::StepStatus end = wire::ToStatus(tick_, options_.id, record_, control_.phase(), control_.Outcome());
     end.finished(true);
-    end.phase(static_cast<uint8_t>(control.phase()));
-    status_out.Write(end);
+    end.phase(static_cast<uint8_t>(control_.phase()));
+    status_out_.Write(end);
     // Let the reliable end-of-mission sample reach every reader before the participant goes.
-    status_out.raw()->wait_for_acknowledgments(eprosima::fastrtps::Duration_t(2, 0));
-    wire::WriteFigures(options.stats_file,
-                       {{"ticks", static_cast<double>(tick)},
-                        {"samples_sent", static_cast<double>(sent + 1)},
-                        {"samples_received", static_cast<double>(received)},
-                        {"deadline_misses", static_cast<double>(misses_during_mission)},
-                        {"deadline_misses_total", static_cast<double>(misses())}});
+    status_out_.raw()->wait_for_acknowledgments(eprosima::fastrtps::Duration_t(2, 0));
     return 0;
+  }
+
+  const Scene& scene_;
+  Options options_;
+  const int n_;
+  std::string name_;
+  MissionControl control_;
+  caging::dds::Bus bus_;
+  caging::dds::Writer<msg::AnnouncePubSubType> announce_;
+  caging::dds::Writer<msg::RobotCommandPubSubType> command_out_;
+  caging::dds::Writer<msg::StepStatusPubSubType> status_out_;
+  caging::dds::Reader<msg::RobotStatePubSubType> states_;
+  caging::dds::Reader<msg::RobotEnvironmentPubSubType> environment_;
+  caging::dds::Reader<msg::ObjectStatePubSubType> objects_;
+  caging::dds::Reader<msg::StepStatusPubSubType> status_in_;
+  caging::dds::Reader<msg::AnnouncePubSubType> announcements_;
+  wire::FaultHook faults_;
+  wire::StateFile state_file_;
+  std::vector<double> saved_;
+
+  TeamState team_;
+  ObjectState object_;
+  ProximityTable proximity_;
+  Eigen::VectorXd contact_;
+  std::vector<bool> have_state_, have_environment_, fresh_environment_;
+  bool have_object_ = false, fresh_object_ = false;
+  std::vector<std::uint64_t> state_stamp_;
+  std::vector<Clock::time_point> state_heard_;
+  Clock::time_point environment_heard_;
+  std::vector<std::uint64_t> state_latency_ns_;
+  StepRecord record_;
+  std::uint64_t tick_ = 0;
+  bool concluded_ = false;
+  long gap_periods_ = 0;
+
+  bool following_;                          // standby: another coordinator leads
+  std::optional<msg::StepStatus> leader_;   // its newest status
+  Clock::time_point leader_heard_;
+  Clock::time_point last_iteration_ = Clock::now();
+  bool leader_finished_ = false;
+  std::vector<int> last_missing_;
+
+  long received_ = 0, sent_ = 0, held_periods_ = 0, takeovers_ = 0, late_periods_ = 0;
+  long misses_at_start_ = 0, misses_during_mission_ = 0;
+};
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  wire::InstallStopSignals();
+  Options options;
+  Scene scene;
+  try {
+    std::vector<std::string> value_flags = wire::ServiceValueFlags();
+    for (const char* f : {"--agent", "--seed", "--id", "--mode", "--state-file"}) value_flags.push_back(f);
+    const CommandLine flags(argc, argv, value_flags, {"--standby"});
+    options.service = wire::ReadServiceOptions(flags);
+    scene = wire::LoadServiceScene(options.service.config);
+    const std::string agent_name = flags.Get("--agent", "dtmc");
+    if (agent_name != "dtmc" && agent_name != "fsm") {
+      throw UsageError("--agent must be 'dtmc' or 'fsm', got '" + agent_name + "'");
+    }
+    options.agent = agent_name == "dtmc" ? AgentKind::kDtmc : AgentKind::kFsm;
+    options.seed = flags.GetUint("--seed", scene.agent.default_seed);
+    options.id = static_cast<std::uint32_t>(flags.GetUint("--id", 1));
+    options.mode = wire::ParseMode(flags.Get("--mode", "lockstep"));
+    options.standby = flags.has("--standby");
+    options.state_file = flags.Get("--state-file", "");
+    if (options.standby && options.mode != wire::Mode::kRealtime) {
+      throw UsageError("--standby needs --mode realtime (a lockstep mission stops with any participant)");
+    }
+  } catch (const std::exception& e) {
+    std::cerr << "caging-coordinator: " << e.what() << "\n";
+    return 2;
+  }
+  try {
+    Coordinator coordinator(scene, options);
+    if (const int code = coordinator.AwaitParticipants()) return code;
+    const int code = options.mode == wire::Mode::kLockstep ? coordinator.RunLockstep() : coordinator.RunRealtime();
+    coordinator.WriteFigures();
+    return code;
   } catch (const std::exception& e) {
     std::cerr << "coordinator: " << e.what() << "\n";
     return 3;

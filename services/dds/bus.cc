@@ -91,6 +91,54 @@ fdds::Topic* Bus::TopicFor(const std::string& name, fdds::TopicDataType* type) {
   return topic;
 }
 
+void DelayLine::SetDelay(std::chrono::nanoseconds delay) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (stopping_) return;
+  delay_ = delay;
+  if (delay.count() > 0) active_.store(true, std::memory_order_release);
+  if (delay.count() > 0 && !thread_.joinable()) thread_ = std::thread([this] { Run(); });
+  changed_.notify_all();
+}
+
+void DelayLine::Defer(std::function<void()> write) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (stopping_) return;
+  held_.emplace_back(std::chrono::steady_clock::now() + delay_, std::move(write));
+  changed_.notify_all();
+}
+
+void DelayLine::Run() {
+  std::unique_lock<std::mutex> lock(mutex_);
+  while (!stopping_) {
+    if (held_.empty()) {
+      if (delay_.count() == 0) active_.store(false, std::memory_order_release);  // caught up: writes go direct
+      changed_.wait(lock);
+      continue;
+    }
+    const auto due = held_.front().first;
+    if (std::chrono::steady_clock::now() < due) {
+      changed_.wait_until(lock, due);
+      continue;
+    }
+    std::function<void()> write = std::move(held_.front().second);
+    held_.pop_front();
+    lock.unlock();
+    write();
+    lock.lock();
+  }
+}
+
+void DelayLine::Stop() {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    stopping_ = true;
+    held_.clear();
+    active_.store(false, std::memory_order_release);
+    changed_.notify_all();
+  }
+  if (thread_.joinable()) thread_.join();
+}
+
 void Bus::Notify() { arrived_.notify_all(); }
 
 bool Bus::WaitUntil(const std::function<bool()>& pred, std::chrono::steady_clock::duration timeout) {

@@ -27,6 +27,7 @@
 #include <mutex>
 #include <stdexcept>
 #include <string>
+#include <thread>
 
 namespace caging::dds {
 
@@ -48,6 +49,34 @@ std::string DefaultProfilesFile();
 
 // The steady clock in nanoseconds, for latency stamps.
 std::uint64_t NowNs();
+
+// The fault hook that delays what a participant publishes: while a delay is set, every write is held back by it
+// and sent, in order, by a thread of its own. Off (the normal case) it costs one atomic load per write.
+class DelayLine {
+ public:
+  DelayLine() = default;
+  ~DelayLine() { Stop(); }
+  DelayLine(const DelayLine&) = delete;
+  DelayLine& operator=(const DelayLine&) = delete;
+
+  // A delay of zero ends the fault; what is already held back still goes out when due.
+  void SetDelay(std::chrono::nanoseconds delay);
+  // Whether a write must go through Defer() (a delay is set, or writes are still held back: order is kept).
+  bool active() const { return active_.load(std::memory_order_acquire); }
+  void Defer(std::function<void()> write);
+  // Drops what is held back and ends the thread (before the writers go).
+  void Stop();
+
+ private:
+  void Run();
+  std::atomic<bool> active_{false};
+  std::mutex mutex_;
+  std::condition_variable changed_;
+  std::chrono::nanoseconds delay_{0};
+  std::deque<std::pair<std::chrono::steady_clock::time_point, std::function<void()>>> held_;
+  std::thread thread_;
+  bool stopping_ = false;
+};
 
 // One DomainParticipant with a publisher and a subscriber.
 class Bus {
@@ -71,6 +100,7 @@ class Bus {
   // passes.
   bool WaitUntil(const std::function<bool()>& pred, std::chrono::steady_clock::duration timeout);
   std::mutex& mutex() { return mutex_; }
+  DelayLine& delay_line() { return delay_line_; }
 
  private:
   eprosima::fastdds::dds::DomainParticipant* participant_ = nullptr;
@@ -80,6 +110,7 @@ class Bus {
   std::map<std::string, eprosima::fastdds::dds::TypeSupport> types_;
   std::mutex mutex_;
   std::condition_variable arrived_;
+  DelayLine delay_line_;
 };
 
 template <class PubSubType>
@@ -90,11 +121,18 @@ class Writer {
     writer_ = bus.publisher()->create_datawriter_with_profile(bus.TopicFor(topic, new PubSubType()), profile);
     if (!writer_) throw DdsError("cannot create a writer on '" + topic + "' with profile '" + profile + "'");
   }
-  ~Writer() { bus_.publisher()->delete_datawriter(writer_); }
+  ~Writer() {
+    bus_.delay_line().Stop();  // nothing held back may be written through a deleted writer
+    bus_.publisher()->delete_datawriter(writer_);
+  }
   Writer(const Writer&) = delete;
   Writer& operator=(const Writer&) = delete;
 
-  bool Write(Sample& sample) { return writer_->write(&sample); }
+  bool Write(Sample& sample) {
+    if (!bus_.delay_line().active()) return writer_->write(&sample);
+    bus_.delay_line().Defer([writer = writer_, copy = sample]() mutable { writer->write(&copy); });
+    return true;
+  }
   int matched() const {
     eprosima::fastdds::dds::PublicationMatchedStatus status;
     writer_->get_publication_matched_status(status);

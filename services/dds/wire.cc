@@ -1,5 +1,6 @@
 #include "wire.h"
 
+#include <fcntl.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -7,6 +8,7 @@
 #include <csignal>
 #include <thread>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <limits>
@@ -71,6 +73,21 @@ ServiceOptions ReadServiceOptions(const CommandLine& flags) {
   options.bus = ReadBusOptions(flags);
   options.stats_file = flags.Get("--stats", "");
   return options;
+}
+
+std::set<std::uint32_t> ParseIdList(const std::string& flag, const std::string& text) {
+  std::set<std::uint32_t> ids;
+  size_t start = 0;
+  for (;;) {
+    const size_t comma = text.find(',', start);
+    const std::string item = text.substr(start, comma == std::string::npos ? std::string::npos : comma - start);
+    if (item.empty() || item.find_first_not_of("0123456789") != std::string::npos || item.size() > 9) {
+      throw UsageError(flag + " must be a comma-separated list of ids, got '" + text + "'");
+    }
+    ids.insert(static_cast<std::uint32_t>(std::stoul(item)));
+    if (comma == std::string::npos) return ids;
+    start = comma + 1;
+  }
 }
 
 Scene LoadServiceScene(const std::string& path) {
@@ -195,6 +212,7 @@ msg::StepStatus ToStatus(std::uint64_t tick, std::uint32_t coordinator, const St
   if (e.has_cooperative) m.cooperative({e.cooperative.x(), e.cooperative.y()});
   if (e.has_regulation) m.regulation(ToVector(e.regulation));
   m.parking_slots(std::vector<int32_t>(outcome.parking_slots.begin(), outcome.parking_slots.end()));
+  m.held(r.held);
   for (int p = 0; p <= kPhaseCount; ++p) m.entry_times_s()[p] = outcome.entry_times_s[p] ? *outcome.entry_times_s[p] : -1.0;
   return m;
 }
@@ -206,6 +224,7 @@ void FromStatus(const msg::StepStatus& m, StepRecord* r) {
   r->phase_error_norm = m.phase_error();
   r->wrench_requested = FromVector(m.wrench_requested());
   r->wheel_torques = FromVector(m.wheel_torques());
+  r->held = m.held();
   TaskErrorLog& e = r->errors;
   e = TaskErrorLog{};
   e.has_obstacle = !m.obstacle_margin().empty();
@@ -278,6 +297,86 @@ std::pair<double, double> MedianAndP99(std::vector<double>* v) {
 bool IsFinite(const msg::RobotCommand& c) { return AllFinite(c.wheel_torques()); }
 
 bool IsFinite(const msg::RobotState& s) { return AllFinite(s.q()) && AllFinite(s.qdot()); }
+
+namespace {
+
+std::uint64_t Checksum(const unsigned char* bytes, size_t size) {
+  std::uint64_t h = 1469598103934665603ULL;  // FNV-1a
+  for (size_t k = 0; k < size; ++k) h = (h ^ bytes[k]) * 1099511628211ULL;
+  return h;
+}
+
+}  // namespace
+
+StateFile::StateFile(const std::string& path) : path_(path) {
+  if (path.empty()) return;
+  fd_ = open(path.c_str(), O_RDWR | O_CREAT, 0644);
+  if (fd_ < 0) throw std::runtime_error(path + ": cannot open the state file");
+}
+
+StateFile::~StateFile() {
+  if (fd_ >= 0) close(fd_);
+}
+
+std::optional<std::vector<double>> StateFile::Load(size_t count) const {
+  if (fd_ < 0) return std::nullopt;
+  const size_t payload = count * sizeof(double);
+  std::vector<unsigned char> bytes(payload + sizeof(std::uint64_t));
+  if (pread(fd_, bytes.data(), bytes.size(), 0) != static_cast<ssize_t>(bytes.size())) return std::nullopt;
+  std::uint64_t stored = 0;
+  std::memcpy(&stored, bytes.data() + payload, sizeof stored);
+  if (stored != Checksum(bytes.data(), payload)) return std::nullopt;
+  std::vector<double> values(count);
+  std::memcpy(values.data(), bytes.data(), payload);
+  for (double v : values) {
+    if (!std::isfinite(v)) return std::nullopt;
+  }
+  return values;
+}
+
+void StateFile::Save(const std::vector<double>& values) {
+  if (fd_ < 0) return;
+  const size_t payload = values.size() * sizeof(double);
+  buffer_.resize(payload + sizeof(std::uint64_t));
+  std::memcpy(buffer_.data(), values.data(), payload);
+  const std::uint64_t sum = Checksum(buffer_.data(), payload);
+  std::memcpy(buffer_.data() + payload, &sum, sizeof sum);
+  if (pwrite(fd_, buffer_.data(), buffer_.size(), 0) != static_cast<ssize_t>(buffer_.size())) {
+    throw std::runtime_error(path_ + ": cannot write the state file");
+  }
+}
+
+FaultHook::FaultHook(dds::Bus& bus, const std::string& participant)
+    : bus_(bus), participant_(participant), commands_(bus, kFaultTopic, "control") {}
+
+void FaultHook::Poll(std::vector<msg::FaultCommand>* measurement_faults) {
+  std::vector<msg::FaultCommand> mine;
+  {
+    std::lock_guard<std::mutex> lock(bus_.mutex());
+    for (auto& q = commands_.queue(); !q.empty(); q.pop_front()) {
+      if (q.front().participant().to_string() == participant_) mine.push_back(q.front());
+    }
+  }
+  const auto now = std::chrono::steady_clock::now();
+  for (const msg::FaultCommand& f : mine) {
+    const std::string kind = f.kind().to_string();
+    if (kind == "delay" && std::isfinite(f.value()) && f.value() > 0 && std::isfinite(f.duration_s())) {
+      std::fprintf(stderr, "%s: fault injected: every sample delayed by %.3f s for %.3f s\n", participant_.c_str(),
+                   f.value(), f.duration_s());
+      bus_.delay_line().SetDelay(std::chrono::nanoseconds(static_cast<long long>(f.value() * 1e9)));
+      delay_ends_ = now + std::chrono::nanoseconds(static_cast<long long>(f.duration_s() * 1e9));
+    } else if ((kind == "drop" || kind == "stale") && measurement_faults) {
+      measurement_faults->push_back(f);
+    } else {
+      std::fprintf(stderr, "%s: ignored a fault command of kind '%s'\n", participant_.c_str(), kind.c_str());
+    }
+  }
+  if (delay_ends_ && now >= *delay_ends_) {
+    bus_.delay_line().SetDelay(std::chrono::nanoseconds(0));
+    delay_ends_.reset();
+    std::fprintf(stderr, "%s: delay fault over\n", participant_.c_str());
+  }
+}
 
 void WriteFigures(const std::string& path, const std::vector<std::pair<std::string, double>>& figures) {
   if (path.empty()) return;

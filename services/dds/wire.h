@@ -5,6 +5,8 @@
 
 #include <chrono>
 #include <cstdint>
+#include <optional>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -25,6 +27,7 @@ inline const char* kEnvironmentTopic = "caging/environment";
 inline const char* kObjectTopic = "caging/object";
 inline const char* kCommandTopic = "caging/command";
 inline const char* kStatusTopic = "caging/status";
+inline const char* kFaultTopic = "caging/fault";
 
 // SIGINT and SIGTERM ask a service to stop: its loops look at StopRequested() and end cleanly, so that its
 // participant leaves the bus and its shared memory properly.
@@ -51,6 +54,8 @@ ServiceOptions ReadServiceOptions(const CommandLine& flags);
 // Only the bus flags (--domain, --transport, --discovery-server, --profiles): for the tools that load no scene.
 std::vector<std::string> BusValueFlags();
 dds::BusOptions ReadBusOptions(const CommandLine& flags);
+// "1,2,3" as a set of ids; throws UsageError naming the flag.
+std::set<std::uint32_t> ParseIdList(const std::string& flag, const std::string& text);
 // The scene, refused if the messages cannot carry it.
 Scene LoadServiceScene(const std::string& path);
 
@@ -105,6 +110,43 @@ std::pair<double, double> MedianAndP99(std::vector<double>* values);
 // Whether every number a robot would act on is finite.
 bool IsFinite(const msg::RobotCommand& command);
 bool IsFinite(const msg::RobotState& state);
+
+// What survives a participant's process: the physical state it simulates (a robot's pose and twist, the object),
+// kept in a small file written every period, so that a restarted process resumes where the hardware is rather
+// than where the scene started it. A write is one pwrite() of a few dozen bytes with a checksum: a process killed
+// at any moment leaves either the previous or the new state, never half of one.
+class StateFile {
+ public:
+  // An empty path keeps nothing (Load() finds nothing, Save() does nothing).
+  explicit StateFile(const std::string& path);
+  ~StateFile();
+  StateFile(const StateFile&) = delete;
+  StateFile& operator=(const StateFile&) = delete;
+  // The values last saved, if the file holds exactly `count` of them intact.
+  std::optional<std::vector<double>> Load(size_t count) const;
+  void Save(const std::vector<double>& values);
+
+ private:
+  std::string path_;
+  int fd_ = -1;
+  std::vector<unsigned char> buffer_;
+};
+
+// The fault hook every participant carries: it reads the fault commands addressed to it (FaultCommand on
+// kFaultTopic) and applies a delay to everything it publishes for the given duration. Measurement faults (drop,
+// stale) are handed to the coordinator, which applies them to what it sees.
+class FaultHook {
+ public:
+  FaultHook(dds::Bus& bus, const std::string& participant);
+  // Once per period, outside the bus's lock.
+  void Poll(std::vector<msg::FaultCommand>* measurement_faults = nullptr);
+
+ private:
+  dds::Bus& bus_;
+  std::string participant_;
+  dds::Reader<msg::FaultCommandPubSubType> commands_;
+  std::optional<std::chrono::steady_clock::time_point> delay_ends_;
+};
 
 // Writes a flat JSON object of named figures to path (atomically); does nothing for an empty path.
 void WriteFigures(const std::string& path, const std::vector<std::pair<std::string, double>>& figures);

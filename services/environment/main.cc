@@ -2,9 +2,11 @@
 // contacts: for every control period it measures every robot's proximity to every obstacle (FCL nearest points)
 // and the contact forces, publishes them, and advances the object.
 //
-//   caging-environment --config FILE [--domain D] [--transport shm|udp] [--discovery-server IP:PORT]
-//                      [--profiles FILE] [--stats FILE]
+//   caging-environment --config FILE [--mode lockstep|realtime] [--state-file PATH] [--domain D]
+//                      [--transport shm|udp] [--discovery-server IP:PORT] [--profiles FILE] [--stats FILE]
 //
+// --state-file keeps the object's state across processes: an environment restarted after a crash resumes the
+// object where it was.
 // Lockstep: period `tick` runs when every robot's state for `tick` is in. Realtime (--mode realtime): a period every
 // dt of wall-clock time with the newest state of each robot. Exit code: 0 when the coordinator ends the mission,
 // 2 bad input, 3 a runtime error.
@@ -22,12 +24,15 @@ int main(int argc, char** argv) {
   wire::ServiceOptions options;
   Scene scene;
   wire::Mode mode = wire::Mode::kLockstep;
+  std::string state_path;
   try {
     std::vector<std::string> value_flags = wire::ServiceValueFlags();
     value_flags.push_back("--mode");
+    value_flags.push_back("--state-file");
     const CommandLine flags(argc, argv, value_flags, {});
     options = wire::ReadServiceOptions(flags);
     mode = wire::ParseMode(flags.Get("--mode", "lockstep"));
+    state_path = flags.Get("--state-file", "");
     scene = wire::LoadServiceScene(options.config);
   } catch (const std::exception& e) {
     std::cerr << "caging-environment: " << e.what() << "\n";
@@ -45,6 +50,8 @@ int main(int argc, char** argv) {
     caging::dds::Writer<msg::ObjectStatePubSubType> object_out(bus, wire::kObjectTopic, control);
     caging::dds::Reader<msg::RobotStatePubSubType> states(bus, wire::kRobotStateTopic, control);
     caging::dds::Reader<msg::StepStatusPubSubType> status(bus, wire::kStatusTopic, "control");
+    wire::FaultHook faults(bus, "environment");
+    wire::StateFile state_file(state_path);
     wire::Announce(announce, "environment", "environment", -1, scene.digest);
 
     // Every robot, the coordinator and the recorder read the measurements; the coordinator and the recorder the
@@ -61,6 +68,13 @@ int main(int argc, char** argv) {
     TeamState team(n);
     ObjectState object;
     object.position = scene.object_start;
+    if (const auto saved = state_file.Load(4)) {  // a restart: the object is where it was
+      object.position = Eigen::Vector2d((*saved)[0], (*saved)[1]);
+      object.velocity = Eigen::Vector2d((*saved)[2], (*saved)[3]);
+      std::cerr << "environment: resumed the object from " << state_path << " at (" << (*saved)[0] << ", "
+                << (*saved)[1] << ")\n";
+    }
+    std::vector<double> saved_object(4);
     ProximityTable proximity;
     proximity.Resize(n, obstacles.size());
     Eigen::VectorXd contact = Eigen::VectorXd::Zero(3 * n);
@@ -99,6 +113,8 @@ int main(int argc, char** argv) {
       }
       sent += n + 1;
       physics.AdvanceObject(scene.dt_s, push, &object);
+      saved_object.assign({object.position.x(), object.position.y(), object.velocity.x(), object.velocity.y()});
+      state_file.Save(saved_object);
       ++tick;
     };
     if (mode == wire::Mode::kLockstep) {
@@ -124,6 +140,7 @@ int main(int argc, char** argv) {
       wire::Period period(scene.dt_s);
       long reported_misses = 0;
       while (!finished && !wire::StopRequested()) {
+        faults.Poll();
         bus.WaitUntil(
             [&] {
               drain(std::nullopt, nullptr);

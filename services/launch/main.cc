@@ -4,11 +4,17 @@
 //
 //   caging-launch --config FILE --out DIR [--mode lockstep|realtime] [--agent dtmc|fsm] [--seed N] [--domain D]
 //                 [--transport shm|udp] [--discovery-server IP:PORT] [--profiles FILE] [--quiet] [--record-only]
+//                 [--standby] [--fault SPEC]... [--max-restarts N]
 //
 // --record-only starts no process: it records a mission whose processes were started by hand (across hosts).
 // --agent and --seed then only label the summary: they must match the coordinator's.
 //
-// Ctrl-C, or any process dying, stops every process. Exit code: 0 the mission succeeded, 1 it failed, 2 bad input
+// Realtime missions are supervised: a process that dies is restarted (after 0.2 s, doubling with each restart of
+// the same process, at most --max-restarts times, default 3), resuming the physical state it had from its state
+// file in DIR/state. --standby adds a hot-standby coordinator. --fault injects a fault at a mission time (see
+// services/dds/faults.h for SPEC); summary.json lists every fault with when it was injected, detected and recovered.
+//
+// Ctrl-C, or a process dying that cannot be restarted (lockstep, or out of restarts), stops every process. Exit code: 0 the mission succeeded, 1 it failed, 2 bad input
 // (nothing written), 3 a process failed or the run was interrupted.
 #include <fcntl.h>
 #include <signal.h>
@@ -26,6 +32,8 @@
 
 #include "caging/mission_recorder.h"
 #include "caging/run_output.h"
+#include "fault_tracker.h"
+#include "faults.h"
 #include "wire.h"
 
 namespace {
@@ -37,23 +45,32 @@ constexpr const char* kUsage =
     "usage: caging-launch --config FILE --out DIR [--mode lockstep|realtime] [--agent dtmc|fsm] [--seed N]\n"
     "                     [--domain D]\n"
     "                     [--transport shm|udp] [--discovery-server IP:PORT] [--profiles FILE] [--quiet]\n"
-    "                     [--record-only]\n";
+    "                     [--record-only] [--standby] [--fault SPEC]... [--max-restarts N]\n";
 
 struct Child {
   std::string name;
   pid_t pid = -1;
   int status = 0;
   bool exited = false;
+  // What it takes to start it again.
+  std::string binary, log_path;
+  std::vector<std::string> args;
+  int restarts = 0;
+  std::optional<std::chrono::steady_clock::time_point> restart_at;
 };
 
-// Starts binary with args, its output into log_path.
+// Starts binary with args, its output appended to log_path.
 Child Spawn(const std::string& name, const std::string& binary, const std::vector<std::string>& args,
             const std::string& log_path) {
-  Child child{name};
+  Child child;
+  child.name = name;
+  child.binary = binary;
+  child.args = args;
+  child.log_path = log_path;
   const pid_t pid = fork();
   if (pid < 0) throw std::runtime_error("fork failed for " + name);
   if (pid == 0) {
-    const int fd = open(log_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    const int fd = open(log_path.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
     if (fd >= 0) {
       dup2(fd, STDOUT_FILENO);
       dup2(fd, STDERR_FILENO);
@@ -72,10 +89,10 @@ Child Spawn(const std::string& name, const std::string& binary, const std::vecto
 }
 
 // Reaps children that exited; returns the first one that failed (non-zero or by a signal), or null.
-const Child* Reap(std::vector<Child>& children) {
-  const Child* failed = nullptr;
+Child* Reap(std::vector<Child>& children) {
+  Child* failed = nullptr;
   for (Child& c : children) {
-    if (c.exited) continue;
+    if (c.exited || c.restart_at) continue;
     int status = 0;
     if (waitpid(c.pid, &status, WNOHANG) == c.pid) {
       c.exited = true;
@@ -115,6 +132,7 @@ void RemoveSharedMemoryDebris() {
 void StopAll(std::vector<Child>& children, std::chrono::milliseconds grace) {
   bool killed = false;
   for (Child& c : children) {
+    if (!c.exited) kill(c.pid, SIGCONT);  // a frozen one must run to stop
     if (!c.exited) kill(c.pid, SIGTERM);
   }
   const auto deadline = std::chrono::steady_clock::now() + grace;
@@ -164,11 +182,14 @@ int main(int argc, char** argv) {
   std::uint64_t seed = 0;
   bool quiet = false;
   bool record_only = false;  // the processes run elsewhere (other hosts): only record
+  bool standby = false;
+  int max_restarts = 3;
+  std::vector<wire::FaultSpec> planned_faults;
   std::vector<std::string> common_args;
   try {
     std::vector<std::string> value_flags = wire::ServiceValueFlags();
-    for (const char* f : {"--out", "--mode", "--agent", "--seed"}) value_flags.push_back(f);
-    const CommandLine flags(argc, argv, value_flags, {"--quiet", "--help", "--record-only"});
+    for (const char* f : {"--out", "--mode", "--agent", "--seed", "--fault", "--max-restarts"}) value_flags.push_back(f);
+    const CommandLine flags(argc, argv, value_flags, {"--quiet", "--help", "--record-only", "--standby"});
     if (flags.has("--help")) {
       std::cout << kUsage;
       return 0;
@@ -185,8 +206,29 @@ int main(int argc, char** argv) {
     seed = flags.GetUint("--seed", scene.agent.default_seed);
     quiet = flags.has("--quiet");
     record_only = flags.has("--record-only");
+    standby = flags.has("--standby");
+    max_restarts = static_cast<int>(std::min<std::uint64_t>(100, flags.GetUint("--max-restarts", 3)));
+    for (const std::string& spec : flags.GetAll("--fault")) {
+      planned_faults.push_back(wire::ParseFaultSpec(spec, scene.robots(), standby));
+      if (!planned_faults.back().at_s) throw UsageError("--fault " + spec + ": caging-launch needs the time @T");
+    }
+    if ((standby || !planned_faults.empty()) && mode != wire::Mode::kRealtime) {
+      throw UsageError("--standby and --fault need --mode realtime (a lockstep mission stops with any participant)");
+    }
+    if ((standby || !planned_faults.empty()) && record_only) {
+      throw UsageError("--standby and --fault need the processes started here, not --record-only");
+    }
+    // Fast DDS 2.9's shared-memory transport does not recover from a killed participant: the process restarted in
+    // its place stays unreachable. Missions meant to survive faults run over UDP (loopback on one host).
+    if (standby || !planned_faults.empty()) {
+      if (flags.has("--transport") && options.bus.transport != "udp") {
+        throw UsageError("--standby and --fault need --transport udp (shared memory does not survive a killed participant)");
+      }
+      options.bus.transport = "udp";
+    }
     std::error_code error;
     std::filesystem::create_directories(std::filesystem::path(out_dir) / "logs", error);
+    if (!error) std::filesystem::create_directories(std::filesystem::path(out_dir) / "state", error);
     if (error) throw UsageError("--out " + out_dir + ": cannot create the directory: " + error.message());
     common_args = {"--mode", mode_name, "--config", std::filesystem::absolute(options.config).string(), "--domain",
                    std::to_string(options.bus.domain), "--transport", options.bus.transport, "--profiles",
@@ -214,19 +256,114 @@ int main(int argc, char** argv) {
     caging::dds::Reader<msg::RobotEnvironmentPubSubType> environment(bus, wire::kEnvironmentTopic, "control");
     caging::dds::Reader<msg::ObjectStatePubSubType> objects(bus, wire::kObjectTopic, "control");
     caging::dds::Reader<msg::StepStatusPubSubType> status(bus, wire::kStatusTopic, "control");
+    caging::dds::Writer<msg::FaultCommandPubSubType> fault_out(bus, wire::kFaultTopic, "control");
     wire::Announce(announce, "recorder", "recorder", -1, scene.digest);
 
     const std::filesystem::path bin = std::filesystem::read_symlink("/proc/self/exe").parent_path();
+    // Restarts need a transport that lets a restarted participant back in (see above).
+    const bool supervised = mode == wire::Mode::kRealtime && !record_only && options.bus.transport == "udp";
     auto spawn = [&](const std::string& name, const std::string& binary, std::vector<std::string> args) {
       args.insert(args.end(), common_args.begin(), common_args.end());
       args.insert(args.end(), {"--stats", (out / "logs" / (name + ".json")).string()});
-      children.push_back(Spawn(name, (bin / binary).string(), args, (out / "logs" / (name + ".log")).string()));
+      // Every run starts from the scene: no state of an earlier run in DIR is resumed.
+      const std::filesystem::path state = out / "state" / (name + ".state");
+      std::filesystem::remove(state);
+      if (supervised) args.insert(args.end(), {"--state-file", state.string()});
+      const std::filesystem::path log = out / "logs" / (name + ".log");
+      std::filesystem::remove(log);
+      children.push_back(Spawn(name, (bin / binary).string(), args, log.string()));
     };
     if (!record_only) {
-      spawn("coordinator", "caging-coordinator", {"--agent", agent_name, "--seed", std::to_string(seed)});
+      const std::vector<std::string> agent_args = {"--agent", agent_name, "--seed", std::to_string(seed)};
+      spawn("coordinator", "caging-coordinator", agent_args);
+      if (standby) {
+        std::vector<std::string> args = agent_args;
+        args.insert(args.end(), {"--id", "2", "--standby"});
+        spawn("coordinator-2", "caging-coordinator", args);
+      }
       spawn("environment", "caging-environment", {});
-      for (int i = 0; i < n; ++i) spawn("robot-" + std::to_string(i), "caging-robot", {"--id", std::to_string(i)});
+      for (int i = 0; i < n; ++i) {
+        std::vector<std::string> args = {"--id", std::to_string(i)};
+        if (standby) args.insert(args.end(), {"--coordinator-id", "1,2"});
+        spawn("robot-" + std::to_string(i), "caging-robot", args);
+      }
     }
+    FaultTracker faults(planned_faults);
+    double mission_time = 0;  // of the newest status: the mission's clock
+    bool mission_running = false;
+    std::vector<std::pair<std::chrono::steady_clock::time_point, pid_t>> to_continue;  // frozen, until then
+    long held_steps = 0;
+    auto child_named = [&](const std::string& name) -> Child* {
+      for (Child& c : children) {
+        if (c.name == name) return &c;
+      }
+      return nullptr;
+    };
+    // Injects the faults that are due: signals from here, the others through the participants' fault hooks.
+    auto inject_due_faults = [&] {
+      for (size_t k : faults.Due(mission_running ? mission_time : -1.0)) {
+        const wire::FaultSpec& f = faults.planned(k);
+        Child* target = child_named(f.participant);
+        if (f.kind == "kill" || f.kind == "freeze") {
+          if (!target || target->exited || target->restart_at) continue;  // not running now: when it is
+          kill(target->pid, f.kind == "kill" ? SIGKILL : SIGSTOP);
+          if (f.kind == "freeze") {
+            to_continue.emplace_back(std::chrono::steady_clock::now() +
+                                         std::chrono::nanoseconds(static_cast<long long>(f.duration_s * 1e9)),
+                                     target->pid);
+          }
+        } else if (f.kind == "delay") {
+          msg::FaultCommand command = wire::ToCommand(f, f.participant, seed);
+          fault_out.Write(command);
+        } else {  // drop, stale: what the coordinators see
+          for (const char* who : {"coordinator", "coordinator-2"}) {
+            msg::FaultCommand command = wire::ToCommand(f, who, seed + k);
+            fault_out.Write(command);
+          }
+        }
+        faults.Injected(k, mission_time);
+        if (!quiet) std::fprintf(stderr, "caging-launch: t=%.2f s: injected %s\n", mission_time, f.text.c_str());
+      }
+      const auto now = std::chrono::steady_clock::now();
+      for (auto it = to_continue.begin(); it != to_continue.end();) {
+        if (now < it->first) {
+          ++it;
+          continue;
+        }
+        kill(it->second, SIGCONT);
+        it = to_continue.erase(it);
+      }
+    };
+    // Restarts a process that died, with backoff; false when it is out of restarts.
+    auto supervise = [&](Child& dead) {
+      if (!supervised || dead.restarts >= max_restarts) return false;
+      if (WIFSIGNALED(dead.status)) RemoveSharedMemoryDebris();  // a killed participant's files
+      faults.Died(dead.name, mission_time);
+      const auto backoff = std::chrono::milliseconds(200) * (1 << dead.restarts);
+      dead.restart_at = std::chrono::steady_clock::now() + backoff;
+      if (!quiet) {
+        std::fprintf(stderr, "caging-launch: t=%.2f s: %s; restarting it in %.1f s\n", mission_time,
+                     Describe(dead).c_str(), std::chrono::duration<double>(backoff).count());
+      }
+      return true;
+    };
+    auto restart_due = [&] {
+      for (Child& c : children) {
+        if (!c.restart_at || std::chrono::steady_clock::now() < *c.restart_at) continue;
+        std::vector<std::string> args = c.args;
+        if (c.name.rfind("robot-", 0) == 0) args.insert(args.end(), {"--replaces", std::to_string(c.pid)});
+        // A coordinator comes back as a standby when another one can lead; the one it follows may be ahead.
+        if (c.name.rfind("coordinator", 0) == 0 && standby &&
+            std::find(args.begin(), args.end(), "--standby") == args.end()) {
+          args.push_back("--standby");
+        }
+        Child again = Spawn(c.name, c.binary, args, c.log_path);
+        again.args = c.args;
+        again.restarts = c.restarts + 1;
+        c = again;
+        faults.Restarted(c.name, mission_time);
+      }
+    };
 
     MissionRecorder recorder(scene);
     StepLogWriter log(out_dir, n);
@@ -284,6 +421,7 @@ int main(int argc, char** argv) {
             bool any = false;
             for (auto& q = states.queue(); !q.empty(); q.pop_front(), any = true) {
               ticks[q.front().tick()].states[q.front().robot_id()] = q.front();
+              faults.ObserveRobotState(q.front(), mission_time);
             }
             for (auto& q = environment.queue(); !q.empty(); q.pop_front(), any = true) {
               ticks[q.front().tick()].environment[q.front().robot_id()] = q.front();
@@ -329,13 +467,24 @@ int main(int argc, char** argv) {
         }
         std::sort(statuses.begin(), statuses.end(), [](const auto& a, const auto& b) { return a.tick() < b.tick(); });
         while (observed_initial && !statuses.empty()) {
-          write_record(statuses.front(), latest, latest);
+          const msg::StepStatus& s = statuses.front();
+          // A period is recorded once: a coordinator that was away (frozen) may still report one already run.
+          if (s.tick() >= next) {
+            mission_time = static_cast<double>(s.tick()) * scene.dt_s;
+            mission_running = true;
+            faults.ObserveStatus(s, mission_time);
+            if (s.held()) ++held_steps;
+            write_record(s, latest, latest);
+            next = s.tick() + 1;
+          }
           statuses.erase(statuses.begin());
-          ++next;
         }
       }
       if (finished && next >= finished->tick()) break;
-      if (const Child* dead = Reap(children)) {
+      inject_due_faults();
+      restart_due();
+      if (Child* dead = Reap(children)) {
+        if (supervise(*dead)) continue;
         failure = Describe(*dead) + " before the mission ended (see " + (out / "logs" / (dead->name + ".log")).string() + ")";
         break;
       }
@@ -362,6 +511,8 @@ int main(int argc, char** argv) {
       for (int i = 0; i < n; ++i) outcome.parking_slots[i] = i;
       summary = recorder.Summarize(outcome, team, ObjectState{}, wall);
     }
+    summary.held_steps = held_steps;
+    summary.faults = faults.reports();
     if (!failure.empty()) {
       summary.success = false;
       summary.failures.insert(summary.failures.begin(), failure);

@@ -1,17 +1,25 @@
 // caging-robot: one Robotino. It owns that robot's dynamics: it publishes its state, applies the wheel torques it
 // is commanded (clipped per wheel) with the contact force the environment measured, and integrates.
 //
-//   caging-robot --id K --config FILE [--mode lockstep|realtime] [--coordinator-id C] [--domain D]
-//                [--transport shm|udp] [--discovery-server IP:PORT] [--profiles FILE] [--stats FILE]
+//   caging-robot --id K --config FILE [--mode lockstep|realtime] [--coordinator-id C[,C2...]] [--state-file PATH]
+//                [--replaces PID] [--domain D] [--transport shm|udp] [--discovery-server IP:PORT] [--profiles FILE]
+//                [--stats FILE]
 //
-// A command for another tick, from an unexpected coordinator, or carrying a NaN or infinity is rejected, counted and
-// never applied. Lockstep: period `tick` runs when the command and the measurement for `tick` are in. Realtime: a
-// period every dt of wall-clock time with the newest command and measurement; a command older than five periods
-// is not reused: the robot brakes to rest with zero torque until a fresh one comes, and counts those periods.
+// A command for another tick, from a coordinator not in --coordinator-id, or carrying a NaN or infinity is
+// rejected, counted and never applied. Of several coordinators (a hot standby) the robot follows one: it takes
+// another's commands only once the one it follows has been silent for three periods, so it never applies commands
+// of two in turn. Lockstep: period `tick` runs when the command and the measurement for `tick` are in. Realtime: a period
+// every dt of wall-clock time with the newest command and measurement; with no valid command for five periods, or
+// told to by the coordinator (a participant missing), the robot holds a safe stop (it brakes itself to rest), and
+// counts those periods; the last contact force measured is held while the environment is silent, up to 2 s.
+//
+// --state-file keeps the robot's physical state across processes: a robot restarted after a crash resumes from
+// it (the hardware does not move back to the scene's start); --replaces PID is the dead process it replaces.
 // Exit code: 0 when the coordinator ends the mission, 2 bad input, 3 a runtime error.
 #include <unistd.h>
 
 #include <iostream>
+#include <set>
 
 #include "caging/physics.h"
 #include "wire.h"
@@ -22,19 +30,27 @@ using namespace caging;
 
 
 constexpr int kStalePeriods = 5;
+// The coordinator followed is given up for another after this many periods without a command from it: a standby
+// takes over after four silent periods (caging-coordinator), and its first commands must not be turned away.
+constexpr int kSwitchPeriods = 3;
+// How long a contact force measured last is held while the environment is silent (2 s at 100 Hz).
+constexpr int kHoldContactPeriods = 200;
 
 struct Figures {
-  long ticks = 0, sent = 0, received = 0, rejected = 0, stale_periods = 0;
+  long ticks = 0, sent = 0, received = 0, rejected = 0, stale_periods = 0, safe_stop_periods = 0;
+  long coordinator_switches = 0;
   std::vector<double> latency_us;  // state stamp -> command applied (realtime)
 };
 
 class Robot {
  public:
-  Robot(const Scene& scene, int id, std::uint32_t coordinator_id, wire::Mode mode, const caging::dds::BusOptions& bus_options)
+  Robot(const Scene& scene, int id, std::set<std::uint32_t> coordinators, wire::Mode mode,
+        const caging::dds::BusOptions& bus_options, const std::string& state_file, int replaces)
       : scene_(scene),
         id_(id),
         name_("robot-" + std::to_string(id)),
-        coordinator_id_(coordinator_id),
+        coordinators_(std::move(coordinators)),
+        replaces_(replaces),
         model_(scene.robot),
         bus_(name_, bus_options),
         announce_(bus_, wire::kAnnounceTopic, "announce"),
@@ -43,8 +59,18 @@ class Robot {
         environment_(bus_, wire::kEnvironmentTopic, wire::ControlProfile(mode)),
         status_(bus_, wire::kStatusTopic, "control"),
         announcements_(bus_, wire::kAnnounceTopic, "announce"),
+        faults_(bus_, name_),
+        state_file_(state_file),
         team_(scene.robots()) {
     team_.q.segment<3>(3 * id) = scene.robot_start[id];
+    if (const auto saved = state_file_.Load(9)) {  // a restart: the robot is where the hardware is
+      for (int k = 0; k < 3; ++k) {
+        team_.q(3 * id + k) = (*saved)[k];
+        team_.qdot(3 * id + k) = (*saved)[3 + k];
+        applied_(k) = (*saved)[6 + k];
+      }
+      std::cerr << name_ << ": resumed from " << state_file << " at (" << (*saved)[0] << ", " << (*saved)[1] << ")\n";
+    }
     wire::Announce(announce_, name_, "robot", id, scene.digest);
   }
 
@@ -59,7 +85,7 @@ class Robot {
         std::lock_guard<std::mutex> lock(bus_.mutex());
         for (auto& q = announcements_.queue(); !q.empty(); q.pop_front()) {
           const msg::Announce& a = q.front();
-          if (a.participant().to_string() != name_ || a.pid() == me) continue;
+          if (a.participant().to_string() != name_ || a.pid() == me || a.pid() == replaces_) continue;
           if (a.started_unix_ns() < started || (a.started_unix_ns() == started && a.pid() < me)) {
             std::cerr << name_ << ": robot " << id_ << " is already running (pid " << a.pid() << "): refusing to start\n";
             return 2;
@@ -91,19 +117,22 @@ class Robot {
         std::cerr << name_ << ": no command or measurement for tick " << tick << "\n";
         return 3;
       }
-      Apply(*command);
+      Apply(command->wheel_torques());
+      command_age_ = 0;
     }
   }
 
   // Every period: publish the state, wait up to half a period for the command computed from it (the environment
-  // and the coordinator react to arrivals), apply the newest command, integrate, sleep to the next period.
+  // and the coordinator react to arrivals), apply the newest valid command or hold a safe stop, integrate, sleep to
+  // the next period.
   int RunRealtime() {
     wire::Period period(scene_.dt_s);
     period.Wait();
     std::optional<msg::RobotCommand> command;
-    long command_age = kStalePeriods + 1;
+    long environment_age = 0;
     const auto half_period = std::chrono::nanoseconds(static_cast<long long>(scene_.dt_s * 0.5e9));
     for (std::uint64_t tick = 0; !finished_ && !wire::StopRequested(); ++tick) {
+      faults_.Poll();
       Publish(tick);
       std::optional<msg::RobotCommand> fresh;
       bool have_environment = false;
@@ -116,18 +145,25 @@ class Robot {
       if (fresh) {
         if (!command) misses_at_start_ = commands_.deadline_misses() + environment_.deadline_misses();
         command = fresh;
-        command_age = 0;
+        command_age_ = 0;
         figures_.latency_us.push_back((static_cast<double>(caging::dds::NowNs()) - static_cast<double>(fresh->state_stamp_ns())) * 1e-3);
       } else {
-        ++command_age;
+        ++command_age_;
       }
-      if (command && command_age <= kStalePeriods) {
-        Apply(*command);
+      // While the environment is silent the object is where it was (its physics runs there): the robot keeps
+      // feeling the contact it last measured, so that braking does not carry it into the object. Not forever.
+      environment_age = have_environment ? 0 : environment_age + 1;
+      if (environment_age > kHoldContactPeriods) contact_.setZero();
+      holding_ = !(command && command_age_ <= kStalePeriods && !command->safe_stop());
+      if (!holding_) {
+        Apply(command->wheel_torques());
       } else {
-        ++figures_.stale_periods;
-        msg::RobotCommand brake;  // no fresh command: zero torque, never an old one reused
-        brake.wheel_torques({0.0, 0.0, 0.0});
-        Apply(brake);
+        // No valid command: brake to rest, never an old command reused.
+        ++(command && command->safe_stop() && command_age_ <= kStalePeriods ? figures_.safe_stop_periods
+                                                                             : figures_.stale_periods);
+        const Eigen::Vector3d twist = Rotation(team_.heading(id_)).transpose() * team_.qdot.segment<3>(3 * id_);
+        const Eigen::Vector3d brake = model_.SafeStopWheelTorques(twist, kSafeStopTimeConstantS);
+        Apply({brake.x(), brake.y(), brake.z()});
       }
       period.Wait();
     }
@@ -142,6 +178,8 @@ class Robot {
                               {"commands_received", static_cast<double>(figures_.received)},
                               {"commands_rejected", static_cast<double>(figures_.rejected)},
                               {"stale_command_periods", static_cast<double>(figures_.stale_periods)},
+                              {"safe_stop_periods", static_cast<double>(figures_.safe_stop_periods)},
+                              {"coordinator_switches", static_cast<double>(figures_.coordinator_switches)},
                               {"deadline_misses", static_cast<double>(deadline_misses)},
                               {"period_overruns", static_cast<double>(overruns_)},
                               {"latency_state_to_command_us_p50", p50},
@@ -156,6 +194,7 @@ class Robot {
  private:
   void Publish(std::uint64_t tick) {
     msg::RobotState out = wire::ToMessage(id_, tick, team_, applied_);
+    out.holding(holding_);
     state_stamp_ns_ = out.stamp_ns();
     state_out_.Write(out);
     ++figures_.sent;
@@ -169,16 +208,26 @@ class Robot {
       if (static_cast<int>(c.robot_id()) != id_) continue;
       ++figures_.received;
       const bool right_tick = tick ? c.tick() == *tick : !last_command_tick_ || c.tick() > *last_command_tick_;
-      const char* reason = !wire::IsFinite(c)                    ? "not finite"
-                           : c.coordinator_id() != coordinator_id_ ? "from an unexpected coordinator"
-                           : !right_tick                           ? "for another tick"
-                                                                   : nullptr;
+      const bool known = coordinators_.count(c.coordinator_id()) > 0;
+      // Another coordinator than the one followed is taken only once that one has fallen silent.
+      const bool takeover = following_ && c.coordinator_id() != *following_;
+      const char* reason = !wire::IsFinite(c)                         ? "not finite"
+                           : !known                                    ? "from an unexpected coordinator"
+                           : takeover && command_age_ < kSwitchPeriods ? "from a coordinator other than the one followed"
+                           : !right_tick                               ? "for another tick"
+                                                                       : nullptr;
       if (reason) {
         ++figures_.rejected;
         std::cerr << name_ << ": rejected a command for tick " << c.tick() << " from coordinator " << c.coordinator_id()
                   << ": " << reason << "\n";
         continue;
       }
+      if (takeover) {
+        ++figures_.coordinator_switches;
+        std::cerr << name_ << ": following coordinator " << c.coordinator_id() << " from tick " << c.tick()
+                  << " (coordinator " << *following_ << " silent)\n";
+      }
+      following_ = c.coordinator_id();
       *command = c;
       last_command_tick_ = c.tick();
     }
@@ -196,18 +245,22 @@ class Robot {
     }
   }
 
-  void Apply(const msg::RobotCommand& command) {
-    const Eigen::Vector3d torques(command.wheel_torques()[0], command.wheel_torques()[1], command.wheel_torques()[2]);
+  void Apply(const std::array<double, 3>& wheel_torques) {
+    const Eigen::Vector3d torques(wheel_torques[0], wheel_torques[1], wheel_torques[2]);
     AdvanceRobot(model_, scene_.dt_s, scene_.contact.substeps, torques, contact_, team_.q.segment<3>(3 * id_),
                  team_.qdot.segment<3>(3 * id_));
     applied_ = model_.ClipWheelTorques(torques);
     ++figures_.ticks;
+    saved_.assign({team_.q(3 * id_), team_.q(3 * id_ + 1), team_.q(3 * id_ + 2), team_.qdot(3 * id_),
+                   team_.qdot(3 * id_ + 1), team_.qdot(3 * id_ + 2), applied_.x(), applied_.y(), applied_.z()});
+    state_file_.Save(saved_);
   }
 
   Scene scene_;
   int id_;
   std::string name_;
-  std::uint32_t coordinator_id_;
+  std::set<std::uint32_t> coordinators_;  // whose commands are valid
+  int replaces_;                          // pid of the dead process this one replaces, or -1
   RobotinoModel model_;
   caging::dds::Bus bus_;
   caging::dds::Writer<msg::AnnouncePubSubType> announce_;
@@ -216,12 +269,18 @@ class Robot {
   caging::dds::Reader<msg::RobotEnvironmentPubSubType> environment_;
   caging::dds::Reader<msg::StepStatusPubSubType> status_;
   caging::dds::Reader<msg::AnnouncePubSubType> announcements_;
+  wire::FaultHook faults_;
+  wire::StateFile state_file_;
+  std::vector<double> saved_;
   TeamState team_;  // only this robot's entries are used
   Eigen::Vector3d applied_ = Eigen::Vector3d::Zero();
   Eigen::Vector2d contact_ = Eigen::Vector2d::Zero();
   std::optional<std::uint64_t> last_command_tick_;
+  std::optional<std::uint32_t> following_;  // the coordinator whose commands are applied
+  long command_age_ = kStalePeriods + 1;    // periods since the last valid command
   std::uint64_t state_stamp_ns_ = 0;
   bool finished_ = false;
+  bool holding_ = false;  // the period just run was a safe stop
   long misses_at_end_ = 0;
   long misses_at_start_ = 0;
   long overruns_ = 0;
@@ -236,16 +295,20 @@ int main(int argc, char** argv) {
   wire::ServiceOptions options;
   Scene scene;
   int id = -1;
-  std::uint32_t coordinator_id = 1;  // the only coordinator whose commands are applied
+  std::set<std::uint32_t> coordinators;  // the coordinators whose commands are applied
   wire::Mode mode = wire::Mode::kLockstep;
+  std::string state_file;
+  int replaces = -1;
   try {
     std::vector<std::string> value_flags = wire::ServiceValueFlags();
-    for (const char* f : {"--id", "--coordinator-id", "--mode"}) value_flags.push_back(f);
+    for (const char* f : {"--id", "--coordinator-id", "--mode", "--state-file", "--replaces"}) value_flags.push_back(f);
     const CommandLine flags(argc, argv, value_flags, {});
     options = wire::ReadServiceOptions(flags);
     if (!flags.has("--id")) throw UsageError("--id is required");
     id = static_cast<int>(flags.GetUint("--id", 0));
-    coordinator_id = static_cast<std::uint32_t>(flags.GetUint("--coordinator-id", 1));
+    coordinators = wire::ParseIdList("--coordinator-id", flags.Get("--coordinator-id", "1"));
+    state_file = flags.Get("--state-file", "");
+    replaces = flags.has("--replaces") ? static_cast<int>(flags.GetUint("--replaces", 0)) : -1;
     mode = wire::ParseMode(flags.Get("--mode", "lockstep"));
     scene = wire::LoadServiceScene(options.config);
     if (id >= scene.robots()) {
@@ -256,7 +319,7 @@ int main(int argc, char** argv) {
     return 2;
   }
   try {
-    Robot robot(scene, id, coordinator_id, mode, options.bus);
+    Robot robot(scene, id, coordinators, mode, options.bus, state_file, replaces);
     if (const int refused = robot.AwaitPeers()) return refused;
     const int code = mode == wire::Mode::kLockstep ? robot.RunLockstep() : robot.RunRealtime();
     robot.WriteFigures(options.stats_file, robot.deadline_misses());

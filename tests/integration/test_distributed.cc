@@ -18,123 +18,12 @@
 #include <vector>
 
 #include "bus.h"
+#include "processes.h"
 #include "caging/config.h"
 #include "wire.h"
 
 namespace caging::testing {
 namespace {
-
-namespace fs = std::filesystem;
-
-std::string Read(const fs::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
-std::string Bin(const std::string& name) { return std::string(CAGING_BIN_DIR) + "/" + name; }
-std::string Config(const std::string& name) { return std::string(CAGING_CONFIG_DIR) + "/" + name; }
-
-fs::path Scratch(const std::string& name) {
-  const fs::path dir = fs::temp_directory_path() / ("caging_it_" + std::to_string(getpid())) / name;
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir;
-}
-
-class RemoveScratch : public ::testing::Environment {
- public:
-  void TearDown() override { fs::remove_all(fs::temp_directory_path() / ("caging_it_" + std::to_string(getpid()))); }
-};
-const ::testing::Environment* const kRemoveScratch = ::testing::AddGlobalTestEnvironment(new RemoveScratch);
-
-// The paper scene with one piece of text replaced, written into dir.
-fs::path EditedScene(const fs::path& dir, const std::string& find, const std::string& replace) {
-  std::string text = Read(Config("paper_scene.textproto"));
-  const size_t at = text.find(find);
-  EXPECT_NE(at, std::string::npos) << "the test's anchor text is gone from paper_scene.textproto: " << find;
-  if (at != std::string::npos) text.replace(at, find.size(), replace);
-  const fs::path path = dir / "scene.textproto";
-  std::ofstream(path) << text;
-  return path;
-}
-
-// A process started from the test, with its output in a file.
-struct Process {
-  pid_t pid = -1;
-  fs::path output;
-  int Wait() {
-    int status = 0;
-    waitpid(pid, &status, 0);
-    pid = -1;
-    return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-  }
-  // Waits up to `timeout`; kills the process if it is still running then (and fails the test).
-  int WaitFor(std::chrono::seconds timeout) {
-    const auto end = std::chrono::steady_clock::now() + timeout;
-    while (std::chrono::steady_clock::now() < end) {
-      int status = 0;
-      if (waitpid(pid, &status, WNOHANG) == pid) {
-        pid = -1;
-        return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-      }
-      std::this_thread::sleep_for(std::chrono::milliseconds(20));
-    }
-    ADD_FAILURE() << "process " << pid << " still running after " << timeout.count() << " s";
-    kill(pid, SIGKILL);
-    return Wait();
-  }
-  ~Process() {
-    if (pid > 0) {
-      kill(pid, SIGKILL);
-      Wait();
-    }
-  }
-};
-
-Process Start(const std::vector<std::string>& args, const fs::path& output) {
-  Process p;
-  p.output = output;
-  p.pid = fork();
-  if (p.pid == 0) {
-    const int fd = open(output.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    dup2(fd, STDOUT_FILENO);
-    dup2(fd, STDERR_FILENO);
-    std::vector<char*> argv;
-    for (const std::string& a : args) argv.push_back(const_cast<char*>(a.c_str()));
-    argv.push_back(nullptr);
-    execv(argv[0], argv.data());
-    _exit(127);
-  }
-  return p;
-}
-
-// Processes whose command line carries "--domain D": what a test on domain D may leave behind.
-std::vector<pid_t> ProcessesOnDomain(int domain) {
-  std::vector<pid_t> found;
-  for (const auto& entry : fs::directory_iterator("/proc")) {
-    const std::string name = entry.path().filename();
-    if (name.find_first_not_of("0123456789") != std::string::npos) continue;
-    std::string cmdline = Read(entry.path() / "cmdline");
-    std::replace(cmdline.begin(), cmdline.end(), '\0', ' ');
-    if (cmdline.find("caging-") != std::string::npos &&
-        cmdline.find("--domain " + std::to_string(domain) + " ") != std::string::npos) {
-      found.push_back(std::stoi(name));
-    }
-  }
-  return found;
-}
-
-std::set<std::string> SharedMemoryFiles() {
-  std::set<std::string> files;
-  for (const auto& entry : fs::directory_iterator("/dev/shm")) files.insert(entry.path().filename());
-  return files;
-}
-
-std::string WithoutWallTime(const std::string& summary) {
-  return std::regex_replace(summary, std::regex("\\n  \"wall_time_s\": [^\\n]*"), "");
-}
 
 TEST(Lockstep, MissionSucceedsAndEqualsTheOneProcessSimulatorByteForByte) {
   const int domain = 71;
@@ -164,12 +53,6 @@ TEST(Lockstep, MissionSucceedsAndEqualsTheOneProcessSimulatorByteForByte) {
   // Nothing left behind.
   EXPECT_TRUE(ProcessesOnDomain(domain).empty());
   EXPECT_EQ(SharedMemoryFiles(), shm_before);
-}
-
-double Figure(const std::string& json, const std::string& key) {
-  std::smatch m;
-  if (!std::regex_search(json, m, std::regex("\"" + key + "\": ([-0-9.e+]+)"))) return std::nan("");
-  return std::stod(m[1].str());
 }
 
 // Realtime runs are not deterministic (who waits for whom depends on the scheduler), and the DTMC's decisions

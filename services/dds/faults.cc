@@ -1,0 +1,90 @@
+#include "faults.h"
+
+#include <cmath>
+#include <cstdlib>
+
+#include "caging/command_line.h"
+
+namespace caging::wire {
+
+namespace {
+
+double Number(const std::string& spec, const std::string& what, const std::string& text) {
+  char* end = nullptr;
+  const double v = std::strtod(text.c_str(), &end);
+  if (text.empty() || *end != '\0' || !std::isfinite(v) || v < 0) {
+    throw UsageError("--fault " + spec + ": " + what + " must be a non-negative number, got '" + text + "'");
+  }
+  return v;
+}
+
+}  // namespace
+
+FaultSpec ParseFaultSpec(const std::string& text, int robots, bool standby) {
+  FaultSpec f;
+  f.text = text;
+  const size_t colon = text.find(':');
+  if (colon == std::string::npos) throw UsageError("--fault " + text + ": expected KIND:PARTICIPANT[@T][+DURATION][=VALUE]");
+  f.kind = text.substr(0, colon);
+  if (f.kind != "kill" && f.kind != "freeze" && f.kind != "delay" && f.kind != "drop" && f.kind != "stale") {
+    throw UsageError("--fault " + text + ": unknown kind '" + f.kind + "' (kill, freeze, delay, drop, stale)");
+  }
+  std::string rest = text.substr(colon + 1);
+  auto take = [&](char mark) -> std::optional<std::string> {
+    const size_t at = rest.find(mark);
+    if (at == std::string::npos) return std::nullopt;
+    std::string tail = rest.substr(at + 1);
+    rest = rest.substr(0, at);
+    return tail;
+  };
+  // Right to left: =VALUE, +DURATION, @T.
+  const auto value = take('=');
+  const auto duration = take('+');
+  const auto at = take('@');
+  f.participant = rest;
+  if (f.participant.rfind("robot-", 0) == 0) {
+    const std::string id = f.participant.substr(6);
+    if (id.empty() || id.find_first_not_of("0123456789") != std::string::npos || id.size() > 6 ||
+        std::stoi(id) >= robots) {
+      throw UsageError("--fault " + text + ": the scene has robots robot-0..robot-" + std::to_string(robots - 1));
+    }
+    f.robot = std::stoi(id);
+  } else if (f.participant == "coordinator-2" && !standby) {
+    throw UsageError("--fault " + text + ": there is no coordinator-2 without --standby");
+  } else if (f.participant != "environment" && f.participant != "coordinator" && f.participant != "coordinator-2") {
+    throw UsageError("--fault " + text + ": unknown participant '" + f.participant +
+                     "' (robot-K, environment, coordinator, coordinator-2)");
+  }
+  if (at) f.at_s = Number(text, "the time", *at);
+  if (duration) f.duration_s = Number(text, "the duration", *duration);
+  if (value) f.value = Number(text, "the value", *value);
+  const bool timed = f.kind != "kill";
+  if (timed && !(f.duration_s > 0)) throw UsageError("--fault " + text + ": " + f.kind + " needs +DURATION > 0");
+  if (!timed && duration) throw UsageError("--fault " + text + ": kill takes no duration");
+  if ((f.kind == "drop" || f.kind == "stale") && f.robot < 0) {
+    throw UsageError("--fault " + text + ": " + f.kind + " names the robot whose states are lost (robot-K)");
+  }
+  if (f.kind == "delay" && !(f.value > 0)) throw UsageError("--fault " + text + ": delay needs =SECONDS > 0");
+  if (f.kind == "drop" && !(f.value > 0 && f.value <= 1)) {
+    throw UsageError("--fault " + text + ": drop needs =PROBABILITY in (0, 1]");
+  }
+  if ((f.kind == "kill" || f.kind == "freeze" || f.kind == "stale") && value) {
+    throw UsageError("--fault " + text + ": " + f.kind + " takes no =VALUE");
+  }
+  return f;
+}
+
+bool IsSignalFault(const FaultSpec& fault) { return fault.kind == "kill" || fault.kind == "freeze"; }
+
+msg::FaultCommand ToCommand(const FaultSpec& fault, const std::string& to, unsigned long long seed) {
+  msg::FaultCommand c;
+  c.participant(to);
+  c.kind(fault.kind);
+  c.robot(fault.robot);
+  c.duration_s(fault.duration_s);
+  c.value(fault.value);
+  c.seed(seed);
+  return c;
+}
+
+}  // namespace caging::wire

@@ -1,0 +1,109 @@
+#include "fault_tracker.h"
+
+#include <algorithm>
+
+namespace caging {
+
+namespace {
+
+bool IsCoordinator(const std::string& participant) { return participant.rfind("coordinator", 0) == 0; }
+
+std::uint32_t CoordinatorId(const std::string& participant) { return participant == "coordinator" ? 1 : 2; }
+
+int RobotOf(const std::string& participant) {
+  return participant.rfind("robot-", 0) == 0 ? std::stoi(participant.substr(6)) : -1;
+}
+
+bool Lists(const std::vector<int32_t>& robots, int robot) {
+  return std::find(robots.begin(), robots.end(), robot) != robots.end();
+}
+
+}  // namespace
+
+std::vector<size_t> FaultTracker::Due(double t) const {
+  std::vector<size_t> due;
+  for (size_t k = 0; k < planned_.size(); ++k) {
+    if (!injected_[k] && planned_[k].at_s && *planned_[k].at_s <= t) due.push_back(k);
+  }
+  return due;
+}
+
+void FaultTracker::Injected(size_t k, double t) {
+  injected_[k] = true;
+  const wire::FaultSpec& spec = planned_[k];
+  FaultReport report;
+  report.kind = spec.kind;
+  report.participant = spec.participant;
+  report.detail = spec.text;
+  report.injected_s = t;
+  reports_.push_back(report);
+  open_.push_back({reports_.size() - 1, spec.participant, spec.robot, IsCoordinator(spec.participant) ? CoordinatorId(spec.participant) : 0});
+}
+
+void FaultTracker::Died(const std::string& participant, double t) {
+  // A planned kill of it explains the death; otherwise it is a fault nobody injected.
+  for (const Open& open : open_) {
+    if (open.participant == participant && reports_[open.report].kind == "kill") {
+      if (participant == "coordinator-2" && !reports_[open.report].detected_s) reports_[open.report].detected_s = t;
+      return;
+    }
+  }
+  FaultReport report;
+  report.kind = "crash";
+  report.participant = participant;
+  report.detail = participant + " died";
+  report.injected_s = t;
+  report.detected_s = t;
+  reports_.push_back(report);
+  open_.push_back({reports_.size() - 1, participant, RobotOf(participant), IsCoordinator(participant) ? CoordinatorId(participant) : 0});
+}
+
+void FaultTracker::Restarted(const std::string& participant, double t) {
+  if (participant != "coordinator-2") return;  // the others are over when the status says so
+  for (auto it = open_.begin(); it != open_.end(); ++it) {
+    if (it->participant == participant) {
+      reports_[it->report].recovered_s = t;
+      open_.erase(it);
+      return;
+    }
+  }
+}
+
+bool FaultTracker::Affected(const Open& fault, const msg::StepStatus& s) const {
+  if (fault.robot >= 0) return Lists(s.missing_robots(), fault.robot) || Lists(s.late_robots(), fault.robot);
+  if (fault.participant == "environment") return s.environment_missing();
+  return false;
+}
+
+void FaultTracker::ObserveStatus(const msg::StepStatus& s, double t) {
+  for (auto it = open_.begin(); it != open_.end();) {
+    FaultReport& report = reports_[it->report];
+    if (it->participant == "coordinator-2") {
+      ++it;
+      continue;
+    }
+    const bool coordinator = it->coordinator_id != 0;
+    if (!report.detected_s) {
+      const bool noticed = coordinator ? s.coordinator_id() != it->coordinator_id : Affected(*it, s);
+      if (noticed) report.detected_s = t;
+      ++it;
+      continue;
+    }
+    if (!s.held() && !Affected(*it, s)) {
+      report.recovered_s = t;
+      it = open_.erase(it);
+    } else {
+      ++it;
+    }
+  }
+}
+
+void FaultTracker::ObserveRobotState(const msg::RobotState& state, double t) {
+  if (!state.holding()) return;
+  for (const Open& open : open_) {
+    FaultReport& report = reports_[open.report];
+    if (open.coordinator_id == 1 && !report.detected_s) report.detected_s = t;
+  }
+}
+
+}  // namespace caging

@@ -1,0 +1,53 @@
+// The faults of a supervised mission: when each is due, and when the system noticed it and got over it, read from
+// what crosses the wire (the coordinator's status, the robots' states), so that the summary tells what the
+// system did, not what the launcher intended.
+//
+// Detected: a robot fault (kill, freeze, delay, drop, stale) at the first status listing the robot missing or late;
+// an environment fault at the first status listing the environment missing; a coordinator fault at the first robot
+// state holding a safe stop, or the first status of another coordinator. Recovered: at the first status after
+// that which was not held and lists the participant neither missing nor late. A standby's death is detected when
+// the supervisor reaps it, and is over when it runs again.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "caging/messagesPubSubTypes.h"
+#include "caging/mission_types.h"
+#include "faults.h"
+
+namespace caging {
+
+class FaultTracker {
+ public:
+  explicit FaultTracker(std::vector<wire::FaultSpec> planned) : planned_(std::move(planned)) {}
+
+  // The planned faults due at mission time t that were not injected yet, by index.
+  std::vector<size_t> Due(double t) const;
+  const wire::FaultSpec& planned(size_t k) const { return planned_[k]; }
+  void Injected(size_t k, double t);
+  // A process that died without a planned kill (or was killed by one) and is restarted.
+  void Died(const std::string& participant, double t);
+  void Restarted(const std::string& participant, double t);
+
+  void ObserveStatus(const msg::StepStatus& status, double t);
+  void ObserveRobotState(const msg::RobotState& state, double t);
+
+  const std::vector<FaultReport>& reports() const { return reports_; }
+
+ private:
+  struct Open {
+    size_t report;
+    std::string participant;
+    int robot;
+    std::uint32_t coordinator_id;  // of a coordinator fault: whose status does not count as recovery by another
+  };
+  bool Affected(const Open& fault, const msg::StepStatus& status) const;
+
+  std::vector<wire::FaultSpec> planned_;
+  std::vector<bool> injected_ = std::vector<bool>(planned_.size(), false);
+  std::vector<FaultReport> reports_;
+  std::vector<Open> open_;
+};
+
+}  // namespace caging

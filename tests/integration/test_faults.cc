@@ -1,0 +1,222 @@
+// Faults injected into real distributed missions: processes killed with SIGKILL, frozen with SIGSTOP, delayed by
+// their fault hook, while the mission is in its manipulation phase (18.7 s to 56.5 s on the default scene with seed
+// 1). Each test on a domain id of its own; each mission is seeded; nothing may be left behind.
+#include <gtest/gtest.h>
+
+#include <optional>
+
+#include "processes.h"
+
+namespace caging::testing {
+namespace {
+
+constexpr double kPeriod = 0.01;             // the default scene's dt
+constexpr double kDetectionBound = 5 * kPeriod + 1e-9;
+
+struct Fault {
+  std::string kind, participant;
+  double injected_s = 0;
+  std::optional<double> detected_s, recovered_s;
+};
+
+std::optional<double> Time(const std::string& text) {
+  if (text == "null") return std::nullopt;
+  return std::stod(text);
+}
+
+// The faults summary.json lists, in order.
+std::vector<Fault> Faults(const std::string& summary) {
+  std::vector<Fault> faults;
+  const std::regex entry(
+      "\\{\"kind\": \"([a-z]+)\", \"participant\": \"([a-z0-9-]+)\", \"detail\": \"[^\"]*\", \"injected_s\": "
+      "([-0-9.e+]+), \"detected_s\": ([-0-9.e+]+|null), \"recovered_s\": ([-0-9.e+]+|null)\\}");
+  for (auto it = std::sregex_iterator(summary.begin(), summary.end(), entry); it != std::sregex_iterator(); ++it) {
+    const std::smatch& m = *it;
+    faults.push_back({m[1], m[2], std::stod(m[3]), Time(m[4]), Time(m[5])});
+  }
+  return faults;
+}
+
+// One column of steps.csv, as numbers.
+std::vector<double> Column(const std::string& csv, const std::string& name) {
+  std::istringstream in(csv);
+  std::string line;
+  std::getline(in, line);
+  std::vector<std::string> header;
+  std::stringstream h(line);
+  for (std::string cell; std::getline(h, cell, ',');) header.push_back(cell);
+  const size_t column = std::find(header.begin(), header.end(), name) - header.begin();
+  EXPECT_LT(column, header.size()) << "no column " << name;
+  std::vector<double> values;
+  while (std::getline(in, line)) {
+    std::stringstream row(line);
+    std::string cell;
+    for (size_t k = 0; k <= column && std::getline(row, cell, ','); ++k) {
+    }
+    values.push_back(cell.empty() ? std::nan("") : std::stod(cell));
+  }
+  return values;
+}
+
+struct MissionRun {
+  int code = -1;
+  std::string summary, steps, output;
+  fs::path out;
+};
+
+// caging-launch in realtime mode with the given extra flags, as a user runs it; and what it left.
+MissionRun Launch(int domain, const std::string& name, const std::vector<std::string>& extra) {
+  const std::set<std::string> shm_before = SharedMemoryFiles();
+  const fs::path dir = Scratch(name);
+  std::vector<std::string> args = {Bin("caging-launch"), "--config", Config("paper_scene.textproto"), "--out",
+                                   (dir / "out").string(), "--domain", std::to_string(domain), "--mode", "realtime",
+                                   "--seed", "1", "--quiet"};
+  args.insert(args.end(), extra.begin(), extra.end());
+  Process launch = Start(args, dir / "launch.out");
+  MissionRun run;
+  run.code = launch.WaitFor(std::chrono::seconds(200));
+  run.out = dir / "out";
+  run.summary = Read(run.out / "summary.json");
+  run.steps = Read(run.out / "steps.csv");
+  run.output = Read(dir / "launch.out");
+  EXPECT_TRUE(ProcessesOnDomain(domain).empty()) << "a process of the mission is still running";
+  EXPECT_EQ(SharedMemoryFiles(), shm_before) << "shared-memory files left behind";
+  return run;
+}
+
+void ExpectSuccess(const MissionRun& run) {
+  EXPECT_EQ(run.code, 0) << run.output << run.summary;
+  EXPECT_NE(run.summary.find("\"success\": true"), std::string::npos) << run.summary;
+}
+
+// The fault was seen by the system within the bound and got over.
+void ExpectDetectedAndRecovered(const Fault& fault, double detection_bound) {
+  ASSERT_TRUE(fault.detected_s) << fault.kind << " " << fault.participant << " was not detected";
+  EXPECT_GE(*fault.detected_s, fault.injected_s);
+  EXPECT_LE(*fault.detected_s - fault.injected_s, detection_bound) << fault.kind << " " << fault.participant;
+  ASSERT_TRUE(fault.recovered_s) << fault.kind << " " << fault.participant << " was not recovered from";
+  EXPECT_GE(*fault.recovered_s, *fault.detected_s);
+}
+
+// Robot i moves continuously through the whole log: no step longer than the fastest motion allows.
+void ExpectNoTeleport(const std::string& steps, int robot) {
+  const std::vector<double> x = Column(steps, "r" + std::to_string(robot) + "_x");
+  const std::vector<double> y = Column(steps, "r" + std::to_string(robot) + "_y");
+  ASSERT_GT(x.size(), 1000u);
+  double longest = 0;
+  for (size_t k = 1; k < x.size(); ++k) longest = std::max(longest, std::hypot(x[k] - x[k - 1], y[k] - y[k - 1]));
+  EXPECT_LT(longest, 0.05) << "robot " << robot << " jumped " << longest << " m between two periods";
+}
+
+long HeldRows(const std::string& steps) {
+  const std::vector<double> held = Column(steps, "held");
+  return std::count(held.begin(), held.end(), 1.0);
+}
+
+TEST(Faults, KilledRobotIsRestartedWhereItWasAndTheMissionSucceeds) {
+  const MissionRun run = Launch(81, "kill_robot", {"--fault", "kill:robot-1@30"});
+  ExpectSuccess(run);
+  const std::vector<Fault> faults = Faults(run.summary);
+  ASSERT_EQ(faults.size(), 1u) << run.summary;
+  EXPECT_EQ(faults[0].kind, "kill");
+  EXPECT_EQ(faults[0].participant, "robot-1");
+  EXPECT_NEAR(faults[0].injected_s, 30.0, 0.05);
+  ExpectDetectedAndRecovered(faults[0], kDetectionBound);
+  // While it was missing the periods were held (the others in a safe stop), and the log shows them.
+  EXPECT_GT(HeldRows(run.steps), 5);
+  EXPECT_NE(Read(run.out / "logs" / "robot-1.log").find("resumed from"), std::string::npos);
+  ExpectNoTeleport(run.steps, 1);
+  // Nothing else is missing from the log: one row per period up to the end.
+  const std::vector<double> step = Column(run.steps, "step");
+  for (size_t k = 0; k < step.size(); ++k) ASSERT_EQ(step[k], static_cast<double>(k)) << "row " << k;
+}
+
+TEST(Faults, KilledEnvironmentIsRestartedWithTheObjectWhereItWas) {
+  const MissionRun run = Launch(82, "kill_environment", {"--fault", "kill:environment@30"});
+  ExpectSuccess(run);
+  const std::vector<Fault> faults = Faults(run.summary);
+  ASSERT_EQ(faults.size(), 1u) << run.summary;
+  EXPECT_EQ(faults[0].participant, "environment");
+  ExpectDetectedAndRecovered(faults[0], kDetectionBound);
+  EXPECT_NE(Read(run.out / "logs" / "environment.log").find("resumed the object"), std::string::npos);
+  const std::vector<double> x = Column(run.steps, "object_x"), y = Column(run.steps, "object_y");
+  double longest = 0;
+  for (size_t k = 1; k < x.size(); ++k) longest = std::max(longest, std::hypot(x[k] - x[k - 1], y[k] - y[k - 1]));
+  EXPECT_LT(longest, 0.05) << "the object jumped " << longest << " m";
+}
+
+TEST(Faults, HotStandbyTakesOverFromAKilledCoordinatorInTheSamePhase) {
+  const MissionRun run = Launch(83, "kill_coordinator", {"--standby", "--fault", "kill:coordinator@30"});
+  ExpectSuccess(run);
+  const std::vector<Fault> faults = Faults(run.summary);
+  ASSERT_EQ(faults.size(), 1u) << run.summary;
+  EXPECT_EQ(faults[0].participant, "coordinator");
+  ExpectDetectedAndRecovered(faults[0], kDetectionBound);
+  EXPECT_LE(*faults[0].recovered_s - faults[0].injected_s, 10 * kPeriod) << "takeover took too long";
+  const std::string standby_log = Read(run.out / "logs" / "coordinator-2.log");
+  EXPECT_NE(standby_log.find("taking over at tick"), std::string::npos) << standby_log;
+  EXPECT_NE(standby_log.find("in phase manipulation"), std::string::npos) << standby_log;
+  // Every robot changed the coordinator it follows exactly once: it never took commands from both in turn.
+  for (const char* robot : {"robot-0", "robot-1", "robot-2"}) {
+    const std::string figures = Read(run.out / "logs" / (std::string(robot) + ".json"));
+    EXPECT_EQ(Figure(figures, "coordinator_switches"), 1.0) << robot << ": " << figures;
+  }
+  const std::vector<double> step = Column(run.steps, "step");
+  for (size_t k = 0; k < step.size(); ++k) ASSERT_EQ(step[k], static_cast<double>(k)) << "row " << k;
+}
+
+TEST(Faults, FrozenRobotIsDetectedWithinFivePeriodsAndTheMissionSucceeds) {
+  const MissionRun run = Launch(84, "freeze_robot", {"--fault", "freeze:robot-2@30+1.5"});
+  ExpectSuccess(run);
+  const std::vector<Fault> faults = Faults(run.summary);
+  ASSERT_EQ(faults.size(), 1u) << run.summary;
+  EXPECT_EQ(faults[0].kind, "freeze");
+  ExpectDetectedAndRecovered(faults[0], kDetectionBound);
+  EXPECT_GE(*faults[0].recovered_s - faults[0].injected_s, 1.4) << "recovered before it was continued";
+  ExpectNoTeleport(run.steps, 2);
+}
+
+// The deploy tool against a running mission: caging-fault delays every sample robot-0 publishes.
+TEST(Faults, DelayedParticipantIsNoticedByTheCoordinator) {
+  const int domain = 85;
+  const fs::path dir = Scratch("delay_tool");
+  Process injector = Start({Bin("caging-fault"), "--config", Config("paper_scene.textproto"), "--domain",
+                            std::to_string(domain), "--transport", "udp", "--fault", "delay:robot-0@30+2=0.03"},
+                           dir / "fault.out");
+  const MissionRun run = Launch(domain, "delay", {"--transport", "udp"});
+  EXPECT_EQ(injector.WaitFor(std::chrono::seconds(30)), 0) << Read(dir / "fault.out");
+  EXPECT_TRUE(run.code == 0 || run.code == 1) << run.output;
+  const std::string robot_log = Read(run.out / "logs" / "robot-0.log");
+  EXPECT_NE(robot_log.find("every sample delayed by 0.030 s"), std::string::npos) << robot_log;
+  // The coordinator reported robot-0 late while the delay lasted: it is in the status, hence held or logged.
+  const std::string coordinator_figures = Read(run.out / "logs" / "coordinator.json");
+  EXPECT_GT(Figure(coordinator_figures, "late_robot_periods"), 100.0) << coordinator_figures;
+}
+
+TEST(Faults, BadFaultSpecsAreRefusedBeforeAnythingStarts) {
+  const fs::path dir = Scratch("bad_faults");
+  for (const auto& [spec, message] : std::vector<std::pair<std::string, std::string>>{
+           {"explode:robot-1@3", "unknown kind 'explode'"},
+           {"kill:robot-9@3", "the scene has robots robot-0..robot-2"},
+           {"kill:robot-1", "caging-launch needs the time @T"},
+           {"freeze:robot-1@3", "freeze needs +DURATION > 0"},
+           {"delay:robot-1@3+1", "delay needs =SECONDS > 0"},
+           {"drop:robot-1@3+1=1.5", "drop needs =PROBABILITY in (0, 1]"},
+           {"kill:coordinator-2@3", "there is no coordinator-2 without --standby"},
+           {"kill:robot-1@-3", "the time must be a non-negative number"}}) {
+    Process launch = Start({Bin("caging-launch"), "--config", Config("paper_scene.textproto"), "--out",
+                            (dir / "out").string(), "--mode", "realtime", "--fault", spec},
+                           dir / "launch.out");
+    EXPECT_EQ(launch.WaitFor(std::chrono::seconds(10)), 2) << spec;
+    EXPECT_NE(Read(dir / "launch.out").find(message), std::string::npos) << spec << ": " << Read(dir / "launch.out");
+    EXPECT_FALSE(fs::exists(dir / "out" / "summary.json")) << spec;
+  }
+  Process lockstep = Start({Bin("caging-launch"), "--config", Config("paper_scene.textproto"), "--out",
+                            (dir / "out").string(), "--fault", "kill:robot-1@3"},
+                           dir / "launch.out");
+  EXPECT_EQ(lockstep.WaitFor(std::chrono::seconds(10)), 2);
+  EXPECT_NE(Read(dir / "launch.out").find("need --mode realtime"), std::string::npos) << Read(dir / "launch.out");
+}
+
+}  // namespace
+}  // namespace caging::testing
