@@ -1,7 +1,7 @@
-# Protobuf schemas, compiled into the build tree (nothing generated is committed).
+# Protobuf schemas (the scene file; a run's recording), compiled into the build tree (nothing generated is committed).
 add_library(caging_proto STATIC)
 protobuf_generate(TARGET caging_proto LANGUAGE cpp
-  PROTOS ${CMAKE_CURRENT_SOURCE_DIR}/caging/config.proto
+  PROTOS ${CMAKE_CURRENT_SOURCE_DIR}/caging/config.proto ${CMAKE_CURRENT_SOURCE_DIR}/caging/recording.proto
   IMPORT_DIRS ${CMAKE_CURRENT_SOURCE_DIR}
   PROTOC_OUT_DIR ${CMAKE_CURRENT_BINARY_DIR})
 target_include_directories(caging_proto PUBLIC ${CMAKE_CURRENT_BINARY_DIR})
