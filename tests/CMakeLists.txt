@@ -2,12 +2,13 @@ find_package(GTest 1.12 REQUIRED)
 include(GoogleTest)
 
 # Unit tests of the core: each derivative against finite differences, the invariants of the model, the cascade
-# and the agents, the caging oracle, the config loader.
+# and the agents, the caging oracle, the config loader, the MCAP writer and a run's recording.
 add_executable(caging_unit_tests
   unit/test_agents.cc
   unit/test_caging.cc
   unit/test_config.cc
   unit/test_hierarchy.cc
+  unit/test_mcap_writer.cc
   unit/test_obstacles.cc
   unit/test_phases.cc
   unit/test_physics.cc
