@@ -7,7 +7,7 @@ packages=(
   libeigen3-dev libfcl-dev libccd-dev
   libprotobuf-dev protobuf-compiler
   libgtest-dev libgmock-dev libbenchmark-dev
-  python3 default-jre-headless
+  python3 python3-matplotlib default-jre-headless
   libfastrtps-dev libfastcdr-dev fastddsgen fastdds-tools
 )
 
@@ -15,6 +15,11 @@ missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
 done
+# Node.js and npm read the recordings in a test (tests/mcap_reader). A Node.js already on the machine (another
+# distribution of it, which bundles npm and conflicts with Debian's npm package) is used as it is.
+if ! command -v node >/dev/null || ! command -v npm >/dev/null; then
+  missing+=(nodejs npm)
+fi
 if [ ${#missing[@]} -eq 0 ]; then
   echo "install-deps: all ${#packages[@]} packages present"
   exit 0

@@ -23,13 +23,16 @@ target_link_libraries(caging_allocation_tests PRIVATE caging_io GTest::gtest)
 gtest_discover_tests(caging_allocation_tests PROPERTIES LABELS unit)
 
 # End to end: caging-sim run as a user runs it, on every shipped scene, with both agents; bad input refused.
-add_executable(caging_e2e_tests e2e/test_sim_missions.cc e2e/test_sim_bad_input.cc)
+add_executable(caging_e2e_tests e2e/test_sim_missions.cc e2e/test_sim_bad_input.cc e2e/test_sim_recording.cc)
 target_link_libraries(caging_e2e_tests PRIVATE caging_io GTest::gtest_main)
 target_compile_definitions(caging_e2e_tests PRIVATE
   CAGING_SIM_BINARY="$<TARGET_FILE:caging-sim>"
   CAGING_CONFIG_DIR="${PROJECT_SOURCE_DIR}/config")
 add_dependencies(caging_e2e_tests caging-sim)
 gtest_discover_tests(caging_e2e_tests PROPERTIES LABELS e2e DISCOVERY_TIMEOUT 30)
+
+# The recording read by an independent MCAP reader (Node.js, @mcap/core).
+add_subdirectory(mcap_reader)
 
 if(CAGING_BUILD_BENCHMARKS)
   find_package(benchmark REQUIRED)

@@ -13,8 +13,8 @@
 "use strict";
 
 const fs = require("fs");
-const zlib = require("zlib");
 const { McapIndexedReader, McapStreamReader } = require("@mcap/core");
+const { crc32 } = require("@foxglove/crc");
 const protobuf = require("protobufjs");
 const descriptor = require("protobufjs/ext/descriptor");
 
@@ -196,7 +196,7 @@ async function main() {
 
   // DataEnd's CRC covers the file from its first byte up to DataEnd.
   const dataEnd = Number(reader.footer.summaryStart) - 13;
-  const crc = zlib.crc32(bytes.subarray(0, dataEnd));
+  const crc = crc32(bytes.subarray(0, dataEnd));
   if (reader.dataSectionCrc !== crc) fail(`data section CRC ${reader.dataSectionCrc}, computed ${crc}`);
 
   const transitions = (messages.get("/phase/transitions") || []).map((e) => e.m.to);
