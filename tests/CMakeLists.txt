@@ -33,6 +33,8 @@ gtest_discover_tests(caging_e2e_tests PROPERTIES LABELS e2e DISCOVERY_TIMEOUT 30
 
 # The recording read by an independent MCAP reader (Node.js, @mcap/core).
 add_subdirectory(mcap_reader)
+# The paper's figures from a run (deploy/caging-figures).
+add_subdirectory(figures)
 
 if(CAGING_BUILD_BENCHMARKS)
   find_package(benchmark REQUIRED)
