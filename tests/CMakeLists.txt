@@ -2,12 +2,13 @@ find_package(GTest 1.12 REQUIRED)
 include(GoogleTest)
 
 # Unit tests of the core: each derivative against finite differences, the invariants of the model, the cascade
-# and the agents, the caging oracle, the config loader.
+# and the agents, the caging oracle, the config loader, the MCAP writer and a run's recording.
 add_executable(caging_unit_tests
   unit/test_agents.cc
   unit/test_caging.cc
   unit/test_config.cc
   unit/test_hierarchy.cc
+  unit/test_mcap_writer.cc
   unit/test_obstacles.cc
   unit/test_phases.cc
   unit/test_physics.cc
@@ -22,13 +23,18 @@ target_link_libraries(caging_allocation_tests PRIVATE caging_io GTest::gtest)
 gtest_discover_tests(caging_allocation_tests PROPERTIES LABELS unit)
 
 # End to end: caging-sim run as a user runs it, on every shipped scene, with both agents; bad input refused.
-add_executable(caging_e2e_tests e2e/test_sim_missions.cc e2e/test_sim_bad_input.cc)
+add_executable(caging_e2e_tests e2e/test_sim_missions.cc e2e/test_sim_bad_input.cc e2e/test_sim_recording.cc)
 target_link_libraries(caging_e2e_tests PRIVATE caging_io GTest::gtest_main)
 target_compile_definitions(caging_e2e_tests PRIVATE
   CAGING_SIM_BINARY="$<TARGET_FILE:caging-sim>"
   CAGING_CONFIG_DIR="${PROJECT_SOURCE_DIR}/config")
 add_dependencies(caging_e2e_tests caging-sim)
 gtest_discover_tests(caging_e2e_tests PROPERTIES LABELS e2e DISCOVERY_TIMEOUT 30)
+
+# The recording read by an independent MCAP reader (Node.js, @mcap/core).
+add_subdirectory(mcap_reader)
+# The paper's figures from a run (deploy/caging-figures).
+add_subdirectory(figures)
 
 if(CAGING_BUILD_BENCHMARKS)
   find_package(benchmark REQUIRED)
