@@ -63,6 +63,12 @@ void PhysicsWorld::ComputeContacts(const TeamState& team, const ObjectState& obj
   }
 }
 
+Eigen::Vector2d PhysicsWorld::ContactOnRobot(const Eigen::Vector2d& p, const Eigen::Vector2d& v,
+                                             const ObjectState& object) const {
+  const double r = model_.params().body_radius_m;
+  return DiscObstacleForce(p, v, r) + DiscDiscForce(p, v, r, object.position, object.velocity, object_.radius_m);
+}
+
 void PhysicsWorld::AdvanceObject(double dt, const Eigen::Vector2d& on_object, ObjectState* object) const {
   const double h = dt / contact_.substeps;
   const double friction_dv = object_.friction_coefficient * kGravity * h;

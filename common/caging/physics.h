@@ -46,6 +46,9 @@ class PhysicsWorld {
   // The contact forces at a state: on each robot (3n, zero torque rows), and the robots' total push on the object.
   void ComputeContacts(const TeamState& team, const ObjectState& object, Eigen::VectorXd* on_robots,
                        Eigen::Vector2d* on_object) const;
+  // The contact force on one robot at p moving at v from the object and the obstacles (not from other robots), as
+  // ComputeContacts finds it: what a robot can work out for itself while the environment is silent.
+  Eigen::Vector2d ContactOnRobot(const Eigen::Vector2d& p, const Eigen::Vector2d& v, const ObjectState& object) const;
   // The object over dt, pushed by the robots with on_object, its obstacle contacts and friction in sub-steps.
   void AdvanceObject(double dt, const Eigen::Vector2d& on_object, ObjectState* object) const;
   int substeps() const { return contact_.substeps; }

@@ -60,6 +60,25 @@ std::uint16_t RunRecording::Channel(const std::string& topic) {
   return writer_->AddChannel(schema, topic, "protobuf");
 }
 
+recording::FaultEvent ToFaultEvent(const FaultReport& fault, std::uint32_t id) {
+  using Kind = recording::FaultEvent;
+  static const std::pair<const char*, recording::FaultEvent::Kind> kKinds[] = {
+      {"kill", Kind::KIND_KILL},   {"freeze", Kind::KIND_FREEZE}, {"delay", Kind::KIND_DELAY},
+      {"drop", Kind::KIND_MEASUREMENT_DROP}, {"stale", Kind::KIND_MEASUREMENT_FREEZE}, {"crash", Kind::KIND_CRASH}};
+  recording::FaultEvent event;
+  event.set_id(id);
+  event.set_kind(Kind::KIND_UNSPECIFIED);
+  for (const auto& [name, kind] : kKinds) {
+    if (fault.kind == name) event.set_kind(kind);
+  }
+  event.set_participant(fault.participant);
+  event.set_detail(fault.detail);
+  event.set_injected_time_s(fault.injected_s);
+  if (fault.detected_s) event.set_detected_time_s(*fault.detected_s);
+  if (fault.recovered_s) event.set_recovered_time_s(*fault.recovered_s);
+  return event;
+}
+
 RunRecording::RunRecording(const std::string& directory, const Scene& scene, const RunInfo& info)
     : robots_(scene.robots()) {
   const std::string text = ReadText(info.config_path);

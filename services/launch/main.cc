@@ -32,6 +32,7 @@
 
 #include "caging/mission_recorder.h"
 #include "caging/run_output.h"
+#include "caging/run_recording.h"
 #include "fault_tracker.h"
 #include "faults.h"
 #include "wire.h"
@@ -289,8 +290,17 @@ int main(int argc, char** argv) {
       }
     }
     FaultTracker faults(planned_faults);
-    double mission_time = 0;  // of the newest status: the mission's clock
+    // The recording is made from what crosses the wire, as the log is.
+    RunRecording recording(out_dir, scene, {options.config, agent, seed, "caging-launch"});
+    // The faults' clock: wall-clock time since the mission's first period, which a realtime mission keeps to (the
+    // periods nobody controlled are logged as held). Injection, detection and recovery are all read on it, as
+    // they happen here; the tick of a status would put a takeover's back-filled periods at the wrong time.
+    std::optional<std::chrono::steady_clock::time_point> mission_start;
+    double mission_time = 0;
     bool mission_running = false;
+    auto tick_clock = [&] {
+      if (mission_start) mission_time = std::chrono::duration<double>(std::chrono::steady_clock::now() - *mission_start).count();
+    };
     std::vector<std::pair<std::chrono::steady_clock::time_point, pid_t>> to_continue;  // frozen, until then
     long held_steps = 0;
     auto child_named = [&](const std::string& name) -> Child* {
@@ -322,6 +332,7 @@ int main(int argc, char** argv) {
           }
         }
         faults.Injected(k, mission_time);
+        recording.AddFault(ToFaultEvent(faults.reports().back(), static_cast<std::uint32_t>(faults.reports().size())));
         if (!quiet) std::fprintf(stderr, "caging-launch: t=%.2f s: injected %s\n", mission_time, f.text.c_str());
       }
       const auto now = std::chrono::steady_clock::now();
@@ -405,6 +416,11 @@ int main(int argc, char** argv) {
       recorder.ObservePeriod(team, object, record.phase);
       CheckRecordFinite(record);
       log.Append(record);
+      recording.AddStep(record);
+      if (status_message.next_phase() != status_message.phase()) {
+        recording.AddPhaseTransition(record.time_s + scene.dt_s, record.phase,
+                                     static_cast<PhaseId>(status_message.next_phase()));
+      }
       if (!quiet && status_message.tick() % progress_every == 0) {
         std::fputs(ProgressLine(record, scene.object_goal).c_str(), stderr);
       }
@@ -421,6 +437,7 @@ int main(int argc, char** argv) {
             bool any = false;
             for (auto& q = states.queue(); !q.empty(); q.pop_front(), any = true) {
               ticks[q.front().tick()].states[q.front().robot_id()] = q.front();
+              tick_clock();
               faults.ObserveRobotState(q.front(), mission_time);
             }
             for (auto& q = environment.queue(); !q.empty(); q.pop_front(), any = true) {
@@ -470,7 +487,11 @@ int main(int argc, char** argv) {
           const msg::StepStatus& s = statuses.front();
           // A period is recorded once: a coordinator that was away (frozen) may still report one already run.
           if (s.tick() >= next) {
-            mission_time = static_cast<double>(s.tick()) * scene.dt_s;
+            if (!mission_start) {
+              mission_start = std::chrono::steady_clock::now() -
+                              std::chrono::nanoseconds(static_cast<long long>(s.tick() * scene.dt_s * 1e9));
+            }
+            tick_clock();
             mission_running = true;
             faults.ObserveStatus(s, mission_time);
             if (s.held()) ++held_steps;
@@ -481,6 +502,7 @@ int main(int argc, char** argv) {
         }
       }
       if (finished && next >= finished->tick()) break;
+      tick_clock();
       inject_due_faults();
       restart_due();
       if (Child* dead = Reap(children)) {
@@ -526,6 +548,10 @@ int main(int argc, char** argv) {
       }
     }
     WriteSummary(out_dir, summary);
+    for (size_t k = 0; k < summary.faults.size(); ++k) {  // as they ended: detection and recovery known now
+      recording.AddFault(ToFaultEvent(summary.faults[k], static_cast<std::uint32_t>(k + 1)));
+    }
+    recording.Finish(summary);
     if (!quiet) {
       std::fprintf(stderr, "%s: %s in %.2f s simulated (%ld steps, %.3f s wall, %.0f ticks/s); object %.3f m from goal\n",
                    scene.name.c_str(), summary.success ? "SUCCESS" : "FAILURE", summary.sim_time_s, summary.steps,

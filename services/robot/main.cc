@@ -11,7 +11,7 @@
 // of two in turn. Lockstep: period `tick` runs when the command and the measurement for `tick` are in. Realtime: a period
 // every dt of wall-clock time with the newest command and measurement; with no valid command for five periods, or
 // told to by the coordinator (a participant missing), the robot holds a safe stop (it brakes itself to rest), and
-// counts those periods; the last contact force measured is held while the environment is silent, up to 2 s.
+// counts those periods; while the environment is silent it works out its contact with the object as last seen.
 //
 // --state-file keeps the robot's physical state across processes: a robot restarted after a crash resumes from
 // it (the hardware does not move back to the scene's start); --replaces PID is the dead process it replaces.
@@ -19,8 +19,10 @@
 #include <unistd.h>
 
 #include <iostream>
+#include <memory>
 #include <set>
 
+#include "caging/obstacles.h"
 #include "caging/physics.h"
 #include "wire.h"
 
@@ -33,8 +35,6 @@ constexpr int kStalePeriods = 5;
 // The coordinator followed is given up for another after this many periods without a command from it: a standby
 // takes over after four silent periods (caging-coordinator), and its first commands must not be turned away.
 constexpr int kSwitchPeriods = 3;
-// How long a contact force measured last is held while the environment is silent (2 s at 100 Hz).
-constexpr int kHoldContactPeriods = 200;
 
 struct Figures {
   long ticks = 0, sent = 0, received = 0, rejected = 0, stale_periods = 0, safe_stop_periods = 0;
@@ -52,6 +52,8 @@ class Robot {
         coordinators_(std::move(coordinators)),
         replaces_(replaces),
         model_(scene.robot),
+        obstacles_(scene.obstacles, scene.obstacle_height_m),
+        physics_(model_, obstacles_, scene.object, scene.contact),
         bus_(name_, bus_options),
         announce_(bus_, wire::kAnnounceTopic, "announce"),
         state_out_(bus_, wire::kRobotStateTopic, wire::ControlProfile(mode)),
@@ -59,10 +61,16 @@ class Robot {
         environment_(bus_, wire::kEnvironmentTopic, wire::ControlProfile(mode)),
         status_(bus_, wire::kStatusTopic, "control"),
         announcements_(bus_, wire::kAnnounceTopic, "announce"),
+        // The object matters to a robot only when it must work out its contacts alone (realtime).
+        objects_(mode == wire::Mode::kRealtime
+                     ? std::make_unique<caging::dds::Reader<msg::ObjectStatePubSubType>>(bus_, wire::kObjectTopic,
+                                                                                          wire::ControlProfile(mode))
+                     : nullptr),
         faults_(bus_, name_),
         state_file_(state_file),
         team_(scene.robots()) {
     team_.q.segment<3>(3 * id) = scene.robot_start[id];
+    last_object_.position = scene.object_start;
     if (const auto saved = state_file_.Load(9)) {  // a restart: the robot is where the hardware is
       for (int k = 0; k < 3; ++k) {
         team_.q(3 * id + k) = (*saved)[k];
@@ -150,10 +158,13 @@ class Robot {
       } else {
         ++command_age_;
       }
-      // While the environment is silent the object is where it was (its physics runs there): the robot keeps
-      // feeling the contact it last measured, so that braking does not carry it into the object. Not forever.
+      // While the environment is silent the object stays where it was last seen (its physics runs there): the
+      // robot works out its contact with it, and with the obstacles, itself. Neither an old force held (it would
+      // push the robot away for ever) nor none (braking would carry the robot into the object).
       environment_age = have_environment ? 0 : environment_age + 1;
-      if (environment_age > kHoldContactPeriods) contact_.setZero();
+      if (environment_age > kStalePeriods) {
+        contact_ = physics_.ContactOnRobot(team_.position(id_), team_.velocity(id_), {last_object_.position, {0, 0}});
+      }
       holding_ = !(command && command_age_ <= kStalePeriods && !command->safe_stop());
       if (!holding_) {
         Apply(command->wheel_torques());
@@ -237,6 +248,9 @@ class Robot {
       contact_ = Eigen::Vector2d(e.contact_force()[0], e.contact_force()[1]);
       *have_environment = true;
     }
+    if (objects_) {
+      for (auto& q = objects_->queue(); !q.empty(); q.pop_front()) last_object_ = wire::FromMessage(q.front());
+    }
     for (auto& q = status_.queue(); !q.empty(); q.pop_front()) {
       if (q.front().finished() && !finished_) {
         finished_ = true;
@@ -262,6 +276,8 @@ class Robot {
   std::set<std::uint32_t> coordinators_;  // whose commands are valid
   int replaces_;                          // pid of the dead process this one replaces, or -1
   RobotinoModel model_;
+  ObstacleField obstacles_;
+  PhysicsWorld physics_;  // only for the contacts it works out alone
   caging::dds::Bus bus_;
   caging::dds::Writer<msg::AnnouncePubSubType> announce_;
   caging::dds::Writer<msg::RobotStatePubSubType> state_out_;
@@ -269,12 +285,14 @@ class Robot {
   caging::dds::Reader<msg::RobotEnvironmentPubSubType> environment_;
   caging::dds::Reader<msg::StepStatusPubSubType> status_;
   caging::dds::Reader<msg::AnnouncePubSubType> announcements_;
+  std::unique_ptr<caging::dds::Reader<msg::ObjectStatePubSubType>> objects_;
   wire::FaultHook faults_;
   wire::StateFile state_file_;
   std::vector<double> saved_;
   TeamState team_;  // only this robot's entries are used
   Eigen::Vector3d applied_ = Eigen::Vector3d::Zero();
   Eigen::Vector2d contact_ = Eigen::Vector2d::Zero();
+  ObjectState last_object_;  // as the environment last reported it
   std::optional<std::uint64_t> last_command_tick_;
   std::optional<std::uint32_t> following_;  // the coordinator whose commands are applied
   long command_age_ = kStalePeriods + 1;    // periods since the last valid command

@@ -296,5 +296,62 @@ TEST(Physics, DiscDoesNotPassThroughCylinder) {
   EXPECT_GT(thrown.velocity.x(), 0.0);
 }
 
+// What a robot works out alone when the environment is silent is what the environment would have measured for it:
+// the same contact law with the object and the obstacles.
+TEST(Physics, ContactOnOneRobotIsWhatComputeContactsGivesIt) {
+  const RobotinoModel model{RobotParams{}};
+  ObstacleSpec cylinder;
+  cylinder.name = "C";
+  cylinder.kind = ObstacleSpec::Kind::kCylinder;
+  cylinder.cylinder = CylinderShape{Eigen::Vector2d(0.0, 0.0), 1.0};
+  const ObstacleField field({cylinder}, 1.0);
+  const PhysicsWorld world(model, field, Object(0.5, 2.0, 0.3), Contact(10));
+  TeamState team(1);
+  ObjectState object;
+  object.velocity = Eigen::Vector2d(0.1, -0.2);
+  Eigen::VectorXd on_robots(3);
+  Eigen::Vector2d on_object;
+  // Touching the object only, the cylinder only, both, neither; moving.
+  for (const auto& [robot, object_at] : std::vector<std::pair<Eigen::Vector2d, Eigen::Vector2d>>{
+           {{-1.6, 0.0}, {-1.6, 0.68}}, {{-1.15, 0.0}, {5.0, 5.0}}, {{-1.15, 0.1}, {-1.15, 0.75}}, {{3, 3}, {5, 5}}}) {
+    team.q << robot.x(), robot.y(), 0.3;
+    team.qdot << 0.2, -0.1, 0.5;
+    object.position = object_at;
+    world.ComputeContacts(team, object, &on_robots, &on_object);
+    const Eigen::Vector2d alone = world.ContactOnRobot(team.position(0), team.velocity(0), object);
+    EXPECT_NEAR((alone - on_robots.head<2>()).norm(), 0.0, 1e-12) << robot.transpose();
+  }
+  team.q << -1.6, 0.0, 0.0;
+  object.position = Eigen::Vector2d(-1.6, 0.68);
+  EXPECT_GT(world.ContactOnRobot(team.position(0), team.velocity(0), object).norm(), 100.0);  // it does touch
+}
+
+// The safe stop a robot holds when it has no valid command: whatever it was doing, its kinetic energy falls in every
+// period (also while a wheel saturates) and it comes to rest.
+TEST(Physics, SafeStopBringsARobotToRestWithEnergyFallingEveryPeriod) {
+  const RobotinoModel model{RobotParams{}};
+  for (const Eigen::Vector3d& start : {Eigen::Vector3d(0.5, -0.3, 2.0), Eigen::Vector3d(3.0, 0.0, 0.0),
+                                       Eigen::Vector3d(0.0, 0.0, -6.0), Eigen::Vector3d(0.05, 0.02, 0.1)}) {
+    Eigen::Vector3d q(1.0, 2.0, 0.7), qdot = start;
+    double energy = model.KineticEnergy(qdot);
+    const double initial = energy;
+    bool saturated = false;
+    for (int k = 0; k < 300; ++k) {
+      const Eigen::Vector3d twist = Rotation(q.z()).transpose() * qdot;
+      const Eigen::Vector3d tau = model.SafeStopWheelTorques(twist, kSafeStopTimeConstantS);
+      saturated |= tau.cwiseAbs().maxCoeff() >= model.params().max_wheel_torque_nm - 1e-12;
+      ASSERT_LE(tau.cwiseAbs().maxCoeff(), model.params().max_wheel_torque_nm + 1e-12);
+      AdvanceRobot(model, 0.01, 10, tau, Eigen::Vector2d::Zero(), q, qdot);
+      const double now = model.KineticEnergy(qdot);
+      ASSERT_LT(now, energy + 1e-15) << "period " << k << " from " << start.transpose();
+      energy = now;
+    }
+    EXPECT_LT(energy, 1e-6 * initial) << "not at rest after 3 s from " << start.transpose();
+    if (start.x() == 3.0) {
+      EXPECT_TRUE(saturated) << "the fast start should saturate a wheel";
+    }
+  }
+}
+
 }  // namespace
 }  // namespace caging
