@@ -1,5 +1,6 @@
 // caging-monitor: a DDS participant for operators. It shows which participants and robots are alive, the phase and
-// alpha, each topic's rate and latency; live in the terminal, or once as JSON for scripts.
+// alpha, each topic's rate and latency, and the coordinator's account of faults (a held period, missing and late
+// robots); live in the terminal, or once as JSON for scripts.
 //
 //   caging-monitor [--domain D] [--transport shm|udp] [--discovery-server IP:PORT] [--profiles FILE]
 //                  [--json] [--duration S]
@@ -60,6 +61,12 @@ struct TopicFigures {
     return latency_us[static_cast<size_t>(p * (latency_us.size() - 1))];
   }
 };
+
+std::string JsonList(const std::vector<int32_t>& values) {
+  std::string list = "[";
+  for (size_t k = 0; k < values.size(); ++k) list += (k ? ", " : "") + std::to_string(values[k]);
+  return list + "]";
+}
 
 std::string Hex(std::uint64_t v) {
   char b[20];
@@ -150,7 +157,11 @@ int main(int argc, char** argv) {
         o << "], \"phase\": ";
         if (last_status) {
           o << "\"" << PhaseName(static_cast<PhaseId>(last_status->phase())) << "\", \"alpha\": " << last_status->alpha()
-            << ", \"tick\": " << last_status->tick() << ", \"finished\": " << (last_status->finished() ? "true" : "false");
+            << ", \"tick\": " << last_status->tick() << ", \"finished\": " << (last_status->finished() ? "true" : "false")
+            << ", \"coordinator\": " << last_status->coordinator_id() << ", \"held\": " << (last_status->held() ? "true" : "false")
+            << ", \"missing_robots\": " << JsonList(last_status->missing_robots())
+            << ", \"environment_missing\": " << (last_status->environment_missing() ? "true" : "false")
+            << ", \"late_robots\": " << JsonList(last_status->late_robots());
         } else {
           o << "null";
         }
@@ -169,7 +180,12 @@ int main(int argc, char** argv) {
         o << "\n";
         if (last_status) {
           o << "phase " << PhaseName(static_cast<PhaseId>(last_status->phase())) << "  alpha " << last_status->alpha()
-            << "  tick " << last_status->tick() << "\n";
+            << "  tick " << last_status->tick() << "  coordinator " << last_status->coordinator_id() << "\n";
+          if (last_status->held()) {
+            o << "  HELD (safe stop): missing robots " << JsonList(last_status->missing_robots())
+              << (last_status->environment_missing() ? " and the environment" : "") << "\n";
+          }
+          if (!last_status->late_robots().empty()) o << "  late robots " << JsonList(last_status->late_robots()) << "\n";
         }
         for (auto& [name, t] : topics) {
           char line[200];
