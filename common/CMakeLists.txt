@@ -7,6 +7,7 @@ add_library(caging_core STATIC
   caging/mission.cc
   caging/mission_control.cc
   caging/mission_recorder.cc
+  caging/measurement_faults.cc
   caging/mission_types.cc
   caging/obstacles.cc
   caging/phases.cc

@@ -2,6 +2,7 @@
 #pragma once
 
 #include <cstdint>
+#include <limits>
 #include <memory>
 #include <random>
 #include <string>
@@ -11,8 +12,25 @@ namespace caging {
 // alpha = 1 - exp(-|e_S|_2), eq. (35).
 double PhaseMeasure(double phase_error_norm);
 
-enum class AgentKind { kDtmc, kFsm };
+enum class AgentKind { kDtmc, kFsm, kDtmcRecovering };
+// "dtmc", "fsm", "dtmc-recovering".
 const char* AgentName(AgentKind kind);
+// The kind named by AgentName; false if `name` names none.
+bool ParseAgentName(const std::string& name, AgentKind* kind);
+
+// What an agent decides in a control period: stay in the current phase, advance to the next one, or go back to the
+// previous one (only the recovering DTMC does).
+enum class Decision { kStay, kAdvance, kBack };
+
+// What an agent is told in a control period.
+struct DecisionInput {
+  int phase = 0;             // the current phase's index in the chain (0 = the first)
+  double alpha = 0;          // its measure, eq. (35)
+  double error_norm = 0;     // its |e_S|_2 (alpha = 1 - exp(-error_norm))
+  // |e_S|_2 of the previous phase's tasks on the same measured state; NaN where going back is not possible (the
+  // first phase) or not asked for (uses_previous_phase() false).
+  double previous_error_norm = std::numeric_limits<double>::quiet_NaN();
+};
 
 class DecisionAgent {
  public:
@@ -20,6 +38,10 @@ class DecisionAgent {
   virtual AgentKind kind() const = 0;
   // Called once per control period with the current phase's alpha; true means move to the next phase.
   virtual bool Advance(double alpha) = 0;
+  // Whether Decide needs previous_error_norm (evaluating it costs the previous phase's tasks).
+  virtual bool uses_previous_phase() const { return false; }
+  // The period's decision. The published agents only move forward: Decide is Advance, drawing the same numbers.
+  virtual Decision Decide(const DecisionInput& in) { return Advance(in.alpha) ? Decision::kAdvance : Decision::kStay; }
 };
 
 // The row of the transition matrix from the current phase, eq. (36): the nominal probabilities p_s (stay) and
@@ -41,6 +63,45 @@ class DtmcAgent final : public DecisionAgent {
  private:
   double p_stay_;
   std::mt19937_64 rng_;  // Its output sequence is fixed by the C++ standard.
+};
+
+// The DTMC that can undo a premature transition (docs/mathematics.md, section 8.1). From phase k it may go back to
+// phase k - 1 when that phase's error, evaluated on the current state, has grown again beyond the error it had
+// when it was left:
+//   g    = max(0, |e_{k-1}| - |e_{k-1}|_exit - margin),   beta = 1 - exp(-g)      (how far k - 1 came undone)
+//   back = p_a beta / (p_s (1 - beta) + p_a beta)                                 (the published rule, mirrored)
+//   stay = (1 - back) P_stay(alpha_k),  advance = (1 - back) P_advance(alpha_k)    (eq. 36 as in DtmcTransition)
+// back is 0 while g = 0, so a phase whose predecessor holds behaves exactly like the published chain's.
+struct RecoveringRow {
+  double back;
+  double stay;
+  double advance;
+};
+RecoveringRow RecoveringTransition(double alpha, double previous_growth, double p_stay);
+// beta's argument g from the previous phase's error now, when it was left, and the margin.
+double RegressionGrowth(double previous_error_norm, double exit_error_norm, double margin);
+
+class RecoveringDtmcAgent final : public DecisionAgent {
+ public:
+  // margin: how much the previous phase's error may grow beyond its exit value before going back is possible
+  // (units of |e_S|); the default is justified in docs/mathematics.md, section 8.1.
+  static constexpr double kDefaultMargin = 0.5;
+  RecoveringDtmcAgent(double p_stay, std::uint64_t seed, double margin = kDefaultMargin);
+  AgentKind kind() const override { return AgentKind::kDtmcRecovering; }
+  // Forward only (previous phase unknown): the published chain.
+  bool Advance(double alpha) override;
+  bool uses_previous_phase() const override { return true; }
+  // One uniform number per period samples the three-way row. Records the error each phase is left with.
+  Decision Decide(const DecisionInput& in) override;
+  double margin() const { return margin_; }
+
+ private:
+  static constexpr int kMaxPhases = 8;
+  double Uniform();
+  double p_stay_;
+  double margin_;
+  std::mt19937_64 rng_;
+  double exit_error_[kMaxPhases] = {};  // |e_S| of each phase when it was last left forward
 };
 
 // The finite-state machine the paper compares against: advance as soon as alpha drops below the flag.

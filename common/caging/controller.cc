@@ -21,6 +21,13 @@ int MaxInequalityRows(int robots, const std::vector<PhaseStack>& phases, const T
 
 }  // namespace
 
+double PhaseErrorShare(const Task& task, const TaskRows& rows) {
+  if (!task.in_phase_error()) return 0;
+  const int m = rows.count;
+  if (task.kind() == Task::Kind::kInequality) return rows.e.head(m).cwiseMin(0.0).squaredNorm();
+  return rows.e.head(m).squaredNorm();
+}
+
 TaskStackController::TaskStackController(const RobotinoModel& model, int robots, HierarchyParams params,
                                          const std::vector<PhaseStack>& phases, const TaskContext& context_for_sizes)
     : model_(model),
@@ -102,13 +109,7 @@ void TaskStackController::Compute(const PhaseStack& phase, const TeamState& stat
     edot_[l].head(m).noalias() = rows.J.topRows(m) * state.qdot;
     drift_[l].head(m).noalias() = rows.Jdot.topRows(m) * state.qdot;
     drift_[l].head(m).noalias() += rows.J.topRows(m) * external_acceleration_;
-    if (task.in_phase_error()) {
-      if (task.kind() == Task::Kind::kInequality) {
-        error_sq += rows.e.head(m).cwiseMin(0.0).squaredNorm();
-      } else {
-        error_sq += rows.e.head(m).squaredNorm();
-      }
-    }
+    error_sq += PhaseErrorShare(task, rows);
   }
 
   // Pass 1: the equality levels alone, and what they would do to each inequality row.

@@ -38,6 +38,10 @@ struct ControlOutput {
   int rank = 0;                   // directions the stack took
 };
 
+// A task's share of |e_S|^2 (eq. 32): equality rows as they are, inequality rows only by their violation
+// min(e, 0), tasks outside the phase error (the damping level) nothing.
+double PhaseErrorShare(const Task& task, const TaskRows& rows);
+
 class TaskStackController {
  public:
   // Reserves the workspace for every phase so that no step allocates.

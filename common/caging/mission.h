@@ -7,11 +7,16 @@
 //   the environment measures the new state; the phase changes if it was decided or the waiting phase is done.
 //
 // Every record is checked for non-finite values before it is returned.
+//
+// A MeasurementChannel may stand between the true team state and the deciding part: MissionControl then sees the
+// faulty measurement (in Control and Conclude); the plant, the recorder and the record's state keep the truth.
 #pragma once
 
 #include <Eigen/Core>
 #include <cstdint>
+#include <vector>
 
+#include "caging/measurement_faults.h"
 #include "caging/mission_control.h"
 #include "caging/mission_recorder.h"
 #include "caging/mission_types.h"
@@ -24,6 +29,7 @@ namespace caging {
 class Mission {
  public:
   Mission(const Scene& scene, AgentKind agent, std::uint64_t seed);
+  Mission(const Scene& scene, AgentKind agent, std::uint64_t seed, MeasurementChannel measurement);
 
   const Scene& scene() const { return control_.scene(); }
   bool finished() const { return control_.finished(); }
@@ -31,6 +37,9 @@ class Mission {
   double time_s() const { return control_.time_s(); }
   const ObjectState& object() const { return object_; }
   const TeamState& team() const { return team_; }
+  const MissionControl& control() const { return control_; }
+  // Every phase change the agent decided, in order.
+  const std::vector<PhaseTransition>& transitions() const { return transitions_; }
 
   // One control period. Throws NumericalFault before anything non-finite reaches the record.
   const StepRecord& Step();
@@ -38,6 +47,7 @@ class Mission {
 
  private:
   MissionControl control_;
+  MeasurementChannel measurement_;
   ObstacleField obstacles_;
   PhysicsWorld physics_;
   MissionRecorder recorder_;
@@ -47,6 +57,7 @@ class Mission {
   Eigen::VectorXd contact_force_;  // on each robot at the current state
   Eigen::Vector2d push_on_object_ = Eigen::Vector2d::Zero();
   StepRecord record_;
+  std::vector<PhaseTransition> transitions_;
 };
 
 }  // namespace caging

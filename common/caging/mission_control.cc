@@ -81,16 +81,50 @@ const ControlOutput& MissionControl::Control(const TeamState& team, const Object
   record->wheel_torques = control_.wheel_torques;
   FillTaskErrors(stack, team, &record->errors);
   // Waiting is left when its task is done, not by a decision (see the header).
-  advance_ = phase_ != PhaseId::kWaiting && agent_->Advance(control_.alpha);
+  decided_ = phase_;
+  if (phase_ != PhaseId::kWaiting) {
+    DecisionInput in;
+    in.phase = static_cast<int>(phase_);
+    in.alpha = control_.alpha;
+    in.error_norm = control_.phase_error_norm;
+    // Going back is possible from grip and manipulation. Not from waiting: its own motion, to parking slots
+    // outside the permissible region, undoes the manipulation's configuration by design, so the manipulation's
+    // error growing there is no evidence of a premature transition.
+    if (agent_->uses_previous_phase() && (phase_ == PhaseId::kGrip || phase_ == PhaseId::kManipulation)) {
+      const PhaseId previous = static_cast<PhaseId>(in.phase - 1);
+      in.previous_error_norm = PhaseErrorNorm(previous, team, object, proximity);
+    }
+    const Decision decision = agent_->Decide(in);
+    if (decision == Decision::kAdvance) decided_ = static_cast<PhaseId>(in.phase + 1);
+    if (decision == Decision::kBack && in.phase > 0) decided_ = static_cast<PhaseId>(in.phase - 1);
+  }
   return control_;
 }
 
 void MissionControl::Conclude(const TeamState& team, const ObjectState& object) {
   const PhaseId current = phase_;
   ++steps_;
-  if (advance_) EnterPhase(static_cast<PhaseId>(static_cast<int>(current) + 1), team, object);
+  if (decided_ != current) {
+    if (static_cast<int>(decided_) < static_cast<int>(current)) ++back_transitions_;
+    EnterPhase(decided_, team, object);
+  }
   if (current == PhaseId::kWaiting && ParkedAndAtRest(team)) EnterPhase(PhaseId::kDone, team, object);
-  advance_ = false;
+  decided_ = phase_;
+}
+
+double MissionControl::PhaseErrorNorm(PhaseId phase, const TeamState& team, const ObjectState& object,
+                                      const ProximityTable& proximity) {
+  const PhaseStack& stack = phases_[static_cast<int>(phase)];
+  TaskContext context = context_;
+  context.proximity = &proximity;
+  context.object_position = object.position;
+  double error_sq = 0;
+  for (const auto& task : stack.levels) {
+    if (!task->in_phase_error()) continue;
+    task->Evaluate(team, context, scene_.hierarchy.min_activation, &log_rows_);
+    error_sq += PhaseErrorShare(*task, log_rows_);
+  }
+  return std::sqrt(error_sq);
 }
 
 void MissionControl::EnterPhase(PhaseId next, const TeamState& team, const ObjectState& object) {

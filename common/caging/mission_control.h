@@ -5,7 +5,9 @@
 // both drive it, so both run the same decisions on the same numbers.
 //
 // The agent decides the transitions formation -> grip -> manipulation -> waiting, drawing its decision from the
-// period's alpha in Control(); the decision takes effect in Conclude(). Waiting is the last phase (the chain's
+// period's alpha in Control(); the decision takes effect in Conclude(). The recovering DTMC may also go back one
+// phase, from grip or manipulation (docs/mathematics.md, 8.1); for it Control() also evaluates the previous
+// phase's error on the same state. Waiting is the last phase (the chain's
 // absorbing state); the mission is done when its task is accomplished: every robot within parking_tolerance_m and
 // parking_heading_tolerance_rad of its slot and slower than rest_speed_m_s. Otherwise it ends at max_sim_time_s.
 #pragma once
@@ -39,7 +41,13 @@ class MissionControl {
   long steps() const { return steps_; }
   double time_s() const { return steps_ * scene_.dt_s; }
   bool finished() const;
+  // The latest entry into each phase (a phase re-entered after going back keeps its latest entry time).
   const std::array<std::optional<double>, kPhaseCount + 1>& entry_times() const { return entry_times_; }
+  // The phase the decision drawn in the current period's Control() leads to (phase() if it stays); Conclude()
+  // enters it.
+  PhaseId decided_phase() const { return decided_; }
+  // How many times the agent went back to an earlier phase.
+  int back_transitions() const { return back_transitions_; }
   // Parking slot of each robot (identity until the waiting phase is entered).
   const std::vector<int>& parking_slots() const { return parking_slot_; }
   MissionOutcome Outcome() const;
@@ -51,6 +59,11 @@ class MissionControl {
   // Closes the period with the state the plant reached: the clock advances, the decision drawn in Control takes
   // effect, and the waiting phase ends when the robots are parked and at rest.
   void Conclude(const TeamState& team, const ObjectState& object);
+
+  // |e_S|_2 of `phase`'s tasks (eq. 32) on a state, with that state's proximities, as Control() measures the
+  // active phase. Does not change the mission; does not allocate.
+  double PhaseErrorNorm(PhaseId phase, const TeamState& team, const ObjectState& object,
+                        const ProximityTable& proximity);
 
  private:
   void EnterPhase(PhaseId next, const TeamState& team, const ObjectState& object);
@@ -72,7 +85,8 @@ class MissionControl {
 
   PhaseId phase_ = PhaseId::kFormation;
   long steps_ = 0;
-  bool advance_ = false;  // the decision drawn in the current period
+  PhaseId decided_ = PhaseId::kFormation;  // the decision drawn in the current period
+  int back_transitions_ = 0;
   std::array<std::optional<double>, kPhaseCount + 1> entry_times_;
 };
 

@@ -85,6 +85,17 @@ struct MissionOutcome {
   std::vector<int> parking_slots;
 };
 
+// A phase change the agent decided, with the left phase's error as the agent measured it and as it truly was
+// (the two differ only under a measurement fault). A transition to a later phase whose true error is above the
+// FSM's flag is premature (docs/experiment.md).
+struct PhaseTransition {
+  long step = 0;        // the period whose decision it was
+  double time_s = 0;    // at that period's start
+  PhaseId from = PhaseId::kFormation, to = PhaseId::kFormation;
+  double measured_error_norm = 0;
+  double true_error_norm = 0;
+};
+
 // Throws NumericalFault naming the first non-finite quantity of the record.
 void CheckRecordFinite(const StepRecord& record);
 
