@@ -13,6 +13,7 @@ add_library(caging_core STATIC
   caging/phases.cc
   caging/physics.cc
   caging/robot_model.cc
+  caging/statistics.cc
   caging/tasks.cc)
 target_include_directories(caging_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(caging_core PUBLIC Eigen3::Eigen fcl)

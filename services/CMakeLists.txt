@@ -1,6 +1,11 @@
 add_executable(caging-sim sim/main.cc)
 target_link_libraries(caging-sim PRIVATE caging_io)
 
+# The decision agents under measurement faults over seeds (docs/experiment.md).
+find_package(Threads REQUIRED)
+add_executable(caging-experiment experiment/main.cc)
+target_link_libraries(caging-experiment PRIVATE caging_io Threads::Threads)
+
 if(CAGING_BUILD_DDS)
   # The DDS layer: a thin RAII wrapper, the wire conversions, and the processes.
   add_library(caging_dds STATIC dds/bus.cc dds/wire.cc)
