@@ -8,10 +8,12 @@ add_executable(caging_unit_tests
   unit/test_caging.cc
   unit/test_config.cc
   unit/test_hierarchy.cc
+  unit/test_measurement_faults.cc
   unit/test_obstacles.cc
   unit/test_phases.cc
   unit/test_physics.cc
   unit/test_robot_model.cc
+  unit/test_statistics.cc
   unit/test_tasks.cc)
 target_link_libraries(caging_unit_tests PRIVATE caging_io GTest::gtest_main)
 gtest_discover_tests(caging_unit_tests PROPERTIES LABELS unit)
@@ -21,13 +23,15 @@ add_executable(caging_allocation_tests unit/test_no_allocation.cc)
 target_link_libraries(caging_allocation_tests PRIVATE caging_io GTest::gtest)
 gtest_discover_tests(caging_allocation_tests PROPERTIES LABELS unit)
 
-# End to end: caging-sim run as a user runs it, on every shipped scene, with both agents; bad input refused.
-add_executable(caging_e2e_tests e2e/test_sim_missions.cc e2e/test_sim_bad_input.cc)
+# End to end: caging-sim run as a user runs it, on every shipped scene, with both agents; bad input refused;
+# caging-experiment on a handful of seeds.
+add_executable(caging_e2e_tests e2e/test_sim_missions.cc e2e/test_sim_bad_input.cc e2e/test_experiment.cc)
 target_link_libraries(caging_e2e_tests PRIVATE caging_io GTest::gtest_main)
 target_compile_definitions(caging_e2e_tests PRIVATE
   CAGING_SIM_BINARY="$<TARGET_FILE:caging-sim>"
+  CAGING_EXPERIMENT_BINARY="$<TARGET_FILE:caging-experiment>"
   CAGING_CONFIG_DIR="${PROJECT_SOURCE_DIR}/config")
-add_dependencies(caging_e2e_tests caging-sim)
+add_dependencies(caging_e2e_tests caging-sim caging-experiment)
 gtest_discover_tests(caging_e2e_tests PROPERTIES LABELS e2e DISCOVERY_TIMEOUT 30)
 
 if(CAGING_BUILD_BENCHMARKS)

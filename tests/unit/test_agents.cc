@@ -147,6 +147,120 @@ TEST(Agents, DtmcRejectsPStayOutsideOpenUnitInterval) {
 TEST(Agents, Names) {
   EXPECT_STREQ(AgentName(AgentKind::kDtmc), "dtmc");
   EXPECT_STREQ(AgentName(AgentKind::kFsm), "fsm");
+  EXPECT_STREQ(AgentName(AgentKind::kDtmcRecovering), "dtmc-recovering");
+  for (AgentKind k : {AgentKind::kDtmc, AgentKind::kFsm, AgentKind::kDtmcRecovering}) {
+    AgentKind parsed = AgentKind::kFsm;
+    EXPECT_TRUE(ParseAgentName(AgentName(k), &parsed));
+    EXPECT_EQ(parsed, k);
+  }
+  AgentKind untouched = AgentKind::kFsm;
+  EXPECT_FALSE(ParseAgentName("DTMC", &untouched));
+  EXPECT_EQ(untouched, AgentKind::kFsm);
+}
+
+// The recovering DTMC (docs/mathematics.md, 8.1).
+TEST(RecoveringAgent, RowsSumToOneAndReduceToThePublishedRowWithoutGrowth) {
+  for (double p_stay : {0.1, 0.5, kPStay}) {
+    for (int a = 0; a <= 20; ++a) {
+      for (double growth : {0.0, 1e-6, 0.01, 0.5, 1.0, 5.0, 50.0}) {
+        const double alpha = a / 20.0;
+        const RecoveringRow row = RecoveringTransition(alpha, growth, p_stay);
+        EXPECT_NEAR(row.back + row.stay + row.advance, 1.0, 1e-15);
+        EXPECT_GE(row.back, 0.0);
+        EXPECT_GE(row.stay, 0.0);
+        EXPECT_GE(row.advance, 0.0);
+        if (growth == 0.0) {
+          const TransitionRow published = DtmcTransition(alpha, p_stay);
+          EXPECT_EQ(row.back, 0.0);
+          EXPECT_EQ(row.stay, published.stay);
+          EXPECT_EQ(row.advance, published.advance);
+        }
+      }
+    }
+  }
+}
+
+TEST(RecoveringAgent, HandComputedBackProbabilities) {
+  // beta = 1 - e^-g, back = p_a beta / (p_s (1 - beta) + p_a beta), p_a = 1/1500.
+  const double p_a = 1.0 / 1500;
+  // g = ln 2: beta = 1/2, back = p_a exactly (the published chain's nominal rate).
+  EXPECT_NEAR(RecoveringTransition(0.3, std::log(2.0), kPStay).back, p_a, 1e-15);
+  // g = 1: beta = 0.632, back = p_a 0.632 / (p_s 0.368 + p_a 0.632) = 1.144e-3.
+  EXPECT_NEAR(RecoveringTransition(0.3, 1.0, kPStay).back, 1.1442e-3, 1e-7);
+  // g = 3: beta = 0.9502, back = 1.259e-2.
+  EXPECT_NEAR(RecoveringTransition(0.3, 3.0, kPStay).back, 1.2588e-2, 1e-6);
+  // Growth: the previous error beyond its exit value and the margin, never negative; NaN (no previous) is 0.
+  EXPECT_DOUBLE_EQ(RegressionGrowth(2.0, 0.03, 0.5), 1.47);
+  EXPECT_EQ(RegressionGrowth(0.4, 0.03, 0.5), 0.0);
+  EXPECT_EQ(RegressionGrowth(std::numeric_limits<double>::quiet_NaN(), 0.0, 0.5), 0.0);
+}
+
+TEST(RecoveringAgent, DecidesLikeThePublishedChainWhileThePreviousPhaseHolds) {
+  DtmcAgent published(kPStay, 99);
+  RecoveringDtmcAgent recovering(kPStay, 99);
+  EXPECT_EQ(recovering.kind(), AgentKind::kDtmcRecovering);
+  EXPECT_TRUE(recovering.uses_previous_phase());
+  for (int k = 0; k < 20000; ++k) {
+    DecisionInput in;
+    in.phase = 1 + k % 2;
+    in.error_norm = 0.001 * (k % 50);
+    in.alpha = PhaseMeasure(in.error_norm);
+    in.previous_error_norm = 0.2;  // below exit (0) + margin (0.5): no growth
+    const Decision d = recovering.Decide(in);
+    EXPECT_NE(d, Decision::kBack);
+    EXPECT_EQ(d == Decision::kAdvance, published.Advance(in.alpha)) << k;
+  }
+}
+
+TEST(RecoveringAgent, GoesBackWhenThePreviousPhaseComesUndoneAndNotOtherwise) {
+  RecoveringDtmcAgent agent(kPStay, 5);
+  // Leave phase 0 with error 0.01 (alpha 0 forces the advance).
+  DecisionInput leave;
+  leave.phase = 0;
+  leave.alpha = 0.0;
+  leave.error_norm = 0.01;
+  ASSERT_EQ(agent.Decide(leave), Decision::kAdvance);
+  // In phase 1 with a large own error (never advances): the previous phase's error within exit + margin never
+  // sends it back; far beyond, it goes back within a few periods.
+  DecisionInput in;
+  in.phase = 1;
+  in.alpha = 1.0;
+  in.error_norm = 50;
+  for (int k = 0; k < 5000; ++k) {
+    in.previous_error_norm = 0.01 + 0.5 * (k % 100) / 100.0;  // up to exit + margin
+    ASSERT_EQ(agent.Decide(in), Decision::kStay) << k;
+  }
+  in.previous_error_norm = 20;  // growth ~19.5: beta ~ 1, back ~ 1
+  int backs = 0;
+  for (int k = 0; k < 100; ++k) backs += agent.Decide(in) == Decision::kBack;
+  EXPECT_GE(backs, 99);
+  // The first phase has no previous one: never back, whatever is passed.
+  DecisionInput first;
+  first.phase = 0;
+  first.alpha = 1.0;
+  first.error_norm = 50;
+  first.previous_error_norm = 100;
+  for (int k = 0; k < 1000; ++k) EXPECT_EQ(agent.Decide(first), Decision::kStay);
+  EXPECT_THROW(RecoveringDtmcAgent(kPStay, 1, -1.0), std::invalid_argument);
+  EXPECT_THROW(RecoveringDtmcAgent(1.0, 1), std::invalid_argument);
+}
+
+TEST(RecoveringAgent, BackFrequencyMatchesTheRow) {
+  RecoveringDtmcAgent agent(kPStay, 17);
+  DecisionInput leave;
+  leave.alpha = 0.0;
+  leave.error_norm = 0.0;
+  ASSERT_EQ(agent.Decide(leave), Decision::kAdvance);
+  DecisionInput in;
+  in.phase = 1;
+  in.alpha = 1.0;  // no advance
+  in.error_norm = 50;
+  in.previous_error_norm = 0.5 + 3.0;  // growth 3: back = 1.2588e-2
+  const int draws = 200000;
+  int backs = 0;
+  for (int k = 0; k < draws; ++k) backs += agent.Decide(in) == Decision::kBack;
+  const double p = RecoveringTransition(1.0, 3.0, kPStay).back;
+  EXPECT_NEAR(static_cast<double>(backs) / draws, p, 4 * std::sqrt(p * (1 - p) / draws));
 }
 
 }  // namespace

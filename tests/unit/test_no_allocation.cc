@@ -4,11 +4,13 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
 
 #include "caging/config.h"
 #include "caging/controller.h"
+#include "caging/measurement_faults.h"
 #include "caging/phases.h"
 #include "caging/physics.h"
 
@@ -116,6 +118,25 @@ TEST_P(NoAllocationTest, ControlAndPlantStepsDoNotAllocate) {
   }
   // The steps measured must have exercised the inequality levels, or this test would prove less than it says.
   EXPECT_GT(most_inequality_rows, 0);
+}
+
+TEST(NoAllocation, MeasurementChannelObserveDoesNotAllocate) {
+  // Every model, inside and outside its window, on a 6-robot team.
+  std::vector<MeasurementFault> faults = {ParseFaultSpec("drop:robot=all,t0=0.1,t1=0.5,p=0.5"),
+                                          ParseFaultSpec("freeze:robot=2,t0=0.2,t1=0.4"),
+                                          ParseFaultSpec("spurious:robot=all,t0=0,t1=0.6,p=0.5,sigma_xy=0.1,sigma_theta=0.1")};
+  MeasurementChannel channel(6, faults, 3);
+  TeamState truth(6);
+  long seen = 0;
+  double checksum = 0;
+  for (int k = 0; k < 100; ++k) {
+    truth.q.setConstant(0.01 * k);
+    AllocationCounter counter;
+    checksum += channel.Observe(k, 0.01 * k, truth).q.sum();
+    seen += counter.count();
+  }
+  EXPECT_EQ(seen, 0);
+  EXPECT_TRUE(std::isfinite(checksum));
 }
 
 INSTANTIATE_TEST_SUITE_P(Scenes, NoAllocationTest,
