@@ -7,11 +7,13 @@ add_library(caging_core STATIC
   caging/mission.cc
   caging/mission_control.cc
   caging/mission_recorder.cc
+  caging/measurement_faults.cc
   caging/mission_types.cc
   caging/obstacles.cc
   caging/phases.cc
   caging/physics.cc
   caging/robot_model.cc
+  caging/statistics.cc
   caging/tasks.cc)
 target_include_directories(caging_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(caging_core PUBLIC Eigen3::Eigen fcl)
