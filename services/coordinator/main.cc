@@ -26,6 +26,7 @@
 #include <optional>
 #include <sstream>
 
+#include "caging/measurement_faults.h"
 #include "caging/mission_control.h"
 #include "wire.h"
 
@@ -151,7 +152,7 @@ class Coordinator {
     ResumeFromStateFile();
     wire::Period period(scene_.dt_s);
     for (;;) {
-      faults_.Poll();
+      PollFaults();
       bus_.WaitUntil(
           [&] {
             Drain(std::nullopt, nullptr);
@@ -323,6 +324,39 @@ class Coordinator {
     state_file_.Save(saved_);
   }
 
+  // Fault commands for this coordinator: the measurement faults (drop, stale) of caging-launch --fault, applied
+  // from now on to the robots' states it receives, through the core's measurement-failure models.
+  void PollFaults() {
+    std::vector<msg::FaultCommand> commands;
+    faults_.Poll(&commands);
+    if (commands.empty()) return;
+    for (const msg::FaultCommand& c : commands) {
+      MeasurementFault f;
+      f.kind = c.kind().to_string() == "drop" ? FaultKind::kDrop : FaultKind::kFreeze;
+      f.robot = c.robot();
+      f.t0_s = control_.time_s();
+      f.t1_s = f.t0_s + c.duration_s();
+      f.probability = f.kind == FaultKind::kDrop ? c.value() : 1.0;
+      try {
+        ValidateFault(f, n_);
+      } catch (const FaultSpecError& e) {
+        std::cerr << name_ << ": ignored a measurement fault: " << e.what() << "\n";
+        continue;
+      }
+      std::cerr << name_ << ": fault injected: robot " << f.robot << "'s states " << (f.kind == FaultKind::kDrop ? "dropped" : "frozen")
+                << " from t=" << f.t0_s << " s to t=" << f.t1_s << " s\n";
+      measurement_faults_.push_back(f);
+      measurement_seed_ = c.seed();
+    }
+    measurement_ = MeasurementChannel(n_, measurement_faults_, measurement_seed_);
+  }
+
+  // What the deciding part sees of the team: the states received, through the measurement faults if any.
+  const TeamState& Measured() {
+    if (!measurement_.has_faults()) return team_;
+    return measurement_.Observe(control_.steps(), control_.time_s(), team_);
+  }
+
   // Closes the period before with the state it reached. False when the mission is over.
   bool Conclude() {
     if (tick_ == 0) misses_at_start_ = Misses();  // the first control period: the mission runs
@@ -340,7 +374,7 @@ class Coordinator {
       if (result != 1) return result;
     }
     if (!Conclude()) return 0;
-    const ControlOutput& out = control_.Control(team_, object_, proximity_, contact_, &record_);
+    const ControlOutput& out = control_.Control(Measured(), object_, proximity_, contact_, &record_);
     if (!out.wheel_torques.allFinite() || !out.wrench_body.allFinite() || !std::isfinite(out.alpha)) {
       std::cerr << name_ << ": " << NumericalFault(record_.step, record_.time_s, "controller output").what() << "\n";
       return 3;
@@ -392,12 +426,23 @@ class Coordinator {
     }
     const auto dt_ns = static_cast<std::uint64_t>(scene_.dt_s * 1e9);
     for (int i = 0; i < n_; ++i) {
-      if (state_latency_ns_[i] > dt_ns) s.late_robots().push_back(i);
+      // Late: its newest state is more than a period old, or this period's sample was lost (a drop fault: no
+      // new sample came). A stuck sensor that keeps sending (stale) is not noticed here.
+      const bool lost = measurement_.has_faults() && measurement_.faulted(i) && DropActive(i);
+      if (state_latency_ns_[i] > dt_ns || lost) s.late_robots().push_back(i);
     }
     if (!s.late_robots().empty()) ++late_periods_;
     status_out_.Write(s);
     sent_ += n_ + 1;
     ++tick_;
+  }
+
+  bool DropActive(int robot) const {
+    const double t = control_.time_s();
+    for (const MeasurementFault& f : measurement_faults_) {
+      if (f.kind == FaultKind::kDrop && (f.robot == robot || f.robot < 0) && f.t0_s <= t && t < f.t1_s) return true;
+    }
+    return false;
   }
 
   int Finish() {
@@ -428,6 +473,9 @@ class Coordinator {
   wire::FaultHook faults_;
   wire::StateFile state_file_;
   std::vector<double> saved_;
+  std::vector<MeasurementFault> measurement_faults_;
+  std::uint64_t measurement_seed_ = 0;
+  MeasurementChannel measurement_;
 
   TeamState team_;
   ObjectState object_;

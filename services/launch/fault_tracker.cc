@@ -6,6 +6,8 @@ namespace caging {
 
 namespace {
 
+constexpr double kForever = 1e300;
+
 bool IsCoordinator(const std::string& participant) { return participant.rfind("coordinator", 0) == 0; }
 
 std::uint32_t CoordinatorId(const std::string& participant) { return participant == "coordinator" ? 1 : 2; }
@@ -37,7 +39,11 @@ void FaultTracker::Injected(size_t k, double t) {
   report.detail = spec.text;
   report.injected_s = t;
   reports_.push_back(report);
-  open_.push_back({reports_.size() - 1, spec.participant, spec.robot, IsCoordinator(spec.participant) ? CoordinatorId(spec.participant) : 0});
+  const bool measurement = spec.kind == "drop" || spec.kind == "stale";
+  open_.push_back({reports_.size() - 1, spec.participant, spec.robot,
+                   IsCoordinator(spec.participant) ? CoordinatorId(spec.participant) : 0,
+                   measurement ? t + spec.duration_s : t,
+                   spec.kind == "kill" ? kForever : t + spec.duration_s + 5 * dt_s_});
 }
 
 void FaultTracker::Died(const std::string& participant, double t) {
@@ -55,7 +61,8 @@ void FaultTracker::Died(const std::string& participant, double t) {
   report.injected_s = t;
   report.detected_s = t;
   reports_.push_back(report);
-  open_.push_back({reports_.size() - 1, participant, RobotOf(participant), IsCoordinator(participant) ? CoordinatorId(participant) : 0});
+  open_.push_back({reports_.size() - 1, participant, RobotOf(participant),
+                   IsCoordinator(participant) ? CoordinatorId(participant) : 0, t, kForever});
 }
 
 void FaultTracker::Restarted(const std::string& participant, double t) {
@@ -85,11 +92,15 @@ void FaultTracker::ObserveStatus(const msg::StepStatus& s, double t) {
     const bool coordinator = it->coordinator_id != 0;
     if (!report.detected_s) {
       const bool noticed = coordinator ? s.coordinator_id() != it->coordinator_id : Affected(*it, s);
-      if (noticed) report.detected_s = t;
+      if (noticed && t <= it->detect_before_s) report.detected_s = t;
+      if (!report.detected_s && t > it->detect_before_s) {  // never noticed: nothing to recover from either
+        it = open_.erase(it);
+        continue;
+      }
       ++it;
       continue;
     }
-    if (!s.held() && !Affected(*it, s)) {
+    if (!s.held() && !Affected(*it, s) && t >= it->recover_after_s) {
       report.recovered_s = t;
       it = open_.erase(it);
     } else {
@@ -102,7 +113,7 @@ void FaultTracker::ObserveRobotState(const msg::RobotState& state, double t) {
   if (!state.holding()) return;
   for (const Open& open : open_) {
     FaultReport& report = reports_[open.report];
-    if (open.coordinator_id == 1 && !report.detected_s) report.detected_s = t;
+    if (open.coordinator_id == 1 && !report.detected_s && t <= open.detect_before_s) report.detected_s = t;
   }
 }
 

@@ -5,7 +5,9 @@
 // Detected: a robot fault (kill, freeze, delay, drop, stale) at the first status listing the robot missing or late;
 // an environment fault at the first status listing the environment missing; a coordinator fault at the first robot
 // state holding a safe stop, or the first status of another coordinator. Recovered: at the first status after
-// that which was not held and lists the participant neither missing nor late. A standby's death is detected when
+// that which was not held and lists the participant neither missing nor late (for drop and stale, not before their
+// window ends). A stale state (a stuck sensor that keeps sending) is not noticed by the coordinator: it stays
+// undetected. A standby's death is detected when
 // the supervisor reaps it, and is over when it runs again.
 #pragma once
 
@@ -20,7 +22,8 @@ namespace caging {
 
 class FaultTracker {
  public:
-  explicit FaultTracker(std::vector<wire::FaultSpec> planned) : planned_(std::move(planned)) {}
+  // dt_s: the control period; a timed fault noticed more than five periods after its window counts as undetected.
+  FaultTracker(std::vector<wire::FaultSpec> planned, double dt_s) : planned_(std::move(planned)), dt_s_(dt_s) {}
 
   // The planned faults due at mission time t that were not injected yet, by index.
   std::vector<size_t> Due(double t) const;
@@ -41,10 +44,13 @@ class FaultTracker {
     std::string participant;
     int robot;
     std::uint32_t coordinator_id;  // of a coordinator fault: whose status does not count as recovery by another
+    double recover_after_s = 0;    // a measurement fault is over only when its window is: lost samples come and go
+    double detect_before_s = 0;    // after that, what looks like it is something else (a late sample on a busy host)
   };
   bool Affected(const Open& fault, const msg::StepStatus& status) const;
 
   std::vector<wire::FaultSpec> planned_;
+  double dt_s_;
   std::vector<bool> injected_ = std::vector<bool>(planned_.size(), false);
   std::vector<FaultReport> reports_;
   std::vector<Open> open_;

@@ -289,7 +289,7 @@ int main(int argc, char** argv) {
         spawn("robot-" + std::to_string(i), "caging-robot", args);
       }
     }
-    FaultTracker faults(planned_faults);
+    FaultTracker faults(planned_faults, scene.dt_s);
     // The recording is made from what crosses the wire, as the log is.
     RunRecording recording(out_dir, scene, {options.config, agent, seed, "caging-launch"});
     // The faults' clock: wall-clock time since the mission's first period, which a realtime mission keeps to (the

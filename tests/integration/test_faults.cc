@@ -176,14 +176,15 @@ TEST(Faults, FrozenRobotIsDetectedWithinFivePeriodsAndTheMissionSucceeds) {
   ExpectNoTeleport(run.steps, 2);
 }
 
-// The deploy tool against a running mission: caging-fault delays every sample robot-0 publishes.
-TEST(Faults, DelayedParticipantIsNoticedByTheCoordinator) {
+// The deploy tool against a running mission: caging-fault delays every sample robot-0 publishes; and, from the
+// launcher, the coordinator loses half of robot-1's states for 3 s (the paper's loss of partial state information).
+TEST(Faults, DelayedParticipantAndLostMeasurementsAreNoticedByTheCoordinator) {
   const int domain = 85;
   const fs::path dir = Scratch("delay_tool");
   Process injector = Start({Bin("caging-fault"), "--config", Config("paper_scene.textproto"), "--domain",
                             std::to_string(domain), "--transport", "udp", "--fault", "delay:robot-0@30+2=0.03"},
                            dir / "fault.out");
-  const MissionRun run = Launch(domain, "delay", {"--transport", "udp"});
+  const MissionRun run = Launch(domain, "delay", {"--transport", "udp", "--fault", "drop:robot-1@40+3=0.5"});
   EXPECT_EQ(injector.WaitFor(std::chrono::seconds(30)), 0) << Read(dir / "fault.out");
   EXPECT_TRUE(run.code == 0 || run.code == 1) << run.output;
   const std::string robot_log = Read(run.out / "logs" / "robot-0.log");
@@ -191,6 +192,12 @@ TEST(Faults, DelayedParticipantIsNoticedByTheCoordinator) {
   // The coordinator reported robot-0 late while the delay lasted: it is in the status, hence held or logged.
   const std::string coordinator_figures = Read(run.out / "logs" / "coordinator.json");
   EXPECT_GT(Figure(coordinator_figures, "late_robot_periods"), 100.0) << coordinator_figures;
+  const std::vector<Fault> faults = Faults(run.summary);
+  ASSERT_EQ(faults.size(), 1u) << run.summary;  // the launcher's own; the tool's delay is not the launcher's
+  EXPECT_EQ(faults[0].kind, "drop");
+  ExpectDetectedAndRecovered(faults[0], kDetectionBound);
+  EXPECT_GE(*faults[0].recovered_s, faults[0].injected_s + 3.0) << "a drop is over when its window is";
+  EXPECT_NE(Read(run.out / "logs" / "coordinator.log").find("robot 1's states dropped"), std::string::npos);
 }
 
 TEST(Faults, BadFaultSpecsAreRefusedBeforeAnythingStarts) {
