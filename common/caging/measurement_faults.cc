@@ -43,20 +43,29 @@ const char* FaultKindName(FaultKind kind) {
   return "?";
 }
 
-void ValidateFault(const MeasurementFault& fault, int robots) {
-  const std::string spec = FaultSpecString(fault);
-  auto fail = [&](const std::string& what) { throw FaultSpecError("fault '" + spec + "': " + what); };
+namespace {
+
+// What is wrong with a fault for a team of `robots`, or "" if nothing is.
+std::string Problem(const MeasurementFault& fault, int robots) {
   if (fault.robot < -1 || fault.robot >= robots) {
-    fail("robot must be 'all' or an index below the team's " + std::to_string(robots) + " robots");
+    return "robot must be 'all' or an index below the team's " + std::to_string(robots) + " robots";
   }
   if (!std::isfinite(fault.t0_s) || !std::isfinite(fault.t1_s) || !(fault.t0_s >= 0) || !(fault.t1_s > fault.t0_s)) {
-    fail("needs finite times 0 <= t0 < t1");
+    return "needs finite times 0 <= t0 < t1";
   }
-  if (!(fault.probability >= 0 && fault.probability <= 1)) fail("p must lie in [0, 1]");
+  if (!(fault.probability >= 0 && fault.probability <= 1)) return "p must lie in [0, 1]";
   if (!std::isfinite(fault.sigma_xy_m) || !std::isfinite(fault.sigma_theta_rad) || fault.sigma_xy_m < 0 ||
       fault.sigma_theta_rad < 0) {
-    fail("sigma_xy and sigma_theta must be finite and >= 0");
+    return "sigma_xy and sigma_theta must be finite and >= 0";
   }
+  return "";
+}
+
+}  // namespace
+
+void ValidateFault(const MeasurementFault& fault, int robots) {
+  const std::string problem = Problem(fault, robots);
+  if (!problem.empty()) throw FaultSpecError("fault '" + FaultSpecString(fault) + "': " + problem);
 }
 
 MeasurementFault ParseFaultSpec(const std::string& spec) {
@@ -121,7 +130,8 @@ MeasurementFault ParseFaultSpec(const std::string& spec) {
   if (values.count("sigma_xy")) fault.sigma_xy_m = ParseNumber(values["sigma_xy"], "sigma_xy", spec);
   if (values.count("sigma_theta")) fault.sigma_theta_rad = ParseNumber(values["sigma_theta"], "sigma_theta", spec);
   // Ranges that need no team size (the robot index is checked against the team by the channel).
-  ValidateFault(fault, 1000001);
+  const std::string problem = Problem(fault, 1000001);
+  if (!problem.empty()) throw FaultSpecError("fault '" + spec + "': " + problem);
   return fault;
 }
 

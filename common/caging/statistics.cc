@@ -25,8 +25,11 @@ Interval WilsonInterval95(long successes, long trials) {
 
 double StudentT975(long dof) {
   if (dof < 1) throw std::invalid_argument("StudentT975: dof must be >= 1");
-  if (dof == 1) return 12.706204736174698;
-  if (dof == 2) return 4.302652729749464;
+  // Exact to the digits shown for the small counts, where the expansion is poorest.
+  static constexpr double kSmall[] = {12.706204736174698, 4.302652729749464, 3.182446305284263, 2.776445105197799,
+                                      2.570581835636314,  2.446911848791681, 2.364624251010299, 2.306004135204166,
+                                      2.262157162798205,  2.228138851986274};
+  if (dof <= 10) return kSmall[dof - 1];
   const double z = kZ975, v = static_cast<double>(dof);
   const double z3 = z * z * z, z5 = z3 * z * z, z7 = z5 * z * z, z9 = z7 * z * z;
   return z + (z3 + z) / (4 * v) + (5 * z5 + 16 * z3 + 3 * z) / (96 * v * v) +

@@ -13,8 +13,8 @@ struct Interval {
 // [0, 1] and contains successes / trials, also at 0 and at trials, where the normal interval collapses.
 Interval WilsonInterval95(long successes, long trials);
 
-// The 0.975 quantile of Student's t with `dof` degrees of freedom (dof >= 1); exact for dof 1 and 2, a
-// Cornish-Fisher expansion otherwise (error below 1e-3 for dof >= 3).
+// The 0.975 quantile of Student's t with `dof` degrees of freedom (dof >= 1): tabulated for dof <= 10, a
+// Cornish-Fisher expansion beyond (error below 1e-4 there).
 double StudentT975(long dof);
 
 struct MeanEstimate {

@@ -58,7 +58,7 @@ TEST(Experiment, OutputHasItsShapeAndIsConsistent) {
   ASSERT_EQ(run.exit_code, 0) << run.stderr_text;
   // One cell per agent and failure model.
   EXPECT_EQ(Count(run.json, "\"agent\": "), 9u);
-  EXPECT_EQ(Count(run.md, "\n| "), 9u + 1);  // the rows and the header
+  EXPECT_EQ(Count(run.md, "\n| "), 9u);  // the rows (the header opens the file; then "|---")
   for (const char* agent : {"\"dtmc\"", "\"fsm\"", "\"dtmc-recovering\""}) {
     EXPECT_EQ(Count(run.json, "\"agent\": " + std::string(agent)), 3u) << agent;
   }

@@ -185,10 +185,10 @@ TEST(RecoveringAgent, HandComputedBackProbabilities) {
   const double p_a = 1.0 / 1500;
   // g = ln 2: beta = 1/2, back = p_a exactly (the published chain's nominal rate).
   EXPECT_NEAR(RecoveringTransition(0.3, std::log(2.0), kPStay).back, p_a, 1e-15);
-  // g = 1: beta = 0.632, back = p_a 0.632 / (p_s 0.368 + p_a 0.632) = 1.144e-3.
-  EXPECT_NEAR(RecoveringTransition(0.3, 1.0, kPStay).back, 1.1442e-3, 1e-7);
-  // g = 3: beta = 0.9502, back = 1.259e-2.
-  EXPECT_NEAR(RecoveringTransition(0.3, 3.0, kPStay).back, 1.2588e-2, 1e-6);
+  // g = 1: beta = 0.63212, back = p_a 0.63212 / (p_s 0.36788 + p_a 0.63212) = 4.2141e-4 / 0.36806 = 1.14497e-3.
+  EXPECT_NEAR(RecoveringTransition(0.3, 1.0, kPStay).back, 1.14497e-3, 1e-8);
+  // g = 3: beta = 0.950213, back = 6.3348e-4 / 0.050388 = 1.25721e-2.
+  EXPECT_NEAR(RecoveringTransition(0.3, 3.0, kPStay).back, 1.25721e-2, 1e-7);
   // Growth: the previous error beyond its exit value and the margin, never negative; NaN (no previous) is 0.
   EXPECT_DOUBLE_EQ(RegressionGrowth(2.0, 0.03, 0.5), 1.47);
   EXPECT_EQ(RegressionGrowth(0.4, 0.03, 0.5), 0.0);
@@ -255,7 +255,7 @@ TEST(RecoveringAgent, BackFrequencyMatchesTheRow) {
   in.phase = 1;
   in.alpha = 1.0;  // no advance
   in.error_norm = 50;
-  in.previous_error_norm = 0.5 + 3.0;  // growth 3: back = 1.2588e-2
+  in.previous_error_norm = 0.5 + 3.0;  // growth 3: back = 1.25721e-2
   const int draws = 200000;
   int backs = 0;
   for (int k = 0; k < draws; ++k) backs += agent.Decide(in) == Decision::kBack;
