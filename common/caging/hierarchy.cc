@@ -148,15 +148,24 @@ void PriorityCascade::SolveDual(int m, double tol_sq, double tolerance) {
     for (;;) {
       SolveActive();  // candidate_ on the active rows
       double alpha = 1.0;
+      int blocking = -1;  // the row whose multiplier reaches zero first
       for (int k = 0; k < active_count_; ++k) {
         const int j = active_(k);
-        if (candidate_(k) <= 0) alpha = std::min(alpha, multiplier_(j) / (multiplier_(j) - candidate_(k)));
+        if (candidate_(k) > 0) continue;
+        const double ratio = multiplier_(j) / (multiplier_(j) - candidate_(k));
+        if (ratio < alpha) {
+          alpha = ratio;
+          blocking = j;
+        }
       }
       for (int k = 0; k < active_count_; ++k) {
         const int j = active_(k);
         multiplier_(j) += alpha * (candidate_(k) - multiplier_(j));
       }
-      if (alpha >= 1.0) break;
+      if (blocking < 0) break;
+      // Exactly zero: in round-off the step can leave it a hair above, and the row would never leave the set
+      // (the loop would step by nothing for ever). One row leaves per pass, so the pass count is bounded.
+      multiplier_(blocking) = 0;
       // Rows whose multiplier reached zero leave the set.
       int kept = 0;
       for (int k = 0; k < active_count_; ++k) {
