@@ -35,9 +35,9 @@ namespace {
 using namespace caging;
 using Clock = std::chrono::steady_clock;
 
-// A participant silent for more than four periods is missing: inputs come on the period boundaries and are looked
-// at in the periods' middles, so one that stops is noticed within five periods of its last sample.
-constexpr int kSilentPeriods = 4;
+// A participant silent for more than three periods is missing: inputs come on the period boundaries, so one that
+// stops is noticed in the fourth or fifth period after its last sample (with a period to spare for a slow host).
+constexpr int kSilentPeriods = 3;
 
 struct Options {
   wire::ServiceOptions service;
@@ -432,6 +432,7 @@ class Coordinator {
       if (state_latency_ns_[i] > dt_ns || lost) s.late_robots().push_back(i);
     }
     if (!s.late_robots().empty()) ++late_periods_;
+    s.stamp_ns(caging::dds::NowNs());
     status_out_.Write(s);
     sent_ += n_ + 1;
     ++tick_;

@@ -301,6 +301,14 @@ int main(int argc, char** argv) {
     auto tick_clock = [&] {
       if (mission_start) mission_time = std::chrono::duration<double>(std::chrono::steady_clock::now() - *mission_start).count();
     };
+    // When a sample stamped on this host's steady clock was sent, on the mission's clock: what the system knew
+    // then, not when this loop got to it.
+    auto sent_at = [&](std::uint64_t stamp_ns) {
+      if (!mission_start || stamp_ns == 0) return mission_time;
+      return (static_cast<double>(stamp_ns) -
+              static_cast<double>(std::chrono::duration_cast<std::chrono::nanoseconds>(mission_start->time_since_epoch()).count())) *
+             1e-9;
+    };
     std::vector<std::pair<std::chrono::steady_clock::time_point, pid_t>> to_continue;  // frozen, until then
     long held_steps = 0;
     auto child_named = [&](const std::string& name) -> Child* {
@@ -438,7 +446,7 @@ int main(int argc, char** argv) {
             for (auto& q = states.queue(); !q.empty(); q.pop_front(), any = true) {
               ticks[q.front().tick()].states[q.front().robot_id()] = q.front();
               tick_clock();
-              faults.ObserveRobotState(q.front(), mission_time);
+              faults.ObserveRobotState(q.front(), sent_at(q.front().stamp_ns()));
             }
             for (auto& q = environment.queue(); !q.empty(); q.pop_front(), any = true) {
               ticks[q.front().tick()].environment[q.front().robot_id()] = q.front();
@@ -493,7 +501,7 @@ int main(int argc, char** argv) {
             }
             tick_clock();
             mission_running = true;
-            faults.ObserveStatus(s, mission_time);
+            faults.ObserveStatus(s, sent_at(s.stamp_ns()));
             if (s.held()) ++held_steps;
             write_record(s, latest, latest);
             next = s.tick() + 1;

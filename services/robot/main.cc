@@ -7,7 +7,7 @@
 //
 // A command for another tick, from a coordinator not in --coordinator-id, or carrying a NaN or infinity is
 // rejected, counted and never applied. Of several coordinators (a hot standby) the robot follows one: it takes
-// another's commands only once the one it follows has been silent for three periods, so it never applies commands
+// another's commands only once the one it follows has been silent for two periods, so it never applies commands
 // of two in turn. Lockstep: period `tick` runs when the command and the measurement for `tick` are in. Realtime: a period
 // every dt of wall-clock time with the newest command and measurement; with no valid command for five periods, or
 // told to by the coordinator (a participant missing), the robot holds a safe stop (it brakes itself to rest), and
@@ -33,8 +33,8 @@ using namespace caging;
 
 constexpr int kStalePeriods = 5;
 // The coordinator followed is given up for another after this many periods without a command from it: a standby
-// takes over after four silent periods (caging-coordinator), and its first commands must not be turned away.
-constexpr int kSwitchPeriods = 3;
+// takes over after three silent periods (caging-coordinator), and its first commands must not be turned away.
+constexpr int kSwitchPeriods = 2;
 
 struct Figures {
   long ticks = 0, sent = 0, received = 0, rejected = 0, stale_periods = 0, safe_stop_periods = 0;
@@ -71,13 +71,12 @@ class Robot {
         team_(scene.robots()) {
     team_.q.segment<3>(3 * id) = scene.robot_start[id];
     last_object_.position = scene.object_start;
-    if (const auto saved = state_file_.Load(9)) {  // a restart: the robot is where the hardware is
-      for (int k = 0; k < 3; ++k) {
-        team_.q(3 * id + k) = (*saved)[k];
-        team_.qdot(3 * id + k) = (*saved)[3 + k];
-        applied_(k) = (*saved)[6 + k];
-      }
-      std::cerr << name_ << ": resumed from " << state_file << " at (" << (*saved)[0] << ", " << (*saved)[1] << ")\n";
+    // A restart: the robot is where the hardware is. Its drives stopped with the process that commanded them, so
+    // it stands still there (the twist saved is that of the last period run).
+    if (const auto saved = state_file_.Load(9)) {
+      for (int k = 0; k < 3; ++k) team_.q(3 * id + k) = (*saved)[k];
+      std::cerr << name_ << ": resumed from " << state_file << " at (" << (*saved)[0] << ", " << (*saved)[1]
+                << "), at rest\n";
     }
     wire::Announce(announce_, name_, "robot", id, scene.digest);
   }

@@ -98,14 +98,20 @@ void ExpectDetectedAndRecovered(const Fault& fault, double detection_bound) {
   EXPECT_GE(*fault.recovered_s, *fault.detected_s);
 }
 
-// Robot i moves continuously through the whole log: no step longer than the fastest motion allows.
-void ExpectNoTeleport(const std::string& steps, int robot) {
-  const std::vector<double> x = Column(steps, "r" + std::to_string(robot) + "_x");
-  const std::vector<double> y = Column(steps, "r" + std::to_string(robot) + "_y");
+// A body (columns PREFIX_x, PREFIX_y: "r1", "object") moves continuously through the whole log: no step longer than
+// its fastest motion allows. A participant restarted from the scene's start, not from its state, would jump.
+void ExpectNoJump(const std::string& steps, const std::string& prefix) {
+  const std::vector<double> x = Column(steps, prefix + "_x"), y = Column(steps, prefix + "_y");
   ASSERT_GT(x.size(), 1000u);
   double longest = 0;
   for (size_t k = 1; k < x.size(); ++k) longest = std::max(longest, std::hypot(x[k] - x[k - 1], y[k] - y[k - 1]));
-  EXPECT_LT(longest, 0.05) << "robot " << robot << " jumped " << longest << " m between two periods";
+  EXPECT_LT(longest, 0.05) << prefix << " jumped " << longest << " m between two periods";
+}
+
+// Nothing is missing from the log: one row per period, from the first to the last.
+void ExpectEveryPeriodLogged(const std::string& steps) {
+  const std::vector<double> step = Column(steps, "step");
+  for (size_t k = 0; k < step.size(); ++k) ASSERT_EQ(step[k], static_cast<double>(k)) << "row " << k;
 }
 
 long HeldRows(const std::string& steps) {
@@ -125,10 +131,8 @@ TEST(Faults, KilledRobotIsRestartedWhereItWasAndTheMissionSucceeds) {
   // While it was missing the periods were held (the others in a safe stop), and the log shows them.
   EXPECT_GT(HeldRows(run.steps), 5);
   EXPECT_NE(Read(run.out / "logs" / "robot-1.log").find("resumed from"), std::string::npos);
-  ExpectNoTeleport(run.steps, 1);
-  // Nothing else is missing from the log: one row per period up to the end.
-  const std::vector<double> step = Column(run.steps, "step");
-  for (size_t k = 0; k < step.size(); ++k) ASSERT_EQ(step[k], static_cast<double>(k)) << "row " << k;
+  ExpectNoJump(run.steps, "r1");
+  ExpectEveryPeriodLogged(run.steps);
 }
 
 TEST(Faults, KilledEnvironmentIsRestartedWithTheObjectWhereItWas) {
@@ -139,10 +143,8 @@ TEST(Faults, KilledEnvironmentIsRestartedWithTheObjectWhereItWas) {
   EXPECT_EQ(faults[0].participant, "environment");
   ExpectDetectedAndRecovered(faults[0], kDetectionBound);
   EXPECT_NE(Read(run.out / "logs" / "environment.log").find("resumed the object"), std::string::npos);
-  const std::vector<double> x = Column(run.steps, "object_x"), y = Column(run.steps, "object_y");
-  double longest = 0;
-  for (size_t k = 1; k < x.size(); ++k) longest = std::max(longest, std::hypot(x[k] - x[k - 1], y[k] - y[k - 1]));
-  EXPECT_LT(longest, 0.05) << "the object jumped " << longest << " m";
+  ExpectNoJump(run.steps, "object");
+  ExpectEveryPeriodLogged(run.steps);
 }
 
 TEST(Faults, HotStandbyTakesOverFromAKilledCoordinatorInTheSamePhase) {
@@ -161,8 +163,7 @@ TEST(Faults, HotStandbyTakesOverFromAKilledCoordinatorInTheSamePhase) {
     const std::string figures = Read(run.out / "logs" / (std::string(robot) + ".json"));
     EXPECT_EQ(Figure(figures, "coordinator_switches"), 1.0) << robot << ": " << figures;
   }
-  const std::vector<double> step = Column(run.steps, "step");
-  for (size_t k = 0; k < step.size(); ++k) ASSERT_EQ(step[k], static_cast<double>(k)) << "row " << k;
+  ExpectEveryPeriodLogged(run.steps);
 }
 
 TEST(Faults, FrozenRobotIsDetectedWithinFivePeriodsAndTheMissionSucceeds) {
@@ -173,7 +174,7 @@ TEST(Faults, FrozenRobotIsDetectedWithinFivePeriodsAndTheMissionSucceeds) {
   EXPECT_EQ(faults[0].kind, "freeze");
   ExpectDetectedAndRecovered(faults[0], kDetectionBound);
   EXPECT_GE(*faults[0].recovered_s - faults[0].injected_s, 1.4) << "recovered before it was continued";
-  ExpectNoTeleport(run.steps, 2);
+  ExpectNoJump(run.steps, "r2");
 }
 
 // The deploy tool against a running mission: caging-fault delays every sample robot-0 publishes; and, from the
