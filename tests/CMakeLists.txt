@@ -2,12 +2,13 @@ find_package(GTest 1.12 REQUIRED)
 include(GoogleTest)
 
 # Unit tests of the core: each derivative against finite differences, the invariants of the model, the cascade
-# and the agents, the caging oracle, the config loader, the MCAP writer and a run's recording.
+# and the agents, the caging oracle, the config loader, the MCAP writer and reader and a run's recording.
 add_executable(caging_unit_tests
   unit/test_agents.cc
   unit/test_caging.cc
   unit/test_config.cc
   unit/test_hierarchy.cc
+  unit/test_mcap_reader.cc
   unit/test_mcap_writer.cc
   unit/test_obstacles.cc
   unit/test_phases.cc
@@ -45,13 +46,14 @@ endif()
 
 # The distributed system: real processes over real Fast DDS, each test on a domain id of its own.
 if(CAGING_BUILD_DDS)
-  add_executable(caging_integration_tests integration/test_distributed.cc integration/test_faults.cc)
+  add_executable(caging_integration_tests integration/test_distributed.cc integration/test_faults.cc
+    integration/test_replay.cc)
   target_link_libraries(caging_integration_tests PRIVATE caging_dds GTest::gtest_main)
   target_compile_definitions(caging_integration_tests PRIVATE
     CAGING_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}"
     CAGING_CONFIG_DIR="${PROJECT_SOURCE_DIR}/config")
   add_dependencies(caging_integration_tests caging-sim caging-launch caging-robot caging-environment
-    caging-coordinator caging-monitor caging-fault)
+    caging-coordinator caging-monitor caging-fault caging-replay)
   # One at a time: they count processes and shared-memory files, which a concurrent test would add to.
   # The transport's floor for the distributed benchmark (deploy/bench-distributed.sh).
   add_executable(caging-pingpong bench/pingpong.cc)
