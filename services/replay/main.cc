@@ -14,7 +14,6 @@
 //
 // Exit code: 0 played to the end, 2 bad input (flags, a missing directory, a file that is not a run's recording;
 // nothing is published), 3 a DDS failure or an interruption (no `finished` then).
-#include <unistd.h>
 
 #include <algorithm>
 #include <array>

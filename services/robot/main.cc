@@ -160,10 +160,10 @@ class Robot {
       // While the environment is silent the object stays where it was last seen (its physics runs there): the
       // robot works out its contact with it, and with the obstacles, itself. Neither an old force held (it would
       // push the robot away for ever) nor none (braking would carry the robot into the object).
+      // From the first period without a measurement: held for five, the last force would let the robot run into
+      // an object that stopped with the environment (and then be thrown back by the penetration).
       environment_age = have_environment ? 0 : environment_age + 1;
-      if (environment_age > kStalePeriods) {
-        contact_ = physics_.ContactOnRobot(team_.position(id_), team_.velocity(id_), {last_object_.position, {0, 0}});
-      }
+      if (environment_age > 0) contact_ = physics_.ContactOnRobot(team_.position(id_), team_.velocity(id_), last_object_);
       holding_ = !(command && command_age_ <= kStalePeriods && !command->safe_stop());
       if (!holding_) {
         Apply(command->wheel_torques());
