@@ -259,5 +259,26 @@ TEST(Monitor, JsonReportsEveryParticipantAndThePhase) {
   EXPECT_TRUE(ProcessesOnDomain(domain).empty());
 }
 
+// Discovery through a Fast DDS Discovery Server instead of multicast and unicast peers: every process a client of
+// it (--discovery-server), as across hosts where multicast does not reach.
+TEST(DiscoveryServer, LockstepMissionDiscoversThroughTheServer) {
+  const int domain = 79;
+  const std::set<std::string> shm_before = SharedMemoryFiles();
+  const fs::path dir = Scratch("discovery_server");
+  Process server = Start({"/usr/bin/fast-discovery-server", "-i", "0", "-l", "127.0.0.1", "-p", "11911"},
+                         dir / "server.out");
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  Process launch = Start({Bin("caging-launch"), "--config", Config("paper_scene.textproto"), "--out",
+                          (dir / "out").string(), "--domain", std::to_string(domain), "--discovery-server",
+                          "127.0.0.1:11911", "--quiet"},
+                         dir / "launch.out");
+  EXPECT_EQ(launch.WaitFor(std::chrono::seconds(120)), 0) << Read(dir / "launch.out");
+  EXPECT_NE(Read(dir / "out" / "summary.json").find("\"success\": true"), std::string::npos);
+  kill(server.pid, SIGINT);  // the 2.9.1 server stops on SIGINT only
+  EXPECT_EQ(server.WaitFor(std::chrono::seconds(10)), 0) << Read(dir / "server.out");
+  EXPECT_TRUE(ProcessesOnDomain(domain).empty());
+  EXPECT_EQ(SharedMemoryFiles(), shm_before);
+}
+
 }  // namespace
 }  // namespace caging::testing
