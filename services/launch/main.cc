@@ -412,6 +412,7 @@ int main(int argc, char** argv) {
 
     // The record of one period: the coordinator's account of it, the states at its start (`now`) and the torques
     // the robots applied over it (reported with the states of `after`).
+    std::optional<PhaseId> last_phase;  // of the last record written
     auto write_record = [&](const msg::StepStatus& status_message, const Tick& now, const Tick& after) {
       wire::FromStatus(status_message, &record);
       record.time_s = static_cast<double>(status_message.tick()) * scene.dt_s;
@@ -424,11 +425,11 @@ int main(int argc, char** argv) {
       recorder.ObservePeriod(team, object, record.phase);
       CheckRecordFinite(record);
       log.Append(record);
+      // A phase change shows as a record in another phase than the one before (a status's next_phase is the
+      // phase when it was sent, before the period's decision took effect).
+      if (last_phase && *last_phase != record.phase) recording.AddPhaseTransition(record.time_s, *last_phase, record.phase);
+      last_phase = record.phase;
       recording.AddStep(record);
-      if (status_message.next_phase() != status_message.phase()) {
-        recording.AddPhaseTransition(record.time_s + scene.dt_s, record.phase,
-                                     static_cast<PhaseId>(status_message.next_phase()));
-      }
       if (!quiet && status_message.tick() % progress_every == 0) {
         std::fputs(ProgressLine(record, scene.object_goal).c_str(), stderr);
       }
@@ -556,6 +557,10 @@ int main(int argc, char** argv) {
       }
     }
     WriteSummary(out_dir, summary);
+    if (finished && last_phase && static_cast<PhaseId>(finished->phase()) != *last_phase) {
+      recording.AddPhaseTransition(static_cast<double>(finished->tick()) * scene.dt_s, *last_phase,
+                                   static_cast<PhaseId>(finished->phase()));
+    }
     for (size_t k = 0; k < summary.faults.size(); ++k) {  // as they ended: detection and recovery known now
       recording.AddFault(ToFaultEvent(summary.faults[k], static_cast<std::uint32_t>(k + 1)));
     }

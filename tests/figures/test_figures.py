@@ -1,6 +1,6 @@
 """caging-figures on a real run: every figure written and a real picture; bad input refused with a clear message.
 
-    test_figures.py CAGING_FIGURES CAGING_SIM CONFIG WORK_DIR
+    test_figures.py CAGING_FIGURES CAGING_SIM CONFIG WORK_DIR CAGING_EXPERIMENT
 """
 import json
 import os
@@ -12,7 +12,7 @@ import unittest
 import matplotlib.image
 import numpy
 
-FIGURES, SIM, CONFIG, WORK = sys.argv[1:5]
+FIGURES, SIM, CONFIG, WORK, EXPERIMENT_TOOL = sys.argv[1:6]
 HERE = os.path.dirname(os.path.abspath(__file__))
 EXPERIMENT = os.path.join(HERE, "sample_experiment.json")
 RUN_FIGURES = ["fig10_formation.png", "fig11_grip.png", "fig12_manipulation.png", "fig13_waiting.png",
@@ -73,6 +73,21 @@ class Figures(unittest.TestCase):
         r = figures(missing)
         self.assertEqual(r.returncode, 2)
         self.assertIn(os.path.join(missing, "steps.csv"), r.stderr)
+
+    def test_caging_experiments_own_output_gives_the_experiment_figures(self):
+        results = os.path.join(WORK, "experiment")
+        run = subprocess.run([EXPERIMENT_TOOL, "--config", CONFIG, "--out", results, "--seeds", "3", "--quiet",
+                              "--faults", "none;drop:robot=0,t0=14,t1=24,p=0.5"], capture_output=True, text=True)
+        self.assertEqual(run.returncode, 0, run.stderr)
+        out = os.path.join(WORK, "figures_from_tool")
+        r = figures(self.run_dir, "--out", out, "--experiment", os.path.join(results, "experiment.json"))
+        self.assertEqual(r.returncode, 0, r.stderr)
+        for name in EXPERIMENT_FIGURES:
+            self.assertRealPicture(os.path.join(out, name))
+        r = figures(self.run_dir, "--out", out, "--experiment", os.path.join(results, "experiment.json"),
+                    "--failure-model", "freeze:robot=9")
+        self.assertEqual(r.returncode, 2)
+        self.assertIn("no failure model 'freeze:robot=9'", r.stderr)
 
     def test_a_bad_experiment_file_is_refused_naming_the_field(self):
         with open(EXPERIMENT) as f:

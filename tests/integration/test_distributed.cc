@@ -20,10 +20,25 @@
 #include "bus.h"
 #include "processes.h"
 #include "caging/config.h"
+#include "caging/mcap_reader.h"
 #include "wire.h"
 
 namespace caging::testing {
 namespace {
+
+// Every message of a recording but /config's, as topic and bytes, in order; and whether the file was complete.
+std::vector<std::string> RecordedMessages(const fs::path& path) {
+  McapReader reader(path.string());
+  std::vector<std::string> messages;
+  McapReader::Message m;
+  while (reader.Next(&m)) {
+    const std::string& topic = reader.channel(m.channel_id).topic;
+    if (topic != "/config") messages.push_back(topic + " " + std::to_string(m.log_time_ns) + " " + m.data);
+  }
+  EXPECT_TRUE(reader.complete()) << path;
+  EXPECT_GT(messages.size(), 18000u) << path;
+  return messages;
+}
 
 TEST(Lockstep, MissionSucceedsAndEqualsTheOneProcessSimulatorByteForByte) {
   const int domain = 71;
@@ -43,6 +58,17 @@ TEST(Lockstep, MissionSucceedsAndEqualsTheOneProcessSimulatorByteForByte) {
   EXPECT_TRUE(sim_log == launch_log) << "the distributed log differs from caging-sim's";
   EXPECT_EQ(WithoutWallTime(Read(dir / "sim" / "summary.json")), WithoutWallTime(Read(dir / "launch" / "summary.json")));
   EXPECT_NE(Read(dir / "launch" / "summary.json").find("\"success\": true"), std::string::npos);
+  // The recording made from the wire carries what caging-sim's carries from memory, period by period (only
+  // /config differs: it names the program that wrote it).
+  const std::vector<std::string> sim_messages = RecordedMessages(dir / "sim" / "run.mcap");
+  const std::vector<std::string> launch_messages = RecordedMessages(dir / "launch" / "run.mcap");
+  EXPECT_EQ(sim_messages.size(), launch_messages.size());
+  for (size_t k = 0; k < std::min(sim_messages.size(), launch_messages.size()); ++k) {
+    if (sim_messages[k] == launch_messages[k]) continue;
+    ADD_FAILURE() << "message " << k << " differs: caging-sim's is on " << sim_messages[k].substr(0, 40)
+                  << ", caging-launch's on " << launch_messages[k].substr(0, 40);
+    break;
+  }
   // Progress while it ran, and every process's figures.
   EXPECT_NE(Read(dir / "launch.out").find("phase=manipulation"), std::string::npos);
   for (const char* who : {"coordinator", "environment", "robot-0", "robot-1", "robot-2"}) {
