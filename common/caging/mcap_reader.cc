@@ -1,4 +1,5 @@
 #include "caging/mcap_reader.h"
+#include "caging/mcap_format.h"
 
 #include <sys/stat.h>
 
@@ -8,17 +9,7 @@
 namespace caging {
 namespace {
 
-enum Opcode : std::uint8_t {
-  kHeader = 0x01,
-  kFooter = 0x02,
-  kSchema = 0x03,
-  kChannel = 0x04,
-  kMessage = 0x05,
-  kChunk = 0x06,
-  kDataEnd = 0x0F,
-};
-
-constexpr char kMagic[] = {'\x89', 'M', 'C', 'A', 'P', '0', '\r', '\n'};
+using namespace mcap;  // the opcodes and the magic (mcap_format.h)
 constexpr std::uint64_t kRecordHeader = 1 + 8;  // opcode, content length
 
 // A field that runs past the end of its record: the record is malformed.

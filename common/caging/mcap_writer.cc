@@ -1,4 +1,5 @@
 #include "caging/mcap_writer.h"
+#include "caging/mcap_format.h"
 
 #include <algorithm>
 #include <array>
@@ -8,22 +9,7 @@
 namespace caging {
 namespace {
 
-// The opcodes of the records this writer emits.
-enum Opcode : std::uint8_t {
-  kHeader = 0x01,
-  kFooter = 0x02,
-  kSchema = 0x03,
-  kChannel = 0x04,
-  kMessage = 0x05,
-  kChunk = 0x06,
-  kMessageIndex = 0x07,
-  kChunkIndex = 0x08,
-  kStatistics = 0x0B,
-  kSummaryOffset = 0x0E,
-  kDataEnd = 0x0F,
-};
-
-constexpr char kMagic[] = {'\x89', 'M', 'C', 'A', 'P', '0', '\r', '\n'};
+using namespace mcap;  // the opcodes and the magic (mcap_format.h)
 
 // Little-endian serialization of MCAP's field types into a byte string.
 class Bytes {
