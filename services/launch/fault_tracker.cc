@@ -39,11 +39,13 @@ void FaultTracker::Injected(size_t k, double t) {
   report.detail = spec.text;
   report.injected_s = t;
   reports_.push_back(report);
-  const bool measurement = spec.kind == "drop" || spec.kind == "stale";
+  // A fault with a duration is over no sooner than it ends (lost samples come and go; a frozen process cannot be
+  // back before it is continued).
+  const bool late_counts = spec.kind == "delay" || spec.kind == "drop" || spec.kind == "stale";
   open_.push_back({reports_.size() - 1, spec.participant, spec.robot,
                    IsCoordinator(spec.participant) ? CoordinatorId(spec.participant) : 0,
-                   measurement ? t + spec.duration_s : t,
-                   spec.kind == "kill" ? kForever : t + spec.duration_s + 5 * dt_s_});
+                   spec.kind == "delay" ? t : t + spec.duration_s,
+                   spec.kind == "kill" ? kForever : t + spec.duration_s + 5 * dt_s_, late_counts});
 }
 
 void FaultTracker::Died(const std::string& participant, double t) {
@@ -62,7 +64,7 @@ void FaultTracker::Died(const std::string& participant, double t) {
   report.detected_s = t;
   reports_.push_back(report);
   open_.push_back({reports_.size() - 1, participant, RobotOf(participant),
-                   IsCoordinator(participant) ? CoordinatorId(participant) : 0, t, kForever});
+                   IsCoordinator(participant) ? CoordinatorId(participant) : 0, t, kForever, false});
 }
 
 void FaultTracker::Restarted(const std::string& participant, double t) {
@@ -77,7 +79,9 @@ void FaultTracker::Restarted(const std::string& participant, double t) {
 }
 
 bool FaultTracker::Affected(const Open& fault, const msg::StepStatus& s) const {
-  if (fault.robot >= 0) return Lists(s.missing_robots(), fault.robot) || Lists(s.late_robots(), fault.robot);
+  if (fault.robot >= 0) {
+    return Lists(s.missing_robots(), fault.robot) || (fault.late_counts && Lists(s.late_robots(), fault.robot));
+  }
   if (fault.participant == "environment") return s.environment_missing();
   return false;
 }

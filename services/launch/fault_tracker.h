@@ -2,7 +2,8 @@
 // what crosses the wire (the coordinator's status, the robots' states), so that the summary tells what the
 // system did, not what the launcher intended.
 //
-// Detected: a robot fault (kill, freeze, delay, drop, stale) at the first status listing the robot missing or late;
+// Detected: a robot kill or freeze at the first status listing the robot missing, a delay or lost samples (delay,
+// drop, stale) at the first listing it missing or late (a sample late by chance on a busy host is not a freeze);
 // an environment fault at the first status listing the environment missing; a coordinator fault at the first robot
 // state holding a safe stop, or the first status of another coordinator. Recovered: at the first status after
 // that which was not held and lists the participant neither missing nor late (for drop and stale, not before their
@@ -44,8 +45,9 @@ class FaultTracker {
     std::string participant;
     int robot;
     std::uint32_t coordinator_id;  // of a coordinator fault: whose status does not count as recovery by another
-    double recover_after_s = 0;    // a measurement fault is over only when its window is: lost samples come and go
+    double recover_after_s = 0;    // not over before this: the end of its window, for a fault that has one
     double detect_before_s = 0;    // after that, what looks like it is something else (a late sample on a busy host)
+    bool late_counts = false;      // a delay or lost samples show as late; a dead or frozen robot only as missing
   };
   bool Affected(const Open& fault, const msg::StepStatus& status) const;
 
