@@ -8,6 +8,9 @@
 #include <string>
 #include <vector>
 
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include "caging/mcap_writer.h"
 
 namespace caging::testing {
@@ -297,6 +300,24 @@ inline McapContents ReadMcap(const std::string& bytes) {
     if (!c.ok()) problem("record at " + std::to_string(r.offset) + " overruns its length");
   }
   return out;
+}
+
+// A writer that dies mid-file: a child process writes 100 small messages in 100-byte chunks and exits without
+// closing (no destructor, no Close, as if killed). True when the child exited so.
+inline bool WriteAsAKilledWriter(const std::string& path) {
+  const pid_t child = fork();
+  if (child < 0) return false;
+  if (child == 0) {
+    McapWriter::Options options;
+    options.chunk_size_bytes = 100;
+    McapWriter writer(path, options);
+    const std::uint16_t ch = writer.AddChannel(writer.AddSchema("x", "protobuf", ""), "/x", "protobuf");
+    for (int i = 0; i < 100; ++i) writer.Write(ch, i, i, "0123456789");
+    _exit(0);
+  }
+  int status = 0;
+  waitpid(child, &status, 0);
+  return WIFEXITED(status) && WEXITSTATUS(status) == 0;
 }
 
 }  // namespace caging::testing

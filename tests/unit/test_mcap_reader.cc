@@ -157,19 +157,7 @@ TEST(McapReader, ReadsEveryPrefixOfAFileAsTheIndependentReaderDoes) {
 
 TEST(McapReader, AKilledWritersFileIsReadUpToItsLastWholeChunk) {
   const auto path = Scratch("killed.mcap");
-  const pid_t child = fork();
-  ASSERT_GE(child, 0);
-  if (child == 0) {
-    McapWriter::Options options;
-    options.chunk_size_bytes = 100;
-    McapWriter writer(path.string(), options);
-    const std::uint16_t ch = writer.AddChannel(writer.AddSchema("x", "protobuf", ""), "/x", "protobuf");
-    for (int i = 0; i < 100; ++i) writer.Write(ch, i, i, "0123456789");
-    _exit(0);  // no destructor, no Close: as if killed
-  }
-  int status = 0;
-  waitpid(child, &status, 0);
-  ASSERT_TRUE(WIFEXITED(status));
+  ASSERT_TRUE(WriteAsAKilledWriter(path.string()));
   const Read got = ReadAll(path);
   EXPECT_FALSE(got.complete);
   EXPECT_GT(got.messages.size(), 90u);
