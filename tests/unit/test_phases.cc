@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "caging/config.h"
+#include "caging/mission_control.h"
 #include "caging/obstacles.h"
 #include "caging/phases.h"
 #include "caging/tasks.h"
@@ -218,6 +219,58 @@ TEST(Phases, Names) {
   EXPECT_STREQ(PhaseName(PhaseId::kManipulation), "manipulation");
   EXPECT_STREQ(PhaseName(PhaseId::kWaiting), "waiting");
   EXPECT_STREQ(PhaseName(PhaseId::kDone), "done");
+}
+
+// A held period (a participant missing in the distributed system) runs no control and decides nothing: the record
+// says so, the clock still advances, the phase stays. Resume takes over another coordinator's mission as it was.
+TEST(MissionControl, HeldPeriodAdvancesTheClockAndDecidesNothing) {
+  const Scene& scene = PaperScene();
+  MissionControl control(scene, AgentKind::kFsm, 1);
+  TeamState team(scene.robots());
+  for (int i = 0; i < scene.robots(); ++i) team.q.segment<3>(3 * i) = scene.robot_start[i];
+  ObjectState object;
+  object.position = scene.object_start;
+  StepRecord record;
+  control.Hold(&record);
+  EXPECT_TRUE(record.held);
+  EXPECT_EQ(record.step, 0);
+  EXPECT_EQ(record.phase, PhaseId::kFormation);
+  EXPECT_EQ(record.wheel_torques.size(), 3 * scene.robots());
+  EXPECT_EQ(record.wheel_torques.norm(), 0.0);
+  EXPECT_FALSE(record.errors.has_circle);
+  control.Conclude(team, object);
+  EXPECT_EQ(control.steps(), 1);
+  EXPECT_EQ(control.phase(), PhaseId::kFormation);
+}
+
+TEST(MissionControl, ResumeTakesTheClockPhaseEntryTimesAndParkingSlots) {
+  const Scene& scene = PaperScene();
+  MissionControl control(scene, AgentKind::kDtmc, 1);
+  MissionOutcome outcome;
+  outcome.steps = 3000;
+  outcome.phase = PhaseId::kWaiting;
+  outcome.entry_times_s = {0.0, 15.0, 18.0, 29.5, std::nullopt};
+  outcome.parking_slots = {2, 0, 1};
+  control.Resume(outcome);
+  EXPECT_EQ(control.steps(), 3000);
+  EXPECT_DOUBLE_EQ(control.time_s(), 30.0);
+  EXPECT_EQ(control.phase(), PhaseId::kWaiting);
+  EXPECT_EQ(control.parking_slots(), outcome.parking_slots);
+  EXPECT_EQ(control.entry_times(), outcome.entry_times_s);
+  // The waiting phase regulates each robot to its resumed slot: a robot at its slot, at rest, has no error.
+  TeamState team(scene.robots());
+  for (int i = 0; i < scene.robots(); ++i) team.q.segment<3>(3 * i) = scene.parking[outcome.parking_slots[i]];
+  ObjectState object;
+  object.position = scene.object_goal;
+  ProximityTable proximity;
+  proximity.Resize(scene.robots(), static_cast<int>(scene.obstacles.size()));
+  ObstacleField(scene.obstacles, scene.obstacle_height_m).QueryAll(team, &proximity);
+  StepRecord record;
+  control.Control(team, object, proximity, Eigen::VectorXd::Zero(3 * scene.robots()), &record);
+  ASSERT_TRUE(record.errors.has_regulation);
+  EXPECT_LT(record.errors.regulation.norm(), 1e-12);
+  control.Conclude(team, object);
+  EXPECT_EQ(control.phase(), PhaseId::kDone);  // parked and at rest: done
 }
 
 }  // namespace
