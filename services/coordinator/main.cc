@@ -180,7 +180,8 @@ class Coordinator {
       const bool everything = have_object_ && std::all_of(have_state_.begin(), have_state_.end(), [](bool b) { return b; }) &&
                               std::all_of(have_environment_.begin(), have_environment_.end(), [](bool b) { return b; });
       if (everything) {  // else the first measurements are still on their way
-        const int result = stalled || Missing().empty() ? PeriodOfControl() : HeldPeriod();
+        const std::vector<int> missing = stalled ? std::vector<int>{} : Missing();
+        const int result = missing.empty() ? PeriodOfControl() : HeldPeriod(missing);
         if (result != 1) return result == 3 ? 3 : Finish();
       }
       period.Wait();  // once per period: the mission's clock is the control periods
@@ -370,7 +371,7 @@ class Coordinator {
   int PeriodOfControl() {
     while (gap_periods_ > 0) {  // a resumed mission first logs the periods nobody controlled
       --gap_periods_;
-      const int result = HeldPeriod();
+      const int result = HeldPeriod({});  // nobody is missing now: nobody controlled these periods
       if (result != 1) return result;
     }
     if (!Conclude()) return 0;
@@ -387,9 +388,8 @@ class Coordinator {
   }
 
   // A period without control (someone is missing): every robot is told to hold a safe stop.
-  int HeldPeriod() {
+  int HeldPeriod(const std::vector<int>& missing) {
     if (!Conclude()) return 0;
-    const std::vector<int> missing = Missing();
     if (held_periods_ == 0 || missing != last_missing_) {
       std::cerr << name_ << ": holding at tick " << tick_ << ": missing";
       for (int who : missing) std::cerr << " " << (who < 0 ? "environment" : "robot-" + std::to_string(who));

@@ -4,6 +4,8 @@
 #pragma once
 
 #include <cstdint>
+#include <fstream>
+#include <iterator>
 #include <map>
 #include <string>
 #include <vector>
@@ -318,6 +320,21 @@ inline bool WriteAsAKilledWriter(const std::string& path) {
   int status = 0;
   waitpid(child, &status, 0);
   return WIFEXITED(status) && WEXITSTATUS(status) == 0;
+}
+
+// The bytes of a whole, closed file of ten messages whose chunk is damaged: one payload byte changed (the chunk's
+// CRC no longer matches).
+inline std::string WriteWithACorruptedChunk(const std::string& path) {
+  {
+    McapWriter writer(path, {});
+    const std::uint16_t ch = writer.AddChannel(writer.AddSchema("x", "protobuf", ""), "/x", "protobuf");
+    for (int i = 0; i < 10; ++i) writer.Write(ch, i, i, "payload-" + std::to_string(i));
+  }
+  std::ifstream in(path, std::ios::binary);
+  std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::size_t at = bytes.find("payload-5");
+  if (at != std::string::npos) bytes[at] = 'P';
+  return bytes;
 }
 
 }  // namespace caging::testing

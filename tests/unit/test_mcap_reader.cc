@@ -169,15 +169,8 @@ TEST(McapReader, AKilledWritersFileIsReadUpToItsLastWholeChunk) {
 // A torn record in the middle of a chunk's bytes is the end of the file; a chunk that is whole but wrong is not.
 TEST(McapReader, ACorruptedChunkIsAnErrorNamingTheFileAndTheOffset) {
   const auto path = Scratch("corrupt.mcap");
-  {
-    McapWriter writer(path.string(), {});
-    const std::uint16_t ch = writer.AddChannel(writer.AddSchema("x", "protobuf", ""), "/x", "protobuf");
-    for (int i = 0; i < 10; ++i) writer.Write(ch, i, i, "payload-" + std::to_string(i));
-  }
-  std::string bytes = Slurp(path);
-  const std::size_t at = bytes.find("payload-5");
-  ASSERT_NE(at, std::string::npos);
-  bytes[at] = 'P';
+  const std::string bytes = WriteWithACorruptedChunk(path.string());
+  ASSERT_EQ(bytes.find("payload-5"), std::string::npos) << "the damage was not done";
   Spit(path, bytes);
   try {
     ReadAll(path);

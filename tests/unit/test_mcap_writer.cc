@@ -112,15 +112,8 @@ TEST(McapWriter, MessagesComeBackInChunksWithIndexesCountsAndCrcs) {
 TEST(McapWriter, ReaderNoticesACorruptedChunk) {
   // The reader above is only worth its checks if it fails on a bad file.
   const auto path = Scratch("corrupt.mcap");
-  {
-    McapWriter writer(path.string(), {});
-    const std::uint16_t ch = writer.AddChannel(writer.AddSchema("x", "protobuf", ""), "/x", "protobuf");
-    for (int i = 0; i < 10; ++i) writer.Write(ch, i, i, "payload-" + std::to_string(i));
-  }
-  std::string bytes = Slurp(path);
-  const std::size_t at = bytes.find("payload-5");
-  ASSERT_NE(at, std::string::npos);
-  bytes[at] = 'P';
+  const std::string bytes = WriteWithACorruptedChunk(path.string());
+  ASSERT_EQ(bytes.find("payload-5"), std::string::npos) << "the damage was not done";
   const McapContents c = ReadMcap(bytes);
   ASSERT_FALSE(c.problems.empty());
   EXPECT_EQ(c.problems.front(), "chunk CRC");
