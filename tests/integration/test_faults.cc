@@ -5,6 +5,8 @@
 
 #include <optional>
 
+#include "caging/caging.h"
+#include "caging/config.h"
 #include "processes.h"
 
 namespace caging::testing {
@@ -84,19 +86,47 @@ MissionRun Launch(int domain, const std::string& name, const std::vector<std::st
   return run;
 }
 
-// The mission was accomplished: object at its goal, robots parked, every clearance kept. One criterion of the
-// verdict is relaxed, and only slightly: a realtime mission, with or without a fault, now and then presses a robot
-// into the object beyond the caging check's 1 cm overlap tolerance for a few periods (commands a period late push
-// harder; lockstep runs stay within 0.8 cm), and while the environment is down the object stands still (its
-// physics runs there) and a robot that was pushing it runs into it (up to 1.7 cm for about five periods, seen).
-// Those periods count as "not caged"; up to 0.2 % of the manipulation periods are allowed here, and nothing else.
+// Every manipulation period of the log through the caging check: the object could never get out (no gap between
+// neighbours wide enough, its centre inside the robots' polygon). The periods the verdict counts as "not caged"
+// may only be ones where a robot pressed into the object beyond the 1 cm overlap tolerance: a realtime mission,
+// with or without a fault, now and then does for a period or two (commands a period late push harder; lockstep
+// runs stay within 0.8 cm), and while the environment is down the object stands still (its physics runs there)
+// and a robot that was pushing it runs into it, for as long as the outage lasts.
+void ExpectObjectNeverFree(const std::string& steps) {
+  const Scene scene = LoadScene(Config("paper_scene.textproto"));
+  CagingOracle oracle(scene.object.radius_m, scene.robot.body_radius_m, scene.contact.overlap_tolerance_m,
+                      scene.robots());
+  const std::vector<double> ox = Column(steps, "object_x"), oy = Column(steps, "object_y");
+  std::vector<std::vector<double>> rx, ry;
+  for (int i = 0; i < scene.robots(); ++i) {
+    rx.push_back(Column(steps, "r" + std::to_string(i) + "_x"));
+    ry.push_back(Column(steps, "r" + std::to_string(i) + "_y"));
+  }
+  std::istringstream rows(steps);
+  std::string row;
+  std::getline(rows, row);
+  TeamState team(scene.robots());
+  long manipulation = 0;
+  for (size_t k = 0; std::getline(rows, row); ++k) {
+    if (row.find(",manipulation,") == std::string::npos) continue;
+    ++manipulation;
+    for (int i = 0; i < scene.robots(); ++i) team.q.segment<2>(3 * i) = Eigen::Vector2d(rx[i][k], ry[i][k]);
+    const CageCheck check = oracle.Check(Eigen::Vector2d(ox[k], oy[k]), team);
+    ASSERT_TRUE(check.gaps_closed && check.centre_inside) << "row " << k << ": the object could get out";
+  }
+  EXPECT_GT(manipulation, 1000);
+}
+
+// The mission was accomplished: object at its goal, robots parked, every clearance kept, the object never free.
+// Of the verdict's criteria only its caging count is read as above: overlap beyond tolerance is not escape,
+// and deep overlap (over 2 cm) still fails.
 void ExpectMissionAccomplished(const MissionRun& run) {
   EXPECT_TRUE(run.code == 0 || run.code == 1) << run.output << run.summary;
   const std::string caging_failure = "\"object not caged at every step of the manipulation phase\"";
   const bool success = run.summary.find("\"success\": true") != std::string::npos;
   const bool only_caging = run.summary.find("\"failures\": [" + caging_failure + "]") != std::string::npos;
   EXPECT_TRUE(success || only_caging) << run.summary;
-  EXPECT_GE(Figure(run.summary, "caged_fraction_in_manipulation"), 0.998) << run.summary;
+  ExpectObjectNeverFree(run.steps);
   EXPECT_GE(Figure(run.summary, "min_robot_object_clearance_m"), -0.02) << run.summary;
   EXPECT_GT(Figure(run.summary, "min_robot_obstacle_clearance_m"), 0.0) << run.summary;
 }
