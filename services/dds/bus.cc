@@ -63,6 +63,7 @@ Bus::Bus(const std::string& name, const BusOptions& options, fdds::DomainPartici
   participant_ = factory->create_participant(static_cast<fdds::DomainId_t>(options.domain), qos, listener,
                                              fdds::StatusMask::none());
   if (!participant_) throw DdsError("cannot create the DDS participant '" + name + "' on domain " + std::to_string(options.domain));
+  RegisterIdFilter(participant_);  // before any writer: writers apply their readers' filters
   publisher_ = participant_->create_publisher(fdds::PUBLISHER_QOS_DEFAULT);
   subscriber_ = participant_->create_subscriber(fdds::SUBSCRIBER_QOS_DEFAULT);
   if (!publisher_ || !subscriber_) throw DdsError("cannot create the publisher and subscriber of '" + name + "'");
@@ -72,6 +73,7 @@ Bus::~Bus() {
   // Endpoints are deleted by their owners (Writer, Reader) first; then what is left, in reverse order.
   participant_->delete_publisher(publisher_);
   participant_->delete_subscriber(subscriber_);
+  for (auto& [name, topic] : filtered_topics_) participant_->delete_contentfilteredtopic(topic);
   for (auto& [name, topic] : topics_) participant_->delete_topic(topic);
   fdds::DomainParticipantFactory::get_instance()->delete_participant(participant_);
 }
@@ -89,6 +91,21 @@ fdds::Topic* Bus::TopicFor(const std::string& name, fdds::TopicDataType* type) {
   if (!topic) throw DdsError("cannot create topic '" + name + "'");
   topics_.emplace(name, topic);
   return topic;
+}
+
+fdds::TopicDescription* Bus::TopicFor(const std::string& name, fdds::TopicDataType* type, const IdFilter& filter) {
+  fdds::Topic* topic = TopicFor(name, type);
+  if (filter.expression.empty()) return topic;
+  std::string filtered_name = name + "|" + filter.expression;
+  for (const std::string& parameter : filter.parameters) filtered_name += "|" + parameter;
+  auto it = filtered_topics_.find(filtered_name);
+  if (it != filtered_topics_.end()) return it->second;
+  fdds::ContentFilteredTopic* filtered =
+      participant_->create_contentfilteredtopic(filtered_name, topic, filter.expression, filter.parameters,
+                                                kIdFilterClass);
+  if (!filtered) throw DdsError("cannot filter topic '" + name + "' by '" + filter.expression + "'");
+  filtered_topics_.emplace(filtered_name, filtered);
+  return filtered;
 }
 
 void DelayLine::SetDelay(std::chrono::nanoseconds delay) {

@@ -14,6 +14,7 @@
 #include <fastdds/dds/subscriber/DataReaderListener.hpp>
 #include <fastdds/dds/subscriber/SampleInfo.hpp>
 #include <fastdds/dds/subscriber/Subscriber.hpp>
+#include <fastdds/dds/topic/ContentFilteredTopic.hpp>
 #include <fastdds/dds/topic/Topic.hpp>
 #include <fastdds/dds/topic/TypeSupport.hpp>
 
@@ -28,6 +29,8 @@
 #include <stdexcept>
 #include <string>
 #include <thread>
+
+#include "id_filter.h"
 
 namespace caging::dds {
 
@@ -93,6 +96,9 @@ class Bus {
   eprosima::fastdds::dds::Subscriber* subscriber() const { return subscriber_; }
   // The topic of that name, created (and its type registered) on first use.
   eprosima::fastdds::dds::Topic* TopicFor(const std::string& name, eprosima::fastdds::dds::TopicDataType* type);
+  // The topic `name` seen through an id filter (id_filter.h), or the whole topic for an empty filter.
+  eprosima::fastdds::dds::TopicDescription* TopicFor(const std::string& name, eprosima::fastdds::dds::TopicDataType* type,
+                                                     const IdFilter& filter);
 
   // Wakes the process's loop: readers call it when samples arrive.
   void Notify();
@@ -107,6 +113,7 @@ class Bus {
   eprosima::fastdds::dds::Publisher* publisher_ = nullptr;
   eprosima::fastdds::dds::Subscriber* subscriber_ = nullptr;
   std::map<std::string, eprosima::fastdds::dds::Topic*> topics_;
+  std::map<std::string, eprosima::fastdds::dds::ContentFilteredTopic*> filtered_topics_;
   std::map<std::string, eprosima::fastdds::dds::TypeSupport> types_;
   std::mutex mutex_;
   std::condition_variable arrived_;
@@ -118,7 +125,15 @@ class Writer {
  public:
   using Sample = typename PubSubType::type;
   Writer(Bus& bus, const std::string& topic, const std::string& profile) : bus_(bus) {
-    writer_ = bus.publisher()->create_datawriter_with_profile(bus.TopicFor(topic, new PubSubType()), profile);
+    eprosima::fastdds::dds::DataWriterQos qos;
+    if (bus.publisher()->get_datawriter_qos_from_profile(profile, qos) != ReturnCode_t::RETCODE_OK) {
+      throw DdsError("no data writer profile '" + profile + "'");
+    }
+    // The one QoS set in code (the profile file has no element for it): readers apply their id filters
+    // themselves. Fast DDS 2.9 filtering on the writer's side sends the filtered-out samples' GAPs late, and a
+    // reader must wait for them to deliver in order: a lockstep tick of 12 robots took 21 ms instead of 4.5 ms.
+    qos.writer_resource_limits().reader_filters_allocation = eprosima::fastrtps::ResourceLimitedContainerConfig(0, 0, 0);
+    writer_ = bus.publisher()->create_datawriter(bus.TopicFor(topic, new PubSubType()), qos);
     if (!writer_) throw DdsError("cannot create a writer on '" + topic + "' with profile '" + profile + "'");
   }
   ~Writer() {
@@ -150,11 +165,12 @@ template <class PubSubType>
 class Reader : public eprosima::fastdds::dds::DataReaderListener {
  public:
   using Sample = typename PubSubType::type;
-  Reader(Bus& bus, const std::string& topic, const std::string& profile) : bus_(bus) {
+  Reader(Bus& bus, const std::string& topic, const std::string& profile, const IdFilter& filter = {})
+      : bus_(bus) {
     eprosima::fastdds::dds::StatusMask mask = eprosima::fastdds::dds::StatusMask::data_available();
     mask << eprosima::fastdds::dds::StatusMask::requested_deadline_missed();
-    reader_ = bus.subscriber()->create_datareader_with_profile(bus.TopicFor(topic, new PubSubType()), profile, this,
-                                                               mask);
+    reader_ = bus.subscriber()->create_datareader_with_profile(bus.TopicFor(topic, new PubSubType(), filter), profile,
+                                                               this, mask);
     if (!reader_) throw DdsError("cannot create a reader on '" + topic + "' with profile '" + profile + "'");
   }
   ~Reader() override {

@@ -39,6 +39,7 @@ constexpr int kSwitchPeriods = 2;
 struct Figures {
   long ticks = 0, sent = 0, received = 0, rejected = 0, stale_periods = 0, safe_stop_periods = 0;
   long coordinator_switches = 0;
+  long other_robots_samples = 0;  // commands and measurements for other robots that got through the id filter
   std::vector<double> latency_us;  // state stamp -> command applied (realtime)
 };
 
@@ -57,8 +58,12 @@ class Robot {
         bus_(name_, bus_options),
         announce_(bus_, wire::kAnnounceTopic, "announce"),
         state_out_(bus_, wire::kRobotStateTopic, wire::ControlProfile(mode)),
-        commands_(bus_, wire::kCommandTopic, wire::ControlProfile(mode)),
-        environment_(bus_, wire::kEnvironmentTopic, wire::ControlProfile(mode)),
+        // Only this robot's commands and measurements are taken (the id filter, as they arrive): n robots would
+        // otherwise each be woken for n of either per period.
+        commands_(bus_, wire::kCommandTopic, wire::ControlProfile(mode),
+                  caging::dds::OnlyRobot<msg::RobotCommandPubSubType>(id)),
+        environment_(bus_, wire::kEnvironmentTopic, wire::ControlProfile(mode),
+                     caging::dds::OnlyRobot<msg::RobotEnvironmentPubSubType>(id)),
         status_(bus_, wire::kStatusTopic, "control"),
         announcements_(bus_, wire::kAnnounceTopic, "announce"),
         // The object matters to a robot only when it must work out its contacts alone (realtime).
@@ -190,6 +195,7 @@ class Robot {
                               {"stale_command_periods", static_cast<double>(figures_.stale_periods)},
                               {"safe_stop_periods", static_cast<double>(figures_.safe_stop_periods)},
                               {"coordinator_switches", static_cast<double>(figures_.coordinator_switches)},
+                              {"other_robots_samples", static_cast<double>(figures_.other_robots_samples)},
                               {"deadline_misses", static_cast<double>(deadline_misses)},
                               {"period_overruns", static_cast<double>(overruns_)},
                               {"latency_state_to_command_us_p50", p50},
@@ -215,7 +221,10 @@ class Robot {
   void Drain(std::optional<std::uint64_t> tick, std::optional<msg::RobotCommand>* command, bool* have_environment) {
     for (auto& q = commands_.queue(); !q.empty(); q.pop_front()) {
       const msg::RobotCommand& c = q.front();
-      if (static_cast<int>(c.robot_id()) != id_) continue;
+      if (static_cast<int>(c.robot_id()) != id_) {  // the filter lets none through: counted, to show it
+        ++figures_.other_robots_samples;
+        continue;
+      }
       ++figures_.received;
       const bool right_tick = tick ? c.tick() == *tick : !last_command_tick_ || c.tick() > *last_command_tick_;
       const bool known = coordinators_.count(c.coordinator_id()) > 0;
@@ -243,7 +252,11 @@ class Robot {
     }
     for (auto& q = environment_.queue(); !q.empty(); q.pop_front()) {
       const msg::RobotEnvironment& e = q.front();
-      if (static_cast<int>(e.robot_id()) != id_ || (tick && e.tick() != *tick)) continue;
+      if (static_cast<int>(e.robot_id()) != id_) {
+        ++figures_.other_robots_samples;
+        continue;
+      }
+      if (tick && e.tick() != *tick) continue;
       contact_ = Eigen::Vector2d(e.contact_force()[0], e.contact_force()[1]);
       *have_environment = true;
     }
