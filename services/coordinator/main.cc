@@ -73,6 +73,7 @@ class Coordinator {
         have_state_(n_),
         have_environment_(n_),
         fresh_environment_(n_),
+        fresh_state_(n_),
         state_stamp_(n_, 0),
         state_heard_(n_),
         state_latency_ns_(n_, 0),
@@ -156,13 +157,12 @@ class Coordinator {
       bus_.WaitUntil(
           [&] {
             Drain(std::nullopt, nullptr);
-            return wire::StopRequested() || (fresh_object_ && std::all_of(fresh_environment_.begin(),
-                                                                          fresh_environment_.end(),
-                                                                          [](bool b) { return b; }));
+            return wire::StopRequested() || (fresh_object_ && AllOf(fresh_environment_) && AllOf(fresh_state_));
           },
           period.NextMiddle() - Clock::now());
       if (wire::StopRequested()) return following_ ? 0 : 3;  // a standby is stopped with the mission
       std::fill(fresh_environment_.begin(), fresh_environment_.end(), false);
+      std::fill(fresh_state_.begin(), fresh_state_.end(), false);
       fresh_object_ = false;
       // This process itself was held up (descheduled on a busy host): what looks silent may only not have been
       // taken in yet. Judge silence from the next period on.
@@ -177,8 +177,7 @@ class Coordinator {
         }
         TakeOver();
       }
-      const bool everything = have_object_ && std::all_of(have_state_.begin(), have_state_.end(), [](bool b) { return b; }) &&
-                              std::all_of(have_environment_.begin(), have_environment_.end(), [](bool b) { return b; });
+      const bool everything = have_object_ && AllOf(have_state_) && AllOf(have_environment_);
       if (everything) {  // else the first measurements are still on their way
         const std::vector<int> missing = stalled ? std::vector<int>{} : Missing();
         const int result = missing.empty() ? PeriodOfControl() : HeldPeriod(missing);
@@ -201,6 +200,9 @@ class Coordinator {
   }
 
  private:
+  static bool AllOf(const std::vector<bool>& flags) {
+    return std::all_of(flags.begin(), flags.end(), [](bool b) { return b; });
+  }
   long Misses() const { return states_.deadline_misses() + environment_.deadline_misses() + objects_.deadline_misses(); }
   Clock::duration Periods(int k) const {
     return std::chrono::nanoseconds(static_cast<long long>(k * scene_.dt_s * 1e9));
@@ -222,6 +224,7 @@ class Coordinator {
       state_latency_ns_[i] = now_ns > s.stamp_ns() ? now_ns - s.stamp_ns() : 0;
       if (!have_state_[i] && missing) --*missing;
       have_state_[i] = true;
+      fresh_state_[i] = true;
     }
     for (auto& q = environment_.queue(); !q.empty(); q.pop_front()) {
       const msg::RobotEnvironment& e = q.front();
@@ -238,6 +241,7 @@ class Coordinator {
       ++received_;
       if (wanted && (q.front().tick() != *wanted || have_object_)) continue;
       object_ = wire::FromMessage(q.front());
+      object_heard_ = now;
       if (!have_object_ && missing) --*missing;
       have_object_ = true;
       fresh_object_ = true;
@@ -267,7 +271,9 @@ class Coordinator {
     for (int i = 0; i < n_; ++i) {
       if (now - state_heard_[i] > Periods(kSilentPeriods)) missing.push_back(i);
     }
-    if (now - environment_heard_ > Periods(kSilentPeriods)) missing.push_back(-1);
+    // Its measurements and the object come from two writers, which a restarted environment's readers may match
+    // periods apart: it is back when both are heard.
+    if (now - std::min(environment_heard_, object_heard_) > Periods(kSilentPeriods)) missing.push_back(-1);
     return missing;
   }
 
@@ -483,10 +489,14 @@ class Coordinator {
   ProximityTable proximity_;
   Eigen::VectorXd contact_;
   std::vector<bool> have_state_, have_environment_, fresh_environment_;
+  // Realtime: each robot's state of this period must be in too, not only the environment's measurement made from
+  // it. The environment can answer before a robot's state has reached this process (the robot writes to its
+  // readers one after another), and a command computed from the state before is one the robot does not take.
+  std::vector<bool> fresh_state_;
   bool have_object_ = false, fresh_object_ = false;
   std::vector<std::uint64_t> state_stamp_;
   std::vector<Clock::time_point> state_heard_;
-  Clock::time_point environment_heard_;
+  Clock::time_point environment_heard_, object_heard_;
   std::vector<std::uint64_t> state_latency_ns_;
   StepRecord record_;
   std::uint64_t tick_ = 0;
@@ -529,6 +539,8 @@ int main(int argc, char** argv) {
     if (options.standby && options.mode != wire::Mode::kRealtime) {
       throw UsageError("--standby needs --mode realtime (a lockstep mission stops with any participant)");
     }
+    wire::EnterRealtimeScheduling(options.mode, options.service.realtime_priority,
+                                  "coordinator-" + std::to_string(options.id));
   } catch (const std::exception& e) {
     std::cerr << "caging-coordinator: " << e.what() << "\n";
     return 2;

@@ -1,9 +1,11 @@
 #include "wire.h"
 
 #include <fcntl.h>
+#include <sched.h>
 #include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
 #include <csignal>
 #include <thread>
@@ -11,6 +13,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <iostream>
 #include <limits>
 
 #include "caging/config.h"
@@ -49,7 +52,7 @@ std::vector<std::string> BusValueFlags() { return {"--domain", "--transport", "-
 
 std::vector<std::string> ServiceValueFlags() {
   std::vector<std::string> flags = BusValueFlags();
-  flags.insert(flags.end(), {"--config", "--stats"});
+  flags.insert(flags.end(), {"--config", "--stats", "--realtime-priority"});
   return flags;
 }
 
@@ -72,6 +75,9 @@ ServiceOptions ReadServiceOptions(const CommandLine& flags) {
   options.config = flags.Required("--config");
   options.bus = ReadBusOptions(flags);
   options.stats_file = flags.Get("--stats", "");
+  const std::uint64_t priority = flags.GetUint("--realtime-priority", 0);
+  if (priority > 99) throw UsageError("--realtime-priority must lie in [0, 99], got " + std::to_string(priority));
+  options.realtime_priority = static_cast<int>(priority);
   return options;
 }
 
@@ -378,13 +384,28 @@ void FaultHook::Poll(std::vector<msg::FaultCommand>* measurement_faults) {
   }
 }
 
+void EnterRealtimeScheduling(Mode mode, int priority, const std::string& who) {
+  if (priority == 0) return;
+  if (mode != Mode::kRealtime) throw UsageError("--realtime-priority needs --mode realtime");
+  sched_param param{};
+  param.sched_priority = priority;
+  if (sched_setscheduler(0, SCHED_FIFO, &param) != 0) {
+    std::cerr << who << ": cannot run at SCHED_FIFO priority " << priority << " (" << std::strerror(errno)
+              << "): running on the normal scheduler\n";
+  }
+}
+
 void WriteFigures(const std::string& path, const std::vector<std::pair<std::string, double>>& figures) {
   if (path.empty()) return;
+  sched_param param{};
+  const double priority = sched_getscheduler(0) == SCHED_FIFO && sched_getparam(0, &param) == 0 ? param.sched_priority : 0;
+  std::vector<std::pair<std::string, double>> all = figures;
+  all.emplace_back("realtime_priority", priority);
   std::string json = "{";
-  for (size_t k = 0; k < figures.size(); ++k) {
+  for (size_t k = 0; k < all.size(); ++k) {
     char number[40];
-    std::snprintf(number, sizeof number, "%.10g", std::isfinite(figures[k].second) ? figures[k].second : 0.0);
-    json += std::string(k ? ", " : "") + "\"" + figures[k].first + "\": " + number;
+    std::snprintf(number, sizeof number, "%.10g", std::isfinite(all[k].second) ? all[k].second : 0.0);
+    json += std::string(k ? ", " : "") + "\"" + all[k].first + "\": " + number;
   }
   json += "}\n";
   const std::string partial = path + ".partial";

@@ -43,11 +43,12 @@ constexpr int kMaxRobots = 256;
 constexpr int kMaxObstacles = 64;
 
 // Flags every process takes: --config FILE --domain D --transport shm|udp --discovery-server IP:PORT
-// --profiles FILE --stats FILE. Throws UsageError.
+// --profiles FILE --stats FILE --realtime-priority P. Throws UsageError.
 struct ServiceOptions {
   std::string config;
   dds::BusOptions bus;
   std::string stats_file;  // where the process writes its figures at exit (JSON), empty: nowhere
+  int realtime_priority = 0;  // SCHED_FIFO priority in [1, 99] for a realtime mission, 0: the normal scheduler
 };
 std::vector<std::string> ServiceValueFlags();
 ServiceOptions ReadServiceOptions(const CommandLine& flags);
@@ -85,6 +86,13 @@ enum class Mode { kLockstep, kRealtime };
 Mode ParseMode(const std::string& text);  // throws UsageError
 // The endpoint profile of the control topics for a mode ("control", or "control_realtime" with a DEADLINE).
 const char* ControlProfile(Mode mode);
+
+// Puts this process (its calling thread, and every thread it starts afterwards: call it before the Bus) on the
+// SCHED_FIFO scheduler at the priority asked for, so that a period's work is not queued behind other processes of
+// the host. Realtime missions only: a lockstep process computes all the time and would starve the host, so a
+// priority with lockstep is a UsageError. Where the system refuses (no CAP_SYS_NICE, no rtprio limit), it says so
+// on stderr and the process runs on the normal scheduler. The figures report what the process ran at.
+void EnterRealtimeScheduling(Mode mode, int priority, const std::string& who);
 
 // A wall-clock period: Wait() sleeps until the next period boundary (multiples of dt of the steady clock, so that
 // the processes of one host tick together), counting the periods it was called more than half a period late for.
@@ -148,7 +156,8 @@ class FaultHook {
   std::optional<std::chrono::steady_clock::time_point> delay_ends_;
 };
 
-// Writes a flat JSON object of named figures to path (atomically); does nothing for an empty path.
+// Writes a flat JSON object of named figures to path (atomically), with the SCHED_FIFO priority the process ran at
+// ("realtime_priority", 0 for the normal scheduler); does nothing for an empty path.
 void WriteFigures(const std::string& path, const std::vector<std::pair<std::string, double>>& figures);
 
 }  // namespace caging::wire

@@ -34,6 +34,7 @@ int main(int argc, char** argv) {
     mode = wire::ParseMode(flags.Get("--mode", "lockstep"));
     state_path = flags.Get("--state-file", "");
     scene = wire::LoadServiceScene(options.config);
+    wire::EnterRealtimeScheduling(mode, options.realtime_priority, "environment");
   } catch (const std::exception& e) {
     std::cerr << "caging-environment: " << e.what() << "\n";
     return 2;
@@ -68,13 +69,15 @@ int main(int argc, char** argv) {
     TeamState team(n);
     ObjectState object;
     object.position = scene.object_start;
-    if (const auto saved = state_file.Load(4)) {  // a restart: the object is where it was
+    // A restart: the object is where it was, at rest. While this process was down the world stood still for the
+    // robots too (each worked out its contact with the object as last seen), and they braked to a stop: an
+    // object resumed at its old speed would run into the robots ahead of it.
+    if (const auto saved = state_file.Load(2)) {
       object.position = Eigen::Vector2d((*saved)[0], (*saved)[1]);
-      object.velocity = Eigen::Vector2d((*saved)[2], (*saved)[3]);
       std::cerr << "environment: resumed the object from " << state_path << " at (" << (*saved)[0] << ", "
                 << (*saved)[1] << ")\n";
     }
-    std::vector<double> saved_object(4);
+    std::vector<double> saved_object(2);
     ProximityTable proximity;
     proximity.Resize(n, obstacles.size());
     Eigen::VectorXd contact = Eigen::VectorXd::Zero(3 * n);
@@ -113,7 +116,7 @@ int main(int argc, char** argv) {
       }
       sent += n + 1;
       physics.AdvanceObject(scene.dt_s, push, &object);
-      saved_object.assign({object.position.x(), object.position.y(), object.velocity.x(), object.velocity.y()});
+      saved_object.assign({object.position.x(), object.position.y()});
       state_file.Save(saved_object);
       ++tick;
     };

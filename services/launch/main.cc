@@ -4,8 +4,10 @@
 //
 //   caging-launch --config FILE --out DIR [--mode lockstep|realtime] [--agent dtmc|fsm] [--seed N] [--domain D]
 //                 [--transport shm|udp] [--discovery-server IP:PORT] [--profiles FILE] [--quiet] [--record-only]
-//                 [--standby] [--fault SPEC]... [--max-restarts N]
+//                 [--standby] [--fault SPEC]... [--max-restarts N] [--realtime-priority P]
 //
+// Realtime missions run the coordinator, the environment and the robots on SCHED_FIFO at priority P (default 20;
+// 0 for the normal scheduler), where the system allows it.
 // --record-only starts no process: it records a mission whose processes were started by hand (across hosts).
 // --agent and --seed then only label the summary: they must match the coordinator's.
 //
@@ -42,11 +44,16 @@ namespace {
 using namespace caging;
 
 
+// The SCHED_FIFO priority of a realtime mission's processes: above every normal process, well below the kernel's
+// own threads (50 and up on a PREEMPT_RT kernel).
+constexpr int kDefaultRealtimePriority = 20;
+
 constexpr const char* kUsage =
     "usage: caging-launch --config FILE --out DIR [--mode lockstep|realtime] [--agent dtmc|fsm] [--seed N]\n"
     "                     [--domain D]\n"
     "                     [--transport shm|udp] [--discovery-server IP:PORT] [--profiles FILE] [--quiet]\n"
-    "                     [--record-only] [--standby] [--fault SPEC]... [--max-restarts N]\n";
+    "                     [--record-only] [--standby] [--fault SPEC]... [--max-restarts N]\n"
+    "                     [--realtime-priority P]\n";
 
 struct Child {
   std::string name;
@@ -213,6 +220,14 @@ int main(int argc, char** argv) {
       planned_faults.push_back(wire::ParseFaultSpec(spec, scene.robots(), standby));
       if (!planned_faults.back().at_s) throw UsageError("--fault " + spec + ": caging-launch needs the time @T");
     }
+    // A realtime mission's processes run on SCHED_FIFO unless told otherwise; the launcher itself (the recorder)
+    // stays on the normal scheduler, behind them.
+    if (mode == wire::Mode::kRealtime && !flags.has("--realtime-priority")) {
+      options.realtime_priority = kDefaultRealtimePriority;
+    }
+    if (options.realtime_priority > 0 && mode != wire::Mode::kRealtime) {
+      throw UsageError("--realtime-priority needs --mode realtime");
+    }
     if ((standby || !planned_faults.empty()) && mode != wire::Mode::kRealtime) {
       throw UsageError("--standby and --fault need --mode realtime (a lockstep mission stops with any participant)");
     }
@@ -234,6 +249,9 @@ int main(int argc, char** argv) {
     common_args = {"--mode", mode_name, "--config", std::filesystem::absolute(options.config).string(), "--domain",
                    std::to_string(options.bus.domain), "--transport", options.bus.transport, "--profiles",
                    options.bus.profiles_file};
+    if (options.realtime_priority > 0) {
+      common_args.insert(common_args.end(), {"--realtime-priority", std::to_string(options.realtime_priority)});
+    }
     if (!options.bus.discovery_server.empty()) {
       common_args.insert(common_args.end(), {"--discovery-server", options.bus.discovery_server});
     }

@@ -8,6 +8,7 @@
 #include "caging/caging.h"
 #include "caging/config.h"
 #include "processes.h"
+#include "wire.h"
 
 namespace caging::testing {
 namespace {
@@ -241,6 +242,29 @@ TEST(Faults, DelayedParticipantAndLostMeasurementsAreNoticedByTheCoordinator) {
   ExpectDetectedAndRecovered(faults[0], kDetectionBound);
   EXPECT_GE(*faults[0].recovered_s, faults[0].injected_s + 3.0) << "a drop is over when its window is";
   EXPECT_NE(Read(run.out / "logs" / "coordinator.log").find("robot 1's states dropped"), std::string::npos);
+}
+
+// The state files a mission leaves in its --out directory are that mission's: a new mission in the same
+// directory starts from the scene, not where the last one ended.
+TEST(Faults, AnEarlierMissionsStateFilesAreNotResumed) {
+  const int domain = 80;
+  const fs::path dir = Scratch("stale_state");
+  fs::create_directories(dir / "out" / "state");
+  wire::StateFile(dir / "out" / "state" / "robot-0.state").Save({40, 40, 0, 0, 0, 0, 0, 0, 0});
+  wire::StateFile(dir / "out" / "state" / "environment.state").Save({40, 40});
+  const fs::path scene = EditedScene(dir, "max_sim_time_s: 120", "max_sim_time_s: 1");
+  Process launch = Start({Bin("caging-launch"), "--config", scene.string(), "--out", (dir / "out").string(),
+                          "--domain", std::to_string(domain), "--mode", "realtime", "--transport", "udp", "--quiet"},
+                         dir / "launch.out");
+  EXPECT_EQ(launch.WaitFor(std::chrono::seconds(60)), 1) << "too short a mission to succeed\n" << Read(dir / "launch.out");
+  const std::string steps = Read(dir / "out" / "steps.csv");
+  const Scene start = LoadScene(scene.string());
+  ASSERT_GT(Column(steps, "r0_x").size(), 50u);
+  EXPECT_NEAR(Column(steps, "r0_x")[0], start.robot_start[0].x(), 0.01);
+  EXPECT_NEAR(Column(steps, "object_x")[0], start.object_start.x(), 0.01);
+  EXPECT_EQ(Read(dir / "out" / "logs" / "robot-0.log").find("resumed"), std::string::npos);
+  EXPECT_EQ(Read(dir / "out" / "logs" / "environment.log").find("resumed"), std::string::npos);
+  EXPECT_TRUE(ProcessesOnDomain(domain).empty());
 }
 
 TEST(Faults, BadFaultSpecsAreRefusedBeforeAnythingStarts) {
