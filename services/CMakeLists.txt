@@ -8,7 +8,7 @@ target_link_libraries(caging-experiment PRIVATE caging_io Threads::Threads)
 
 if(CAGING_BUILD_DDS)
   # The DDS layer: a thin RAII wrapper, the wire conversions, and the processes.
-  add_library(caging_dds STATIC dds/bus.cc dds/faults.cc dds/id_filter.cc dds/wire.cc)
+  add_library(caging_dds STATIC dds/bus.cc dds/faults.cc dds/wire.cc)
   target_include_directories(caging_dds PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/dds)
   target_link_libraries(caging_dds PUBLIC caging_msgs caging_io)
   foreach(service robot environment coordinator launch monitor fault replay)

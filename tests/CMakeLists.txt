@@ -52,7 +52,7 @@ endif()
 # The distributed system: real processes over real Fast DDS, each test on a domain id of its own.
 if(CAGING_BUILD_DDS)
   add_executable(caging_integration_tests integration/test_distributed.cc integration/test_faults.cc
-    integration/test_replay.cc integration/test_id_filter.cc)
+    integration/test_replay.cc integration/test_partitions.cc)
   target_link_libraries(caging_integration_tests PRIVATE caging_dds GTest::gtest_main)
   target_compile_definitions(caging_integration_tests PRIVATE
     CAGING_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}"

@@ -26,7 +26,8 @@
              <name>fastdds.statistics</name>
              <value>HISTORY_LATENCY_TOPIC;NETWORK_LATENCY_TOPIC;PUBLICATION_THROUGHPUT_TOPIC;SUBSCRIPTION_THROUGHPUT_TOPIC</value>
            </property></properties></propertiesPolicy>
-         They cost CPU in every participant, so they are off here. -->
+         They cost CPU in every participant, so they are off here. caging-monitor lists the statistics topics it
+         discovers, with their writers (tested: Monitor.ListsTheStatisticsTopicsTheProfileFileSwitchesOn). -->
     <participant profile_name="caging_shm">
       <rtps>
         <builtin>

@@ -59,10 +59,10 @@ class Coordinator {
         control_(scene, options.agent, options.seed),
         bus_(name_, options.service.bus),
         announce_(bus_, wire::kAnnounceTopic, "announce"),
-        command_out_(bus_, wire::kCommandTopic, wire::ControlProfile(options.mode)),
+        command_out_(bus_, wire::kCommandTopic, wire::ControlProfile(options.mode), scene.robots()),
         status_out_(bus_, wire::kStatusTopic, "control"),
         states_(bus_, wire::kRobotStateTopic, wire::ControlProfile(options.mode)),
-        environment_(bus_, wire::kEnvironmentTopic, wire::ControlProfile(options.mode)),
+        environment_(bus_, wire::kEnvironmentTopic, wire::ControlProfile(options.mode), caging::dds::kEveryRobotPartition),
         objects_(bus_, wire::kObjectTopic, wire::ControlProfile(options.mode)),
         status_in_(bus_, wire::kStatusTopic, "control"),
         announcements_(bus_, wire::kAnnounceTopic, "announce"),
@@ -111,14 +111,14 @@ class Coordinator {
         std::cerr << name_ << ": " << mismatch << "\n";
         return 2;
       }
-      if (announced && command_out_.matched() >= n_ && status_out_.matched() >= n_ + 2) {
+      if (announced && command_out_.matched() >= 1 && status_out_.matched() >= n_ + 2) {  // each robot its writer
         std::cerr << name_ << ": all " << n_ + 2 << " participants matched after "
                   << std::chrono::duration<double>(Clock::now() - wait_start).count() << " s\n";
         return 0;
       }
       if (wire::StopRequested() || Clock::now() - wait_start > wire::kStartTimeout) {
-        std::cerr << name_ << ": the robots, environment and recorder did not appear (commands matched by "
-                  << command_out_.matched() << " of " << n_ << " robots, status by " << status_out_.matched()
+        std::cerr << name_ << ": the robots, environment and recorder did not appear (commands "
+                  << (command_out_.matched() >= 1 ? "matched by every robot" : "not matched by every robot") << ", status by " << status_out_.matched()
                   << " of " << n_ + 2 << " readers, " << digests.size() << " participants announced)\n";
         return 3;
       }
@@ -470,7 +470,7 @@ class Coordinator {
   MissionControl control_;
   caging::dds::Bus bus_;
   caging::dds::Writer<msg::AnnouncePubSubType> announce_;
-  caging::dds::Writer<msg::RobotCommandPubSubType> command_out_;
+  caging::dds::PerRobotWriters<msg::RobotCommandPubSubType> command_out_;
   caging::dds::Writer<msg::StepStatusPubSubType> status_out_;
   caging::dds::Reader<msg::RobotStatePubSubType> states_;
   caging::dds::Reader<msg::RobotEnvironmentPubSubType> environment_;

@@ -13,6 +13,8 @@ namespace caging::dds {
 
 namespace fdds = eprosima::fastdds::dds;
 
+std::string RobotPartition(int id) { return "robot-" + std::to_string(id); }
+
 std::uint64_t NowNs() {
   return static_cast<std::uint64_t>(
       std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch()).count());
@@ -63,17 +65,12 @@ Bus::Bus(const std::string& name, const BusOptions& options, fdds::DomainPartici
   participant_ = factory->create_participant(static_cast<fdds::DomainId_t>(options.domain), qos, listener,
                                              fdds::StatusMask::none());
   if (!participant_) throw DdsError("cannot create the DDS participant '" + name + "' on domain " + std::to_string(options.domain));
-  RegisterIdFilter(participant_);  // before any writer: writers apply their readers' filters
-  publisher_ = participant_->create_publisher(fdds::PUBLISHER_QOS_DEFAULT);
-  subscriber_ = participant_->create_subscriber(fdds::SUBSCRIBER_QOS_DEFAULT);
-  if (!publisher_ || !subscriber_) throw DdsError("cannot create the publisher and subscriber of '" + name + "'");
 }
 
 Bus::~Bus() {
   // Endpoints are deleted by their owners (Writer, Reader) first; then what is left, in reverse order.
-  participant_->delete_publisher(publisher_);
-  participant_->delete_subscriber(subscriber_);
-  for (auto& [name, topic] : filtered_topics_) participant_->delete_contentfilteredtopic(topic);
+  for (auto& [partition, publisher] : publishers_) participant_->delete_publisher(publisher);
+  for (auto& [partition, subscriber] : subscribers_) participant_->delete_subscriber(subscriber);
   for (auto& [name, topic] : topics_) participant_->delete_topic(topic);
   fdds::DomainParticipantFactory::get_instance()->delete_participant(participant_);
 }
@@ -93,19 +90,26 @@ fdds::Topic* Bus::TopicFor(const std::string& name, fdds::TopicDataType* type) {
   return topic;
 }
 
-fdds::TopicDescription* Bus::TopicFor(const std::string& name, fdds::TopicDataType* type, const IdFilter& filter) {
-  fdds::Topic* topic = TopicFor(name, type);
-  if (filter.expression.empty()) return topic;
-  std::string filtered_name = name + "|" + filter.expression;
-  for (const std::string& parameter : filter.parameters) filtered_name += "|" + parameter;
-  auto it = filtered_topics_.find(filtered_name);
-  if (it != filtered_topics_.end()) return it->second;
-  fdds::ContentFilteredTopic* filtered =
-      participant_->create_contentfilteredtopic(filtered_name, topic, filter.expression, filter.parameters,
-                                                kIdFilterClass);
-  if (!filtered) throw DdsError("cannot filter topic '" + name + "' by '" + filter.expression + "'");
-  filtered_topics_.emplace(filtered_name, filtered);
-  return filtered;
+fdds::Publisher* Bus::PublisherIn(const std::string& partition) {
+  auto it = publishers_.find(partition);
+  if (it != publishers_.end()) return it->second;
+  fdds::PublisherQos qos = participant_->get_default_publisher_qos();
+  if (!partition.empty()) qos.partition().push_back(partition.c_str());
+  fdds::Publisher* publisher = participant_->create_publisher(qos);
+  if (!publisher) throw DdsError("cannot create a publisher in partition '" + partition + "'");
+  publishers_.emplace(partition, publisher);
+  return publisher;
+}
+
+fdds::Subscriber* Bus::SubscriberIn(const std::string& partition) {
+  auto it = subscribers_.find(partition);
+  if (it != subscribers_.end()) return it->second;
+  fdds::SubscriberQos qos = participant_->get_default_subscriber_qos();
+  if (!partition.empty()) qos.partition().push_back(partition.c_str());
+  fdds::Subscriber* subscriber = participant_->create_subscriber(qos);
+  if (!subscriber) throw DdsError("cannot create a subscriber in partition '" + partition + "'");
+  subscribers_.emplace(partition, subscriber);
+  return subscriber;
 }
 
 void DelayLine::SetDelay(std::chrono::nanoseconds delay) {
@@ -156,18 +160,31 @@ void DelayLine::Stop() {
   if (thread_.joinable()) thread_.join();
 }
 
-void Bus::Notify() { arrived_.notify_all(); }
+void Bus::Notify() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  // The waiting loop's condition is checked here, on the thread the sample came in on, and the loop is woken once,
+  // when it holds: not for every sample. Waking a thread on the other core is the dearest part of a delivery on
+  // this machine (a lockstep tick wakes some forty).
+  if (waiting_for_ && !satisfied_ && (*waiting_for_)()) {
+    satisfied_ = true;
+    arrived_.notify_one();
+  }
+}
 
 bool Bus::WaitUntil(const std::function<bool()>& pred, std::chrono::steady_clock::duration timeout) {
-  // In slices, so that a predicate that also looks at a signal flag sees it even when no sample arrives.
   const auto deadline = std::chrono::steady_clock::now() + timeout;
   std::unique_lock<std::mutex> lock(mutex_);
-  while (!pred()) {
+  satisfied_ = pred();
+  waiting_for_ = &pred;
+  while (!satisfied_) {
     const auto now = std::chrono::steady_clock::now();
-    if (now >= deadline) return false;
+    if (now >= deadline) break;
+    // In slices, so that a predicate that also looks at a signal flag or the clock sees it when no sample arrives.
     arrived_.wait_for(lock, std::min<std::chrono::steady_clock::duration>(deadline - now, std::chrono::milliseconds(20)));
+    if (!satisfied_) satisfied_ = pred();
   }
-  return true;
+  waiting_for_ = nullptr;
+  return satisfied_;
 }
 
 }  // namespace caging::dds

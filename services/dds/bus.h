@@ -1,8 +1,10 @@
 // A thin RAII layer over Fast DDS 2.9 for the services: one participant per process (a Bus), typed writers, and
-// typed readers whose listeners only copy samples into a mailbox that the process's own loop drains.
+// typed readers whose listeners copy samples into a mailbox that the process's own loop drains (the loop's wait
+// condition, checked as samples arrive, decides when the loop wakes).
 //
 // QoS comes from one profile file (deploy/qos/caging_profiles.xml), never from code: a participant profile per
-// transport ("caging_shm", "caging_udp") and the endpoint profiles "control" and "announce".
+// transport ("caging_shm", "caging_udp") and the endpoint profiles "control" and "announce". The one exception is
+// the partition, which names whose samples an endpoint carries: one robot's ("robot-K"), or every robot's.
 #pragma once
 
 #include <fastdds/dds/core/status/StatusMask.hpp>
@@ -14,23 +16,24 @@
 #include <fastdds/dds/subscriber/DataReaderListener.hpp>
 #include <fastdds/dds/subscriber/SampleInfo.hpp>
 #include <fastdds/dds/subscriber/Subscriber.hpp>
-#include <fastdds/dds/topic/ContentFilteredTopic.hpp>
 #include <fastdds/dds/topic/Topic.hpp>
 #include <fastdds/dds/topic/TypeSupport.hpp>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <condition_variable>
 #include <cstdint>
 #include <deque>
 #include <functional>
+#include <limits>
 #include <map>
+#include <memory>
 #include <mutex>
 #include <stdexcept>
 #include <string>
 #include <thread>
-
-#include "id_filter.h"
+#include <vector>
 
 namespace caging::dds {
 
@@ -49,6 +52,12 @@ struct BusOptions {
 // Where the profile file is when none is given: next to the executables' tree (build/bin/../../deploy/qos) or
 // installed beside them.
 std::string DefaultProfilesFile();
+
+// The partition of the endpoints that carry robot `id`'s samples only (its commands and measurements): a robot's
+// reader there matches no other robot's writer, so its process is never sent another robot's samples.
+std::string RobotPartition(int id);
+// The partition pattern of readers that take every robot's samples (the coordinator, the recorder, the monitor).
+inline constexpr const char* kEveryRobotPartition = "robot-*";
 
 // The steady clock in nanoseconds, for latency stamps.
 std::uint64_t NowNs();
@@ -92,31 +101,31 @@ class Bus {
   Bus& operator=(const Bus&) = delete;
 
   eprosima::fastdds::dds::DomainParticipant* participant() const { return participant_; }
-  eprosima::fastdds::dds::Publisher* publisher() const { return publisher_; }
-  eprosima::fastdds::dds::Subscriber* subscriber() const { return subscriber_; }
+  // The publisher and subscriber of a partition ("" is the default one), created on first use.
+  eprosima::fastdds::dds::Publisher* PublisherIn(const std::string& partition);
+  eprosima::fastdds::dds::Subscriber* SubscriberIn(const std::string& partition);
   // The topic of that name, created (and its type registered) on first use.
   eprosima::fastdds::dds::Topic* TopicFor(const std::string& name, eprosima::fastdds::dds::TopicDataType* type);
-  // The topic `name` seen through an id filter (id_filter.h), or the whole topic for an empty filter.
-  eprosima::fastdds::dds::TopicDescription* TopicFor(const std::string& name, eprosima::fastdds::dds::TopicDataType* type,
-                                                     const IdFilter& filter);
 
-  // Wakes the process's loop: readers call it when samples arrive.
+  // Readers call it when samples arrived: it checks the condition the process's loop waits for, and wakes the loop
+  // if it holds.
   void Notify();
-  // Waits until pred() holds (checked under the bus's lock after every arrival, and every 20 ms) or the timeout
-  // passes.
+  // Waits until pred() holds or the timeout passes. pred() is checked under the bus's lock: after every arrival, on
+  // the thread the sample came in on (so it must not block: it drains queues and looks at flags), and every 20 ms.
   bool WaitUntil(const std::function<bool()>& pred, std::chrono::steady_clock::duration timeout);
   std::mutex& mutex() { return mutex_; }
   DelayLine& delay_line() { return delay_line_; }
 
  private:
   eprosima::fastdds::dds::DomainParticipant* participant_ = nullptr;
-  eprosima::fastdds::dds::Publisher* publisher_ = nullptr;
-  eprosima::fastdds::dds::Subscriber* subscriber_ = nullptr;
+  std::map<std::string, eprosima::fastdds::dds::Publisher*> publishers_;    // by partition
+  std::map<std::string, eprosima::fastdds::dds::Subscriber*> subscribers_;  // by partition
   std::map<std::string, eprosima::fastdds::dds::Topic*> topics_;
-  std::map<std::string, eprosima::fastdds::dds::ContentFilteredTopic*> filtered_topics_;
   std::map<std::string, eprosima::fastdds::dds::TypeSupport> types_;
   std::mutex mutex_;
   std::condition_variable arrived_;
+  const std::function<bool()>* waiting_for_ = nullptr;  // the condition WaitUntil waits for, while it waits
+  bool satisfied_ = false;                              // it held, on an arrival
   DelayLine delay_line_;
 };
 
@@ -124,21 +133,14 @@ template <class PubSubType>
 class Writer {
  public:
   using Sample = typename PubSubType::type;
-  Writer(Bus& bus, const std::string& topic, const std::string& profile) : bus_(bus) {
-    eprosima::fastdds::dds::DataWriterQos qos;
-    if (bus.publisher()->get_datawriter_qos_from_profile(profile, qos) != ReturnCode_t::RETCODE_OK) {
-      throw DdsError("no data writer profile '" + profile + "'");
-    }
-    // The one QoS set in code (the profile file has no element for it): readers apply their id filters
-    // themselves. Fast DDS 2.9 filtering on the writer's side sends the filtered-out samples' GAPs late, and a
-    // reader must wait for them to deliver in order: a lockstep tick of 12 robots took 21 ms instead of 4.5 ms.
-    qos.writer_resource_limits().reader_filters_allocation = eprosima::fastrtps::ResourceLimitedContainerConfig(0, 0, 0);
-    writer_ = bus.publisher()->create_datawriter(bus.TopicFor(topic, new PubSubType()), qos);
+  Writer(Bus& bus, const std::string& topic, const std::string& profile, const std::string& partition = "")
+      : bus_(bus), publisher_(bus.PublisherIn(partition)) {
+    writer_ = publisher_->create_datawriter_with_profile(bus.TopicFor(topic, new PubSubType()), profile);
     if (!writer_) throw DdsError("cannot create a writer on '" + topic + "' with profile '" + profile + "'");
   }
   ~Writer() {
     bus_.delay_line().Stop();  // nothing held back may be written through a deleted writer
-    bus_.publisher()->delete_datawriter(writer_);
+    publisher_->delete_datawriter(writer_);
   }
   Writer(const Writer&) = delete;
   Writer& operator=(const Writer&) = delete;
@@ -157,7 +159,32 @@ class Writer {
 
  private:
   Bus& bus_;
+  eprosima::fastdds::dds::Publisher* publisher_;
   eprosima::fastdds::dds::DataWriter* writer_ = nullptr;
+};
+
+// One writer per robot, each in that robot's partition: every robot's process is sent its own samples only, where
+// one writer for all would send every robot all of them (for n robots, n times the deliveries and wake-ups).
+template <class PubSubType>
+class PerRobotWriters {
+ public:
+  using Sample = typename PubSubType::type;
+  PerRobotWriters(Bus& bus, const std::string& topic, const std::string& profile, int robots) {
+    for (int i = 0; i < robots; ++i) {
+      writers_.push_back(std::make_unique<Writer<PubSubType>>(bus, topic, profile, RobotPartition(i)));
+    }
+  }
+  // Through the writer of the robot the sample names.
+  bool Write(Sample& sample) { return writers_.at(sample.robot_id())->Write(sample); }
+  // The fewest readers any robot's writer has matched.
+  int matched() const {
+    int fewest = std::numeric_limits<int>::max();
+    for (const auto& w : writers_) fewest = std::min(fewest, w->matched());
+    return writers_.empty() ? 0 : fewest;
+  }
+
+ private:
+  std::vector<std::unique_ptr<Writer<PubSubType>>> writers_;
 };
 
 // Keeps every sample that arrives, in order, until the loop takes it (guarded by the bus's mutex).
@@ -165,22 +192,21 @@ template <class PubSubType>
 class Reader : public eprosima::fastdds::dds::DataReaderListener {
  public:
   using Sample = typename PubSubType::type;
-  Reader(Bus& bus, const std::string& topic, const std::string& profile, const IdFilter& filter = {})
-      : bus_(bus) {
+  Reader(Bus& bus, const std::string& topic, const std::string& profile, const std::string& partition = "")
+      : bus_(bus), subscriber_(bus.SubscriberIn(partition)) {
     eprosima::fastdds::dds::StatusMask mask = eprosima::fastdds::dds::StatusMask::data_available();
     mask << eprosima::fastdds::dds::StatusMask::requested_deadline_missed();
-    reader_ = bus.subscriber()->create_datareader_with_profile(bus.TopicFor(topic, new PubSubType(), filter), profile,
-                                                               this, mask);
+    reader_ = subscriber_->create_datareader_with_profile(bus.TopicFor(topic, new PubSubType()), profile, this, mask);
     if (!reader_) throw DdsError("cannot create a reader on '" + topic + "' with profile '" + profile + "'");
   }
   ~Reader() override {
     reader_->set_listener(nullptr);
-    bus_.subscriber()->delete_datareader(reader_);
+    subscriber_->delete_datareader(reader_);
   }
   Reader(const Reader&) = delete;
   Reader& operator=(const Reader&) = delete;
 
-  // Listener thread: copy, queue, wake the loop. Nothing else happens here.
+  // Listener thread: copy, queue, and let the bus see whether the loop's condition now holds.
   void on_data_available(eprosima::fastdds::dds::DataReader* reader) override {
     Sample sample;
     eprosima::fastdds::dds::SampleInfo info;
@@ -205,6 +231,7 @@ class Reader : public eprosima::fastdds::dds::DataReaderListener {
 
  private:
   Bus& bus_;
+  eprosima::fastdds::dds::Subscriber* subscriber_;
   eprosima::fastdds::dds::DataReader* reader_ = nullptr;
   std::deque<Sample> queue_;
   std::atomic<long> deadline_misses_{0};

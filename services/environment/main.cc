@@ -47,7 +47,7 @@ int main(int argc, char** argv) {
     caging::dds::Bus bus("environment", options.bus);
     caging::dds::Writer<msg::AnnouncePubSubType> announce(bus, wire::kAnnounceTopic, "announce");
     const char* control = wire::ControlProfile(mode);
-    caging::dds::Writer<msg::RobotEnvironmentPubSubType> environment_out(bus, wire::kEnvironmentTopic, control);
+    caging::dds::PerRobotWriters<msg::RobotEnvironmentPubSubType> environment_out(bus, wire::kEnvironmentTopic, control, n);
     caging::dds::Writer<msg::ObjectStatePubSubType> object_out(bus, wire::kObjectTopic, control);
     caging::dds::Reader<msg::RobotStatePubSubType> states(bus, wire::kRobotStateTopic, control);
     caging::dds::Reader<msg::StepStatusPubSubType> status(bus, wire::kStatusTopic, "control");
@@ -55,10 +55,10 @@ int main(int argc, char** argv) {
     wire::StateFile state_file(state_path);
     wire::Announce(announce, "environment", "environment", -1, scene.digest);
 
-    // Every robot, the coordinator and the recorder read the measurements; the coordinator and the recorder the
-    // object.
+    // Each robot's measurements are read by the robot, the coordinator and the recorder; the object by the
+    // coordinator and the recorder.
     const auto wait_start = std::chrono::steady_clock::now();
-    while (environment_out.matched() < n + 2 || object_out.matched() < 2) {
+    while (environment_out.matched() < 3 || object_out.matched() < 2) {
       if (wire::StopRequested() || std::chrono::steady_clock::now() - wait_start > wire::kStartTimeout) {
         std::cerr << "environment: the robots, coordinator and recorder did not appear\n";
         return 3;

@@ -272,7 +272,8 @@ int main(int argc, char** argv) {
     caging::dds::Bus bus("recorder", options.bus);
     caging::dds::Writer<msg::AnnouncePubSubType> announce(bus, wire::kAnnounceTopic, "announce");
     caging::dds::Reader<msg::RobotStatePubSubType> states(bus, wire::kRobotStateTopic, "control");
-    caging::dds::Reader<msg::RobotEnvironmentPubSubType> environment(bus, wire::kEnvironmentTopic, "control");
+    caging::dds::Reader<msg::RobotEnvironmentPubSubType> environment(bus, wire::kEnvironmentTopic, "control",
+                                                                      caging::dds::kEveryRobotPartition);
     caging::dds::Reader<msg::ObjectStatePubSubType> objects(bus, wire::kObjectTopic, "control");
     caging::dds::Reader<msg::StepStatusPubSubType> status(bus, wire::kStatusTopic, "control");
     caging::dds::Writer<msg::FaultCommandPubSubType> fault_out(bus, wire::kFaultTopic, "control");
@@ -461,24 +462,26 @@ int main(int argc, char** argv) {
     while (!wire::StopRequested()) {
       bus.WaitUntil(
           [&] {
-            bool any = false;
-            for (auto& q = states.queue(); !q.empty(); q.pop_front(), any = true) {
+            bool reported = false;
+            for (auto& q = states.queue(); !q.empty(); q.pop_front()) {
               ticks[q.front().tick()].states[q.front().robot_id()] = q.front();
               tick_clock();
               faults.ObserveRobotState(q.front(), sent_at(q.front().stamp_ns()));
             }
-            for (auto& q = environment.queue(); !q.empty(); q.pop_front(), any = true) {
+            for (auto& q = environment.queue(); !q.empty(); q.pop_front()) {
               ticks[q.front().tick()].environment[q.front().robot_id()] = q.front();
             }
-            for (auto& q = objects.queue(); !q.empty(); q.pop_front(), any = true) ticks[q.front().tick()].object = q.front();
-            for (auto& q = status.queue(); !q.empty(); q.pop_front(), any = true) {
+            for (auto& q = objects.queue(); !q.empty(); q.pop_front()) ticks[q.front().tick()].object = q.front();
+            for (auto& q = status.queue(); !q.empty(); q.pop_front(), reported = true) {
               if (q.front().finished()) {
                 finished = q.front();
               } else {
                 ticks[q.front().tick()].status = q.front();
               }
             }
-            return any || wire::StopRequested();  // sleep while nothing arrives
+            // A period can be recorded when the coordinator reports it (its states came before): the loop sleeps
+            // through the other samples of the period, and wakes at least every 50 ms to supervise.
+            return reported || wire::StopRequested();
           },
           std::chrono::milliseconds(50));
       if (mode == wire::Mode::kLockstep) {

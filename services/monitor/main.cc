@@ -5,7 +5,9 @@
 //   caging-monitor [--domain D] [--transport shm|udp] [--discovery-server IP:PORT] [--profiles FILE]
 //                  [--json] [--duration S]
 //
-// Latencies are from the publisher's steady-clock stamp to arrival here: meaningful on one host only.
+// Latencies are from the publisher's steady-clock stamp to arrival here: meaningful on one host only. Fast DDS
+// statistics topics (_fastdds_statistics_*) that participants publish are listed with their writers, for the DDS
+// tools that read them.
 // Exit code: 0, or 2 for bad flags.
 #include <fastdds/dds/domain/DomainParticipantListener.hpp>
 
@@ -25,7 +27,11 @@ using namespace caging;
 namespace fdds = eprosima::fastdds::dds;
 
 
-// Which participants DDS discovery sees, by name.
+// Fast DDS's own statistics topics, which a participant publishes when its profile switches them on (the property
+// fastdds.statistics; deploy/qos/caging_profiles.xml says how).
+constexpr const char* kStatisticsTopicPrefix = "_fastdds_statistics_";
+
+// Which participants DDS discovery sees, by name, and who writes Fast DDS statistics topics.
 class Discovery : public fdds::DomainParticipantListener {
  public:
   void on_participant_discovery(fdds::DomainParticipant*, eprosima::fastrtps::rtps::ParticipantDiscoveryInfo&& info) override {
@@ -38,14 +44,35 @@ class Discovery : public fdds::DomainParticipantListener {
       alive_.erase(name);
     }
   }
+  void on_publisher_discovery(fdds::DomainParticipant*, eprosima::fastrtps::rtps::WriterDiscoveryInfo&& info) override {
+    using Status = eprosima::fastrtps::rtps::WriterDiscoveryInfo::DISCOVERY_STATUS;
+    const std::string topic = info.info.topicName().to_string();
+    if (topic.rfind(kStatisticsTopicPrefix, 0) != 0) return;
+    std::ostringstream guid;
+    guid << info.info.guid();
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (info.status == Status::REMOVED_WRITER) {
+      statistics_writers_.erase(guid.str());
+    } else {
+      statistics_writers_[guid.str()] = topic;
+    }
+  }
   std::set<std::string> alive() {
     std::lock_guard<std::mutex> lock(mutex_);
     return alive_;
+  }
+  // Writers per statistics topic.
+  std::map<std::string, int> statistics_topics() {
+    std::lock_guard<std::mutex> lock(mutex_);
+    std::map<std::string, int> writers;
+    for (const auto& [guid, topic] : statistics_writers_) ++writers[topic];
+    return writers;
   }
 
  private:
   std::mutex mutex_;
   std::set<std::string> alive_;
+  std::map<std::string, std::string> statistics_writers_;  // topic by writer GUID
 };
 
 struct TopicFigures {
@@ -98,9 +125,11 @@ int main(int argc, char** argv) {
     caging::dds::Bus bus("monitor-" + std::to_string(getpid()), bus_options, &discovery);
     caging::dds::Reader<msg::AnnouncePubSubType> announcements(bus, wire::kAnnounceTopic, "announce");
     caging::dds::Reader<msg::RobotStatePubSubType> states(bus, wire::kRobotStateTopic, "control");
-    caging::dds::Reader<msg::RobotEnvironmentPubSubType> environment(bus, wire::kEnvironmentTopic, "control");
+    caging::dds::Reader<msg::RobotEnvironmentPubSubType> environment(bus, wire::kEnvironmentTopic, "control",
+                                                                      caging::dds::kEveryRobotPartition);
     caging::dds::Reader<msg::ObjectStatePubSubType> objects(bus, wire::kObjectTopic, "control");
-    caging::dds::Reader<msg::RobotCommandPubSubType> commands(bus, wire::kCommandTopic, "control");
+    caging::dds::Reader<msg::RobotCommandPubSubType> commands(bus, wire::kCommandTopic, "control",
+                                                              caging::dds::kEveryRobotPartition);
     caging::dds::Reader<msg::StepStatusPubSubType> status(bus, wire::kStatusTopic, "control");
 
     std::map<std::string, msg::Announce> who;
@@ -130,6 +159,7 @@ int main(int argc, char** argv) {
     const auto start = std::chrono::steady_clock::now();
     auto report = [&](double window_s) {
       const std::set<std::string> alive = discovery.alive();
+      const std::map<std::string, int> statistics = discovery.statistics_topics();
       std::ostringstream o;
       if (json) {
         o << "{\"domain\": " << bus_options.domain << ", \"window_s\": " << window_s << ", \"participants\": [";
@@ -173,6 +203,12 @@ int main(int argc, char** argv) {
             << t.Percentile(0.99) << "}";
           first = false;
         }
+        o << "}, \"statistics_topics\": {";
+        first = true;
+        for (const auto& [topic, writers] : statistics) {
+          o << (first ? "" : ", ") << "\"" << topic << "\": " << writers;
+          first = false;
+        }
         o << "}}\n";
       } else {
         o << "participants alive: " << alive.size() << "  ";
@@ -192,6 +228,11 @@ int main(int argc, char** argv) {
           std::snprintf(line, sizeof line, "  %-22s %8.1f Hz   latency p50 %8.1f us  p99 %8.1f us\n", name.c_str(),
                         t.samples / window_s, t.Percentile(0.5), t.Percentile(0.99));
           o << line;
+        }
+        if (!statistics.empty()) {
+          int writers = 0;
+          for (const auto& [topic, count] : statistics) writers += count;
+          o << "  Fast DDS statistics: " << statistics.size() << " topics, " << writers << " writers\n";
         }
       }
       std::cout << o.str() << std::flush;

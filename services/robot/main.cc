@@ -39,7 +39,7 @@ constexpr int kSwitchPeriods = 2;
 struct Figures {
   long ticks = 0, sent = 0, received = 0, rejected = 0, stale_periods = 0, safe_stop_periods = 0;
   long coordinator_switches = 0;
-  long other_robots_samples = 0;  // commands and measurements for other robots that got through the id filter
+  long other_robots_samples = 0;  // commands and measurements for other robots (the partition lets none through)
   std::vector<double> latency_us;  // state stamp -> command applied (realtime)
 };
 
@@ -58,12 +58,9 @@ class Robot {
         bus_(name_, bus_options),
         announce_(bus_, wire::kAnnounceTopic, "announce"),
         state_out_(bus_, wire::kRobotStateTopic, wire::ControlProfile(mode)),
-        // Only this robot's commands and measurements are taken (the id filter, as they arrive): n robots would
-        // otherwise each be woken for n of either per period.
-        commands_(bus_, wire::kCommandTopic, wire::ControlProfile(mode),
-                  caging::dds::OnlyRobot<msg::RobotCommandPubSubType>(id)),
-        environment_(bus_, wire::kEnvironmentTopic, wire::ControlProfile(mode),
-                     caging::dds::OnlyRobot<msg::RobotEnvironmentPubSubType>(id)),
+        // In this robot's partition: its process is sent only its own commands and measurements.
+        commands_(bus_, wire::kCommandTopic, wire::ControlProfile(mode), caging::dds::RobotPartition(id)),
+        environment_(bus_, wire::kEnvironmentTopic, wire::ControlProfile(mode), caging::dds::RobotPartition(id)),
         status_(bus_, wire::kStatusTopic, "control"),
         announcements_(bus_, wire::kAnnounceTopic, "announce"),
         // The object matters to a robot only when it must work out its contacts alone (realtime).
@@ -221,7 +218,7 @@ class Robot {
   void Drain(std::optional<std::uint64_t> tick, std::optional<msg::RobotCommand>* command, bool* have_environment) {
     for (auto& q = commands_.queue(); !q.empty(); q.pop_front()) {
       const msg::RobotCommand& c = q.front();
-      if (static_cast<int>(c.robot_id()) != id_) {  // the filter lets none through: counted, to show it
+      if (static_cast<int>(c.robot_id()) != id_) {  // the partition lets none through: counted, to show it
         ++figures_.other_robots_samples;
         continue;
       }

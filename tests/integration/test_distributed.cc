@@ -207,8 +207,8 @@ TEST(BadInput, RobotRejectsBadCommandsAndAppliesOnlyTheValidOne) {
   dds::Reader<msg::RobotStatePubSubType> states(bus, wire::kRobotStateTopic, "control");
   dds::Reader<msg::RobotStatePubSubType> states2(bus, wire::kRobotStateTopic, "control");
   dds::Reader<msg::RobotStatePubSubType> states3(bus, wire::kRobotStateTopic, "control");
-  dds::Writer<msg::RobotCommandPubSubType> commands(bus, wire::kCommandTopic, "control");
-  dds::Writer<msg::RobotEnvironmentPubSubType> environment(bus, wire::kEnvironmentTopic, "control");
+  dds::Writer<msg::RobotCommandPubSubType> commands(bus, wire::kCommandTopic, "control", dds::RobotPartition(0));
+  dds::Writer<msg::RobotEnvironmentPubSubType> environment(bus, wire::kEnvironmentTopic, "control", dds::RobotPartition(0));
   dds::Writer<msg::StepStatusPubSubType> status(bus, wire::kStatusTopic, "control");
   Process robot = Start({Bin("caging-robot"), "--id", "0", "--config", Config("paper_scene.textproto"), "--domain",
                          std::to_string(domain), "--stats", (dir / "robot.json").string()},
@@ -285,8 +285,44 @@ TEST(Monitor, JsonReportsEveryParticipantAndThePhase) {
   }
   EXPECT_TRUE(std::regex_search(report, std::regex("\"phase\": \"[a-z]+\", \"alpha\": [0-9.e-]+"))) << report;
   EXPECT_TRUE(std::regex_search(report, std::regex("\"caging/robot_state\": \\{\"samples\": [1-9]"))) << report;
+  EXPECT_NE(report.find("\"statistics_topics\": {}"), std::string::npos) << "off in the profile file: " << report;
   // Out of time at 15 s: the mission's verdict is "not finished", the processes still end cleanly.
   EXPECT_EQ(launch.WaitFor(std::chrono::seconds(60)), 1) << Read(dir / "launch.out");
+  EXPECT_TRUE(ProcessesOnDomain(domain).empty());
+}
+
+// Fast DDS's statistics topics switched on from the profile file, as an operator would (the property the file's
+// comment gives, in a copy passed with --profiles): every participant of the mission publishes them, and the
+// monitor lists them with their writers.
+TEST(Monitor, ListsTheStatisticsTopicsTheProfileFileSwitchesOn) {
+  const int domain = 87;
+  const fs::path dir = Scratch("monitor_statistics");
+  std::string profiles = Read(dds::DefaultProfilesFile());
+  const std::string anchor = "<participant profile_name=\"caging_shm\">\n      <rtps>\n";
+  const size_t at = profiles.find(anchor);
+  ASSERT_NE(at, std::string::npos) << "the caging_shm profile's <rtps> is not where the test looks for it";
+  profiles.insert(at + anchor.size(),
+                  "<propertiesPolicy><properties><property><name>fastdds.statistics</name>"
+                  "<value>HISTORY_LATENCY_TOPIC;PUBLICATION_THROUGHPUT_TOPIC</value>"
+                  "</property></properties></propertiesPolicy>\n");
+  const fs::path profiles_file = dir / "profiles.xml";
+  std::ofstream(profiles_file) << profiles;
+  const fs::path scene = EditedScene(dir, "max_sim_time_s: 120", "max_sim_time_s: 15");
+  Process launch = Start({Bin("caging-launch"), "--config", scene.string(), "--out", (dir / "out").string(),
+                          "--domain", std::to_string(domain), "--mode", "realtime", "--quiet", "--profiles",
+                          profiles_file.string()},
+                         dir / "launch.out");
+  std::this_thread::sleep_for(std::chrono::seconds(4));
+  Process monitor = Start({Bin("caging-monitor"), "--domain", std::to_string(domain), "--json", "--duration", "3"},
+                          dir / "monitor.out");
+  EXPECT_EQ(monitor.WaitFor(std::chrono::seconds(20)), 0);
+  const std::string report = Read(dir / "monitor.out");
+  // Six participants: the coordinator, the environment, three robots and the recorder; one writer each per topic.
+  for (const char* topic : {"_fastdds_statistics_history2history_latency", "_fastdds_statistics_publication_throughput"}) {
+    EXPECT_NE(report.find(std::string("\"") + topic + "\": 6"), std::string::npos) << topic << " in " << report;
+  }
+  EXPECT_EQ(report.find("_fastdds_statistics_network_latency"), std::string::npos) << "not switched on: " << report;
+  EXPECT_EQ(launch.WaitFor(std::chrono::seconds(60)), 1) << Read(dir / "launch.out");  // out of time at 15 s
   EXPECT_TRUE(ProcessesOnDomain(domain).empty());
 }
 
