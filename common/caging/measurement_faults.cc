@@ -225,4 +225,15 @@ const TeamState& MeasurementChannel::Observe(long step, double t, const TeamStat
   return observed_;
 }
 
+void StuckMeasurementCheck::Observe(const TeamState& measured, double dt_s) {
+  constexpr double kMoved = 1e-9;  // m or rad over a period: far below any motion the controller commands
+  for (int i = 0; i < measured.robots(); ++i) {
+    const bool same_pose = have_previous_ && measured.q.segment<3>(3 * i) == previous_.q.segment<3>(3 * i);
+    const bool says_it_moves = measured.qdot.segment<3>(3 * i).cwiseAbs().maxCoeff() * dt_s > kMoved;
+    stuck_[i] = same_pose && says_it_moves;
+  }
+  previous_ = measured;
+  have_previous_ = true;
+}
+
 }  // namespace caging

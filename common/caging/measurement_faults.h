@@ -90,4 +90,22 @@ class MeasurementChannel {
   long last_step_ = -1;
 };
 
+// Notices a measurement stuck at an old value, as a stuck sensor that keeps sending gives it: a robot whose measured
+// pose is exactly that of the period before while its measured velocity says it moved (by more than 1e-9 m or rad
+// over the period). Fresh samples of a moving robot always differ, since the plant integrates them; a robot at
+// rest repeats its pose with zero velocity and is rightly not flagged (its old value is still true). A dropped
+// sample held at its last value (drop) is flagged too: it is as old.
+class StuckMeasurementCheck {
+ public:
+  explicit StuckMeasurementCheck(int robots) : previous_(robots), stuck_(robots, 0) {}
+  // Once per period, with that period's measurement.
+  void Observe(const TeamState& measured, double dt_s);
+  bool stuck(int robot) const { return stuck_[robot] != 0; }
+
+ private:
+  TeamState previous_;
+  bool have_previous_ = false;
+  std::vector<char> stuck_;
+};
+
 }  // namespace caging

@@ -381,7 +381,9 @@ class Coordinator {
       if (result != 1) return result;
     }
     if (!Conclude()) return 0;
-    const ControlOutput& out = control_.Control(Measured(), object_, proximity_, contact_, &record_);
+    const TeamState& measured = Measured();
+    stuck_.Observe(measured, scene_.dt_s);
+    const ControlOutput& out = control_.Control(measured, object_, proximity_, contact_, &record_);
     if (!out.wheel_torques.allFinite() || !out.wrench_body.allFinite() || !std::isfinite(out.alpha)) {
       std::cerr << name_ << ": " << NumericalFault(record_.step, record_.time_s, "controller output").what() << "\n";
       return 3;
@@ -432,10 +434,11 @@ class Coordinator {
     }
     const auto dt_ns = static_cast<std::uint64_t>(scene_.dt_s * 1e9);
     for (int i = 0; i < n_; ++i) {
-      // Late: its newest state is more than a period old, or this period's sample was lost (a drop fault: no
-      // new sample came). A stuck sensor that keeps sending (stale) is not noticed here.
+      // Late: its newest state is more than a period old, this period's sample was lost (a drop fault: no new
+      // sample came), or the state used is stuck at an old value (the pose of the period before with a velocity
+      // that says it moved: a stuck sensor that keeps sending).
       const bool lost = measurement_.has_faults() && measurement_.faulted(i) && DropActive(i);
-      if (state_latency_ns_[i] > dt_ns || lost) s.late_robots().push_back(i);
+      if (state_latency_ns_[i] > dt_ns || lost || stuck_.stuck(i)) s.late_robots().push_back(i);
     }
     if (!s.late_robots().empty()) ++late_periods_;
     s.stamp_ns(caging::dds::NowNs());
@@ -483,6 +486,7 @@ class Coordinator {
   std::vector<MeasurementFault> measurement_faults_;
   std::uint64_t measurement_seed_ = 0;
   MeasurementChannel measurement_;
+  StuckMeasurementCheck stuck_{n_};  // of the team state each control period used
 
   TeamState team_;
   ObjectState object_;

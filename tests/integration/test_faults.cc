@@ -221,14 +221,16 @@ TEST(Faults, FrozenRobotIsDetectedWithinFivePeriodsAndTheMissionSucceeds) {
 }
 
 // The deploy tool against a running mission: caging-fault delays every sample robot-0 publishes; and, from the
-// launcher, the coordinator loses half of robot-1's states for 3 s (the paper's loss of partial state information).
-TEST(Faults, DelayedParticipantAndLostMeasurementsAreNoticedByTheCoordinator) {
+// launcher, the coordinator loses half of robot-1's states for 3 s (the paper's loss of partial state information)
+// and then sees robot-2's state stuck for 2 s (a sensor that keeps sending an old value).
+TEST(Faults, DelayedParticipantAndLostOrStuckMeasurementsAreNoticedByTheCoordinator) {
   const int domain = 85;
   const fs::path dir = Scratch("delay_tool");
   Process injector = Start({Bin("caging-fault"), "--config", Config("paper_scene.textproto"), "--domain",
                             std::to_string(domain), "--transport", "udp", "--fault", "delay:robot-0@30+2=0.03"},
                            dir / "fault.out");
-  const MissionRun run = Launch(domain, "delay", {"--transport", "udp", "--fault", "drop:robot-1@40+3=0.5"});
+  const MissionRun run = Launch(domain, "delay", {"--transport", "udp", "--fault", "drop:robot-1@40+3=0.5", "--fault",
+                                                  "stale:robot-2@48+2"});
   EXPECT_EQ(injector.WaitFor(std::chrono::seconds(30)), 0) << Read(dir / "fault.out");
   EXPECT_TRUE(run.code == 0 || run.code == 1) << run.output;
   const std::string robot_log = Read(run.out / "logs" / "robot-0.log");
@@ -237,10 +239,13 @@ TEST(Faults, DelayedParticipantAndLostMeasurementsAreNoticedByTheCoordinator) {
   const std::string coordinator_figures = Read(run.out / "logs" / "coordinator.json");
   EXPECT_GT(Figure(coordinator_figures, "late_robot_periods"), 100.0) << coordinator_figures;
   const std::vector<Fault> faults = Faults(run.summary);
-  ASSERT_EQ(faults.size(), 1u) << run.summary;  // the launcher's own; the tool's delay is not the launcher's
+  ASSERT_EQ(faults.size(), 2u) << run.summary;  // the launcher's own; the tool's delay is not the launcher's
   EXPECT_EQ(faults[0].kind, "drop");
   ExpectDetectedAndRecovered(faults[0], kDetectionBound);
   EXPECT_GE(*faults[0].recovered_s, faults[0].injected_s + 3.0) << "a drop is over when its window is";
+  EXPECT_EQ(faults[1].kind, "stale");
+  ExpectDetectedAndRecovered(faults[1], kDetectionBound);
+  EXPECT_GE(*faults[1].recovered_s, faults[1].injected_s + 2.0) << "a stuck state is over when its window is";
   EXPECT_NE(Read(run.out / "logs" / "coordinator.log").find("robot 1's states dropped"), std::string::npos);
 }
 

@@ -104,6 +104,39 @@ TEST(MeasurementFaults, FreezeHoldsTheValueAtT0) {
   }
 }
 
+TEST(StuckMeasurementCheck, FlagsAFrozenMovingRobotFromItsSecondFrozenPeriod) {
+  MeasurementChannel channel(2, {Fault(FaultKind::kFreeze, 0, 0.05, 0.15)}, 1);
+  const std::vector<TeamState> seen = Measure(channel, 2, 30);
+  StuckMeasurementCheck check(2);
+  for (int k = 0; k < 30; ++k) {
+    check.Observe(seen[k], kDt);
+    // Period 5 is the freeze's first: its value is still that period's own.
+    EXPECT_EQ(check.stuck(0), k >= 6 && k < 15) << k;
+    EXPECT_FALSE(check.stuck(1)) << k;
+  }
+}
+
+TEST(StuckMeasurementCheck, ARobotAtRestOrWithFreshOrSpuriousSamplesIsNotFlagged) {
+  StuckMeasurementCheck check(1);
+  TeamState at_rest(1);
+  at_rest.q << 1.0, 2.0, 0.3;
+  for (int k = 0; k < 5; ++k) {
+    check.Observe(at_rest, kDt);
+    EXPECT_FALSE(check.stuck(0)) << "at rest, period " << k;
+  }
+  at_rest.qdot << 1e-12, 0, 0;  // a creep far below a nanometre per period
+  check.Observe(at_rest, kDt);
+  EXPECT_FALSE(check.stuck(0));
+  MeasurementFault spurious = Fault(FaultKind::kSpurious, 0, 0, 1, 0.5);
+  spurious.sigma_xy_m = 0.01;
+  MeasurementChannel channel(1, {spurious}, 3);
+  StuckMeasurementCheck fresh(1);
+  for (const TeamState& seen : Measure(channel, 1, 50)) {
+    fresh.Observe(seen, kDt);
+    EXPECT_FALSE(fresh.stuck(0));
+  }
+}
+
 TEST(MeasurementFaults, SpuriousOffsetsThePoseWithTheGivenSpread) {
   MeasurementFault f = Fault(FaultKind::kSpurious, -1, 0.0, 1000.0, 0.5);
   f.sigma_xy_m = 0.2;
