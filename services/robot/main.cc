@@ -9,7 +9,7 @@
 // rejected, counted and never applied. Of several coordinators (a hot standby) the robot follows one: it takes
 // another's commands only once the one it follows has been silent for two periods, so it never applies commands
 // of two in turn. Lockstep: period `tick` runs when the command and the measurement for `tick` are in. Realtime: a period
-// every dt of wall-clock time with the newest command and measurement; with no valid command for five periods, or
+// every dt of wall-clock time with the newest command and measurement; with no valid command for three periods, or
 // told to by the coordinator (a participant missing), the robot holds a safe stop (it brakes itself to rest), and
 // counts those periods; while the environment is silent it works out its contact with the object as last seen.
 //
@@ -30,8 +30,11 @@ namespace {
 
 using namespace caging;
 
-
-constexpr int kStalePeriods = 5;
+// Periods a robot goes on with its newest command when no fresh one came, before it brakes to a stop on its own (the
+// coordinator gone): the stop then starts within four periods of the coordinator's last command, inside the five
+// periods a loss must be noticed in. A standby's first command comes in the fourth (it takes over after three
+// silent periods), in time.
+constexpr int kStalePeriods = 3;
 // The coordinator followed is given up for another after this many periods without a command from it: a standby
 // takes over after three silent periods (caging-coordinator), and its first commands must not be turned away.
 constexpr int kSwitchPeriods = 2;
