@@ -4,10 +4,17 @@
 #include <fastdds/dds/domain/qos/DomainParticipantQos.hpp>
 #include <fastrtps/utils/IPLocator.h>
 
+#include <arpa/inet.h>
+#include <fcntl.h>
+#include <netinet/in.h>
+#include <sys/file.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
 #include <algorithm>
 #include <cstdlib>
 #include <filesystem>
-#include <unistd.h>
+#include <optional>
 
 namespace caging::dds {
 
@@ -31,6 +38,61 @@ std::string DefaultProfilesFile() {
   }
   return "deploy/qos/caging_profiles.xml";
 }
+
+namespace {
+
+// As many participants per domain and host as unicast discovery reaches (maxInitialPeersRange in the profile file).
+constexpr int kParticipantIdsPerHost = 64;
+
+// The unicast ports of participant `id` in `domain` (Fast DDS's defaults: metatraffic, then user traffic; shared
+// memory names its ports with the same numbers).
+int MetatrafficPort(int domain, int id) { return 7400 + 250 * domain + 10 + 2 * id; }
+
+bool UdpPortFree(int port) {
+  const int fd = socket(AF_INET, SOCK_DGRAM, 0);
+  if (fd < 0) return true;  // cannot tell: let Fast DDS try
+  sockaddr_in address{};
+  address.sin_family = AF_INET;
+  address.sin_addr.s_addr = htonl(INADDR_ANY);
+  address.sin_port = htons(static_cast<uint16_t>(port));
+  const bool free = bind(fd, reinterpret_cast<sockaddr*>(&address), sizeof address) == 0;
+  close(fd);
+  return free;
+}
+
+// The lowest participant id of the domain whose ports are free and have no shared-memory files on this host, or -1.
+// Fast DDS would take the lowest free id, which after a kill -9 is the dead participant's: its port files stay
+// behind, mapped by the processes that sent to it, and a participant that opens them again gets nothing for about
+// a second (measured: a killed robot's restart took 1.3 s to rejoin instead of 0.26 s).
+int UnusedParticipantId(int domain) {
+  std::error_code error;
+  for (int id = 0; id < kParticipantIdsPerHost; ++id) {
+    const int port = MetatrafficPort(domain, id);
+    bool files = false;
+    for (int p : {port, port + 1}) files = files || std::filesystem::exists("/dev/shm/fastrtps_port" + std::to_string(p), error);
+    if (!files && UdpPortFree(port) && UdpPortFree(port + 1)) return id;
+  }
+  return -1;
+}
+
+// Holds a lock on /dev/shm (the directory: no file is made) while a participant picks its id and opens its ports,
+// so that processes started together do not pick the same one.
+class ParticipantIdLock {
+ public:
+  ParticipantIdLock() : fd_(open("/dev/shm", O_RDONLY | O_DIRECTORY)) {
+    if (fd_ >= 0) flock(fd_, LOCK_EX);
+  }
+  ~ParticipantIdLock() {
+    if (fd_ >= 0) close(fd_);  // releases the lock
+  }
+  ParticipantIdLock(const ParticipantIdLock&) = delete;
+  ParticipantIdLock& operator=(const ParticipantIdLock&) = delete;
+
+ private:
+  int fd_;
+};
+
+}  // namespace
 
 Bus::Bus(const std::string& name, const BusOptions& options, fdds::DomainParticipantListener* listener) {
   if (options.transport != "shm" && options.transport != "udp") {
@@ -62,8 +124,15 @@ Bus::Bus(const std::string& name, const BusOptions& options, fdds::DomainPartici
     qos.wire_protocol().builtin.discovery_config.discoveryProtocol = eprosima::fastrtps::rtps::DiscoveryProtocol_t::CLIENT;
     qos.wire_protocol().builtin.discovery_config.m_DiscoveryServers.push_back(server);
   }
+  std::optional<ParticipantIdLock> id_lock;
+  if (options.transport == "shm") {
+    id_lock.emplace();
+    const int id = UnusedParticipantId(options.domain);
+    if (id >= 0) qos.wire_protocol().participant_id = id;
+  }
   participant_ = factory->create_participant(static_cast<fdds::DomainId_t>(options.domain), qos, listener,
                                              fdds::StatusMask::none());
+  id_lock.reset();
   if (!participant_) throw DdsError("cannot create the DDS participant '" + name + "' on domain " + std::to_string(options.domain));
 }
 

@@ -65,6 +65,7 @@ struct Child {
   std::vector<std::string> args;
   int restarts = 0;
   std::optional<std::chrono::steady_clock::time_point> restart_at;
+  bool killed_once = false;  // it died of a signal at some point: it may have left shared-memory files
 };
 
 // Starts binary with args, its output appended to log_path.
@@ -161,6 +162,7 @@ void StopAll(std::vector<Child>& children, std::chrono::milliseconds grace) {
       }
     }
     if (WIFSIGNALED(c.status) && WTERMSIG(c.status) == SIGKILL) killed = true;
+    c.killed_once = c.killed_once || WIFSIGNALED(c.status);
   }
   if (killed) RemoveSharedMemoryDebris();
 }
@@ -234,14 +236,6 @@ int main(int argc, char** argv) {
     if ((standby || !planned_faults.empty()) && record_only) {
       throw UsageError("--standby and --fault need the processes started here, not --record-only");
     }
-    // Fast DDS 2.9's shared-memory transport does not recover from a killed participant: the process restarted in
-    // its place stays unreachable. Missions meant to survive faults run over UDP (loopback on one host).
-    if (standby || !planned_faults.empty()) {
-      if (flags.has("--transport") && options.bus.transport != "udp") {
-        throw UsageError("--standby and --fault need --transport udp (shared memory does not survive a killed participant)");
-      }
-      options.bus.transport = "udp";
-    }
     std::error_code error;
     std::filesystem::create_directories(std::filesystem::path(out_dir) / "logs", error);
     if (!error) std::filesystem::create_directories(std::filesystem::path(out_dir) / "state", error);
@@ -280,8 +274,7 @@ int main(int argc, char** argv) {
     wire::Announce(announce, "recorder", "recorder", -1, scene.digest);
 
     const std::filesystem::path bin = std::filesystem::read_symlink("/proc/self/exe").parent_path();
-    // Restarts need a transport that lets a restarted participant back in (see above).
-    const bool supervised = mode == wire::Mode::kRealtime && !record_only && options.bus.transport == "udp";
+    const bool supervised = mode == wire::Mode::kRealtime && !record_only;
     auto spawn = [&](const std::string& name, const std::string& binary, std::vector<std::string> args) {
       args.insert(args.end(), common_args.begin(), common_args.end());
       args.insert(args.end(), {"--stats", (out / "logs" / (name + ".json")).string()});
@@ -375,7 +368,10 @@ int main(int argc, char** argv) {
     // Restarts a process that died, with backoff; false when it is out of restarts.
     auto supervise = [&](Child& dead) {
       if (!supervised || dead.restarts >= max_restarts) return false;
-      if (WIFSIGNALED(dead.status)) RemoveSharedMemoryDebris();  // a killed participant's files
+      if (WIFSIGNALED(dead.status)) {
+        dead.killed_once = true;
+        RemoveSharedMemoryDebris();  // what of a killed participant's files nobody maps
+      }
       faults.Died(dead.name, mission_time);
       const auto backoff = std::chrono::milliseconds(200) * (1 << dead.restarts);
       dead.restart_at = std::chrono::steady_clock::now() + backoff;
@@ -398,6 +394,7 @@ int main(int argc, char** argv) {
         Child again = Spawn(c.name, c.binary, args, c.log_path);
         again.args = c.args;
         again.restarts = c.restarts + 1;
+        again.killed_once = c.killed_once;
         c = again;
         faults.Restarted(c.name, mission_time);
       }
@@ -596,7 +593,12 @@ int main(int argc, char** argv) {
   } catch (const std::exception& e) {
     std::cerr << "caging-launch: " << e.what() << "\n";
     StopAll(children, std::chrono::milliseconds(3000));
-    return 3;
+    exit_code = 3;
+  }
+  // A participant killed during the mission left its shared-memory files, which the others (this process's own
+  // participant the last) kept mapped: with every participant gone they are debris.
+  if (std::any_of(children.begin(), children.end(), [](const Child& c) { return c.killed_once; })) {
+    RemoveSharedMemoryDebris();
   }
   return exit_code;
 }

@@ -1,6 +1,7 @@
 // Faults injected into real distributed missions: processes killed with SIGKILL, frozen with SIGSTOP, delayed by
 // their fault hook, while the mission is in its manipulation phase (18.7 s to 56.5 s on the default scene with seed
-// 1). Each test on a domain id of its own; each mission is seeded; nothing may be left behind.
+// 1). Each test on a domain id of its own; each mission is seeded; nothing may be left behind. The missions run on
+// the default transport, shared memory, except the delayed one, which runs over UDP as across hosts.
 #include <gtest/gtest.h>
 
 #include <optional>
