@@ -265,20 +265,26 @@ TEST(BadInput, RobotRejectsBadCommandsAndAppliesOnlyTheValidOne) {
   EXPECT_NE(log.find("for another tick"), std::string::npos) << log;
 }
 
-TEST(Monitor, JsonReportsEveryParticipantAndThePhase) {
-  const int domain = 77;
-  const fs::path dir = Scratch("monitor");
-  // A realtime mission of 15 simulated seconds: it is still running while the monitor watches.
+// caging-monitor --json watching a realtime mission of 15 simulated seconds (still running while the monitor
+// watches, then out of time: the verdict "not finished", the processes ending cleanly); the monitor's report.
+std::string MonitorReportOfARunningMission(int domain, const fs::path& dir, const std::vector<std::string>& extra) {
   const fs::path scene = EditedScene(dir, "max_sim_time_s: 120", "max_sim_time_s: 15");
-  Process launch = Start({Bin("caging-launch"), "--config", scene.string(), "--out", (dir / "out").string(),
-                          "--domain", std::to_string(domain), "--mode", "realtime", "--quiet"},
-                         dir / "launch.out");
+  std::vector<std::string> args = {Bin("caging-launch"), "--config", scene.string(), "--out", (dir / "out").string(),
+                                   "--domain", std::to_string(domain), "--mode", "realtime", "--quiet"};
+  args.insert(args.end(), extra.begin(), extra.end());
+  Process launch = Start(args, dir / "launch.out");
   std::this_thread::sleep_for(std::chrono::seconds(4));
   // Long enough for discovery to see every participant even on a busy machine.
   Process monitor = Start({Bin("caging-monitor"), "--domain", std::to_string(domain), "--json", "--duration", "3"},
                           dir / "monitor.out");
   EXPECT_EQ(monitor.WaitFor(std::chrono::seconds(20)), 0);
-  const std::string report = Read(dir / "monitor.out");
+  EXPECT_EQ(launch.WaitFor(std::chrono::seconds(60)), 1) << Read(dir / "launch.out");
+  EXPECT_TRUE(ProcessesOnDomain(domain).empty());
+  return Read(dir / "monitor.out");
+}
+
+TEST(Monitor, JsonReportsEveryParticipantAndThePhase) {
+  const std::string report = MonitorReportOfARunningMission(77, Scratch("monitor"), {});
   for (const char* who : {"coordinator", "environment", "recorder", "robot-0", "robot-1", "robot-2"}) {
     EXPECT_TRUE(std::regex_search(report, std::regex(std::string("\\{\"name\": \"") + who + "\", \"alive\": true")))
         << who << " in " << report;
@@ -286,16 +292,12 @@ TEST(Monitor, JsonReportsEveryParticipantAndThePhase) {
   EXPECT_TRUE(std::regex_search(report, std::regex("\"phase\": \"[a-z]+\", \"alpha\": [0-9.e-]+"))) << report;
   EXPECT_TRUE(std::regex_search(report, std::regex("\"caging/robot_state\": \\{\"samples\": [1-9]"))) << report;
   EXPECT_NE(report.find("\"statistics_topics\": {}"), std::string::npos) << "off in the profile file: " << report;
-  // Out of time at 15 s: the mission's verdict is "not finished", the processes still end cleanly.
-  EXPECT_EQ(launch.WaitFor(std::chrono::seconds(60)), 1) << Read(dir / "launch.out");
-  EXPECT_TRUE(ProcessesOnDomain(domain).empty());
 }
 
 // Fast DDS's statistics topics switched on from the profile file, as an operator would (the property the file's
 // comment gives, in a copy passed with --profiles): every participant of the mission publishes them, and the
 // monitor lists them with their writers.
 TEST(Monitor, ListsTheStatisticsTopicsTheProfileFileSwitchesOn) {
-  const int domain = 87;
   const fs::path dir = Scratch("monitor_statistics");
   std::string profiles = Read(dds::DefaultProfilesFile());
   const std::string anchor = "<participant profile_name=\"caging_shm\">\n      <rtps>\n";
@@ -307,23 +309,12 @@ TEST(Monitor, ListsTheStatisticsTopicsTheProfileFileSwitchesOn) {
                   "</property></properties></propertiesPolicy>\n");
   const fs::path profiles_file = dir / "profiles.xml";
   std::ofstream(profiles_file) << profiles;
-  const fs::path scene = EditedScene(dir, "max_sim_time_s: 120", "max_sim_time_s: 15");
-  Process launch = Start({Bin("caging-launch"), "--config", scene.string(), "--out", (dir / "out").string(),
-                          "--domain", std::to_string(domain), "--mode", "realtime", "--quiet", "--profiles",
-                          profiles_file.string()},
-                         dir / "launch.out");
-  std::this_thread::sleep_for(std::chrono::seconds(4));
-  Process monitor = Start({Bin("caging-monitor"), "--domain", std::to_string(domain), "--json", "--duration", "3"},
-                          dir / "monitor.out");
-  EXPECT_EQ(monitor.WaitFor(std::chrono::seconds(20)), 0);
-  const std::string report = Read(dir / "monitor.out");
+  const std::string report = MonitorReportOfARunningMission(87, dir, {"--profiles", profiles_file.string()});
   // Six participants: the coordinator, the environment, three robots and the recorder; one writer each per topic.
   for (const char* topic : {"_fastdds_statistics_history2history_latency", "_fastdds_statistics_publication_throughput"}) {
     EXPECT_NE(report.find(std::string("\"") + topic + "\": 6"), std::string::npos) << topic << " in " << report;
   }
   EXPECT_EQ(report.find("_fastdds_statistics_network_latency"), std::string::npos) << "not switched on: " << report;
-  EXPECT_EQ(launch.WaitFor(std::chrono::seconds(60)), 1) << Read(dir / "launch.out");  // out of time at 15 s
-  EXPECT_TRUE(ProcessesOnDomain(domain).empty());
 }
 
 // Discovery through a Fast DDS Discovery Server instead of multicast and unicast peers: every process a client of
