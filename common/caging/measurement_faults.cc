@@ -1,5 +1,7 @@
 #include "caging/measurement_faults.h"
 
+#include <algorithm>
+
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
@@ -234,6 +236,11 @@ void StuckMeasurementCheck::Observe(const TeamState& measured, double dt_s) {
   }
   previous_ = measured;
   have_previous_ = true;
+}
+
+void StuckMeasurementCheck::Forget() {
+  std::fill(stuck_.begin(), stuck_.end(), 0);
+  have_previous_ = false;
 }
 
 }  // namespace caging

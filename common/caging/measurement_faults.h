@@ -101,6 +101,8 @@ class StuckMeasurementCheck {
   // Once per period, with that period's measurement.
   void Observe(const TeamState& measured, double dt_s);
   bool stuck(int robot) const { return stuck_[robot] != 0; }
+  // A period no measurement was used in (held): nothing is stuck, and the next period has nothing to compare with.
+  void Forget();
 
  private:
   TeamState previous_;

@@ -8,13 +8,14 @@
 //
 // Lockstep: period `tick` runs when every robot's state, every robot's measurement and the object for `tick` are in.
 // Realtime (--mode realtime): a period every dt of wall-clock time with the newest inputs. There the coordinator
-// also watches its inputs: a robot or the environment silent for five periods is missing, and while one is, no
-// control runs: the period is held (the robots are told to hold a safe stop) and the status says who is missing.
+// also watches its inputs: a robot or the environment silent for more than three periods is missing, and while one
+// is, no control runs: the period is held (the robots are told to hold a safe stop) and the status says who is
+// missing.
 // A robot whose states arrive more than a period old is reported late.
 //
 // --standby: a hot standby. It follows the active coordinator's status and takes over, in the same phase and with
-// the mission's clock, when that has been silent for five periods; the periods of the gap are logged as held. A
-// coordinator that hears another one ahead of it steps back to standby, so that only one ever commands.
+// the mission's clock, when that has been silent for more than three periods; the periods of the gap are logged as
+// held. A coordinator that hears another one ahead of it steps back to standby, so that only one ever commands.
 // --state-file keeps the mission's state (clock, phase, entry times, parking slots) across processes: a restarted
 // coordinator resumes the mission.
 //
@@ -111,14 +112,14 @@ class Coordinator {
         std::cerr << name_ << ": " << mismatch << "\n";
         return 2;
       }
-      if (announced && command_out_.matched() >= 1 && status_out_.matched() >= n_ + 2) {  // each robot its writer
+      if (announced && command_out_.EveryRobotMatched() && status_out_.matched() >= n_ + 2) {
         std::cerr << name_ << ": all " << n_ + 2 << " participants matched after "
                   << std::chrono::duration<double>(Clock::now() - wait_start).count() << " s\n";
         return 0;
       }
       if (wire::StopRequested() || Clock::now() - wait_start > wire::kStartTimeout) {
         std::cerr << name_ << ": the robots, environment and recorder did not appear (commands "
-                  << (command_out_.matched() >= 1 ? "matched by every robot" : "not matched by every robot") << ", status by " << status_out_.matched()
+                  << (command_out_.EveryRobotMatched() ? "matched by every robot" : "not matched by every robot") << ", status by " << status_out_.matched()
                   << " of " << n_ + 2 << " readers, " << digests.size() << " participants announced)\n";
         return 3;
       }
@@ -264,7 +265,7 @@ class Coordinator {
     }
   }
 
-  // Realtime: who has been silent for five periods (robots by id, the environment as -1).
+  // Realtime: who has been silent for more than three periods (robots by id, the environment as -1).
   std::vector<int> Missing() const {
     std::vector<int> missing;
     const auto now = Clock::now();
@@ -405,6 +406,7 @@ class Coordinator {
     }
     last_missing_ = missing;
     control_.Hold(&record_);
+    stuck_.Forget();
     for (int i = 0; i < n_; ++i) SendCommand(i, {0.0, 0.0, 0.0}, true);
     PublishStatus(missing);
     ++held_periods_;
@@ -436,7 +438,7 @@ class Coordinator {
     for (int i = 0; i < n_; ++i) {
       // Late: its newest state is more than a period old, this period's sample was lost (a drop fault: no new
       // sample came), or the state used is stuck at an old value (the pose of the period before with a velocity
-      // that says it moved: a stuck sensor that keeps sending).
+      // that says it moved: a stuck sensor that keeps sending, or a state that missed the period and is used again).
       const bool lost = measurement_.has_faults() && measurement_.faulted(i) && DropActive(i);
       if (state_latency_ns_[i] > dt_ns || lost || stuck_.stuck(i)) s.late_robots().push_back(i);
     }

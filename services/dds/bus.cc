@@ -12,7 +12,10 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <cstdlib>
+#include <iostream>
+#include <utility>
 #include <filesystem>
 #include <optional>
 
@@ -75,24 +78,17 @@ int UnusedParticipantId(int domain) {
   return -1;
 }
 
-// Holds a lock on /dev/shm (the directory: no file is made) while a participant picks its id and opens its ports,
-// so that processes started together do not pick the same one.
-class ParticipantIdLock {
- public:
-  ParticipantIdLock() : fd_(open("/dev/shm", O_RDONLY | O_DIRECTORY)) {
-    if (fd_ >= 0) flock(fd_, LOCK_EX);
-  }
-  ~ParticipantIdLock() {
-    if (fd_ >= 0) close(fd_);  // releases the lock
-  }
-  ParticipantIdLock(const ParticipantIdLock&) = delete;
-  ParticipantIdLock& operator=(const ParticipantIdLock&) = delete;
-
- private:
-  int fd_;
-};
-
 }  // namespace
+
+SharedMemoryLock::SharedMemoryLock() : fd_(open("/dev/shm", O_RDONLY | O_DIRECTORY)) {
+  if (fd_ < 0) return;
+  while (flock(fd_, LOCK_EX) != 0 && errno == EINTR) {
+  }
+}
+
+SharedMemoryLock::~SharedMemoryLock() {
+  if (fd_ >= 0) close(fd_);  // releases the lock
+}
 
 Bus::Bus(const std::string& name, const BusOptions& options, fdds::DomainParticipantListener* listener) {
   if (options.transport != "shm" && options.transport != "udp") {
@@ -124,11 +120,17 @@ Bus::Bus(const std::string& name, const BusOptions& options, fdds::DomainPartici
     qos.wire_protocol().builtin.discovery_config.discoveryProtocol = eprosima::fastrtps::rtps::DiscoveryProtocol_t::CLIENT;
     qos.wire_protocol().builtin.discovery_config.m_DiscoveryServers.push_back(server);
   }
-  std::optional<ParticipantIdLock> id_lock;
+  std::optional<SharedMemoryLock> id_lock;
   if (options.transport == "shm") {
     id_lock.emplace();
     const int id = UnusedParticipantId(options.domain);
-    if (id >= 0) qos.wire_protocol().participant_id = id;
+    if (id >= 0) {
+      qos.wire_protocol().participant_id = id;
+    } else {
+      std::cerr << name << ": every participant id below " << kParticipantIdsPerHost << " of domain " << options.domain
+                << " is taken or left ports in /dev/shm; Fast DDS picks one (a killed participant's ports are slow to"
+                << " reuse, and unicast discovery may not reach it)\n";
+    }
   }
   participant_ = factory->create_participant(static_cast<fdds::DomainId_t>(options.domain), qos, listener,
                                              fdds::StatusMask::none());
@@ -234,10 +236,14 @@ void Bus::Notify() {
   // The waiting loop's condition is checked here, on the thread the sample came in on, and the loop is woken once,
   // when it holds: not for every sample. Waking a thread on the other core is the dearest part of a delivery on
   // this machine (a lockstep tick wakes some forty).
-  if (waiting_for_ && !satisfied_ && (*waiting_for_)()) {
+  if (!waiting_for_ || satisfied_) return;
+  try {
+    satisfied_ = (*waiting_for_)();
+  } catch (...) {  // not into Fast DDS's thread: the loop rethrows it
+    failed_ = std::current_exception();
     satisfied_ = true;
-    arrived_.notify_one();
   }
+  if (satisfied_) arrived_.notify_one();
 }
 
 bool Bus::WaitUntil(const std::function<bool()>& pred, std::chrono::steady_clock::duration timeout) {
@@ -245,6 +251,11 @@ bool Bus::WaitUntil(const std::function<bool()>& pred, std::chrono::steady_clock
   std::unique_lock<std::mutex> lock(mutex_);
   satisfied_ = pred();
   waiting_for_ = &pred;
+  // However this returns (pred() may throw), no arrival may call pred() once it is gone.
+  struct Forget {
+    Bus* bus;
+    ~Forget() { bus->waiting_for_ = nullptr; }
+  } forget{this};
   while (!satisfied_) {
     const auto now = std::chrono::steady_clock::now();
     if (now >= deadline) break;
@@ -252,7 +263,7 @@ bool Bus::WaitUntil(const std::function<bool()>& pred, std::chrono::steady_clock
     arrived_.wait_for(lock, std::min<std::chrono::steady_clock::duration>(deadline - now, std::chrono::milliseconds(20)));
     if (!satisfied_) satisfied_ = pred();
   }
-  waiting_for_ = nullptr;
+  if (failed_) std::rethrow_exception(std::exchange(failed_, nullptr));
   return satisfied_;
 }
 

@@ -11,6 +11,7 @@
 #include <fastdds/dds/domain/DomainParticipant.hpp>
 #include <fastdds/dds/domain/DomainParticipantListener.hpp>
 #include <fastdds/dds/publisher/DataWriter.hpp>
+#include <fastdds/dds/publisher/DataWriterListener.hpp>
 #include <fastdds/dds/publisher/Publisher.hpp>
 #include <fastdds/dds/subscriber/DataReader.hpp>
 #include <fastdds/dds/subscriber/DataReaderListener.hpp>
@@ -25,11 +26,13 @@
 #include <condition_variable>
 #include <cstdint>
 #include <deque>
+#include <exception>
 #include <functional>
 #include <limits>
 #include <map>
 #include <memory>
 #include <mutex>
+#include <set>
 #include <stdexcept>
 #include <string>
 #include <thread>
@@ -58,6 +61,20 @@ std::string DefaultProfilesFile();
 std::string RobotPartition(int id);
 // The partition pattern of readers that take every robot's samples (the coordinator, the recorder, the monitor).
 inline constexpr const char* kEveryRobotPartition = "robot-*";
+
+// Held while a participant picks its id and opens its shared-memory ports (Bus), and while a process removes the
+// files of dead participants: a lock on the /dev/shm directory itself (no file is made), so that processes started
+// together do not pick the same id, and no file is taken for debris between its creation and its mapping.
+class SharedMemoryLock {
+ public:
+  SharedMemoryLock();
+  ~SharedMemoryLock();
+  SharedMemoryLock(const SharedMemoryLock&) = delete;
+  SharedMemoryLock& operator=(const SharedMemoryLock&) = delete;
+
+ private:
+  int fd_;
+};
 
 // The steady clock in nanoseconds, for latency stamps.
 std::uint64_t NowNs();
@@ -90,7 +107,7 @@ class DelayLine {
   bool stopping_ = false;
 };
 
-// One DomainParticipant with a publisher and a subscriber.
+// One DomainParticipant, with a publisher and a subscriber per partition in use.
 class Bus {
  public:
   // listener, if given, sees the participant's discovery events from its creation on.
@@ -126,20 +143,23 @@ class Bus {
   std::condition_variable arrived_;
   const std::function<bool()>* waiting_for_ = nullptr;  // the condition WaitUntil waits for, while it waits
   bool satisfied_ = false;                              // it held, on an arrival
+  std::exception_ptr failed_;                           // it threw on an arrival: WaitUntil rethrows
   DelayLine delay_line_;
 };
 
 template <class PubSubType>
-class Writer {
+class Writer : public eprosima::fastdds::dds::DataWriterListener {
  public:
   using Sample = typename PubSubType::type;
   Writer(Bus& bus, const std::string& topic, const std::string& profile, const std::string& partition = "")
       : bus_(bus), publisher_(bus.PublisherIn(partition)) {
-    writer_ = publisher_->create_datawriter_with_profile(bus.TopicFor(topic, new PubSubType()), profile);
+    writer_ = publisher_->create_datawriter_with_profile(bus.TopicFor(topic, new PubSubType()), profile, this,
+                                                         eprosima::fastdds::dds::StatusMask::publication_matched());
     if (!writer_) throw DdsError("cannot create a writer on '" + topic + "' with profile '" + profile + "'");
   }
-  ~Writer() {
+  ~Writer() override {
     bus_.delay_line().Stop();  // nothing held back may be written through a deleted writer
+    writer_->set_listener(nullptr);
     publisher_->delete_datawriter(writer_);
   }
   Writer(const Writer&) = delete;
@@ -155,12 +175,28 @@ class Writer {
     writer_->get_publication_matched_status(status);
     return status.current_count;
   }
+  // Which readers it has matched (Fast DDS 2.9 does not implement get_matched_subscriptions).
+  std::set<eprosima::fastdds::dds::InstanceHandle_t> matched_readers() const {
+    std::lock_guard<std::mutex> lock(matched_mutex_);
+    return matched_readers_;
+  }
+  void on_publication_matched(eprosima::fastdds::dds::DataWriter*,
+                              const eprosima::fastdds::dds::PublicationMatchedStatus& status) override {
+    std::lock_guard<std::mutex> lock(matched_mutex_);
+    if (status.current_count_change > 0) {
+      matched_readers_.insert(status.last_subscription_handle);
+    } else if (status.current_count_change < 0) {
+      matched_readers_.erase(status.last_subscription_handle);
+    }
+  }
   eprosima::fastdds::dds::DataWriter* raw() const { return writer_; }
 
  private:
   Bus& bus_;
   eprosima::fastdds::dds::Publisher* publisher_;
   eprosima::fastdds::dds::DataWriter* writer_ = nullptr;
+  mutable std::mutex matched_mutex_;
+  std::set<eprosima::fastdds::dds::InstanceHandle_t> matched_readers_;
 };
 
 // One writer per robot, each in that robot's partition: every robot's process is sent its own samples only, where
@@ -181,6 +217,23 @@ class PerRobotWriters {
     int fewest = std::numeric_limits<int>::max();
     for (const auto& w : writers_) fewest = std::min(fewest, w->matched());
     return writers_.empty() ? 0 : fewest;
+  }
+  int matched(int robot) const { return writers_.at(robot)->matched(); }
+  // Whether every robot's own reader (in its partition: matched by its writer alone) has been matched, besides the
+  // readers of every robot's samples (a monitor, say), which match all writers alike.
+  bool EveryRobotMatched() const {
+    std::vector<std::set<eprosima::fastdds::dds::InstanceHandle_t>> matched;
+    for (const auto& w : writers_) matched.push_back(w->matched_readers());
+    for (size_t k = 0; k < matched.size(); ++k) {
+      const bool own_reader = std::any_of(matched[k].begin(), matched[k].end(), [&](const auto& reader) {
+        for (size_t j = 0; j < matched.size(); ++j) {
+          if (j != k && matched[j].count(reader)) return false;
+        }
+        return true;
+      });
+      if (!own_reader) return false;
+    }
+    return true;
   }
 
  private:

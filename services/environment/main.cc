@@ -58,7 +58,7 @@ int main(int argc, char** argv) {
     // Each robot's measurements are read by the robot, the coordinator and the recorder; the object by the
     // coordinator and the recorder.
     const auto wait_start = std::chrono::steady_clock::now();
-    while (environment_out.matched() < 3 || object_out.matched() < 2) {
+    while (!environment_out.EveryRobotMatched() || environment_out.matched() < 3 || object_out.matched() < 2) {
       if (wire::StopRequested() || std::chrono::steady_clock::now() - wait_start > wire::kStartTimeout) {
         std::cerr << "environment: the robots, coordinator and recorder did not appear\n";
         return 3;

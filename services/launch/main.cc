@@ -117,6 +117,7 @@ Child* Reap(std::vector<Child>& children) {
 // semaphore. Files other participants still use, of this mission or any other, are mapped and stay.
 void RemoveSharedMemoryDebris() {
   namespace fs = std::filesystem;
+  const caging::dds::SharedMemoryLock lock;  // no participant is between making its files and mapping them
   std::set<std::string> mapped;
   std::error_code error;
   for (const auto& proc : fs::directory_iterator("/proc", error)) {
@@ -477,10 +478,11 @@ int main(int argc, char** argv) {
               }
             }
             // A period can be recorded when the coordinator reports it (its states came before): the loop sleeps
-            // through the other samples of the period, and wakes at least every 50 ms to supervise.
+            // through the other samples of the period, and wakes at least every 10 ms to supervise (restarts and
+            // faults are due on that clock).
             return reported || wire::StopRequested();
           },
-          std::chrono::milliseconds(50));
+          std::chrono::milliseconds(10));
       if (mode == wire::Mode::kLockstep) {
         if (!observed_initial && ticks.count(0) && complete_state(ticks[0])) {
           observe_state(ticks[0], PhaseId::kFormation);

@@ -76,7 +76,7 @@ TEST(Lockstep, MissionSucceedsAndEqualsTheOneProcessSimulatorByteForByte) {
     EXPECT_NE(figures.find("\"ticks\": "), std::string::npos) << who << ": " << figures;
   }
   EXPECT_NE(Read(dir / "launch" / "logs" / "robot-0.json").find("\"commands_rejected\": 0"), std::string::npos);
-  // Each robot took only its own commands and measurements (the id filter), and every one of them.
+  // Each robot took only its own commands and measurements (their partitions), and every one of them.
   for (const char* robot : {"robot-0", "robot-1", "robot-2"}) {
     const std::string figures = Read(dir / "launch" / "logs" / (std::string(robot) + ".json"));
     EXPECT_EQ(Figure(figures, "other_robots_samples"), 0.0) << robot << ": " << figures;

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <chrono>
+#include <functional>
 #include <thread>
 
 #include "bus.h"
@@ -28,14 +29,20 @@ TEST(RobotPartitions, AReaderIsSentOnlyItsRobotsSamples) {
   dds::Reader<msg::RobotCommandPubSubType> no_partition(bus_b, wire::kCommandTopic, "control");
   constexpr int kRobots = 5;
   dds::PerRobotWriters<msg::RobotCommandPubSubType> commands(bus_a, wire::kCommandTopic, "control", kRobots);
-  // Every robot's writer is matched by the all-robots reader; robot 2's also by robot 2's reader.
-  ASSERT_TRUE(bus_b.WaitUntil([&] { return commands.matched() == 1; }, std::chrono::seconds(10)));
-  auto matched_by = [&](int robot) {
-    eprosima::fastdds::dds::SubscriptionMatchedStatus status;
-    (robot == 2 ? robot_2 : no_partition).raw()->get_subscription_matched_status(status);
-    return status.current_count;
+  // Every robot's writer is matched by the all-robots reader; robot 2's also by robot 2's reader, and by nothing
+  // else; that is the reader only robot 2's writer matched.
+  auto all_matched = [&] {
+    for (int robot = 0; robot < kRobots; ++robot) {
+      if (commands.matched(robot) != (robot == 2 ? 2 : 1)) return false;
+    }
+    return true;
   };
-  ASSERT_TRUE(bus_b.WaitUntil([&] { return matched_by(2) == 1; }, std::chrono::seconds(10)));
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+  while (!all_matched() && std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  ASSERT_TRUE(all_matched());
+  EXPECT_FALSE(commands.EveryRobotMatched()) << "robots 0, 1, 3 and 4 have no reader of their own";
   for (std::uint32_t tick = 0; tick < 3; ++tick) {
     for (std::uint32_t robot = 0; robot < kRobots; ++robot) {
       msg::RobotCommand command;
@@ -54,8 +61,32 @@ TEST(RobotPartitions, AReaderIsSentOnlyItsRobotsSamples) {
     EXPECT_EQ(robot_2.queue()[tick].robot_id(), 2u);
     EXPECT_EQ(robot_2.queue()[tick].tick(), tick);
   }
-  EXPECT_EQ(matched_by(-1), 0) << "a reader in no partition matches no robot's writer";
+  eprosima::fastdds::dds::SubscriptionMatchedStatus unmatched;
+  no_partition.raw()->get_subscription_matched_status(unmatched);
+  EXPECT_EQ(unmatched.current_count, 0) << "a reader in no partition matches no robot's writer";
   EXPECT_TRUE(no_partition.queue().empty());
+}
+
+// What the coordinator and the environment wait for before the first period: a monitor's all-robots reader
+// matches every writer, and must not pass for the robots'.
+TEST(RobotPartitions, EveryRobotMatchedNeedsEachRobotsOwnReader) {
+  dds::Bus writers("partition-match-writers", TestBus());
+  dds::Bus readers("partition-match-readers", TestBus());
+  dds::PerRobotWriters<msg::RobotCommandPubSubType> commands(writers, wire::kCommandTopic, "control", 3);
+  dds::Reader<msg::RobotCommandPubSubType> monitor(readers, wire::kCommandTopic, "control", dds::kEveryRobotPartition);
+  dds::Reader<msg::RobotCommandPubSubType> robot_0(readers, wire::kCommandTopic, "control", dds::RobotPartition(0));
+  dds::Reader<msg::RobotCommandPubSubType> robot_1(readers, wire::kCommandTopic, "control", dds::RobotPartition(1));
+  auto within_10_s = [](const std::function<bool()>& condition) {
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+    while (!condition() && std::chrono::steady_clock::now() < deadline) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
+    return condition();
+  };
+  ASSERT_TRUE(within_10_s([&] { return commands.matched(0) == 2 && commands.matched(1) == 2 && commands.matched(2) == 1; }));
+  EXPECT_FALSE(commands.EveryRobotMatched()) << "robot 2's writer has only the monitor";
+  dds::Reader<msg::RobotCommandPubSubType> robot_2(readers, wire::kCommandTopic, "control", dds::RobotPartition(2));
+  EXPECT_TRUE(within_10_s([&] { return commands.EveryRobotMatched(); }));
 }
 
 TEST(RobotPartitions, ASampleForARobotWithoutAWriterIsRefused) {

@@ -114,6 +114,14 @@ TEST(StuckMeasurementCheck, FlagsAFrozenMovingRobotFromItsSecondFrozenPeriod) {
     EXPECT_EQ(check.stuck(0), k >= 6 && k < 15) << k;
     EXPECT_FALSE(check.stuck(1)) << k;
   }
+  // A held period in between: nothing is stuck, and the next measurement has nothing to be compared with.
+  check.Observe(seen[10], kDt);
+  check.Observe(seen[10], kDt);
+  ASSERT_TRUE(check.stuck(0));
+  check.Forget();
+  EXPECT_FALSE(check.stuck(0));
+  check.Observe(seen[10], kDt);
+  EXPECT_FALSE(check.stuck(0));
 }
 
 TEST(StuckMeasurementCheck, ARobotAtRestOrWithFreshOrSpuriousSamplesIsNotFlagged) {
