@@ -112,7 +112,9 @@ class Coordinator {
         std::cerr << name_ << ": " << mismatch << "\n";
         return 2;
       }
-      if (announced && command_out_.EveryRobotMatched() && status_out_.matched() >= n_ + 2) {
+      // The status is read by every robot, the environment, the recorder and this coordinator itself (status_in_,
+      // for a standby's sake): without the recorder's reader matched its first periods would go unrecorded.
+      if (announced && command_out_.EveryRobotMatched() && status_out_.matched() >= n_ + 3) {
         std::cerr << name_ << ": all " << n_ + 2 << " participants matched after "
                   << std::chrono::duration<double>(Clock::now() - wait_start).count() << " s\n";
         return 0;
@@ -120,7 +122,7 @@ class Coordinator {
       if (wire::StopRequested() || Clock::now() - wait_start > wire::kStartTimeout) {
         std::cerr << name_ << ": the robots, environment and recorder did not appear (commands "
                   << (command_out_.EveryRobotMatched() ? "matched by every robot" : "not matched by every robot") << ", status by " << status_out_.matched()
-                  << " of " << n_ + 2 << " readers, " << digests.size() << " participants announced)\n";
+                  << " of " << n_ + 3 << " readers, " << digests.size() << " participants announced)\n";
         return 3;
       }
       std::this_thread::sleep_for(std::chrono::milliseconds(5));

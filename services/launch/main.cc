@@ -456,6 +456,7 @@ int main(int argc, char** argv) {
     std::vector<msg::StepStatus> statuses;     // realtime: reported, not yet recorded
 
     bool observed_initial = false;
+    std::optional<std::chrono::steady_clock::time_point> all_ended_at;
     std::string failure;
     while (!wire::StopRequested()) {
       bus.WaitUntil(
@@ -538,6 +539,16 @@ int main(int argc, char** argv) {
         if (supervise(*dead)) continue;
         failure = Describe(*dead) + " before the mission ended (see " + (out / "logs" / (dead->name + ".log")).string() + ")";
         break;
+      }
+      // Every process ended well but the recording did not reach the mission's end (a sample it needed never came):
+      // said, not waited for forever.
+      if (!children.empty() && std::all_of(children.begin(), children.end(), [](const Child& c) { return c.exited; })) {
+        if (!all_ended_at) all_ended_at = std::chrono::steady_clock::now();
+        if (std::chrono::steady_clock::now() - *all_ended_at > std::chrono::seconds(2)) {
+          failure = "every process ended, but the recorder has periods up to " + std::to_string(next) +
+                    " only (the mission's end was " + (finished ? "at " + std::to_string(finished->tick()) : "not heard") + ")";
+          break;
+        }
       }
     }
     if (wire::StopRequested() && failure.empty()) failure = "interrupted";
