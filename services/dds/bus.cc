@@ -14,10 +14,10 @@
 #include <algorithm>
 #include <cerrno>
 #include <cstdlib>
-#include <iostream>
-#include <utility>
 #include <filesystem>
+#include <iostream>
 #include <optional>
+#include <utility>
 
 namespace caging::dds {
 

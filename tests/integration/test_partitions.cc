@@ -20,6 +20,15 @@ dds::BusOptions TestBus() {
   return options;
 }
 
+// Matching is asynchronous: polled (not through the bus, whose wait conditions are checked as samples arrive).
+bool WithinTenSeconds(const std::function<bool()>& condition) {
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+  while (!condition() && std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  return condition();
+}
+
 TEST(RobotPartitions, AReaderIsSentOnlyItsRobotsSamples) {
   dds::Bus bus_a("partition-writers", TestBus());
   dds::Bus bus_b("partition-readers", TestBus());
@@ -37,11 +46,7 @@ TEST(RobotPartitions, AReaderIsSentOnlyItsRobotsSamples) {
     }
     return true;
   };
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(10);
-  while (!all_matched() && std::chrono::steady_clock::now() < deadline) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(5));
-  }
-  ASSERT_TRUE(all_matched());
+  ASSERT_TRUE(WithinTenSeconds(all_matched));
   EXPECT_FALSE(commands.EveryRobotMatched()) << "robots 0, 1, 3 and 4 have no reader of their own";
   for (std::uint32_t tick = 0; tick < 3; ++tick) {
     for (std::uint32_t robot = 0; robot < kRobots; ++robot) {
@@ -76,17 +81,10 @@ TEST(RobotPartitions, EveryRobotMatchedNeedsEachRobotsOwnReader) {
   dds::Reader<msg::RobotCommandPubSubType> monitor(readers, wire::kCommandTopic, "control", dds::kEveryRobotPartition);
   dds::Reader<msg::RobotCommandPubSubType> robot_0(readers, wire::kCommandTopic, "control", dds::RobotPartition(0));
   dds::Reader<msg::RobotCommandPubSubType> robot_1(readers, wire::kCommandTopic, "control", dds::RobotPartition(1));
-  auto within_10_s = [](const std::function<bool()>& condition) {
-    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(10);
-    while (!condition() && std::chrono::steady_clock::now() < deadline) {
-      std::this_thread::sleep_for(std::chrono::milliseconds(5));
-    }
-    return condition();
-  };
-  ASSERT_TRUE(within_10_s([&] { return commands.matched(0) == 2 && commands.matched(1) == 2 && commands.matched(2) == 1; }));
+  ASSERT_TRUE(WithinTenSeconds([&] { return commands.matched(0) == 2 && commands.matched(1) == 2 && commands.matched(2) == 1; }));
   EXPECT_FALSE(commands.EveryRobotMatched()) << "robot 2's writer has only the monitor";
   dds::Reader<msg::RobotCommandPubSubType> robot_2(readers, wire::kCommandTopic, "control", dds::RobotPartition(2));
-  EXPECT_TRUE(within_10_s([&] { return commands.EveryRobotMatched(); }));
+  EXPECT_TRUE(WithinTenSeconds([&] { return commands.EveryRobotMatched(); }));
 }
 
 TEST(RobotPartitions, ASampleForARobotWithoutAWriterIsRefused) {
