@@ -1,7 +1,12 @@
 // Faults injected into real distributed missions: processes killed with SIGKILL, frozen with SIGSTOP, delayed by
-// their fault hook, while the mission is in its manipulation phase (18.7 s to 56.5 s on the default scene with seed
-// 1). Each test on a domain id of its own; each mission is seeded; nothing may be left behind. The missions run on
-// the default transport, shared memory, except the delayed one, which runs over UDP as across hosts.
+// their fault hook, while the mission is in its manipulation phase (26.9 s to 67.3 s in a realtime run of the default
+// scene with the FSM). Each test on a domain id of its own; each mission is seeded; nothing may be left behind. The
+// missions run on the default transport, shared memory, except the delayed one, which runs over UDP as across hosts.
+//
+// The missions whose verdict is read run the FSM. The published DTMC fails about one mission in four on its own
+// (docs/results.md: it leaves the manipulation phase before the object is at its goal), and a fault shifts the
+// mission against the chain's seeded draws, so with the DTMC a run would sample that failure rate, not the fault's
+// effect. The FSM's transitions follow the measured errors only.
 #include <gtest/gtest.h>
 
 #include <optional>
@@ -69,12 +74,13 @@ struct MissionRun {
 };
 
 // caging-launch in realtime mode with the given extra flags, as a user runs it; and what it left.
-MissionRun Launch(int domain, const std::string& name, const std::vector<std::string>& extra) {
+MissionRun Launch(int domain, const std::string& name, const std::vector<std::string>& extra,
+                  const std::string& agent = "fsm") {
   const std::set<std::string> shm_before = SharedMemoryFiles();
   const fs::path dir = Scratch(name);
   std::vector<std::string> args = {Bin("caging-launch"), "--config", Config("paper_scene.textproto"), "--out",
                                    (dir / "out").string(), "--domain", std::to_string(domain), "--mode", "realtime",
-                                   "--seed", "1", "--quiet"};
+                                   "--seed", "1", "--agent", agent, "--quiet"};
   args.insert(args.end(), extra.begin(), extra.end());
   Process launch = Start(args, dir / "launch.out");
   MissionRun run;
@@ -223,7 +229,8 @@ TEST(Faults, FrozenRobotIsDetectedWithinFivePeriodsAndTheMissionSucceeds) {
 
 // The deploy tool against a running mission: caging-fault delays every sample robot-0 publishes; and, from the
 // launcher, the coordinator loses half of robot-1's states for 3 s (the paper's loss of partial state information)
-// and then sees robot-2's state stuck for 2 s (a sensor that keeps sending an old value).
+// and then sees robot-2's state stuck for 2 s (a sensor that keeps sending an old value). Its verdict is not read,
+// so it runs the published DTMC, the default agent (manipulation from 18.7 s to 56.5 s with seed 1).
 TEST(Faults, DelayedParticipantAndLostOrStuckMeasurementsAreNoticedByTheCoordinator) {
   const int domain = 85;
   const fs::path dir = Scratch("delay_tool");
@@ -231,7 +238,8 @@ TEST(Faults, DelayedParticipantAndLostOrStuckMeasurementsAreNoticedByTheCoordina
                             std::to_string(domain), "--transport", "udp", "--fault", "delay:robot-0@30+2=0.03"},
                            dir / "fault.out");
   const MissionRun run = Launch(domain, "delay", {"--transport", "udp", "--fault", "drop:robot-1@40+3=0.5", "--fault",
-                                                  "stale:robot-2@48+2"});
+                                                  "stale:robot-2@48+2"},
+                                "dtmc");
   EXPECT_EQ(injector.WaitFor(std::chrono::seconds(30)), 0) << Read(dir / "fault.out");
   EXPECT_TRUE(run.code == 0 || run.code == 1) << run.output;
   const std::string robot_log = Read(run.out / "logs" / "robot-0.log");
