@@ -234,6 +234,7 @@ class Coordinator {
       ++received_;
       const int i = static_cast<int>(e.robot_id());
       if (i < 0 || i >= n_ || (wanted && (e.tick() != *wanted || have_environment_[i]))) continue;
+      if (!environment_term_.Accept(e.term())) continue;
       wire::FromMessage(e, &proximity_, &contact_);
       environment_heard_ = now;
       if (!have_environment_[i] && missing) --*missing;
@@ -243,6 +244,7 @@ class Coordinator {
     for (auto& q = objects_.queue(); !q.empty(); q.pop_front()) {
       ++received_;
       if (wanted && (q.front().tick() != *wanted || have_object_)) continue;
+      if (!environment_term_.Accept(q.front().term())) continue;
       object_ = wire::FromMessage(q.front());
       object_heard_ = now;
       if (!have_object_ && missing) --*missing;
@@ -494,6 +496,7 @@ class Coordinator {
 
   TeamState team_;
   ObjectState object_;
+  wire::TermFilter environment_term_;  // the leading environment replica's samples only
   ProximityTable proximity_;
   Eigen::VectorXd contact_;
   std::vector<bool> have_state_, have_environment_, fresh_environment_;

@@ -49,11 +49,12 @@ FaultSpec ParseFaultSpec(const std::string& text, int robots, bool standby) {
       throw UsageError("--fault " + text + ": the scene has robots robot-0..robot-" + std::to_string(robots - 1));
     }
     f.robot = std::stoi(id);
-  } else if (f.participant == "coordinator-2" && !standby) {
-    throw UsageError("--fault " + text + ": there is no coordinator-2 without --standby");
-  } else if (f.participant != "environment" && f.participant != "coordinator" && f.participant != "coordinator-2") {
+  } else if ((f.participant == "coordinator-2" || f.participant == "environment-2") && !standby) {
+    throw UsageError("--fault " + text + ": there is no " + f.participant + " without --standby");
+  } else if (f.participant != "environment" && f.participant != "coordinator" && f.participant != "coordinator-2" &&
+             f.participant != "environment-2") {
     throw UsageError("--fault " + text + ": unknown participant '" + f.participant +
-                     "' (robot-K, environment, coordinator, coordinator-2)");
+                     "' (robot-K, environment, coordinator, and with --standby coordinator-2, environment-2)");
   }
   if (at) f.at_s = Number(text, "the time", *at);
   if (duration) f.duration_s = Number(text, "the duration", *duration);

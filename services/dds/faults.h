@@ -8,7 +8,8 @@
 //   drop:robot-0@20+10=0.5     for 10 s, the coordinator loses each of robot-0's states with probability 0.5
 //   stale:robot-0@20+3         for 3 s, the coordinator sees robot-0's state frozen at its value at 20 s
 //
-// Participants: robot-K, environment, coordinator, coordinator-2 (the hot standby). Drop and stale name the robot
+// Participants: robot-K, environment, coordinator, and with --standby the hot standbys coordinator-2 and
+// environment-2. Drop and stale name the robot
 // whose measurements are lost; the coordinators apply them.
 #pragma once
 

@@ -148,10 +148,11 @@ void FromMessage(const msg::RobotState& m, TeamState* team) {
 }
 
 msg::RobotEnvironment ToMessage(int robot, std::uint64_t tick, const ProximityTable& table,
-                                const Eigen::VectorXd& contact_force) {
+                                const Eigen::VectorXd& contact_force, std::uint32_t term) {
   msg::RobotEnvironment m;
   m.robot_id(static_cast<uint32_t>(robot));
   m.tick(tick);
+  m.term(term);
   for (int k = 0; k < table.obstacles(); ++k) {
     const Proximity& p = table.at(robot, k);
     msg::Proximity w;
@@ -182,9 +183,11 @@ void FromMessage(const msg::RobotEnvironment& m, ProximityTable* table, Eigen::V
   (*contact_force)(3 * i + 2) = 0.0;
 }
 
-msg::ObjectState ToMessage(std::uint64_t tick, const ObjectState& object) {
+msg::ObjectState ToMessage(std::uint64_t tick, const ObjectState& object, std::uint32_t replica, std::uint32_t term) {
   msg::ObjectState m;
   m.tick(tick);
+  m.replica(replica);
+  m.term(term);
   m.position({object.position.x(), object.position.y()});
   m.velocity({object.velocity.x(), object.velocity.y()});
   m.stamp_ns(dds::NowNs());

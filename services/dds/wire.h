@@ -70,10 +70,24 @@ void Announce(dds::Writer<msg::AnnouncePubSubType>& writer, const std::string& p
 msg::RobotState ToMessage(int robot, std::uint64_t tick, const TeamState& team, const Eigen::Vector3d& applied);
 void FromMessage(const msg::RobotState& m, TeamState* team);
 msg::RobotEnvironment ToMessage(int robot, std::uint64_t tick, const ProximityTable& table,
-                                const Eigen::VectorXd& contact_force);
+                                const Eigen::VectorXd& contact_force, std::uint32_t term);
 void FromMessage(const msg::RobotEnvironment& m, ProximityTable* table, Eigen::VectorXd* contact_force);
-msg::ObjectState ToMessage(std::uint64_t tick, const ObjectState& object);
+msg::ObjectState ToMessage(std::uint64_t tick, const ObjectState& object, std::uint32_t replica, std::uint32_t term);
 ObjectState FromMessage(const msg::ObjectState& m);
+// Of the environment's replicas, the samples of the one that leads: those of the highest term seen. A replica
+// that was stopped and comes back still publishing under its old term is not listened to.
+class TermFilter {
+ public:
+  bool Accept(std::uint32_t term) {
+    if (term < highest_) return false;
+    highest_ = term;
+    return true;
+  }
+
+ private:
+  std::uint32_t highest_ = 0;
+};
+
 // The control part of a record, the parking slots and entry times.
 msg::StepStatus ToStatus(std::uint64_t tick, std::uint32_t coordinator, const StepRecord& record, PhaseId next,
                          const MissionOutcome& outcome);

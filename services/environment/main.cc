@@ -2,174 +2,350 @@
 // contacts: for every control period it measures every robot's proximity to every obstacle (FCL nearest points)
 // and the contact forces, publishes them, and advances the object.
 //
-//   caging-environment --config FILE [--mode lockstep|realtime] [--state-file PATH] [--domain D]
-//                      [--transport shm|udp] [--discovery-server IP:PORT] [--profiles FILE] [--stats FILE]
+//   caging-environment --config FILE [--mode lockstep|realtime] [--replica R] [--standby] [--state-file PATH]
+//                      [--domain D] [--transport shm|udp] [--discovery-server IP:PORT] [--profiles FILE]
+//                      [--stats FILE]
 //
 // --state-file keeps the object's state across processes: an environment restarted after a crash resumes the
 // object where it was.
 // Lockstep: period `tick` runs when every robot's state for `tick` is in. Realtime (--mode realtime): a period every
-// dt of wall-clock time with the newest state of each robot. Exit code: 0 when the coordinator ends the mission,
-// 2 bad input, 3 a runtime error.
+// dt of wall-clock time with the newest state of each robot.
+//
+// Replicas (realtime): the object's physics runs where the environment runs, so without one the object stands
+// still. --standby starts replica R (--replica, 1 by default) as a hot standby: every period it takes the leading
+// replica's object as that one published it, computes the same contacts from the same robot states and advances
+// the object as the leader does, publishing nothing. When the leader's object of a period has not come a fifth of
+// a period after the standby's own measurement was due, the standby leads from that period on, under a term one
+// higher: no period goes without a measurement, and the object moves on as it would have. A replica that hears a
+// leader of a higher term (or of the same term and a lower replica number) follows it, and every reader of the
+// environment takes the samples of the highest term it has seen only (wire::TermFilter), so that a leader that was
+// frozen and comes back is not listened to. A standby leads only once it has been in step for ten periods in a row.
+// Exit code: 0 when the coordinator ends the mission, 2 bad input, 3 a runtime error.
 #include <algorithm>
 #include <iostream>
+#include <memory>
 #include <optional>
 
 #include "caging/obstacles.h"
 #include "caging/physics.h"
 #include "wire.h"
 
-int main(int argc, char** argv) {
-  using namespace caging;
-  wire::InstallStopSignals();
-  wire::ServiceOptions options;
-  Scene scene;
+namespace {
+
+using namespace caging;
+using Clock = std::chrono::steady_clock;
+
+// How long a standby waits for the leader's object after its own measurement is due, in periods. The leader
+// publishes within a fraction of a millisecond of the robots' states; past this the period's measurement would
+// come too late for the robots' commands (they wait half a period), so the standby measures itself.
+constexpr double kLeaderWaitPeriods = 0.2;
+// A process whose periods came more than this many periods apart was stopped or starved: what it holds is old.
+// A leader that was goes on (a host stall stops everyone alike); if a standby led meanwhile, its higher term makes
+// the readers ignore the old leader's samples until that one hears it and follows.
+constexpr double kAwayPeriods = 2.5;
+// A standby leads only after this many periods in a row in step with the leader: a process just started (its
+// first periods are slow) would otherwise take a late object for a dead leader.
+constexpr int kInStepPeriods = 10;
+
+struct Options {
+  wire::ServiceOptions service;
   wire::Mode mode = wire::Mode::kLockstep;
   std::string state_path;
+  std::uint32_t replica = 1;
+  bool standby = false;
+};
+
+class Environment {
+ public:
+  Environment(const Scene& scene, const Options& options)
+      : scene_(scene),
+        n_(scene.robots()),
+        mode_(options.mode),
+        replica_(options.replica),
+        name_(options.replica == 1 ? "environment" : "environment-" + std::to_string(options.replica)),
+        model_(scene.robot),
+        obstacles_(scene.obstacles, scene.obstacle_height_m),
+        physics_(model_, obstacles_, scene.object, scene.contact),
+        bus_(name_, options.service.bus),
+        announce_(bus_, wire::kAnnounceTopic, "announce"),
+        environment_out_(bus_, wire::kEnvironmentTopic, wire::ControlProfile(mode_), n_),
+        object_out_(bus_, wire::kObjectTopic, wire::ControlProfile(mode_)),
+        states_(bus_, wire::kRobotStateTopic, wire::ControlProfile(mode_)),
+        status_(bus_, wire::kStatusTopic, "control"),
+        replicas_(mode_ == wire::Mode::kRealtime ? std::make_unique<caging::dds::Reader<msg::ObjectStatePubSubType>>(
+                                                       bus_, wire::kObjectTopic, wire::ControlProfile(mode_))
+                                                 : nullptr),
+        faults_(bus_, name_),
+        state_file_(options.state_path),
+        leading_(!options.standby),
+        team_(n_),
+        contact_(Eigen::VectorXd::Zero(3 * n_)),
+        have_(n_),
+        fresh_(n_) {
+    stats_file_ = options.service.stats_file;
+    proximity_.Resize(n_, obstacles_.size());
+    object_.position = scene.object_start;
+    wire::Announce(announce_, name_, "environment", -1, scene.digest);
+  }
+
+  int Run() {
+    if (!AwaitReaders()) return 3;
+    // A restart: the object is where it was, at rest. While this process was down the world stood still for the
+    // robots too (each worked out its contact with the object as last seen), and they braked to a stop: an
+    // object resumed at its old speed would run into the robots ahead of it. A standby takes the leader's instead.
+    if (const auto saved = state_file_.Load(2); saved && leading_) {
+      object_.position = Eigen::Vector2d((*saved)[0], (*saved)[1]);
+      std::cerr << name_ << ": resumed the object from the state file at (" << (*saved)[0] << ", " << (*saved)[1]
+                << ")\n";
+    }
+    const int code = mode_ == wire::Mode::kLockstep ? RunLockstep() : RunRealtime();
+    if (code == 0) WriteFigures();
+    return code;
+  }
+
+ private:
+  // Each robot's measurements are read by the robot, the coordinator and the recorder; the object by the
+  // coordinator and the recorder, and in realtime by every robot and by this process itself (its replica reader).
+  bool AwaitReaders() {
+    const int object_readers = mode_ == wire::Mode::kRealtime ? n_ + 3 : 2;
+    const auto wait_start = Clock::now();
+    while (!environment_out_.EveryRobotMatched() || environment_out_.matched() < 3 ||
+           object_out_.matched() < object_readers) {
+      if (wire::StopRequested() || Clock::now() - wait_start > wire::kStartTimeout) {
+        std::cerr << name_ << ": the robots, coordinator and recorder did not appear\n";
+        return false;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
+    return true;
+  }
+
+  // Under the bus's lock: takes robot states (for `wanted` in lockstep, counting down the robots still missing;
+  // the newest in realtime), the other replicas' objects, and the mission's end.
+  void Drain(std::optional<std::uint64_t> wanted, int* missing) {
+    for (auto& q = states_.queue(); !q.empty(); q.pop_front()) {
+      const msg::RobotState& s = q.front();
+      ++received_;
+      const int i = static_cast<int>(s.robot_id());
+      if (i < 0 || i >= n_ || !wire::IsFinite(s) || (wanted && (s.tick() != *wanted || have_[i]))) continue;
+      wire::FromMessage(s, &team_);
+      if (!have_[i] && missing) --*missing;
+      have_[i] = true;
+      fresh_[i] = true;
+    }
+    if (replicas_) {
+      for (auto& q = replicas_->queue(); !q.empty(); q.pop_front()) HearReplica(q.front());
+    }
+    for (auto& q = status_.queue(); !q.empty(); q.pop_front()) {
+      if (q.front().finished() && !finished_) {
+        finished_ = true;
+        deadline_misses_ = states_.deadline_misses();  // what follows is the robots shutting down
+      }
+    }
+  }
+
+  // Another replica's object: a leader ahead of this one is followed; its newest object is kept for adoption.
+  void HearReplica(const msg::ObjectState& m) {
+    if (m.replica() == replica_ || !std::isfinite(m.position()[0]) || !std::isfinite(m.position()[1]) ||
+        !std::isfinite(m.velocity()[0]) || !std::isfinite(m.velocity()[1])) {
+      return;
+    }
+    const bool ahead = m.term() > term_ || (m.term() == term_ && m.replica() < replica_);
+    if (leading_ && ahead) {
+      leading_ = false;
+      std::cerr << name_ << ": replica " << m.replica() << " leads (term " << m.term() << "): following it\n";
+    }
+    if (!leading_ && m.term() >= term_) {
+      term_ = m.term();
+      leader_object_ = m;
+    }
+  }
+
+  // Measures period `tick_` (publishing it when this replica leads) and advances the object over it.
+  void MeasureAndAdvance(bool publish) {
+    physics_.ComputeContacts(team_, object_, &contact_, &push_);
+    if (publish) {
+      obstacles_.QueryAll(team_, &proximity_);
+      msg::ObjectState object_message = wire::ToMessage(tick_, object_, replica_, term_);
+      object_out_.Write(object_message);
+      for (int i = 0; i < n_; ++i) {
+        msg::RobotEnvironment m = wire::ToMessage(i, tick_, proximity_, contact_, term_);
+        environment_out_.Write(m);
+      }
+      sent_ += n_ + 1;
+    }
+    physics_.AdvanceObject(scene_.dt_s, push_, &object_);
+    saved_object_.assign({object_.position.x(), object_.position.y()});
+    state_file_.Save(saved_object_);
+    ++tick_;
+  }
+
+  int RunLockstep() {
+    while (!finished_ && !wire::StopRequested()) {
+      std::fill(have_.begin(), have_.end(), false);
+      int missing = n_;
+      const bool ready = bus_.WaitUntil(
+          [&] {
+            Drain(tick_, &missing);
+            return finished_ || missing == 0 || wire::StopRequested();
+          },
+          tick_ == 0 ? wire::kStartTimeout : wire::kStepTimeout);
+      if (finished_ || wire::StopRequested()) break;
+      if (!ready) {
+        std::cerr << name_ << ": robot states for tick " << tick_ << " missing after 10 s\n";
+        return 3;
+      }
+      MeasureAndAdvance(true);
+    }
+    return 0;
+  }
+
+  // Measure as soon as every robot has reported since the last measurement, or at the middle of the period with
+  // what is newest.
+  int RunRealtime() {
+    wire::Period period(scene_.dt_s);
+    const auto leader_wait = std::chrono::nanoseconds(static_cast<long long>(kLeaderWaitPeriods * scene_.dt_s * 1e9));
+    const auto away = std::chrono::nanoseconds(static_cast<long long>(kAwayPeriods * scene_.dt_s * 1e9));
+    long reported_misses = 0;
+    std::optional<Clock::time_point> last_round;
+    while (!finished_ && !wire::StopRequested()) {
+      faults_.Poll();
+      const bool was_away = last_round && Clock::now() - *last_round > away;
+      last_round = Clock::now();
+      bus_.WaitUntil(
+          [&] {
+            Drain(std::nullopt, nullptr);
+            return finished_ || wire::StopRequested() || std::all_of(fresh_.begin(), fresh_.end(), [](bool b) { return b; });
+          },
+          period.NextMiddle() - Clock::now());
+      if (finished_ || wire::StopRequested()) break;
+      // A standby that was stopped holds an old object: it is in step again only after taking the leader's anew.
+      if (was_away) in_step_ = 0;
+      // Until every robot has been heard from once there is no world to measure.
+      if (std::all_of(have_.begin(), have_.end(), [](bool b) { return b; })) RunPeriod(leader_wait);
+      if (tick_ == 1) misses_at_start_ = states_.deadline_misses();  // the first measurement: the mission runs
+      if (states_.deadline_misses() != reported_misses) {
+        reported_misses = states_.deadline_misses();
+        std::cerr << name_ << ": a robot state missed its deadline near tick " << tick_ << " (" << reported_misses
+                  << " so far)\n";
+      }
+      std::fill(fresh_.begin(), fresh_.end(), false);
+      period.Wait();  // once per period: the next states come on the next boundary
+    }
+    return 0;
+  }
+
+  // One realtime period's measurement: the leader's own; a standby's from the leader's object of the period,
+  // unless that does not come in time, and then it leads.
+  void RunPeriod(std::chrono::nanoseconds leader_wait) {
+    if (leading_) {
+      if (term_ == 0) term_ = 1;
+      MeasureAndAdvance(true);
+      return;
+    }
+    const bool heard = bus_.WaitUntil(
+        [&] {
+          Drain(std::nullopt, nullptr);
+          return wire::StopRequested() ||
+                 (leader_object_ && (!adopted_ || leader_object_->stamp_ns() != adopted_->stamp_ns()));
+        },
+        leader_wait);
+    if (heard && leader_object_) {
+      object_ = wire::FromMessage(*leader_object_);
+      adopted_ = leader_object_;
+      ++in_step_;
+      MeasureAndAdvance(false);
+      return;
+    }
+    if (in_step_ < kInStepPeriods) {  // its object may not be the mission's: it waits for the next
+      in_step_ = 0;
+      return;
+    }
+    leading_ = true;
+    ++term_;
+    ++takeovers_;
+    std::cerr << name_ << ": taking over at tick " << tick_ << " (term " << term_ << "): the leader's object of this "
+              << "period did not come\n";
+    MeasureAndAdvance(true);
+  }
+
+  void WriteFigures() const {
+    const double misses = static_cast<double>((finished_ ? deadline_misses_ : states_.deadline_misses()) - misses_at_start_);
+    wire::WriteFigures(stats_file_, {{"ticks", static_cast<double>(tick_)},
+                                     {"samples_sent", static_cast<double>(sent_)},
+                                     {"states_received", static_cast<double>(received_)},
+                                     {"takeovers", static_cast<double>(takeovers_)},
+                                     // While the mission ran: from the first measurement to its end.
+                                     {"deadline_misses", misses},
+                                     {"deadline_misses_total", static_cast<double>(states_.deadline_misses())}});
+  }
+
+  Scene scene_;
+  int n_;
+  wire::Mode mode_;
+  std::uint32_t replica_;
+  std::string name_;
+  RobotinoModel model_;
+  ObstacleField obstacles_;
+  PhysicsWorld physics_;
+  caging::dds::Bus bus_;
+  caging::dds::Writer<msg::AnnouncePubSubType> announce_;
+  caging::dds::PerRobotWriters<msg::RobotEnvironmentPubSubType> environment_out_;
+  caging::dds::Writer<msg::ObjectStatePubSubType> object_out_;
+  caging::dds::Reader<msg::RobotStatePubSubType> states_;
+  caging::dds::Reader<msg::StepStatusPubSubType> status_;
+  std::unique_ptr<caging::dds::Reader<msg::ObjectStatePubSubType>> replicas_;  // realtime: the other replicas
+  wire::FaultHook faults_;
+  wire::StateFile state_file_;
+
+  bool leading_;
+  int in_step_ = 0;                               // a standby's periods in a row with the leader's object
+  std::uint32_t term_ = 0;                        // of the leadership it follows or holds; 0 before any
+  std::optional<msg::ObjectState> leader_object_;  // the leader's newest object
+  std::optional<msg::ObjectState> adopted_;        // the last of them taken
+
+  TeamState team_;
+  ObjectState object_;
+  ProximityTable proximity_;
+  Eigen::VectorXd contact_;
+  Eigen::Vector2d push_ = Eigen::Vector2d::Zero();
+  std::vector<double> saved_object_ = std::vector<double>(2);
+  std::vector<bool> have_, fresh_;  // heard from at all; heard from since the last measurement
+  long received_ = 0, sent_ = 0, deadline_misses_ = 0, misses_at_start_ = 0;
+  std::uint64_t tick_ = 0;
+  bool finished_ = false;
+  long takeovers_ = 0;
+  std::string stats_file_;
+};
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  wire::InstallStopSignals();
+  Options options;
+  Scene scene;
   try {
     std::vector<std::string> value_flags = wire::ServiceValueFlags();
-    value_flags.push_back("--mode");
-    value_flags.push_back("--state-file");
-    const CommandLine flags(argc, argv, value_flags, {});
-    options = wire::ReadServiceOptions(flags);
-    mode = wire::ParseMode(flags.Get("--mode", "lockstep"));
-    state_path = flags.Get("--state-file", "");
-    scene = wire::LoadServiceScene(options.config);
-    wire::EnterRealtimeScheduling(mode, options.realtime_priority, "environment");
+    for (const char* f : {"--mode", "--state-file", "--replica"}) value_flags.push_back(f);
+    const CommandLine flags(argc, argv, value_flags, {"--standby"});
+    options.service = wire::ReadServiceOptions(flags);
+    options.mode = wire::ParseMode(flags.Get("--mode", "lockstep"));
+    options.state_path = flags.Get("--state-file", "");
+    options.standby = flags.has("--standby");
+    const std::uint64_t replica = flags.GetUint("--replica", 1);
+    if (replica < 1 || replica > 9) throw UsageError("--replica must be in 1..9, got " + std::to_string(replica));
+    options.replica = static_cast<std::uint32_t>(replica);
+    if ((options.standby || options.replica != 1) && options.mode != wire::Mode::kRealtime) {
+      throw UsageError("--standby and --replica need --mode realtime (a lockstep mission stops with any participant)");
+    }
+    scene = wire::LoadServiceScene(options.service.config);
+    wire::EnterRealtimeScheduling(options.mode, options.service.realtime_priority, "environment");
   } catch (const std::exception& e) {
     std::cerr << "caging-environment: " << e.what() << "\n";
     return 2;
   }
   try {
-    const int n = scene.robots();
-    const RobotinoModel model(scene.robot);
-    const ObstacleField obstacles(scene.obstacles, scene.obstacle_height_m);
-    PhysicsWorld physics(model, obstacles, scene.object, scene.contact);
-    caging::dds::Bus bus("environment", options.bus);
-    caging::dds::Writer<msg::AnnouncePubSubType> announce(bus, wire::kAnnounceTopic, "announce");
-    const char* control = wire::ControlProfile(mode);
-    caging::dds::PerRobotWriters<msg::RobotEnvironmentPubSubType> environment_out(bus, wire::kEnvironmentTopic, control, n);
-    caging::dds::Writer<msg::ObjectStatePubSubType> object_out(bus, wire::kObjectTopic, control);
-    caging::dds::Reader<msg::RobotStatePubSubType> states(bus, wire::kRobotStateTopic, control);
-    caging::dds::Reader<msg::StepStatusPubSubType> status(bus, wire::kStatusTopic, "control");
-    wire::FaultHook faults(bus, "environment");
-    wire::StateFile state_file(state_path);
-    wire::Announce(announce, "environment", "environment", -1, scene.digest);
-
-    // Each robot's measurements are read by the robot, the coordinator and the recorder; the object by the
-    // coordinator and the recorder.
-    const auto wait_start = std::chrono::steady_clock::now();
-    while (!environment_out.EveryRobotMatched() || environment_out.matched() < 3 || object_out.matched() < 2) {
-      if (wire::StopRequested() || std::chrono::steady_clock::now() - wait_start > wire::kStartTimeout) {
-        std::cerr << "environment: the robots, coordinator and recorder did not appear\n";
-        return 3;
-      }
-      std::this_thread::sleep_for(std::chrono::milliseconds(5));
-    }
-
-    TeamState team(n);
-    ObjectState object;
-    object.position = scene.object_start;
-    // A restart: the object is where it was, at rest. While this process was down the world stood still for the
-    // robots too (each worked out its contact with the object as last seen), and they braked to a stop: an
-    // object resumed at its old speed would run into the robots ahead of it.
-    if (const auto saved = state_file.Load(2)) {
-      object.position = Eigen::Vector2d((*saved)[0], (*saved)[1]);
-      std::cerr << "environment: resumed the object from " << state_path << " at (" << (*saved)[0] << ", "
-                << (*saved)[1] << ")\n";
-    }
-    std::vector<double> saved_object(2);
-    ProximityTable proximity;
-    proximity.Resize(n, obstacles.size());
-    Eigen::VectorXd contact = Eigen::VectorXd::Zero(3 * n);
-    Eigen::Vector2d push = Eigen::Vector2d::Zero();
-    std::vector<bool> have(n), fresh(n);  // heard from at all; heard from since the last measurement
-    long received = 0, sent = 0, deadline_misses = 0, misses_at_start = 0;
-    std::uint64_t tick = 0;
-    bool finished = false;
-    // Takes robot states: for `tick` in lockstep (counting the robots still missing), the newest in realtime.
-    auto drain = [&](std::optional<std::uint64_t> wanted, int* missing) {
-      for (auto& q = states.queue(); !q.empty(); q.pop_front()) {
-        const msg::RobotState& s = q.front();
-        ++received;
-        const int i = static_cast<int>(s.robot_id());
-        if (i < 0 || i >= n || !wire::IsFinite(s) || (wanted && (s.tick() != *wanted || have[i]))) continue;
-        wire::FromMessage(s, &team);
-        if (!have[i] && missing) --*missing;
-        have[i] = true;
-        fresh[i] = true;
-      }
-      for (auto& q = status.queue(); !q.empty(); q.pop_front()) {
-        if (q.front().finished() && !finished) {
-          finished = true;
-          deadline_misses = states.deadline_misses();  // what follows is the robots shutting down
-        }
-      }
-    };
-    auto measure_and_advance = [&] {
-      obstacles.QueryAll(team, &proximity);
-      physics.ComputeContacts(team, object, &contact, &push);
-      msg::ObjectState object_message = wire::ToMessage(tick, object);
-      object_out.Write(object_message);
-      for (int i = 0; i < n; ++i) {
-        msg::RobotEnvironment m = wire::ToMessage(i, tick, proximity, contact);
-        environment_out.Write(m);
-      }
-      sent += n + 1;
-      physics.AdvanceObject(scene.dt_s, push, &object);
-      saved_object.assign({object.position.x(), object.position.y()});
-      state_file.Save(saved_object);
-      ++tick;
-    };
-    if (mode == wire::Mode::kLockstep) {
-      while (!finished && !wire::StopRequested()) {
-        std::fill(have.begin(), have.end(), false);
-        int missing = n;
-        const bool ready = bus.WaitUntil(
-            [&] {
-              drain(tick, &missing);
-              return finished || missing == 0 || wire::StopRequested();
-            },
-            tick == 0 ? wire::kStartTimeout : wire::kStepTimeout);
-        if (finished || wire::StopRequested()) break;
-        if (!ready) {
-          std::cerr << "environment: robot states for tick " << tick << " missing after 10 s\n";
-          return 3;
-        }
-        measure_and_advance();
-      }
-    } else {
-      // Measure as soon as every robot has reported since the last measurement, or at the middle of the period
-      // with what is newest.
-      wire::Period period(scene.dt_s);
-      long reported_misses = 0;
-      while (!finished && !wire::StopRequested()) {
-        faults.Poll();
-        bus.WaitUntil(
-            [&] {
-              drain(std::nullopt, nullptr);
-              return finished || wire::StopRequested() || std::all_of(fresh.begin(), fresh.end(), [](bool b) { return b; });
-            },
-            period.NextMiddle() - std::chrono::steady_clock::now());
-        if (finished || wire::StopRequested()) break;
-        // Until every robot has been heard from once there is no world to measure.
-        if (std::all_of(have.begin(), have.end(), [](bool b) { return b; })) measure_and_advance();
-        if (tick == 1) misses_at_start = states.deadline_misses();  // the first measurement: the mission runs
-        if (states.deadline_misses() != reported_misses) {
-          reported_misses = states.deadline_misses();
-          std::cerr << "environment: a robot state missed its deadline near tick " << tick << " (" << reported_misses
-                    << " so far)\n";
-        }
-        std::fill(fresh.begin(), fresh.end(), false);
-        period.Wait();  // once per period: the next states come on the next boundary
-      }
-    }
-    wire::WriteFigures(options.stats_file, {{"ticks", static_cast<double>(tick)},
-                                            {"samples_sent", static_cast<double>(sent)},
-                                            {"states_received", static_cast<double>(received)},
-                                            // While the mission ran: from the first measurement to its end.
-                                            {"deadline_misses", static_cast<double>((finished ? deadline_misses : states.deadline_misses()) - misses_at_start)},
-                                            {"deadline_misses_total", static_cast<double>(states.deadline_misses())}});
-    return 0;
+    return Environment(scene, options).Run();
   } catch (const std::exception& e) {
     std::cerr << "environment: " << e.what() << "\n";
     return 3;

@@ -16,6 +16,12 @@ int RobotOf(const std::string& participant) {
   return participant.rfind("robot-", 0) == 0 ? std::stoi(participant.substr(6)) : -1;
 }
 
+// The environment replica a participant name is: 1 for "environment", K for "environment-K", 0 for none.
+std::uint32_t EnvironmentReplica(const std::string& participant) {
+  if (participant == "environment") return 1;
+  return participant.rfind("environment-", 0) == 0 ? static_cast<std::uint32_t>(std::stoul(participant.substr(12))) : 0;
+}
+
 bool Lists(const std::vector<int32_t>& robots, int robot) {
   return std::find(robots.begin(), robots.end(), robot) != robots.end();
 }
@@ -42,17 +48,24 @@ void FaultTracker::Injected(size_t k, double t) {
   // A fault with a duration is over no sooner than it ends (lost samples come and go; a frozen process cannot be
   // back before it is continued).
   const bool late_counts = spec.kind == "delay" || spec.kind == "drop" || spec.kind == "stale";
-  open_.push_back({reports_.size() - 1, spec.participant, spec.robot,
-                   IsCoordinator(spec.participant) ? CoordinatorId(spec.participant) : 0,
-                   spec.kind == "delay" ? t : t + spec.duration_s,
-                   spec.kind == "kill" ? kForever : t + spec.duration_s + 5 * dt_s_, late_counts});
+  open_.push_back(Opened(reports_.size() - 1, spec.participant, spec.robot, spec.kind == "delay" ? t : t + spec.duration_s,
+                         spec.kind == "kill" ? kForever : t + spec.duration_s + 5 * dt_s_, late_counts));
+}
+
+FaultTracker::Open FaultTracker::Opened(size_t report, const std::string& participant, int robot,
+                                        double recover_after_s, double detect_before_s, bool late_counts) const {
+  Open open{report, participant, robot, IsCoordinator(participant) ? CoordinatorId(participant) : 0,
+            recover_after_s, detect_before_s, late_counts};
+  const std::uint32_t replica = EnvironmentReplica(participant);
+  open.standby = participant == "coordinator-2" || (replica != 0 && replica != leading_environment_);
+  return open;
 }
 
 void FaultTracker::Died(const std::string& participant, double t) {
   // A planned kill of it explains the death; otherwise it is a fault nobody injected.
   for (const Open& open : open_) {
     if (open.participant == participant && reports_[open.report].kind == "kill") {
-      if (participant == "coordinator-2" && !reports_[open.report].detected_s) reports_[open.report].detected_s = t;
+      if (open.standby && !reports_[open.report].detected_s) reports_[open.report].detected_s = t;
       return;
     }
   }
@@ -63,14 +76,13 @@ void FaultTracker::Died(const std::string& participant, double t) {
   report.injected_s = t;
   report.detected_s = t;
   reports_.push_back(report);
-  open_.push_back({reports_.size() - 1, participant, RobotOf(participant),
-                   IsCoordinator(participant) ? CoordinatorId(participant) : 0, t, kForever, false});
+  open_.push_back(Opened(reports_.size() - 1, participant, RobotOf(participant), t, kForever, false));
 }
 
 void FaultTracker::Restarted(const std::string& participant, double t) {
-  if (participant != "coordinator-2") return;  // the others are over when the status says so
+  // A standby is over when it runs again; the others when the status says so.
   for (auto it = open_.begin(); it != open_.end(); ++it) {
-    if (it->participant == participant) {
+    if (it->participant == participant && it->standby) {
       reports_[it->report].recovered_s = t;
       open_.erase(it);
       return;
@@ -82,14 +94,14 @@ bool FaultTracker::Affected(const Open& fault, const msg::StepStatus& s) const {
   if (fault.robot >= 0) {
     return Lists(s.missing_robots(), fault.robot) || (fault.late_counts && Lists(s.late_robots(), fault.robot));
   }
-  if (fault.participant == "environment") return s.environment_missing();
+  if (EnvironmentReplica(fault.participant) != 0) return s.environment_missing();
   return false;
 }
 
 void FaultTracker::ObserveStatus(const msg::StepStatus& s, double t) {
   for (auto it = open_.begin(); it != open_.end();) {
     FaultReport& report = reports_[it->report];
-    if (it->participant == "coordinator-2") {
+    if (it->standby) {
       ++it;
       continue;
     }
@@ -118,6 +130,20 @@ void FaultTracker::ObserveRobotState(const msg::RobotState& state, double t) {
   for (const Open& open : open_) {
     FaultReport& report = reports_[open.report];
     if (open.coordinator_id == 1 && !report.detected_s && t <= open.detect_before_s) report.detected_s = t;
+  }
+}
+
+void FaultTracker::ObserveObjectState(const msg::ObjectState& object, double t) {
+  if (object.replica() == leading_environment_) return;
+  leading_environment_ = object.replica();
+  // Another replica leads: the one that led before was noticed gone.
+  for (const Open& open : open_) {
+    FaultReport& report = reports_[open.report];
+    const std::uint32_t replica = EnvironmentReplica(open.participant);
+    if (replica != 0 && replica != leading_environment_ && !open.standby && !report.detected_s &&
+        t <= open.detect_before_s) {
+      report.detected_s = t;
+    }
   }
 }
 

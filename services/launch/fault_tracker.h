@@ -1,15 +1,16 @@
 // The faults of a supervised mission: when each is due, and when the system noticed it and got over it, read from
-// what crosses the wire (the coordinator's status, the robots' states), so that the summary tells what the
-// system did, not what the launcher intended.
+// what crosses the wire (the coordinator's status, the robots' states, the environment's object), so that the
+// summary tells what the system did, not what the launcher intended.
 //
 // Detected: a robot kill or freeze at the first status listing the robot missing, a delay or lost samples (delay,
 // drop, stale) at the first listing it missing or late (a sample late by chance on a busy host is not a freeze);
-// an environment fault at the first status listing the environment missing; a coordinator fault at the first robot
-// state holding a safe stop, or the first status of another coordinator. Recovered: at the first status after
-// that which was not held and lists the participant neither missing nor late (for drop and stale, not before their
-// window ends). A stale state (a stuck sensor that keeps sending) is not noticed by the coordinator: it stays
-// undetected. A standby's death is detected when
-// the supervisor reaps it, and is over when it runs again.
+// a fault of the leading environment at the first object from another replica (a standby took over) or the first
+// status listing the environment missing; a coordinator fault at the first robot state holding a safe stop, or
+// the first status of another coordinator. Recovered: at the first status after that which was not held and lists
+// the participant neither missing nor late (for drop and stale, not before their window ends). A stale state (a
+// stuck sensor that keeps sending) is not noticed by the coordinator: it stays undetected. A standby's death
+// (coordinator-2, or an environment replica that was not leading) is detected when the supervisor reaps it, and is
+// over when it runs again.
 #pragma once
 
 #include <string>
@@ -36,6 +37,8 @@ class FaultTracker {
 
   void ObserveStatus(const msg::StepStatus& status, double t);
   void ObserveRobotState(const msg::RobotState& state, double t);
+  // The leading environment replica's objects only (wire::TermFilter).
+  void ObserveObjectState(const msg::ObjectState& object, double t);
 
   const std::vector<FaultReport>& reports() const { return reports_; }
 
@@ -48,7 +51,10 @@ class FaultTracker {
     double recover_after_s = 0;    // not over before this: the end of its window, for a fault that has one
     double detect_before_s = 0;    // after that, what looks like it is something else (a late sample on a busy host)
     bool late_counts = false;      // a delay or lost samples show as late; a dead or frozen robot only as missing
+    bool standby = false;          // a participant that was not leading: only its death is seen, by the supervisor
   };
+  Open Opened(size_t report, const std::string& participant, int robot, double recover_after_s,
+              double detect_before_s, bool late_counts) const;
   bool Affected(const Open& fault, const msg::StepStatus& status) const;
 
   std::vector<wire::FaultSpec> planned_;
@@ -56,6 +62,7 @@ class FaultTracker {
   std::vector<bool> injected_ = std::vector<bool>(planned_.size(), false);
   std::vector<FaultReport> reports_;
   std::vector<Open> open_;
+  std::uint32_t leading_environment_ = 1;  // the replica whose objects are of the highest term
 };
 
 }  // namespace caging

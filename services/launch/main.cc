@@ -13,7 +13,8 @@
 //
 // Realtime missions are supervised: a process that dies is restarted (after 0.2 s, doubling with each restart of
 // the same process, at most --max-restarts times, default 3), resuming the physical state it had from its state
-// file in DIR/state. --standby adds a hot-standby coordinator. --fault injects a fault at a mission time (see
+// file in DIR/state. --standby adds a hot-standby coordinator (coordinator-2) and a hot-standby environment
+// (environment-2), each taking over when the one leading falls silent. --fault injects a fault at a mission time (see
 // services/dds/faults.h for SPEC); summary.json lists every fault with when it was injected, detected and recovered.
 //
 // Ctrl-C, or a process dying that cannot be restarted (lockstep, or out of restarts), stops every process. Exit code: 0 the mission succeeded, 1 it failed, 2 bad input
@@ -296,6 +297,7 @@ int main(int argc, char** argv) {
         spawn("coordinator-2", "caging-coordinator", args);
       }
       spawn("environment", "caging-environment", {});
+      if (standby) spawn("environment-2", "caging-environment", {"--replica", "2", "--standby"});
       for (int i = 0; i < n; ++i) {
         std::vector<std::string> args = {"--id", std::to_string(i)};
         if (standby) args.insert(args.end(), {"--coordinator-id", "1,2"});
@@ -387,8 +389,9 @@ int main(int argc, char** argv) {
         if (!c.restart_at || std::chrono::steady_clock::now() < *c.restart_at) continue;
         std::vector<std::string> args = c.args;
         if (c.name.rfind("robot-", 0) == 0) args.insert(args.end(), {"--replaces", std::to_string(c.pid)});
-        // A coordinator comes back as a standby when another one can lead; the one it follows may be ahead.
-        if (c.name.rfind("coordinator", 0) == 0 && standby &&
+        // A coordinator or an environment comes back as a standby when another one can lead; the one it follows
+        // may be ahead.
+        if ((c.name.rfind("coordinator", 0) == 0 || c.name.rfind("environment", 0) == 0) && standby &&
             std::find(args.begin(), args.end(), "--standby") == args.end()) {
           args.push_back("--standby");
         }
@@ -453,6 +456,7 @@ int main(int argc, char** argv) {
       observe_state(after, record.phase);
     };
     Tick latest;                               // realtime: the newest of everything
+    wire::TermFilter environment_term;         // the leading environment replica's samples only
     std::vector<msg::StepStatus> statuses;     // realtime: reported, not yet recorded
 
     bool observed_initial = false;
@@ -468,9 +472,13 @@ int main(int argc, char** argv) {
               faults.ObserveRobotState(q.front(), sent_at(q.front().stamp_ns()));
             }
             for (auto& q = environment.queue(); !q.empty(); q.pop_front()) {
-              ticks[q.front().tick()].environment[q.front().robot_id()] = q.front();
+              if (environment_term.Accept(q.front().term())) ticks[q.front().tick()].environment[q.front().robot_id()] = q.front();
             }
-            for (auto& q = objects.queue(); !q.empty(); q.pop_front()) ticks[q.front().tick()].object = q.front();
+            for (auto& q = objects.queue(); !q.empty(); q.pop_front()) {
+              if (!environment_term.Accept(q.front().term())) continue;
+              ticks[q.front().tick()].object = q.front();
+              faults.ObserveObjectState(q.front(), sent_at(q.front().stamp_ns()));
+            }
             for (auto& q = status.queue(); !q.empty(); q.pop_front(), reported = true) {
               if (q.front().finished()) {
                 finished = q.front();

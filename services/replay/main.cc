@@ -145,6 +145,8 @@ msg::ObjectState ToObjectState(const RecordedPeriod& p) {
   m.position({p.object.position().x(), p.object.position().y()});
   m.velocity({p.object.velocity().x(), p.object.velocity().y()});
   m.stamp_ns(caging::dds::NowNs());
+  m.replica(1);
+  m.term(1);
   return m;
 }
 

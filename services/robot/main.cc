@@ -256,12 +256,14 @@ class Robot {
         ++figures_.other_robots_samples;
         continue;
       }
-      if (tick && e.tick() != *tick) continue;
+      if ((tick && e.tick() != *tick) || !environment_term_.Accept(e.term())) continue;
       contact_ = Eigen::Vector2d(e.contact_force()[0], e.contact_force()[1]);
       *have_environment = true;
     }
     if (objects_) {
-      for (auto& q = objects_->queue(); !q.empty(); q.pop_front()) last_object_ = wire::FromMessage(q.front());
+      for (auto& q = objects_->queue(); !q.empty(); q.pop_front()) {
+        if (environment_term_.Accept(q.front().term())) last_object_ = wire::FromMessage(q.front());
+      }
     }
     for (auto& q = status_.queue(); !q.empty(); q.pop_front()) {
       if (q.front().finished() && !finished_) {
@@ -305,6 +307,7 @@ class Robot {
   Eigen::Vector3d applied_ = Eigen::Vector3d::Zero();
   Eigen::Vector2d contact_ = Eigen::Vector2d::Zero();
   ObjectState last_object_;  // as the environment last reported it
+  wire::TermFilter environment_term_;  // the leading environment replica's samples only
   std::optional<std::uint64_t> last_command_tick_;
   std::optional<std::uint32_t> following_;  // the coordinator whose commands are applied
   long command_age_ = kStalePeriods + 1;    // periods since the last valid command

@@ -197,6 +197,37 @@ TEST(Faults, KilledEnvironmentIsRestartedWithTheObjectWhereItWas) {
   ExpectEveryPeriodLogged(run.steps);
 }
 
+// The object's physics runs in the environment: without a standby it stands still while the environment is down
+// (the test above). With --standby, environment-2 computes every period what the leader computes, and takes over
+// in the period the leader goes silent: no period is held, and the object moves on.
+TEST(Faults, HotStandbyEnvironmentTakesOverWithinThePeriodAndTheObjectMovesOn) {
+  const MissionRun run = Launch(88, "standby_environment", {"--standby", "--fault", "kill:environment@30"});
+  ExpectMissionAccomplished(run);
+  const std::vector<Fault> faults = Faults(run.summary);
+  ASSERT_EQ(faults.size(), 1u) << run.summary;
+  EXPECT_EQ(faults[0].participant, "environment");
+  ExpectDetectedAndRecovered(faults[0], 2 * kPeriod);  // detected at the standby's first object
+  EXPECT_EQ(HeldRows(run.steps), 0) << "a period went without control";
+  const std::string standby_log = Read(run.out / "logs" / "environment-2.log");
+  EXPECT_NE(standby_log.find("taking over at tick"), std::string::npos) << standby_log;
+  // The restarted replica came back as a standby: it resumed nothing from its state file and never led.
+  const std::string restarted_log = Read(run.out / "logs" / "environment.log");
+  EXPECT_EQ(restarted_log.find("resumed the object"), std::string::npos) << restarted_log;
+  EXPECT_EQ(Figure(Read(run.out / "logs" / "environment.json"), "takeovers"), 0.0) << restarted_log;
+  // In the half second after the kill the object was pushed on in every period the log shows it in (a period
+  // recorded before its measurement came repeats the one before, as anywhere in a realtime log).
+  const std::vector<double> t = Column(run.steps, "t_s"), x = Column(run.steps, "object_x");
+  int moved = 0, periods = 0;
+  for (size_t k = 1; k < t.size(); ++k) {
+    if (t[k] < faults[0].injected_s || t[k] > faults[0].injected_s + 0.5) continue;
+    ++periods;
+    moved += x[k] != x[k - 1];
+  }
+  EXPECT_GE(moved, periods - 3) << "the object stood still after the kill";
+  ExpectNoJump(run.steps, "object");
+  ExpectEveryPeriodLogged(run.steps);
+}
+
 TEST(Faults, HotStandbyTakesOverFromAKilledCoordinatorInTheSamePhase) {
   const MissionRun run = Launch(83, "kill_coordinator", {"--standby", "--fault", "kill:coordinator@30"});
   ExpectMissionAccomplished(run);
@@ -291,6 +322,7 @@ TEST(Faults, BadFaultSpecsAreRefusedBeforeAnythingStarts) {
            {"delay:robot-1@3+1", "delay needs =SECONDS > 0"},
            {"drop:robot-1@3+1=1.5", "drop needs =PROBABILITY in (0, 1]"},
            {"kill:coordinator-2@3", "there is no coordinator-2 without --standby"},
+           {"freeze:environment-2@3+1", "there is no environment-2 without --standby"},
            {"kill:robot-1@-3", "the time must be a non-negative number"}}) {
     Process launch = Start({Bin("caging-launch"), "--config", Config("paper_scene.textproto"), "--out",
                             (dir / "out").string(), "--mode", "realtime", "--fault", spec},
