@@ -60,6 +60,11 @@ if(CAGING_BUILD_DDS)
   add_dependencies(caging_integration_tests caging-sim caging-launch caging-robot caging-environment
     caging-coordinator caging-monitor caging-fault caging-replay)
   # One at a time: they count processes and shared-memory files, which a concurrent test would add to.
+  # The launcher's recording parts, without DDS traffic.
+  add_executable(caging_launch_unit_tests unit/test_period_matcher.cc)
+  target_link_libraries(caging_launch_unit_tests PRIVATE caging_launch_parts GTest::gtest_main)
+  target_include_directories(caging_launch_unit_tests PRIVATE ${PROJECT_SOURCE_DIR}/services/launch)
+  gtest_discover_tests(caging_launch_unit_tests PROPERTIES LABELS unit)
   # The transport's floor for the distributed benchmark (deploy/bench-distributed.sh).
   add_executable(caging-pingpong bench/pingpong.cc)
   target_link_libraries(caging-pingpong PRIVATE caging_dds)

@@ -164,6 +164,8 @@ class Coordinator {
           },
           period.NextMiddle() - Clock::now());
       if (wire::StopRequested()) return following_ ? 0 : 3;  // a standby is stopped with the mission
+      // What the period is computed from if it is: the newest, which is not this period's when one did not come.
+      const bool fresh_measurements = fresh_object_ && AllOf(fresh_environment_), fresh_states = AllOf(fresh_state_);
       std::fill(fresh_environment_.begin(), fresh_environment_.end(), false);
       std::fill(fresh_state_.begin(), fresh_state_.end(), false);
       fresh_object_ = false;
@@ -183,6 +185,10 @@ class Coordinator {
       const bool everything = have_object_ && AllOf(have_state_) && AllOf(have_environment_);
       if (everything) {  // else the first measurements are still on their way
         const std::vector<int> missing = stalled ? std::vector<int>{} : Missing();
+        if (missing.empty()) {
+          stale_measurement_periods_ += !fresh_measurements;
+          stale_state_periods_ += !fresh_states;
+        }
         const int result = missing.empty() ? PeriodOfControl() : HeldPeriod(missing);
         if (result != 1) return result == 3 ? 3 : Finish();
       }
@@ -198,6 +204,10 @@ class Coordinator {
                         {"held_periods", static_cast<double>(held_periods_)},
                         {"takeovers", static_cast<double>(takeovers_)},
                         {"late_robot_periods", static_cast<double>(late_periods_)},
+                        // Realtime: periods controlled, at the middle of the period, with the newest of the
+                        // environment's measurements or the robots' states rather than this period's.
+                        {"stale_measurement_periods", static_cast<double>(stale_measurement_periods_)},
+                        {"stale_state_periods", static_cast<double>(stale_state_periods_)},
                         {"deadline_misses", static_cast<double>(misses_during_mission_)},
                         {"deadline_misses_total", static_cast<double>(Misses())}});
   }
@@ -223,6 +233,7 @@ class Coordinator {
       wire::FromMessage(s, &team_);
       state_stamp_[i] = s.stamp_ns();
       state_heard_[i] = now;
+      state_tick_[i] = s.tick();
       const std::uint64_t now_ns = caging::dds::NowNs();  // same host: one steady clock
       state_latency_ns_[i] = now_ns > s.stamp_ns() ? now_ns - s.stamp_ns() : 0;
       if (!have_state_[i] && missing) --*missing;
@@ -246,6 +257,7 @@ class Coordinator {
       if (wanted && (q.front().tick() != *wanted || have_object_)) continue;
       if (!environment_term_.Accept(q.front().term())) continue;
       object_ = wire::FromMessage(q.front());
+      object_round_ = {q.front().term(), q.front().tick()};
       object_heard_ = now;
       if (!have_object_ && missing) --*missing;
       have_object_ = true;
@@ -447,6 +459,9 @@ class Coordinator {
       if (state_latency_ns_[i] > dt_ns || lost || stuck_.stuck(i)) s.late_robots().push_back(i);
     }
     if (!s.late_robots().empty()) ++late_periods_;
+    s.state_ticks(state_tick_);
+    s.environment_term(object_round_.first);
+    s.environment_tick(object_round_.second);
     s.stamp_ns(caging::dds::NowNs());
     status_out_.Write(s);
     sent_ += n_ + 1;
@@ -497,6 +512,9 @@ class Coordinator {
   TeamState team_;
   ObjectState object_;
   wire::TermFilter environment_term_;  // the leading environment replica's samples only
+  // What the newest inputs are, named in the status (the recorder logs exactly those).
+  std::vector<std::uint64_t> state_tick_ = std::vector<std::uint64_t>(n_);
+  std::pair<std::uint32_t, std::uint64_t> object_round_{0, 0};  // term, tick
   ProximityTable proximity_;
   Eigen::VectorXd contact_;
   std::vector<bool> have_state_, have_environment_, fresh_environment_;
@@ -522,6 +540,7 @@ class Coordinator {
   std::vector<int> last_missing_;
 
   long received_ = 0, sent_ = 0, held_periods_ = 0, takeovers_ = 0, late_periods_ = 0;
+  long stale_measurement_periods_ = 0, stale_state_periods_ = 0;
   long misses_at_start_ = 0, misses_during_mission_ = 0;
 };
 

@@ -14,8 +14,8 @@
 // Replicas (realtime): the object's physics runs where the environment runs, so without one the object stands
 // still. --standby starts replica R (--replica, 1 by default) as a hot standby: every period it takes the leading
 // replica's object as that one published it, computes the same contacts from the same robot states and advances
-// the object as the leader does, publishing nothing. When the leader's object of a period has not come a fifth of
-// a period after the standby's own measurement was due, the standby leads from that period on, under a term one
+// the object as the leader does, publishing nothing. When the leader's object of a period has not come 0.3 periods
+// after the standby's own measurement was due, the standby leads from that period on, under a term one
 // higher: no period goes without a measurement, and the object moves on as it would have. A replica that hears a
 // leader of a higher term (or of the same term and a lower replica number) follows it, and every reader of the
 // environment takes the samples of the highest term it has seen only (wire::TermFilter), so that a leader that was
@@ -38,7 +38,7 @@ using Clock = std::chrono::steady_clock;
 // How long a standby waits for the leader's object after its own measurement is due, in periods. The leader
 // publishes within a fraction of a millisecond of the robots' states; past this the period's measurement would
 // come too late for the robots' commands (they wait half a period), so the standby measures itself.
-constexpr double kLeaderWaitPeriods = 0.2;
+constexpr double kLeaderWaitPeriods = 0.3;
 // A process whose periods came more than this many periods apart was stopped or starved: what it holds is old.
 // A leader that was goes on (a host stall stops everyone alike); if a standby led meanwhile, its higher term makes
 // the readers ignore the old leader's samples until that one hears it and follows.

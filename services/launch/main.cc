@@ -38,6 +38,7 @@
 #include "caging/run_recording.h"
 #include "fault_tracker.h"
 #include "faults.h"
+#include "period_matcher.h"
 #include "wire.h"
 
 namespace {
@@ -176,12 +177,7 @@ std::string Describe(const Child& c) {
 }
 
 // Everything crossing the wire for one tick, as the recorder collects it.
-struct Tick {
-  std::map<int, msg::RobotState> states;
-  std::map<int, msg::RobotEnvironment> environment;
-  std::optional<msg::ObjectState> object;
-  std::optional<msg::StepStatus> status;
-};
+using Tick = PeriodSamples;
 
 }  // namespace
 
@@ -455,9 +451,22 @@ int main(int argc, char** argv) {
       }
       observe_state(after, record.phase);
     };
-    Tick latest;                               // realtime: the newest of everything
     wire::TermFilter environment_term;         // the leading environment replica's samples only
-    std::vector<msg::StepStatus> statuses;     // realtime: reported, not yet recorded
+    std::uint64_t next_observed = 0;           // realtime: the next period whose status the faults are read from
+    auto observe_realtime_status = [&](const msg::StepStatus& s) {
+      if (s.tick() < next_observed) return;  // a coordinator that was away reporting a period again
+      next_observed = s.tick() + 1;
+      if (!mission_start) {
+        mission_start = std::chrono::steady_clock::now() -
+                        std::chrono::nanoseconds(static_cast<long long>(s.tick() * scene.dt_s * 1e9));
+      }
+      tick_clock();
+      mission_running = true;
+      faults.ObserveStatus(s, sent_at(s.stamp_ns()));
+    };
+    // Realtime: a period waits up to five periods after its status for the samples it names.
+    PeriodMatcher periods(n, std::chrono::nanoseconds(static_cast<long long>(5 * scene.dt_s * 1e9)));
+    long incomplete_periods = 0;               // recorded with the newest seen for a sample that never came
 
     bool observed_initial = false;
     std::optional<std::chrono::steady_clock::time_point> all_ended_at;
@@ -466,24 +475,43 @@ int main(int argc, char** argv) {
       bus.WaitUntil(
           [&] {
             bool reported = false;
+            // Lockstep: by tick, which every process shares. Realtime: to the matcher, by arrival.
+            const bool by_tick = mode == wire::Mode::kLockstep;
             for (auto& q = states.queue(); !q.empty(); q.pop_front()) {
-              ticks[q.front().tick()].states[q.front().robot_id()] = q.front();
+              if (by_tick) {
+                ticks[q.front().tick()].states[q.front().robot_id()] = q.front();
+              } else {
+                periods.Add(q.front());
+              }
               tick_clock();
               faults.ObserveRobotState(q.front(), sent_at(q.front().stamp_ns()));
             }
             for (auto& q = environment.queue(); !q.empty(); q.pop_front()) {
-              if (environment_term.Accept(q.front().term())) ticks[q.front().tick()].environment[q.front().robot_id()] = q.front();
+              if (!environment_term.Accept(q.front().term())) continue;
+              if (by_tick) {
+                ticks[q.front().tick()].environment[q.front().robot_id()] = q.front();
+              } else {
+                periods.Add(q.front());
+              }
             }
             for (auto& q = objects.queue(); !q.empty(); q.pop_front()) {
               if (!environment_term.Accept(q.front().term())) continue;
-              ticks[q.front().tick()].object = q.front();
+              if (by_tick) {
+                ticks[q.front().tick()].object = q.front();
+              } else {
+                periods.Add(q.front());
+              }
               faults.ObserveObjectState(q.front(), sent_at(q.front().stamp_ns()));
             }
             for (auto& q = status.queue(); !q.empty(); q.pop_front(), reported = true) {
               if (q.front().finished()) {
                 finished = q.front();
-              } else {
+              } else if (by_tick) {
                 ticks[q.front().tick()].status = q.front();
+              } else {
+                // Faults are read on arrival, in order with the robots' states; the record waits for its samples.
+                observe_realtime_status(q.front());
+                periods.Add(q.front(), std::chrono::steady_clock::now());
               }
             }
             // A period can be recorded when the coordinator reports it (its states came before): the loop sleeps
@@ -507,36 +535,19 @@ int main(int argc, char** argv) {
           ++next;
         }
       } else {
-        // Realtime: the processes' ticks are their own; a period is recorded when the coordinator reports it,
-        // with the newest states and measurements seen then.
-        for (auto& [t, data] : ticks) {
-          for (auto& [i, s] : data.states) latest.states[i] = s;
-          for (auto& [i, e] : data.environment) latest.environment[i] = e;
-          if (data.object) latest.object = data.object;
-          if (data.status) statuses.push_back(*data.status);
-        }
-        ticks.clear();
-        if (!observed_initial && complete_state(latest)) {
-          observe_state(latest, PhaseId::kFormation);
+        // Realtime: a period is recorded from the samples its status names (PeriodMatcher).
+        if (!observed_initial && complete_state(periods.latest())) {
+          observe_state(periods.latest(), PhaseId::kFormation);
           observed_initial = true;
         }
-        std::sort(statuses.begin(), statuses.end(), [](const auto& a, const auto& b) { return a.tick() < b.tick(); });
-        while (observed_initial && !statuses.empty()) {
-          const msg::StepStatus& s = statuses.front();
-          // A period is recorded once: a coordinator that was away (frozen) may still report one already run.
-          if (s.tick() >= next) {
-            if (!mission_start) {
-              mission_start = std::chrono::steady_clock::now() -
-                              std::chrono::nanoseconds(static_cast<long long>(s.tick() * scene.dt_s * 1e9));
-            }
-            tick_clock();
-            mission_running = true;
-            faults.ObserveStatus(s, sent_at(s.stamp_ns()));
-            if (s.held()) ++held_steps;
-            write_record(s, latest, latest);
-            next = s.tick() + 1;
-          }
-          statuses.erase(statuses.begin());
+        while (observed_initial) {
+          const std::optional<PeriodMatcher::Period> period = periods.Next(next, std::chrono::steady_clock::now());
+          if (!period) break;
+          const msg::StepStatus& s = period->status;
+          if (s.held()) ++held_steps;
+          if (!period->complete) ++incomplete_periods;
+          write_record(s, period->now, period->after);
+          next = s.tick() + 1;
         }
       }
       if (finished && next >= finished->tick()) break;
@@ -566,7 +577,7 @@ int main(int argc, char** argv) {
 
     MissionSummary summary;
     if (finished) {
-      const Tick& last = mode == wire::Mode::kLockstep ? ticks[finished->tick()] : latest;
+      const Tick& last = mode == wire::Mode::kLockstep ? ticks[finished->tick()] : periods.latest();
       TeamState final_team(n);
       team_of(last, &final_team);
       summary = recorder.Summarize(wire::OutcomeFromStatus(*finished, agent, seed, scene.dt_s), final_team,
@@ -596,6 +607,10 @@ int main(int argc, char** argv) {
       }
     }
     WriteSummary(out_dir, summary);
+    // The recorder's own figures: periods recorded with the newest seen for a sample that never came.
+    wire::WriteFigures((out / "logs" / "recorder.json").string(),
+                       {{"periods", static_cast<double>(next)},
+                        {"incomplete_periods", static_cast<double>(incomplete_periods)}});
     if (finished && last_phase && static_cast<PhaseId>(finished->phase()) != *last_phase) {
       recording.AddPhaseTransition(static_cast<double>(finished->tick()) * scene.dt_s, *last_phase,
                                    static_cast<PhaseId>(finished->phase()));

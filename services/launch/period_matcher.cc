@@ -1,0 +1,94 @@
+#include "period_matcher.h"
+
+namespace caging {
+
+namespace {
+
+// How many periods of samples are kept to be named by a status: far more than a status can be late by.
+constexpr size_t kRecentPeriods = 64;
+
+}  // namespace
+
+void PeriodMatcher::Add(const msg::RobotState& state) {
+  states_.push_back(state);
+  if (states_.size() > kRecentPeriods * static_cast<size_t>(robots_)) states_.pop_front();
+  latest_.states[static_cast<int>(state.robot_id())] = state;
+}
+
+void PeriodMatcher::Add(const msg::RobotEnvironment& measurement) {
+  RoundOf(measurement.term(), measurement.tick()).environment[static_cast<int>(measurement.robot_id())] = measurement;
+  latest_.environment[static_cast<int>(measurement.robot_id())] = measurement;
+}
+
+void PeriodMatcher::Add(const msg::ObjectState& object) {
+  RoundOf(object.term(), object.tick()).object = object;
+  latest_.object = object;
+}
+
+void PeriodMatcher::Add(const msg::StepStatus& status, Clock::time_point arrived) {
+  statuses_.emplace(status.tick(), std::make_pair(status, arrived));
+}
+
+PeriodMatcher::Round& PeriodMatcher::RoundOf(std::uint32_t term, std::uint64_t tick) {
+  for (auto it = rounds_.rbegin(); it != rounds_.rend(); ++it) {
+    if (it->term == term && it->tick == tick) return *it;
+  }
+  rounds_.push_back({term, tick, std::nullopt, {}});
+  if (rounds_.size() > kRecentPeriods) rounds_.pop_front();
+  return rounds_.back();
+}
+
+// Newest first: a restarted process counts its ticks from 0 again, and its samples are the ones meant.
+const msg::RobotState* PeriodMatcher::FindState(int robot, std::uint64_t tick) const {
+  for (auto it = states_.rbegin(); it != states_.rend(); ++it) {
+    if (static_cast<int>(it->robot_id()) == robot && it->tick() == tick) return &*it;
+  }
+  return nullptr;
+}
+
+const PeriodMatcher::Round* PeriodMatcher::FindRound(std::uint32_t term, std::uint64_t tick) const {
+  for (auto it = rounds_.rbegin(); it != rounds_.rend(); ++it) {
+    if (it->term == term && it->tick == tick) return &*it;
+  }
+  return nullptr;
+}
+
+std::optional<PeriodMatcher::Period> PeriodMatcher::Next(std::uint64_t next_tick, Clock::time_point now) {
+  while (!statuses_.empty() && statuses_.begin()->first < next_tick) statuses_.erase(statuses_.begin());
+  if (statuses_.empty()) return std::nullopt;
+  const auto& [status, arrived] = statuses_.begin()->second;
+  Period period;
+  period.status = status;
+  for (int i = 0; i < robots_; ++i) {
+    const bool named = i < static_cast<int>(status.state_ticks().size());
+    const msg::RobotState* used = named ? FindState(i, status.state_ticks()[i]) : nullptr;
+    const msg::RobotState* next = named ? FindState(i, status.state_ticks()[i] + 1) : nullptr;
+    if (used) {
+      period.now.states[i] = *used;
+    } else {
+      period.complete = false;
+      if (latest_.states.count(i)) period.now.states[i] = latest_.states.at(i);
+    }
+    if (next) {
+      period.after.states[i] = *next;
+    } else {
+      period.complete = false;
+    }
+  }
+  const Round* round = FindRound(status.environment_term(), status.environment_tick());
+  if (round && round->object && static_cast<int>(round->environment.size()) == robots_) {
+    period.now.object = round->object;
+    period.now.environment = round->environment;
+  } else {
+    period.complete = false;
+    period.now.object = latest_.object;
+    period.now.environment = latest_.environment;
+  }
+  if (!period.complete && now - arrived < wait_) return std::nullopt;
+  period.after.object = period.now.object;
+  period.after.environment = period.now.environment;
+  statuses_.erase(statuses_.begin());
+  return period;
+}
+
+}  // namespace caging
