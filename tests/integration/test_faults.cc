@@ -95,11 +95,7 @@ MissionRun Launch(int domain, const std::string& name, const std::vector<std::st
 }
 
 // Every manipulation period of the log through the caging check: the object could never get out (no gap between
-// neighbours wide enough, its centre inside the robots' polygon). The periods the verdict counts as "not caged"
-// may only be ones where a robot pressed into the object beyond the 1 cm overlap tolerance: a realtime mission,
-// with or without a fault, now and then does for a period or two (commands a period late push harder; lockstep
-// runs stay within 0.8 cm), and while the environment is down the object stands still (its physics runs there)
-// and a robot that was pushing it runs into it, for as long as the outage lasts.
+// neighbours wide enough, its centre inside the robots' polygon).
 void ExpectObjectNeverFree(const std::string& steps) {
   const Scene scene = LoadScene(Config("paper_scene.textproto"));
   CagingOracle oracle(scene.object.radius_m, scene.robot.body_radius_m, scene.contact.overlap_tolerance_m,
@@ -125,15 +121,23 @@ void ExpectObjectNeverFree(const std::string& steps) {
   EXPECT_GT(manipulation, 1000);
 }
 
-// The mission was accomplished: object at its goal, robots parked, every clearance kept, the object never free.
-// Of the verdict's criteria only its caging count is read as above: overlap beyond tolerance is not escape,
-// and deep overlap (over 2 cm) still fails.
-void ExpectMissionAccomplished(const MissionRun& run) {
+// The mission succeeded, on every criterion of its verdict, and the object was never free.
+//
+// Overlap: the outage of the environment without a standby. Its object then stands still (its physics runs there)
+// and a robot that was pushing it runs into it, beyond the verdict's 1 cm overlap tolerance, for as long as the
+// outage lasts; those periods the verdict counts as "not caged". For that mission the caging count is read as
+// above instead (overlap beyond tolerance is not escape), and deep overlap (over 2 cm) still fails.
+enum class Overlap { kWithinTolerance, kFrozenObject };
+void ExpectMissionAccomplished(const MissionRun& run, Overlap overlap = Overlap::kWithinTolerance) {
   EXPECT_TRUE(run.code == 0 || run.code == 1) << run.output << run.summary;
   const std::string caging_failure = "\"object not caged at every step of the manipulation phase\"";
   const bool success = run.summary.find("\"success\": true") != std::string::npos;
   const bool only_caging = run.summary.find("\"failures\": [" + caging_failure + "]") != std::string::npos;
-  EXPECT_TRUE(success || only_caging) << run.summary;
+  if (overlap == Overlap::kWithinTolerance) {
+    EXPECT_TRUE(success) << run.summary;
+  } else {
+    EXPECT_TRUE(success || only_caging) << run.summary;
+  }
   ExpectObjectNeverFree(run.steps);
   EXPECT_GE(Figure(run.summary, "min_robot_object_clearance_m"), -0.02) << run.summary;
   EXPECT_GT(Figure(run.summary, "min_robot_obstacle_clearance_m"), 0.0) << run.summary;
@@ -187,7 +191,7 @@ TEST(Faults, KilledRobotIsRestartedWhereItWasAndTheMissionSucceeds) {
 
 TEST(Faults, KilledEnvironmentIsRestartedWithTheObjectWhereItWas) {
   const MissionRun run = Launch(82, "kill_environment", {"--fault", "kill:environment@30"});
-  ExpectMissionAccomplished(run);
+  ExpectMissionAccomplished(run, Overlap::kFrozenObject);
   const std::vector<Fault> faults = Faults(run.summary);
   ASSERT_EQ(faults.size(), 1u) << run.summary;
   EXPECT_EQ(faults[0].participant, "environment");
