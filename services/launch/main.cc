@@ -429,7 +429,10 @@ int main(int argc, char** argv) {
     // The record of one period: the coordinator's account of it, the states at its start (`now`) and the torques
     // the robots applied over it (reported with the states of `after`).
     std::optional<PhaseId> last_phase;  // of the last record written
-    auto write_record = [&](const msg::StepStatus& status_message, const Tick& now, const Tick& after) {
+    // `observed`: the state the verdict observes at the period's end, every sample of it of one period (lockstep:
+    // `after`; realtime: `now`, as the measurement of the robots' next states is not named yet).
+    auto write_record = [&](const msg::StepStatus& status_message, const Tick& now, const Tick& after,
+                            const Tick& observed) {
       wire::FromStatus(status_message, &record);
       record.time_s = static_cast<double>(status_message.tick()) * scene.dt_s;
       team_of(now, &team);
@@ -449,7 +452,7 @@ int main(int argc, char** argv) {
       if (!quiet && status_message.tick() % progress_every == 0) {
         std::fputs(ProgressLine(record, scene.object_goal).c_str(), stderr);
       }
-      observe_state(after, record.phase);
+      observe_state(observed, record.phase);
     };
     wire::TermFilter environment_term;         // the leading environment replica's samples only
     std::uint64_t next_observed = 0;           // realtime: the next period whose status the faults are read from
@@ -530,7 +533,7 @@ int main(int argc, char** argv) {
                complete_state(ticks[next + 1])) {
           Tick& now = ticks[next];
           Tick& after = ticks[next + 1];
-          write_record(*now.status, now, after);
+          write_record(*now.status, now, after, after);
           ticks.erase(next);
           ++next;
         }
@@ -546,7 +549,7 @@ int main(int argc, char** argv) {
           const msg::StepStatus& s = period->status;
           if (s.held()) ++held_steps;
           if (!period->complete) ++incomplete_periods;
-          write_record(s, period->now, period->after);
+          write_record(s, period->now, period->after, period->now);
           next = s.tick() + 1;
         }
       }

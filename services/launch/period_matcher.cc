@@ -85,8 +85,6 @@ std::optional<PeriodMatcher::Period> PeriodMatcher::Next(std::uint64_t next_tick
     period.now.environment = latest_.environment;
   }
   if (!period.complete && now - arrived < wait_) return std::nullopt;
-  period.after.object = period.now.object;
-  period.after.environment = period.now.environment;
   statuses_.erase(statuses_.begin());
   return period;
 }

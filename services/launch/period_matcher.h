@@ -39,7 +39,7 @@ class PeriodMatcher {
   struct Period {
     msg::StepStatus status;
     PeriodSamples now;    // the states and measurements the period was computed from
-    PeriodSamples after;  // the robots' next states (the torques they applied over it); the rest as `now`
+    PeriodSamples after;  // the robots' next states (the torques they applied over it), nothing else
     bool complete = true;  // false: something did not come in time and the newest seen stands for it
   };
   // The next period to record, in tick order, once its samples are in or its wait is over at `now`. Statuses of

@@ -69,7 +69,7 @@ TEST(PeriodMatcher, ARecordIsMadeOfTheSamplesItsStatusNamesNotTheNewest) {
   // The torques applied over the period come with each robot's next state.
   EXPECT_EQ(period->after.states.at(0).tick(), 12u);
   EXPECT_EQ(period->after.states.at(1).applied_wheel_torques()[0], 4.0);
-  EXPECT_EQ(period->after.object->position()[0], 4.0);
+  EXPECT_FALSE(period->after.object);  // the measurement of the next states is another period's
   EXPECT_EQ(m.latest().object->position()[0], 6.0);
   EXPECT_FALSE(m.Next(8, t0));
 }
