@@ -307,6 +307,8 @@ bool IsFinite(const msg::RobotCommand& c) { return AllFinite(c.wheel_torques());
 
 bool IsFinite(const msg::RobotState& s) { return AllFinite(s.q()) && AllFinite(s.qdot()); }
 
+bool IsFinite(const msg::ObjectState& o) { return AllFinite(o.position()) && AllFinite(o.velocity()); }
+
 namespace {
 
 std::uint64_t Checksum(const unsigned char* bytes, size_t size) {

@@ -132,6 +132,7 @@ std::pair<double, double> MedianAndP99(std::vector<double>* values);
 // Whether every number a robot would act on is finite.
 bool IsFinite(const msg::RobotCommand& command);
 bool IsFinite(const msg::RobotState& state);
+bool IsFinite(const msg::ObjectState& object);
 
 // What survives a participant's process: the physical state it simulates (a robot's pose and twist, the object),
 // kept in a small file written every period, so that a restarted process resumes where the hardware is rather

@@ -77,12 +77,12 @@ class Environment {
                                                  : nullptr),
         faults_(bus_, name_),
         state_file_(options.state_path),
+        stats_file_(options.service.stats_file),
         leading_(!options.standby),
         team_(n_),
         contact_(Eigen::VectorXd::Zero(3 * n_)),
         have_(n_),
         fresh_(n_) {
-    stats_file_ = options.service.stats_file;
     proximity_.Resize(n_, obstacles_.size());
     object_.position = scene.object_start;
     wire::Announce(announce_, name_, "environment", -1, scene.digest);
@@ -146,10 +146,7 @@ class Environment {
 
   // Another replica's object: a leader ahead of this one is followed; its newest object is kept for adoption.
   void HearReplica(const msg::ObjectState& m) {
-    if (m.replica() == replica_ || !std::isfinite(m.position()[0]) || !std::isfinite(m.position()[1]) ||
-        !std::isfinite(m.velocity()[0]) || !std::isfinite(m.velocity()[1])) {
-      return;
-    }
+    if (m.replica() == replica_ || !wire::IsFinite(m)) return;
     const bool ahead = m.term() > term_ || (m.term() == term_ && m.replica() < replica_);
     if (leading_ && ahead) {
       leading_ = false;
@@ -297,6 +294,7 @@ class Environment {
   std::unique_ptr<caging::dds::Reader<msg::ObjectStatePubSubType>> replicas_;  // realtime: the other replicas
   wire::FaultHook faults_;
   wire::StateFile state_file_;
+  std::string stats_file_;
 
   bool leading_;
   int in_step_ = 0;                               // a standby's periods in a row with the leader's object
@@ -315,7 +313,6 @@ class Environment {
   std::uint64_t tick_ = 0;
   bool finished_ = false;
   long takeovers_ = 0;
-  std::string stats_file_;
 };
 
 }  // namespace

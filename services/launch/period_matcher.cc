@@ -30,9 +30,7 @@ void PeriodMatcher::Add(const msg::StepStatus& status, Clock::time_point arrived
 }
 
 PeriodMatcher::Round& PeriodMatcher::RoundOf(std::uint32_t term, std::uint64_t tick) {
-  for (auto it = rounds_.rbegin(); it != rounds_.rend(); ++it) {
-    if (it->term == term && it->tick == tick) return *it;
-  }
+  if (const Round* known = FindRound(term, tick)) return const_cast<Round&>(*known);
   rounds_.push_back({term, tick, std::nullopt, {}});
   if (rounds_.size() > kRecentPeriods) rounds_.pop_front();
   return rounds_.back();
