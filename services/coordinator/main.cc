@@ -73,8 +73,8 @@ class Coordinator {
         contact_(Eigen::VectorXd::Zero(3 * scene.robots())),
         have_state_(n_),
         have_environment_(n_),
-        fresh_environment_(n_),
         fresh_state_(n_),
+        environment_state_tick_(n_, 0),
         state_stamp_(n_, 0),
         state_heard_(n_),
         state_latency_ns_(n_, 0),
@@ -160,15 +160,13 @@ class Coordinator {
       bus_.WaitUntil(
           [&] {
             Drain(std::nullopt, nullptr);
-            return wire::StopRequested() || (fresh_object_ && AllOf(fresh_environment_) && AllOf(fresh_state_));
+            return wire::StopRequested() || (AllOf(fresh_state_) && MeasuredFromTheStates());
           },
           period.NextMiddle() - Clock::now());
       if (wire::StopRequested()) return following_ ? 0 : 3;  // a standby is stopped with the mission
       // What the period is computed from if it is: the newest, which is not this period's when one did not come.
-      const bool fresh_measurements = fresh_object_ && AllOf(fresh_environment_), fresh_states = AllOf(fresh_state_);
-      std::fill(fresh_environment_.begin(), fresh_environment_.end(), false);
+      const bool fresh_states = AllOf(fresh_state_), fresh_measurements = MeasuredFromTheStates();
       std::fill(fresh_state_.begin(), fresh_state_.end(), false);
-      fresh_object_ = false;
       // This process itself was held up (descheduled on a busy host): what looks silent may only not have been
       // taken in yet. Judge silence from the next period on.
       const auto now = Clock::now();
@@ -247,10 +245,10 @@ class Coordinator {
       if (i < 0 || i >= n_ || (wanted && (e.tick() != *wanted || have_environment_[i]))) continue;
       if (!environment_term_.Accept(e.term())) continue;
       wire::FromMessage(e, &proximity_, &contact_);
+      environment_state_tick_[i] = e.state_tick();
       environment_heard_ = now;
       if (!have_environment_[i] && missing) --*missing;
       have_environment_[i] = true;
-      fresh_environment_[i] = true;
     }
     for (auto& q = objects_.queue(); !q.empty(); q.pop_front()) {
       ++received_;
@@ -258,10 +256,10 @@ class Coordinator {
       if (!environment_term_.Accept(q.front().term())) continue;
       object_ = wire::FromMessage(q.front());
       object_round_ = {q.front().term(), q.front().tick()};
+      object_state_ticks_.assign(q.front().state_ticks().begin(), q.front().state_ticks().end());
       object_heard_ = now;
       if (!have_object_ && missing) --*missing;
       have_object_ = true;
-      fresh_object_ = true;
     }
     for (auto& q = status_in_.queue(); !q.empty(); q.pop_front()) {
       const msg::StepStatus& s = q.front();
@@ -279,6 +277,13 @@ class Coordinator {
                   << ", ahead of this one (" << tick_ << "): stepping back to standby\n";
       }
     }
+  }
+
+  // Realtime: whether the newest measurements (each robot's and the object) were made from the newest states. A
+  // measurement that merely came since the last period may be of the state before: one that missed its period
+  // arrives in the next, and taken then as that period's it would keep the control a period behind from then on.
+  bool MeasuredFromTheStates() const {
+    return object_state_ticks_ == state_tick_ && environment_state_tick_ == state_tick_;
   }
 
   // Realtime: who has been silent for more than three periods (robots by id, the environment as -1).
@@ -517,12 +522,15 @@ class Coordinator {
   std::pair<std::uint32_t, std::uint64_t> object_round_{0, 0};  // term, tick
   ProximityTable proximity_;
   Eigen::VectorXd contact_;
-  std::vector<bool> have_state_, have_environment_, fresh_environment_;
+  std::vector<bool> have_state_, have_environment_;
   // Realtime: each robot's state of this period must be in too, not only the environment's measurement made from
   // it. The environment can answer before a robot's state has reached this process (the robot writes to its
   // readers one after another), and a command computed from the state before is one the robot does not take.
   std::vector<bool> fresh_state_;
-  bool have_object_ = false, fresh_object_ = false;
+  // The robots' state ticks the newest measurements were made from (RobotEnvironment.state_tick, per robot, and
+  // ObjectState.state_ticks).
+  std::vector<std::uint64_t> environment_state_tick_, object_state_ticks_;
+  bool have_object_ = false;
   std::vector<std::uint64_t> state_stamp_;
   std::vector<Clock::time_point> state_heard_;
   Clock::time_point environment_heard_, object_heard_;

@@ -46,6 +46,8 @@ constexpr double kAwayPeriods = 2.5;
 // A standby leads only after this many periods in a row in step with the leader: a process just started (its
 // first periods are slow) would otherwise take a late object for a dead leader.
 constexpr int kInStepPeriods = 10;
+// A robot whose state has not come for this many periods is not waited for: it publishes on every boundary.
+constexpr double kSilentRobotPeriods = 2.0;
 
 struct Options {
   wire::ServiceOptions service;
@@ -82,7 +84,9 @@ class Environment {
         team_(n_),
         contact_(Eigen::VectorXd::Zero(3 * n_)),
         have_(n_),
-        fresh_(n_) {
+        fresh_(n_),
+        state_tick_(n_, 0),
+        heard_(n_) {
     proximity_.Resize(n_, obstacles_.size());
     object_.position = scene.object_start;
     wire::Announce(announce_, name_, "environment", -1, scene.digest);
@@ -129,6 +133,8 @@ class Environment {
       const int i = static_cast<int>(s.robot_id());
       if (i < 0 || i >= n_ || !wire::IsFinite(s) || (wanted && (s.tick() != *wanted || have_[i]))) continue;
       wire::FromMessage(s, &team_);
+      state_tick_[i] = s.tick();
+      heard_[i] = Clock::now();
       if (!have_[i] && missing) --*missing;
       have_[i] = true;
       fresh_[i] = true;
@@ -164,9 +170,11 @@ class Environment {
     if (publish) {
       obstacles_.QueryAll(team_, &proximity_);
       msg::ObjectState object_message = wire::ToMessage(tick_, object_, replica_, term_);
+      object_message.state_ticks(state_tick_);
       object_out_.Write(object_message);
       for (int i = 0; i < n_; ++i) {
         msg::RobotEnvironment m = wire::ToMessage(i, tick_, proximity_, contact_, term_);
+        m.state_tick(state_tick_[i]);
         environment_out_.Write(m);
       }
       sent_ += n_ + 1;
@@ -203,6 +211,7 @@ class Environment {
     wire::Period period(scene_.dt_s);
     const auto leader_wait = std::chrono::nanoseconds(static_cast<long long>(kLeaderWaitPeriods * scene_.dt_s * 1e9));
     const auto away = std::chrono::nanoseconds(static_cast<long long>(kAwayPeriods * scene_.dt_s * 1e9));
+    const auto silent = std::chrono::nanoseconds(static_cast<long long>(kSilentRobotPeriods * scene_.dt_s * 1e9));
     long reported_misses = 0;
     std::optional<Clock::time_point> last_round;
     while (!finished_ && !wire::StopRequested()) {
@@ -212,7 +221,7 @@ class Environment {
       bus_.WaitUntil(
           [&] {
             Drain(std::nullopt, nullptr);
-            return finished_ || wire::StopRequested() || std::all_of(fresh_.begin(), fresh_.end(), [](bool b) { return b; });
+            return finished_ || wire::StopRequested() || EveryLiveRobotFresh(silent);
           },
           period.NextMiddle() - Clock::now());
       if (finished_ || wire::StopRequested()) break;
@@ -230,6 +239,17 @@ class Environment {
       period.Wait();  // once per period: the next states come on the next boundary
     }
     return 0;
+  }
+
+  // Whether every robot has reported since the last measurement, but for those silent for longer than `silent`
+  // (killed, frozen): waiting for them would hold the others' measurements to the middle of the period, past
+  // when those robots stop waiting for them.
+  bool EveryLiveRobotFresh(std::chrono::nanoseconds silent) const {
+    const auto now = Clock::now();
+    for (int i = 0; i < n_; ++i) {
+      if (!fresh_[i] && now - heard_[i] <= silent) return false;
+    }
+    return true;
   }
 
   // One realtime period's measurement: the leader's own; a standby's from the leader's object of the period,
@@ -309,6 +329,8 @@ class Environment {
   Eigen::Vector2d push_ = Eigen::Vector2d::Zero();
   std::vector<double> saved_object_ = std::vector<double>(2);
   std::vector<bool> have_, fresh_;  // heard from at all; heard from since the last measurement
+  std::vector<std::uint64_t> state_tick_;  // of each robot's state in team_
+  std::vector<Clock::time_point> heard_;   // when each robot's state last came
   long received_ = 0, sent_ = 0, deadline_misses_ = 0, misses_at_start_ = 0;
   std::uint64_t tick_ = 0;
   bool finished_ = false;

@@ -51,6 +51,13 @@ const PeriodMatcher::Round* PeriodMatcher::FindRound(std::uint32_t term, std::ui
   return nullptr;
 }
 
+const PeriodMatcher::Round* PeriodMatcher::FindRoundMeasuredFrom(const std::vector<std::uint64_t>& state_ticks) const {
+  for (auto it = rounds_.rbegin(); it != rounds_.rend(); ++it) {
+    if (it->object && it->object->state_ticks() == state_ticks) return &*it;
+  }
+  return nullptr;
+}
+
 std::optional<PeriodMatcher::Period> PeriodMatcher::Next(std::uint64_t next_tick, Clock::time_point now) {
   while (!statuses_.empty() && statuses_.begin()->first < next_tick) statuses_.erase(statuses_.begin());
   if (statuses_.empty()) return std::nullopt;
@@ -73,7 +80,11 @@ std::optional<PeriodMatcher::Period> PeriodMatcher::Next(std::uint64_t next_tick
       period.complete = false;
     }
   }
-  const Round* round = FindRound(status.environment_term(), status.environment_tick());
+  // The object of the same instant as the states: the round measured from them. The coordinator controls from
+  // the round it names, which is that one unless it had to go on without it (then its round is of earlier states,
+  // and the object it holds is not where it was when the robots were where they are).
+  const Round* round = FindRoundMeasuredFrom(status.state_ticks());
+  if (!round) round = FindRound(status.environment_term(), status.environment_tick());
   if (round && round->object && static_cast<int>(round->environment.size()) == robots_) {
     period.now.object = round->object;
     period.now.environment = round->environment;

@@ -2,8 +2,9 @@
 // and the recorder, a normal process among realtime ones, is often woken after several periods' samples have come:
 // the newest of everything at that moment belongs to a later period than some of the statuses it then writes. So
 // the coordinator's status names, for the period it ran, the tick of each robot's state and the environment's
-// round (term, tick) it computed from, and a record is made of exactly those samples, with the torques each robot
-// reports applying over the period (in its next state). What has not come within the wait (a sample lost with
+// round (term, tick) it computed from, and a record is made of those states, the environment's round measured
+// from them (ObjectState.state_ticks; the named round if none was), and the torques each robot reports applying
+// over the period (in its next state). What has not come within the wait (a sample lost with
 // its process) is taken as the newest seen.
 #pragma once
 
@@ -12,6 +13,7 @@
 #include <deque>
 #include <map>
 #include <optional>
+#include <vector>
 
 #include "caging/messagesPubSubTypes.h"
 
@@ -59,6 +61,7 @@ class PeriodMatcher {
   Round& RoundOf(std::uint32_t term, std::uint64_t tick);
   const msg::RobotState* FindState(int robot, std::uint64_t tick) const;
   const Round* FindRound(std::uint32_t term, std::uint64_t tick) const;
+  const Round* FindRoundMeasuredFrom(const std::vector<std::uint64_t>& state_ticks) const;
 
   int robots_;
   Clock::duration wait_;

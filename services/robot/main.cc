@@ -42,6 +42,7 @@ constexpr int kSwitchPeriods = 2;
 struct Figures {
   long ticks = 0, sent = 0, received = 0, rejected = 0, stale_periods = 0, safe_stop_periods = 0;
   long coordinator_switches = 0;
+  long own_contact_periods = 0;  // realtime periods run on a contact worked out here (no measurement in time)
   long other_robots_samples = 0;  // commands and measurements for other robots (the partition lets none through)
   std::vector<double> latency_us;  // state stamp -> command applied (realtime)
 };
@@ -151,7 +152,12 @@ class Robot {
       bus_.WaitUntil(
           [&] {
             Drain(std::nullopt, &fresh, &have_environment);
-            return finished_ || wire::StopRequested() || (fresh && fresh->state_stamp_ns() == state_stamp_ns_);
+            // The measurement too: the coordinator's command is computed from it, so it is on its way, and a
+            // contact worked out here instead is of the object as last seen, up to a period old (at 2e4 N/m a
+            // millimetre of travel is 20 N of push that the object does not feel back).
+            // An environment silent last period is not waited for.
+            return finished_ || wire::StopRequested() ||
+                   (fresh && fresh->state_stamp_ns() == state_stamp_ns_ && (have_environment || environment_age > 0));
           },
           half_period);
       if (fresh) {
@@ -168,7 +174,10 @@ class Robot {
       // From the first period without a measurement: held for five, the last force would let the robot run into
       // an object that stopped with the environment (and then be thrown back by the penetration).
       environment_age = have_environment ? 0 : environment_age + 1;
-      if (environment_age > 0) contact_ = physics_.ContactOnRobot(team_.position(id_), team_.velocity(id_), last_object_);
+      if (environment_age > 0) {
+        contact_ = physics_.ContactOnRobot(team_.position(id_), team_.velocity(id_), last_object_);
+        ++figures_.own_contact_periods;
+      }
       holding_ = !(command && command_age_ <= kStalePeriods && !command->safe_stop());
       if (!holding_) {
         Apply(command->wheel_torques());
@@ -195,6 +204,7 @@ class Robot {
                               {"stale_command_periods", static_cast<double>(figures_.stale_periods)},
                               {"safe_stop_periods", static_cast<double>(figures_.safe_stop_periods)},
                               {"coordinator_switches", static_cast<double>(figures_.coordinator_switches)},
+                              {"own_contact_periods", static_cast<double>(figures_.own_contact_periods)},
                               {"other_robots_samples", static_cast<double>(figures_.other_robots_samples)},
                               {"deadline_misses", static_cast<double>(deadline_misses)},
                               {"period_overruns", static_cast<double>(overruns_)},
@@ -212,6 +222,7 @@ class Robot {
     msg::RobotState out = wire::ToMessage(id_, tick, team_, applied_);
     out.holding(holding_);
     state_stamp_ns_ = out.stamp_ns();
+    published_tick_ = tick;
     state_out_.Write(out);
     ++figures_.sent;
   }
@@ -256,7 +267,10 @@ class Robot {
         ++figures_.other_robots_samples;
         continue;
       }
-      if ((tick && e.tick() != *tick) || !environment_term_.Accept(e.term())) continue;
+      // Realtime: only the measurement made from the state just published; one of an earlier state (late) is of
+      // where the robot was, not where it is.
+      const bool of_this_state = tick ? e.tick() == *tick : e.state_tick() == published_tick_;
+      if (!of_this_state || !environment_term_.Accept(e.term())) continue;
       contact_ = Eigen::Vector2d(e.contact_force()[0], e.contact_force()[1]);
       *have_environment = true;
     }
@@ -312,6 +326,7 @@ class Robot {
   std::optional<std::uint32_t> following_;  // the coordinator whose commands are applied
   long command_age_ = kStalePeriods + 1;    // periods since the last valid command
   std::uint64_t state_stamp_ns_ = 0;
+  std::uint64_t published_tick_ = 0;  // of the state last published
   bool finished_ = false;
   bool holding_ = false;  // the period just run was a safe stop
   long misses_at_end_ = 0;

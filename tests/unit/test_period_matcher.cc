@@ -74,6 +74,35 @@ TEST(PeriodMatcher, ARecordIsMadeOfTheSamplesItsStatusNamesNotTheNewest) {
   EXPECT_FALSE(m.Next(8, t0));
 }
 
+// A coordinator that had to go on with the measurement of the states before names that round; the record
+// still pairs the states with the object of their instant, the round measured from them.
+TEST(PeriodMatcher, TheObjectRecordedIsTheOneMeasuredFromTheStatesRecorded) {
+  PeriodMatcher m(2, kWait);
+  const Clock::time_point t0 = Clock::now();
+  for (std::uint64_t k = 0; k < 3; ++k) {
+    m.Add(State(0, 10 + k, 1.0 + k));
+    m.Add(State(1, 20 + k, 2.0 + k));
+    msg::ObjectState object = Object(1, 30 + k, 3.0 + k);
+    object.state_ticks({10 + k, 20 + k});
+    m.Add(object);
+    m.Add(Measurement(0, 1, 30 + k, 4.0 + k));
+    m.Add(Measurement(1, 1, 30 + k, 5.0 + k));
+  }
+  m.Add(Status(7, {11, 21}, 1, 30), t0);  // controlled from round 30, made from ticks 10 and 20
+  const auto period = m.Next(0, t0);
+  ASSERT_TRUE(period);
+  EXPECT_TRUE(period->complete);
+  EXPECT_EQ(period->now.object->tick(), 31u);
+  EXPECT_EQ(period->now.object->position()[0], 4.0);
+  EXPECT_EQ(period->now.environment.at(0).contact_force()[0], 5.0);
+  // A status whose states no round was measured from (the environment measured without one of them) keeps the
+  // round it names.
+  m.Add(Status(8, {10, 21}, 1, 32), t0);
+  const auto named = m.Next(8, t0);
+  ASSERT_TRUE(named);
+  EXPECT_EQ(named->now.object->tick(), 32u);
+}
+
 // What has not come is waited for, up to the wait; then the newest seen stands for it, and the record says so.
 TEST(PeriodMatcher, AMissingSampleIsWaitedForThenTakenAsTheNewestSeen) {
   PeriodMatcher m(1, kWait);
