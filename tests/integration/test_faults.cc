@@ -124,13 +124,13 @@ void ExpectObjectNeverFree(const std::string& steps) {
 // The mission was accomplished: object at its goal, robots parked, every clearance kept, the object never free.
 //
 // Overlap: a robot pressing into the object beyond the verdict's 1 cm tolerance makes the verdict count the period
-// as "not caged". Through the outage of a participant that happens: while the environment is down without a
-// standby its object stands still (its physics runs there) and a robot that was pushing it runs into it; around a
-// robot's outage or a coordinator's takeover the others brake or go on with their last command for a few periods
-// (measured: up to 1.1 cm for up to ten periods, in some runs). For those missions the caging count is read as
-// above instead (overlap beyond tolerance is not escape), and deep overlap (over 2 cm) still fails. Where the
-// fault leaves the control loop whole (a standby environment taking over within the period) every criterion holds.
-enum class Overlap { kWithinTolerance, kThroughTheOutage };
+// as "not caged". That is physics, not the fault handling, in one case: while the environment is down without a
+// standby its object stands still (its physics runs there) and a robot that was pushing it runs into it (measured:
+// up to 1.7 cm for about five periods). For that mission the caging count is read as above instead (overlap
+// beyond tolerance is not escape), and deep overlap (over 2 cm) still fails. Every other fault leaves the pushing
+// as it is without one (0.55 cm deepest, in the first periods of the manipulation phase), and every criterion
+// holds.
+enum class Overlap { kWithinTolerance, kWhileTheObjectStoodStill };
 void ExpectMissionAccomplished(const MissionRun& run, Overlap overlap) {
   EXPECT_TRUE(run.code == 0 || run.code == 1) << run.output << run.summary;
   const std::string caging_failure = "\"object not caged at every step of the manipulation phase\"";
@@ -178,7 +178,7 @@ long HeldRows(const std::string& steps) {
 
 TEST(Faults, KilledRobotIsRestartedWhereItWasAndTheMissionSucceeds) {
   const MissionRun run = Launch(81, "kill_robot", {"--fault", "kill:robot-1@30"});
-  ExpectMissionAccomplished(run, Overlap::kThroughTheOutage);
+  ExpectMissionAccomplished(run, Overlap::kWithinTolerance);
   const std::vector<Fault> faults = Faults(run.summary);
   ASSERT_EQ(faults.size(), 1u) << run.summary;
   EXPECT_EQ(faults[0].kind, "kill");
@@ -194,7 +194,7 @@ TEST(Faults, KilledRobotIsRestartedWhereItWasAndTheMissionSucceeds) {
 
 TEST(Faults, KilledEnvironmentIsRestartedWithTheObjectWhereItWas) {
   const MissionRun run = Launch(82, "kill_environment", {"--fault", "kill:environment@30"});
-  ExpectMissionAccomplished(run, Overlap::kThroughTheOutage);
+  ExpectMissionAccomplished(run, Overlap::kWhileTheObjectStoodStill);
   const std::vector<Fault> faults = Faults(run.summary);
   ASSERT_EQ(faults.size(), 1u) << run.summary;
   EXPECT_EQ(faults[0].participant, "environment");
@@ -239,7 +239,7 @@ TEST(Faults, HotStandbyEnvironmentTakesOverWithinThePeriodAndTheObjectMovesOn) {
 
 TEST(Faults, HotStandbyTakesOverFromAKilledCoordinatorInTheSamePhase) {
   const MissionRun run = Launch(83, "kill_coordinator", {"--standby", "--fault", "kill:coordinator@30"});
-  ExpectMissionAccomplished(run, Overlap::kThroughTheOutage);
+  ExpectMissionAccomplished(run, Overlap::kWithinTolerance);
   const std::vector<Fault> faults = Faults(run.summary);
   ASSERT_EQ(faults.size(), 1u) << run.summary;
   EXPECT_EQ(faults[0].participant, "coordinator");
@@ -258,7 +258,7 @@ TEST(Faults, HotStandbyTakesOverFromAKilledCoordinatorInTheSamePhase) {
 
 TEST(Faults, FrozenRobotIsDetectedWithinFivePeriodsAndTheMissionSucceeds) {
   const MissionRun run = Launch(84, "freeze_robot", {"--fault", "freeze:robot-2@30+1.5"});
-  ExpectMissionAccomplished(run, Overlap::kThroughTheOutage);
+  ExpectMissionAccomplished(run, Overlap::kWithinTolerance);
   const std::vector<Fault> faults = Faults(run.summary);
   ASSERT_EQ(faults.size(), 1u) << run.summary;
   EXPECT_EQ(faults[0].kind, "freeze");
