@@ -7,10 +7,11 @@
 //                      [--discovery-server IP:PORT] [--profiles FILE] [--stats FILE]
 //
 // Lockstep: period `tick` runs when every robot's state, every robot's measurement and the object for `tick` are in.
-// Realtime (--mode realtime): a period every dt of wall-clock time with the newest inputs. There the coordinator
-// also watches its inputs: a robot or the environment silent for more than three periods is missing, and while one
-// is, no control runs: the period is held (the robots are told to hold a safe stop) and the status says who is
-// missing.
+// Realtime (--mode realtime): a period every dt of wall-clock time, as soon as every robot's state of the period
+// and the measurements made from those states are in, or at the middle of the period with the newest. There the
+// coordinator also watches its inputs: a robot or the environment silent for more than three periods is missing,
+// and while one is, no control runs: the period is held (the robots are told to hold a safe stop) and the status
+// says who is missing.
 // A robot whose states arrive more than a period old is reported late.
 //
 // --standby: a hot standby. It follows the active coordinator's status and takes over, in the same phase and with

@@ -9,7 +9,8 @@
 // --state-file keeps the object's state across processes: an environment restarted after a crash resumes the
 // object where it was.
 // Lockstep: period `tick` runs when every robot's state for `tick` is in. Realtime (--mode realtime): a period every
-// dt of wall-clock time with the newest state of each robot.
+// dt of wall-clock time with the newest state of each robot; every measurement names the robot states it was made
+// from (RobotEnvironment.state_tick, ObjectState.state_ticks), by which its readers pair them.
 //
 // Replicas (realtime): the object's physics runs where the environment runs, so without one the object stands
 // still. --standby starts replica R (--replica, 1 by default) as a hot standby: every period it takes the leading

@@ -9,7 +9,7 @@
 // rejected, counted and never applied. Of several coordinators (a hot standby) the robot follows one: it takes
 // another's commands only once the one it follows has been silent for two periods, so it never applies commands
 // of two in turn. Lockstep: period `tick` runs when the command and the measurement for `tick` are in. Realtime: a period
-// every dt of wall-clock time with the newest command and measurement; with no valid command for three periods, or
+// every dt of wall-clock time with the newest command and the measurement made from the state published; with no valid command for three periods, or
 // told to by the coordinator (a participant missing), the robot holds a safe stop (it brakes itself to rest), and
 // counts those periods; while the environment is silent it works out its contact with the object as last seen.
 //

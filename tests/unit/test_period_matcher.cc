@@ -45,18 +45,26 @@ msg::StepStatus Status(std::uint64_t tick, std::vector<std::uint64_t> state_tick
   return s;
 }
 
+// Period k: robot 0's state of tick 10 + k, robot 1's of 20 + k, and the environment's round 30 + k (term 1)
+// measured from those two states.
+void AddPeriodsOfTwoRobots(PeriodMatcher* m, std::uint64_t periods) {
+  for (std::uint64_t k = 0; k < periods; ++k) {
+    m->Add(State(0, 10 + k, 1.0 + k));
+    m->Add(State(1, 20 + k, 2.0 + k));
+    msg::ObjectState object = Object(1, 30 + k, 3.0 + k);
+    object.state_ticks({10 + k, 20 + k});
+    m->Add(object);
+    m->Add(Measurement(0, 1, 30 + k, 4.0 + k));
+    m->Add(Measurement(1, 1, 30 + k, 5.0 + k));
+  }
+}
+
 // Two robots whose ticks differ (processes count their own), an environment round of its own count; samples of
 // the next periods already in when the record is made, as when the recorder is woken late.
 TEST(PeriodMatcher, ARecordIsMadeOfTheSamplesItsStatusNamesNotTheNewest) {
   PeriodMatcher m(2, kWait);
   const Clock::time_point t0 = Clock::now();
-  for (std::uint64_t k = 0; k < 4; ++k) {
-    m.Add(State(0, 10 + k, 1.0 + k));
-    m.Add(State(1, 20 + k, 2.0 + k));
-    m.Add(Object(1, 30 + k, 3.0 + k));
-    m.Add(Measurement(0, 1, 30 + k, 4.0 + k));
-    m.Add(Measurement(1, 1, 30 + k, 5.0 + k));
-  }
+  AddPeriodsOfTwoRobots(&m, 4);
   m.Add(Status(7, {11, 21}, 1, 31), t0);
   const auto period = m.Next(0, t0);
   ASSERT_TRUE(period);
@@ -79,15 +87,7 @@ TEST(PeriodMatcher, ARecordIsMadeOfTheSamplesItsStatusNamesNotTheNewest) {
 TEST(PeriodMatcher, TheObjectRecordedIsTheOneMeasuredFromTheStatesRecorded) {
   PeriodMatcher m(2, kWait);
   const Clock::time_point t0 = Clock::now();
-  for (std::uint64_t k = 0; k < 3; ++k) {
-    m.Add(State(0, 10 + k, 1.0 + k));
-    m.Add(State(1, 20 + k, 2.0 + k));
-    msg::ObjectState object = Object(1, 30 + k, 3.0 + k);
-    object.state_ticks({10 + k, 20 + k});
-    m.Add(object);
-    m.Add(Measurement(0, 1, 30 + k, 4.0 + k));
-    m.Add(Measurement(1, 1, 30 + k, 5.0 + k));
-  }
+  AddPeriodsOfTwoRobots(&m, 3);
   m.Add(Status(7, {11, 21}, 1, 30), t0);  // controlled from round 30, made from ticks 10 and 20
   const auto period = m.Next(0, t0);
   ASSERT_TRUE(period);
