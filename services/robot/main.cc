@@ -20,6 +20,7 @@
 
 #include <iostream>
 #include <memory>
+#include <optional>
 #include <set>
 
 #include "caging/obstacles.h"
@@ -76,10 +77,12 @@ class Robot {
         state_file_(state_file),
         team_(scene.robots()) {
     team_.q.segment<3>(3 * id) = scene.robot_start[id];
-    last_object_.position = scene.object_start;
     // A restart: the robot is where the hardware is. Its drives stopped with the process that commanded them, so
-    // it stands still there (the twist saved is that of the last period run).
-    if (const auto saved = state_file_.Load(9)) {
+    // it stands still there (the twist saved is that of the last period run). The object is wherever the mission
+    // took it: unknown until the environment reports it, not at its start.
+    const auto saved = state_file_.Load(9);
+    if (!saved) last_object_ = ObjectState{scene.object_start, Eigen::Vector2d::Zero()};
+    if (saved) {
       for (int k = 0; k < 3; ++k) team_.q(3 * id + k) = (*saved)[k];
       std::cerr << name_ << ": resumed from " << state_file << " at (" << (*saved)[0] << ", " << (*saved)[1]
                 << "), at rest\n";
@@ -175,7 +178,10 @@ class Robot {
       // an object that stopped with the environment (and then be thrown back by the penetration).
       environment_age = have_environment ? 0 : environment_age + 1;
       if (environment_age > 0) {
-        contact_ = physics_.ContactOnRobot(team_.position(id_), team_.velocity(id_), last_object_);
+        // No object heard yet (a robot restarted mid-mission): no contact worked out, rather than one against the
+        // object's start, which a robot on the cage overlaps by metres.
+        contact_ = last_object_ ? physics_.ContactOnRobot(team_.position(id_), team_.velocity(id_), *last_object_)
+                                : Eigen::Vector2d::Zero();
         ++figures_.own_contact_periods;
       }
       holding_ = !(command && command_age_ <= kStalePeriods && !command->safe_stop());
@@ -320,7 +326,7 @@ class Robot {
   TeamState team_;  // only this robot's entries are used
   Eigen::Vector3d applied_ = Eigen::Vector3d::Zero();
   Eigen::Vector2d contact_ = Eigen::Vector2d::Zero();
-  ObjectState last_object_;  // as the environment last reported it
+  std::optional<ObjectState> last_object_;  // as the environment last reported it
   wire::TermFilter environment_term_;  // the leading environment replica's samples only
   std::optional<std::uint64_t> last_command_tick_;
   std::optional<std::uint32_t> following_;  // the coordinator whose commands are applied
