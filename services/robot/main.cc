@@ -8,10 +8,11 @@
 // A command for another tick, from a coordinator not in --coordinator-id, or carrying a NaN or infinity is
 // rejected, counted and never applied. Of several coordinators (a hot standby) the robot follows one: it takes
 // another's commands only once the one it follows has been silent for two periods, so it never applies commands
-// of two in turn. Lockstep: period `tick` runs when the command and the measurement for `tick` are in. Realtime: a period
-// every dt of wall-clock time with the newest command and the measurement made from the state published; with no valid command for three periods, or
-// told to by the coordinator (a participant missing), the robot holds a safe stop (it brakes itself to rest), and
-// counts those periods; while the environment is silent it works out its contact with the object as last seen.
+// of two in turn. Lockstep: period `tick` runs when the command and the measurement for `tick` are in. Realtime:
+// a period every dt of wall-clock time with the newest command and the measurement made from the state
+// published; with no valid command for three periods, or told to by the coordinator (a participant missing), the
+// robot holds a safe stop (it brakes itself to rest), and counts those periods; while the environment is silent
+// it works out its contact with the object as last seen.
 //
 // --state-file keeps the robot's physical state across processes: a robot restarted after a crash resumes from
 // it (the hardware does not move back to the scene's start); --replaces PID is the dead process it replaces.
@@ -80,12 +81,12 @@ class Robot {
     // A restart: the robot is where the hardware is. Its drives stopped with the process that commanded them, so
     // it stands still there (the twist saved is that of the last period run). The object is wherever the mission
     // took it: unknown until the environment reports it, not at its start.
-    const auto saved = state_file_.Load(9);
-    if (!saved) last_object_ = ObjectState{scene.object_start, Eigen::Vector2d::Zero()};
-    if (saved) {
+    if (const auto saved = state_file_.Load(9)) {
       for (int k = 0; k < 3; ++k) team_.q(3 * id + k) = (*saved)[k];
       std::cerr << name_ << ": resumed from " << state_file << " at (" << (*saved)[0] << ", " << (*saved)[1]
                 << "), at rest\n";
+    } else {
+      last_object_ = ObjectState{scene.object_start, Eigen::Vector2d::Zero()};
     }
     wire::Announce(announce_, name_, "robot", id, scene.digest);
   }
