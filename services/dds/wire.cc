@@ -394,8 +394,8 @@ void EnterRealtimeScheduling(Mode mode, int priority, const std::string& who) {
   if (mode != Mode::kRealtime) throw UsageError("--realtime-priority needs --mode realtime");
   sched_param param{};
   param.sched_priority = priority;
-  if (sched_setscheduler(0, SCHED_FIFO, &param) != 0) {
-    std::cerr << who << ": cannot run at SCHED_FIFO priority " << priority << " (" << std::strerror(errno)
+  if (sched_setscheduler(0, SCHED_RR, &param) != 0) {
+    std::cerr << who << ": cannot run at SCHED_RR priority " << priority << " (" << std::strerror(errno)
               << "): running on the normal scheduler\n";
   }
 }
@@ -403,7 +403,7 @@ void EnterRealtimeScheduling(Mode mode, int priority, const std::string& who) {
 void WriteFigures(const std::string& path, const std::vector<std::pair<std::string, double>>& figures) {
   if (path.empty()) return;
   sched_param param{};
-  const double priority = sched_getscheduler(0) == SCHED_FIFO && sched_getparam(0, &param) == 0 ? param.sched_priority : 0;
+  const double priority = sched_getscheduler(0) == SCHED_RR && sched_getparam(0, &param) == 0 ? param.sched_priority : 0;
   std::vector<std::pair<std::string, double>> all = figures;
   all.emplace_back("realtime_priority", priority);
   std::string json = "{";

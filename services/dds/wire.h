@@ -48,7 +48,7 @@ struct ServiceOptions {
   std::string config;
   dds::BusOptions bus;
   std::string stats_file;  // where the process writes its figures at exit (JSON), empty: nowhere
-  int realtime_priority = 0;  // SCHED_FIFO priority in [1, 99] for a realtime mission, 0: the normal scheduler
+  int realtime_priority = 0;  // SCHED_RR priority in [1, 99] for a realtime mission, 0: the normal scheduler
 };
 std::vector<std::string> ServiceValueFlags();
 ServiceOptions ReadServiceOptions(const CommandLine& flags);
@@ -101,9 +101,14 @@ Mode ParseMode(const std::string& text);  // throws UsageError
 // The endpoint profile of the control topics for a mode ("control", or "control_realtime" with a DEADLINE).
 const char* ControlProfile(Mode mode);
 
-// Puts this process (its calling thread, and every thread it starts afterwards: call it before the Bus) on the
-// SCHED_FIFO scheduler at the priority asked for, so that a period's work is not queued behind other processes of
-// the host. Realtime missions only: a lockstep process computes all the time and would starve the host, so a
+// Puts this process (its calling thread, and every thread it starts afterwards: call it before the Bus, whose
+// Fast DDS threads deliver the samples) on the SCHED_RR scheduler at the priority asked for, so that a period's work
+// is not queued behind other processes of the host. Round-robin, not SCHED_FIFO: Fast DDS 2.9's flow-controller
+// thread busy-waits for a writer's mutex (FlowControllerImpl::run). Under SCHED_FIFO, a spinner and the mutex's
+// holder at the same priority never take turns, and two spinners in two processes held both cores for good (seen
+// twice in 12-robot realtime launches; the host was starved for more than 10 minutes). Under SCHED_RR a thread
+// that uses up its time slice (100 ms by default) without blocking is put behind the others of its priority, so the
+// holder runs and the spin ends; the control loops block every period and never use up a slice. Realtime missions only: a lockstep process computes all the time and would starve the host, so a
 // priority with lockstep is a UsageError. Where the system refuses (no CAP_SYS_NICE, no rtprio limit), it says so
 // on stderr and the process runs on the normal scheduler. The figures report what the process ran at.
 void EnterRealtimeScheduling(Mode mode, int priority, const std::string& who);
@@ -171,7 +176,7 @@ class FaultHook {
   std::optional<std::chrono::steady_clock::time_point> delay_ends_;
 };
 
-// Writes a flat JSON object of named figures to path (atomically), with the SCHED_FIFO priority the process ran at
+// Writes a flat JSON object of named figures to path (atomically), with the SCHED_RR priority the process ran at
 // ("realtime_priority", 0 for the normal scheduler); does nothing for an empty path.
 void WriteFigures(const std::string& path, const std::vector<std::pair<std::string, double>>& figures);
 

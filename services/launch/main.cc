@@ -6,7 +6,7 @@
 //                 [--transport shm|udp] [--discovery-server IP:PORT] [--profiles FILE] [--quiet] [--record-only]
 //                 [--standby] [--fault SPEC]... [--max-restarts N] [--realtime-priority P]
 //
-// Realtime missions run the coordinator, the environment and the robots on SCHED_FIFO at priority P (default 20;
+// Realtime missions run the coordinator, the environment and the robots on SCHED_RR at priority P (default 20;
 // 0 for the normal scheduler), where the system allows it.
 // --record-only starts no process: it records a mission whose processes were started by hand (across hosts).
 // --agent and --seed then only label the summary: they must match the coordinator's.
@@ -46,7 +46,7 @@ namespace {
 using namespace caging;
 
 
-// The SCHED_FIFO priority of a realtime mission's processes: above every normal process, well below the kernel's
+// The SCHED_RR priority of a realtime mission's processes: above every normal process, well below the kernel's
 // own threads (50 and up on a PREEMPT_RT kernel).
 constexpr int kDefaultRealtimePriority = 20;
 
@@ -220,7 +220,7 @@ int main(int argc, char** argv) {
       planned_faults.push_back(wire::ParseFaultSpec(spec, scene.robots(), standby));
       if (!planned_faults.back().at_s) throw UsageError("--fault " + spec + ": caging-launch needs the time @T");
     }
-    // A realtime mission's processes run on SCHED_FIFO unless told otherwise; the launcher itself (the recorder)
+    // A realtime mission's processes run on SCHED_RR unless told otherwise; the launcher itself (the recorder)
     // stays on the normal scheduler, behind them.
     if (mode == wire::Mode::kRealtime && !flags.has("--realtime-priority")) {
       options.realtime_priority = kDefaultRealtimePriority;

@@ -115,6 +115,9 @@ TEST(Realtime, RunsAtTheScenesRateAndCountsMissedDeadlines) {
     const double misses = Figure(figures, "deadline_misses");
     EXPECT_GE(misses, 0.0) << who << ": " << figures;
     EXPECT_LE(misses, 12.0) << who << " missed deadlines in more than 0.2 % of the periods: " << figures;
+    // The launcher's default: round-robin realtime scheduling at priority 20 (0 would be the normal scheduler,
+    // which the process falls back to, saying so, when the system refuses it).
+    EXPECT_EQ(Figure(figures, "realtime_priority"), 20.0) << who << ": " << figures;
   }
   for (const char* robot : {"robot-0", "robot-1", "robot-2"}) {
     const std::string figures = Read(dir / "out" / "logs" / (std::string(robot) + ".json"));
