@@ -47,6 +47,10 @@ struct Figures {
   long own_contact_periods = 0;  // realtime periods run on a contact worked out here (no measurement in time)
   long other_robots_samples = 0;  // commands and measurements for other robots (the partition lets none through)
   std::vector<double> latency_us;  // state stamp -> command applied (realtime)
+  // The same in its three legs, where does it go (periods with both the command and the measurement of the state):
+  // the state to the environment sending its measurement of it, that to the coordinator sending the command, that
+  // to the command applied. Every stamp is of this host's steady clock.
+  std::vector<double> to_measurement_us, to_command_us, to_applied_us;
 };
 
 class Robot {
@@ -168,7 +172,15 @@ class Robot {
         if (!command) misses_at_start_ = commands_.deadline_misses() + environment_.deadline_misses();
         command = fresh;
         command_age_ = 0;
-        figures_.latency_us.push_back((static_cast<double>(caging::dds::NowNs()) - static_cast<double>(fresh->state_stamp_ns())) * 1e-3);
+        const double now_ns = static_cast<double>(caging::dds::NowNs());
+        const double state_ns = static_cast<double>(fresh->state_stamp_ns());
+        const double command_ns = static_cast<double>(fresh->stamp_ns());
+        figures_.latency_us.push_back((now_ns - state_ns) * 1e-3);
+        if (have_environment) {
+          figures_.to_measurement_us.push_back((static_cast<double>(measurement_stamp_ns_) - state_ns) * 1e-3);
+          figures_.to_command_us.push_back((command_ns - static_cast<double>(measurement_stamp_ns_)) * 1e-3);
+          figures_.to_applied_us.push_back((now_ns - command_ns) * 1e-3);
+        }
       } else {
         ++command_age_;
       }
@@ -203,20 +215,29 @@ class Robot {
   }
 
   void WriteFigures(const std::string& path, long deadline_misses) {
-    auto [p50, p99] = wire::MedianAndP99(&figures_.latency_us);
-    wire::WriteFigures(path, {{"ticks", static_cast<double>(figures_.ticks)},
-                              {"samples_sent", static_cast<double>(figures_.sent)},
-                              {"commands_received", static_cast<double>(figures_.received)},
-                              {"commands_rejected", static_cast<double>(figures_.rejected)},
-                              {"stale_command_periods", static_cast<double>(figures_.stale_periods)},
-                              {"safe_stop_periods", static_cast<double>(figures_.safe_stop_periods)},
-                              {"coordinator_switches", static_cast<double>(figures_.coordinator_switches)},
-                              {"own_contact_periods", static_cast<double>(figures_.own_contact_periods)},
-                              {"other_robots_samples", static_cast<double>(figures_.other_robots_samples)},
-                              {"deadline_misses", static_cast<double>(deadline_misses)},
-                              {"period_overruns", static_cast<double>(overruns_)},
-                              {"latency_state_to_command_us_p50", p50},
-                              {"latency_state_to_command_us_p99", p99}});
+    std::vector<std::pair<std::string, double>> latencies;
+    for (auto [name, values] : {std::pair{"state_to_command", &figures_.latency_us},
+                                {"state_to_measurement", &figures_.to_measurement_us},
+                                {"measurement_to_command", &figures_.to_command_us},
+                                {"command_to_applied", &figures_.to_applied_us}}) {
+      auto [p50, p99] = wire::MedianAndP99(values);
+      latencies.emplace_back(std::string("latency_") + name + "_us_p50", p50);
+      latencies.emplace_back(std::string("latency_") + name + "_us_p99", p99);
+    }
+    std::vector<std::pair<std::string, double>> figures = {
+        {"ticks", static_cast<double>(figures_.ticks)},
+        {"samples_sent", static_cast<double>(figures_.sent)},
+        {"commands_received", static_cast<double>(figures_.received)},
+        {"commands_rejected", static_cast<double>(figures_.rejected)},
+        {"stale_command_periods", static_cast<double>(figures_.stale_periods)},
+        {"safe_stop_periods", static_cast<double>(figures_.safe_stop_periods)},
+        {"coordinator_switches", static_cast<double>(figures_.coordinator_switches)},
+        {"own_contact_periods", static_cast<double>(figures_.own_contact_periods)},
+        {"other_robots_samples", static_cast<double>(figures_.other_robots_samples)},
+        {"deadline_misses", static_cast<double>(deadline_misses)},
+        {"period_overruns", static_cast<double>(overruns_)}};
+    figures.insert(figures.end(), latencies.begin(), latencies.end());
+    wire::WriteFigures(path, figures);
   }
   // DEADLINE misses while the mission ran, from the first command to the end (before, the others are starting;
   // after, they are stopping).
@@ -279,6 +300,7 @@ class Robot {
       const bool of_this_state = tick ? e.tick() == *tick : e.state_tick() == published_tick_;
       if (!of_this_state || !environment_term_.Accept(e.term())) continue;
       contact_ = Eigen::Vector2d(e.contact_force()[0], e.contact_force()[1]);
+      measurement_stamp_ns_ = e.stamp_ns();
       *have_environment = true;
     }
     if (objects_) {
@@ -327,6 +349,7 @@ class Robot {
   TeamState team_;  // only this robot's entries are used
   Eigen::Vector3d applied_ = Eigen::Vector3d::Zero();
   Eigen::Vector2d contact_ = Eigen::Vector2d::Zero();
+  std::uint64_t measurement_stamp_ns_ = 0;  // of the newest measurement of the state published (realtime)
   std::optional<ObjectState> last_object_;  // as the environment last reported it
   wire::TermFilter environment_term_;  // the leading environment replica's samples only
   std::optional<std::uint64_t> last_command_tick_;

@@ -125,6 +125,13 @@ TEST(Realtime, RunsAtTheScenesRateAndCountsMissedDeadlines) {
     const double p50 = Figure(figures, "latency_state_to_command_us_p50");
     EXPECT_GT(p50, 0.0) << figures;
     EXPECT_LT(p50, 10000.0) << "the command computed from a state should arrive within its period: " << figures;
+    // Its three legs, each a part of the whole (a stamp missed or of another clock would show as 0, negative or
+    // beyond the whole).
+    for (const char* leg : {"state_to_measurement", "measurement_to_command", "command_to_applied"}) {
+      const double leg_p50 = Figure(figures, std::string("latency_") + leg + "_us_p50");
+      EXPECT_GT(leg_p50, 0.0) << leg << ": " << figures;
+      EXPECT_LT(leg_p50, Figure(figures, "latency_state_to_command_us_p99")) << leg << ": " << figures;
+    }
   }
   EXPECT_TRUE(ProcessesOnDomain(domain).empty());
 }
