@@ -47,9 +47,9 @@ struct Figures {
   long own_contact_periods = 0;  // realtime periods run on a contact worked out here (no measurement in time)
   long other_robots_samples = 0;  // commands and measurements for other robots (the partition lets none through)
   std::vector<double> latency_us;  // state stamp -> command applied (realtime)
-  // The same in its three legs, where does it go (periods with both the command and the measurement of the state):
-  // the state to the environment sending its measurement of it, that to the coordinator sending the command, that
-  // to the command applied. Every stamp is of this host's steady clock.
+  // The same, split into its three legs to show where the time goes (periods with the command and the measurement of
+  // the state both in): the state to the environment sending its measurement of it, that to the coordinator sending
+  // the command, that to the command applied. Every stamp is of this host's steady clock.
   std::vector<double> to_measurement_us, to_command_us, to_applied_us;
 };
 
