@@ -108,9 +108,10 @@ const char* ControlProfile(Mode mode);
 // holder at the same priority never take turns, and two spinners in two processes held both cores for good (seen
 // twice in 12-robot realtime launches; the host was starved for more than 10 minutes). Under SCHED_RR a thread
 // that uses up its time slice (100 ms by default) without blocking is put behind the others of its priority, so the
-// holder runs and the spin ends; the control loops block every period and never use up a slice. Realtime missions only: a lockstep process computes all the time and would starve the host, so a
-// priority with lockstep is a UsageError. Where the system refuses (no CAP_SYS_NICE, no rtprio limit), it says so
-// on stderr and the process runs on the normal scheduler. The figures report what the process ran at.
+// holder runs and the spin ends; the control loops block every period and never use up a slice.
+// Realtime missions only: a lockstep process computes all the time and would starve the host, so a priority with
+// lockstep is a UsageError. Where the system refuses (no CAP_SYS_NICE, no rtprio limit), it says so on stderr and
+// the process runs on the normal scheduler. The figures report what the process ran at.
 void EnterRealtimeScheduling(Mode mode, int priority, const std::string& who);
 
 // A wall-clock period: Wait() sleeps until the next period boundary (multiples of dt of the steady clock, so that

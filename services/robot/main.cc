@@ -215,15 +215,6 @@ class Robot {
   }
 
   void WriteFigures(const std::string& path, long deadline_misses) {
-    std::vector<std::pair<std::string, double>> latencies;
-    for (auto [name, values] : {std::pair{"state_to_command", &figures_.latency_us},
-                                {"state_to_measurement", &figures_.to_measurement_us},
-                                {"measurement_to_command", &figures_.to_command_us},
-                                {"command_to_applied", &figures_.to_applied_us}}) {
-      auto [p50, p99] = wire::MedianAndP99(values);
-      latencies.emplace_back(std::string("latency_") + name + "_us_p50", p50);
-      latencies.emplace_back(std::string("latency_") + name + "_us_p99", p99);
-    }
     std::vector<std::pair<std::string, double>> figures = {
         {"ticks", static_cast<double>(figures_.ticks)},
         {"samples_sent", static_cast<double>(figures_.sent)},
@@ -236,7 +227,14 @@ class Robot {
         {"other_robots_samples", static_cast<double>(figures_.other_robots_samples)},
         {"deadline_misses", static_cast<double>(deadline_misses)},
         {"period_overruns", static_cast<double>(overruns_)}};
-    figures.insert(figures.end(), latencies.begin(), latencies.end());
+    for (auto [name, values] : {std::pair{"state_to_command", &figures_.latency_us},
+                                {"state_to_measurement", &figures_.to_measurement_us},
+                                {"measurement_to_command", &figures_.to_command_us},
+                                {"command_to_applied", &figures_.to_applied_us}}) {
+      auto [p50, p99] = wire::MedianAndP99(values);
+      figures.emplace_back(std::string("latency_") + name + "_us_p50", p50);
+      figures.emplace_back(std::string("latency_") + name + "_us_p99", p99);
+    }
     wire::WriteFigures(path, figures);
   }
   // DEADLINE misses while the mission ran, from the first command to the end (before, the others are starting;
