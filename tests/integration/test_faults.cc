@@ -121,37 +121,103 @@ void ExpectObjectNeverFree(const std::string& steps) {
   EXPECT_GT(manipulation, 1000);
 }
 
+// A robot pressed into the object beyond the contact's tolerance (the verdict counts the period "not caged").
+struct Overlap {
+  double t_s, depth_m;  // depth beyond the tolerance
+  int robot;
+  bool held, while_the_object_stood_still;
+};
+
+// The manipulation periods with a robot pressed into the object beyond the tolerance. While the environment is
+// silent (down, or stalled by the host) the object's physics, which runs there, stands still, and the log shows the
+// object where it was although it was moving: a robot that was catching up with it runs into a standing body, with
+// its wheels' inertia (10.4 kg of effective mass against the object's 2 kg: at 0.6 m/s, 14 mm deep where a free
+// object is pushed 4 mm). Such an overlap is marked: one in the five periods after the object stood still.
+std::vector<Overlap> OverlapsBeyondTolerance(const std::string& steps) {
+  const Scene scene = LoadScene(Config("paper_scene.textproto"));
+  const double contact = scene.object.radius_m + scene.robot.body_radius_m - scene.contact.overlap_tolerance_m;
+  const std::vector<double> t = Column(steps, "t_s"), ox = Column(steps, "object_x"), oy = Column(steps, "object_y"),
+                            ovx = Column(steps, "object_vx"), ovy = Column(steps, "object_vy"),
+                            held = Column(steps, "held");
+  constexpr size_t kAfterStandingStill = 5;
+  std::vector<bool> stood_still(t.size(), false);
+  for (size_t k = 1; k < t.size(); ++k) {
+    stood_still[k] = ox[k] == ox[k - 1] && oy[k] == oy[k - 1] &&
+                     std::hypot(ovx[k - 1], ovy[k - 1]) > scene.rest_speed_m_s;
+  }
+  std::istringstream rows(steps);
+  std::string row;
+  std::getline(rows, row);
+  std::vector<bool> manipulation;
+  while (std::getline(rows, row)) manipulation.push_back(row.find(",manipulation,") != std::string::npos);
+  std::vector<Overlap> overlaps;
+  for (int i = 0; i < scene.robots(); ++i) {
+    const std::vector<double> x = Column(steps, "r" + std::to_string(i) + "_x");
+    const std::vector<double> y = Column(steps, "r" + std::to_string(i) + "_y");
+    for (size_t k = 0; k < t.size() && k < manipulation.size(); ++k) {
+      const double gap = std::hypot(x[k] - ox[k], y[k] - oy[k]) - contact;
+      if (!manipulation[k] || gap >= 0) continue;
+      const size_t from = k > kAfterStandingStill ? k - kAfterStandingStill : 0;
+      const bool after_standing_still = std::any_of(stood_still.begin() + from, stood_still.begin() + k + 1,
+                                                    [](bool b) { return b; });
+      overlaps.push_back({t[k], -gap, i, held[k] == 1.0, after_standing_still});
+    }
+  }
+  return overlaps;
+}
+
+std::string Describe(const std::vector<Overlap>& overlaps) {
+  std::ostringstream out;
+  for (const Overlap& o : overlaps) {
+    out << "robot " << o.robot << " at t = " << o.t_s << " s: " << o.depth_m * 1e3 << " mm beyond the tolerance"
+        << (o.held ? ", held" : "") << (o.while_the_object_stood_still ? ", the object standing still" : "") << "\n";
+  }
+  return out.str();
+}
+
+// For a failure's message: every process's figures (stale commands, contacts worked out alone, late inputs).
+std::string ProcessFigures(const fs::path& out) {
+  std::string figures;
+  for (const auto& entry : fs::directory_iterator(out / "logs")) {
+    if (entry.path().extension() == ".json") figures += entry.path().stem().string() + ": " + Read(entry.path());
+  }
+  return figures;
+}
+
 // The mission was accomplished: object at its goal, robots parked, every clearance kept, the object never free.
 //
-// Overlap: a robot pressing into the object beyond the verdict's 1 cm tolerance makes the verdict count the period
-// as "not caged". That is physics, not the fault handling, in one case: while the environment is down without a
-// standby its object stands still (its physics runs there) and a robot that was pushing it runs into it (measured:
-// up to 1.7 cm for about five periods). For that mission the caging count is read as above instead (overlap
-// beyond tolerance is not escape), and deep overlap (over 2 cm) still fails. Every other fault leaves the pushing
-// as it is without one (0.55 cm deepest, in the first periods of the manipulation phase), and every criterion
-// holds.
-enum class Overlap { kWithinTolerance, kWhileTheObjectStoodStill };
-void ExpectMissionAccomplished(const MissionRun& run, Overlap overlap) {
+// One failure of the verdict is the environment's, not the fault handling's: a period "not caged" only because a
+// robot pressed into the object beyond the tolerance while the object stood still (above). The environment's kill
+// causes it every time (measured: up to 1.7 cm for about five periods); so can a stall of a few periods, which a
+// busy host may give any process (an 80 ms freeze of the environment as a robot caught up with the object:
+// 1.7 cm; a 40 ms one at another moment: 0.2 cm). Such a mission passes if every overlap beyond the tolerance was
+// while the object stood still, none deeper than 1 cm beyond it, and the object could never get out. Without a
+// standing object the deepest overlap measured was 0.55-0.71 cm (22 realtime missions, with and without faults).
+void ExpectMissionAccomplished(const MissionRun& run) {
   EXPECT_TRUE(run.code == 0 || run.code == 1) << run.output << run.summary;
   const std::string caging_failure = "\"object not caged at every step of the manipulation phase\"";
   const bool success = run.summary.find("\"success\": true") != std::string::npos;
   const bool only_caging = run.summary.find("\"failures\": [" + caging_failure + "]") != std::string::npos;
-  if (overlap == Overlap::kWithinTolerance) {
-    EXPECT_TRUE(success) << run.summary;
-  } else {
-    EXPECT_TRUE(success || only_caging) << run.summary;
-  }
+  const std::vector<Overlap> overlaps = OverlapsBeyondTolerance(run.steps);
+  const bool all_while_standing_still = std::all_of(overlaps.begin(), overlaps.end(), [](const Overlap& o) {
+    return o.while_the_object_stood_still && o.depth_m <= 0.01;
+  });
+  EXPECT_TRUE(success || (only_caging && all_while_standing_still))
+      << run.summary << Describe(overlaps) << ProcessFigures(run.out);
   ExpectObjectNeverFree(run.steps);
   EXPECT_GE(Figure(run.summary, "min_robot_object_clearance_m"), -0.02) << run.summary;
   EXPECT_GT(Figure(run.summary, "min_robot_obstacle_clearance_m"), 0.0) << run.summary;
 }
 
-// The fault was seen by the system within the bound and got over.
-void ExpectDetectedAndRecovered(const Fault& fault, double detection_bound) {
-  ASSERT_TRUE(fault.detected_s) << fault.kind << " " << fault.participant << " was not detected";
+// The fault was seen by the system within the bound and got over. On failure the message has what the launcher and
+// the coordinator said (when it injected, restarted; which periods were held, for whom) and every process's figures.
+void ExpectDetectedAndRecovered(const MissionRun& run, const Fault& fault, double detection_bound) {
+  const std::string context = run.output + Read(run.out / "logs" / "coordinator.log") + ProcessFigures(run.out);
+  ASSERT_TRUE(fault.detected_s) << fault.kind << " " << fault.participant << " was not detected\n" << context;
   EXPECT_GE(*fault.detected_s, fault.injected_s);
-  EXPECT_LE(*fault.detected_s - fault.injected_s, detection_bound) << fault.kind << " " << fault.participant;
-  ASSERT_TRUE(fault.recovered_s) << fault.kind << " " << fault.participant << " was not recovered from";
+  EXPECT_LE(*fault.detected_s - fault.injected_s, detection_bound) << fault.kind << " " << fault.participant << "\n"
+                                                                  << context;
+  ASSERT_TRUE(fault.recovered_s) << fault.kind << " " << fault.participant << " was not recovered from\n" << context;
   EXPECT_GE(*fault.recovered_s, *fault.detected_s);
 }
 
@@ -178,13 +244,13 @@ long HeldRows(const std::string& steps) {
 
 TEST(Faults, KilledRobotIsRestartedWhereItWasAndTheMissionSucceeds) {
   const MissionRun run = Launch(81, "kill_robot", {"--fault", "kill:robot-1@30"});
-  ExpectMissionAccomplished(run, Overlap::kWithinTolerance);
+  ExpectMissionAccomplished(run);
   const std::vector<Fault> faults = Faults(run.summary);
   ASSERT_EQ(faults.size(), 1u) << run.summary;
   EXPECT_EQ(faults[0].kind, "kill");
   EXPECT_EQ(faults[0].participant, "robot-1");
   EXPECT_NEAR(faults[0].injected_s, 30.0, 0.05);
-  ExpectDetectedAndRecovered(faults[0], kDetectionBound);
+  ExpectDetectedAndRecovered(run, faults[0], kDetectionBound);
   // While it was missing the periods were held (the others in a safe stop), and the log shows them.
   EXPECT_GT(HeldRows(run.steps), 5);
   EXPECT_NE(Read(run.out / "logs" / "robot-1.log").find("resumed from"), std::string::npos);
@@ -194,11 +260,11 @@ TEST(Faults, KilledRobotIsRestartedWhereItWasAndTheMissionSucceeds) {
 
 TEST(Faults, KilledEnvironmentIsRestartedWithTheObjectWhereItWas) {
   const MissionRun run = Launch(82, "kill_environment", {"--fault", "kill:environment@30"});
-  ExpectMissionAccomplished(run, Overlap::kWhileTheObjectStoodStill);
+  ExpectMissionAccomplished(run);
   const std::vector<Fault> faults = Faults(run.summary);
   ASSERT_EQ(faults.size(), 1u) << run.summary;
   EXPECT_EQ(faults[0].participant, "environment");
-  ExpectDetectedAndRecovered(faults[0], kDetectionBound);
+  ExpectDetectedAndRecovered(run, faults[0], kDetectionBound);
   EXPECT_NE(Read(run.out / "logs" / "environment.log").find("resumed the object"), std::string::npos);
   ExpectNoJump(run.steps, "object");
   ExpectEveryPeriodLogged(run.steps);
@@ -209,11 +275,11 @@ TEST(Faults, KilledEnvironmentIsRestartedWithTheObjectWhereItWas) {
 // in the period the leader goes silent: no period is held, and the object moves on.
 TEST(Faults, HotStandbyEnvironmentTakesOverWithinThePeriodAndTheObjectMovesOn) {
   const MissionRun run = Launch(88, "standby_environment", {"--standby", "--fault", "kill:environment@30"});
-  ExpectMissionAccomplished(run, Overlap::kWithinTolerance);
+  ExpectMissionAccomplished(run);
   const std::vector<Fault> faults = Faults(run.summary);
   ASSERT_EQ(faults.size(), 1u) << run.summary;
   EXPECT_EQ(faults[0].participant, "environment");
-  ExpectDetectedAndRecovered(faults[0], 2 * kPeriod);  // detected at the standby's first object
+  ExpectDetectedAndRecovered(run, faults[0], 2 * kPeriod);  // detected at the standby's first object
   // No period was held for the environment (a stall of the host may hold one for a robot, as in any realtime run).
   const std::string coordinator_log = Read(run.out / "logs" / "coordinator.log");
   const std::string standby_log = Read(run.out / "logs" / "environment-2.log");
@@ -239,11 +305,11 @@ TEST(Faults, HotStandbyEnvironmentTakesOverWithinThePeriodAndTheObjectMovesOn) {
 
 TEST(Faults, HotStandbyTakesOverFromAKilledCoordinatorInTheSamePhase) {
   const MissionRun run = Launch(83, "kill_coordinator", {"--standby", "--fault", "kill:coordinator@30"});
-  ExpectMissionAccomplished(run, Overlap::kWithinTolerance);
+  ExpectMissionAccomplished(run);
   const std::vector<Fault> faults = Faults(run.summary);
   ASSERT_EQ(faults.size(), 1u) << run.summary;
   EXPECT_EQ(faults[0].participant, "coordinator");
-  ExpectDetectedAndRecovered(faults[0], kDetectionBound);
+  ExpectDetectedAndRecovered(run, faults[0], kDetectionBound);
   EXPECT_LE(*faults[0].recovered_s - faults[0].injected_s, 10 * kPeriod) << "takeover took too long";
   const std::string standby_log = Read(run.out / "logs" / "coordinator-2.log");
   EXPECT_NE(standby_log.find("taking over at tick"), std::string::npos) << standby_log;
@@ -258,11 +324,11 @@ TEST(Faults, HotStandbyTakesOverFromAKilledCoordinatorInTheSamePhase) {
 
 TEST(Faults, FrozenRobotIsDetectedWithinFivePeriodsAndTheMissionSucceeds) {
   const MissionRun run = Launch(84, "freeze_robot", {"--fault", "freeze:robot-2@30+1.5"});
-  ExpectMissionAccomplished(run, Overlap::kWithinTolerance);
+  ExpectMissionAccomplished(run);
   const std::vector<Fault> faults = Faults(run.summary);
   ASSERT_EQ(faults.size(), 1u) << run.summary;
   EXPECT_EQ(faults[0].kind, "freeze");
-  ExpectDetectedAndRecovered(faults[0], kDetectionBound);
+  ExpectDetectedAndRecovered(run, faults[0], kDetectionBound);
   EXPECT_GE(*faults[0].recovered_s - faults[0].injected_s, 1.4) << "recovered before it was continued";
   ExpectNoJump(run.steps, "r2");
 }
@@ -290,10 +356,10 @@ TEST(Faults, DelayedParticipantAndLostOrStuckMeasurementsAreNoticedByTheCoordina
   const std::vector<Fault> faults = Faults(run.summary);
   ASSERT_EQ(faults.size(), 2u) << run.summary;  // the launcher's own; the tool's delay is not the launcher's
   EXPECT_EQ(faults[0].kind, "drop");
-  ExpectDetectedAndRecovered(faults[0], kDetectionBound);
+  ExpectDetectedAndRecovered(run, faults[0], kDetectionBound);
   EXPECT_GE(*faults[0].recovered_s, faults[0].injected_s + 3.0) << "a drop is over when its window is";
   EXPECT_EQ(faults[1].kind, "stale");
-  ExpectDetectedAndRecovered(faults[1], kDetectionBound);
+  ExpectDetectedAndRecovered(run, faults[1], kDetectionBound);
   EXPECT_GE(*faults[1].recovered_s, faults[1].injected_s + 2.0) << "a stuck state is over when its window is";
   EXPECT_NE(Read(run.out / "logs" / "coordinator.log").find("robot 1's states dropped"), std::string::npos);
 }
