@@ -131,8 +131,9 @@ struct Overlap {
 // The manipulation periods with a robot pressed into the object beyond the tolerance. While the environment is
 // silent (down, or stalled by the host) the object's physics, which runs there, stands still, and the log shows the
 // object where it was although it was moving: a robot that was catching up with it runs into a standing body, with
-// its wheels' inertia (10.4 kg of effective mass against the object's 2 kg: at 0.6 m/s, 14 mm deep where a free
-// object is pushed 4 mm). Such an overlap is marked: one in the five periods after the object stood still.
+// its wheels' inertia (10.4 kg of effective mass: closing at 0.6 m/s, 14 mm deep, where the free 2 kg object met
+// as fast would give way after 5.5 mm). Such an overlap is marked: one in the five periods after the object stood
+// still.
 std::vector<Overlap> OverlapsBeyondTolerance(const std::string& steps) {
   const Scene scene = LoadScene(Config("paper_scene.textproto"));
   const double contact = scene.object.radius_m + scene.robot.body_radius_m - scene.contact.overlap_tolerance_m;
