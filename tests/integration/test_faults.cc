@@ -203,7 +203,8 @@ void ExpectMissionAccomplished(const MissionRun& run) {
   const bool all_while_standing_still = std::all_of(overlaps.begin(), overlaps.end(), [](const Overlap& o) {
     return o.while_the_object_stood_still && o.depth_m <= 0.01;
   });
-  EXPECT_TRUE(success || (only_caging && all_while_standing_still))
+  // A caging failure the log shows no overlap for is not explained by one.
+  EXPECT_TRUE(success || (only_caging && !overlaps.empty() && all_while_standing_still))
       << run.summary << Describe(overlaps) << ProcessFigures(run.out);
   ExpectObjectNeverFree(run.steps);
   EXPECT_GE(Figure(run.summary, "min_robot_object_clearance_m"), -0.02) << run.summary;
