@@ -94,6 +94,16 @@ MissionRun Launch(int domain, const std::string& name, const std::vector<std::st
   return run;
 }
 
+// Which rows of steps.csv are of the manipulation phase.
+std::vector<bool> InManipulation(const std::string& steps) {
+  std::istringstream rows(steps);
+  std::string row;
+  std::getline(rows, row);
+  std::vector<bool> manipulation;
+  while (std::getline(rows, row)) manipulation.push_back(row.find(",manipulation,") != std::string::npos);
+  return manipulation;
+}
+
 // Every manipulation period of the log through the caging check: the object could never get out (no gap between
 // neighbours wide enough, its centre inside the robots' polygon).
 void ExpectObjectNeverFree(const std::string& steps) {
@@ -106,13 +116,11 @@ void ExpectObjectNeverFree(const std::string& steps) {
     rx.push_back(Column(steps, "r" + std::to_string(i) + "_x"));
     ry.push_back(Column(steps, "r" + std::to_string(i) + "_y"));
   }
-  std::istringstream rows(steps);
-  std::string row;
-  std::getline(rows, row);
+  const std::vector<bool> in_manipulation = InManipulation(steps);
   TeamState team(scene.robots());
   long manipulation = 0;
-  for (size_t k = 0; std::getline(rows, row); ++k) {
-    if (row.find(",manipulation,") == std::string::npos) continue;
+  for (size_t k = 0; k < in_manipulation.size(); ++k) {
+    if (!in_manipulation[k]) continue;
     ++manipulation;
     for (int i = 0; i < scene.robots(); ++i) team.q.segment<2>(3 * i) = Eigen::Vector2d(rx[i][k], ry[i][k]);
     const CageCheck check = oracle.Check(Eigen::Vector2d(ox[k], oy[k]), team);
@@ -146,11 +154,7 @@ std::vector<Overlap> OverlapsBeyondTolerance(const std::string& steps) {
     stood_still[k] = ox[k] == ox[k - 1] && oy[k] == oy[k - 1] &&
                      std::hypot(ovx[k - 1], ovy[k - 1]) > scene.rest_speed_m_s;
   }
-  std::istringstream rows(steps);
-  std::string row;
-  std::getline(rows, row);
-  std::vector<bool> manipulation;
-  while (std::getline(rows, row)) manipulation.push_back(row.find(",manipulation,") != std::string::npos);
+  const std::vector<bool> manipulation = InManipulation(steps);
   std::vector<Overlap> overlaps;
   for (int i = 0; i < scene.robots(); ++i) {
     const std::vector<double> x = Column(steps, "r" + std::to_string(i) + "_x");
