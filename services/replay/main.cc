@@ -9,8 +9,8 @@
 // (caging/object) and a StepStatus with the phase, alpha and task errors (caging/status), spaced as their log
 // times are (divided by R: 2 plays twice as fast); an Announce as participant "replay" with the run's config
 // digest first, and a StepStatus with `finished` at the end. With --wait-readers N it waits (up to 30 s) for N
-// readers on each of those topics before the first period, so that they see the run from its start: reliable,
-// volatile topics deliver only to readers already matched.
+// readers on each of those topics, and half a second more, before the first period, so that they see the run
+// from its start: reliable, volatile topics deliver only to readers already matched.
 //
 // Exit code: 0 played to the end, 2 bad input (flags, a missing directory, a file that is not a run's recording;
 // nothing is published), 3 a DDS failure or an interruption (no `finished` then).
@@ -41,6 +41,8 @@ constexpr const char* kUsage =
 
 // The participant and role the replay announces itself as.
 constexpr const char* kParticipant = "replay";
+// After the readers wanted are matched on this side, how long their side of the match is given (WaitForReaders).
+constexpr std::chrono::milliseconds kReaderSideMatch{500};
 
 struct ReplayOptions {
   std::string dir;
@@ -267,6 +269,10 @@ class Replay {
       }
       std::this_thread::sleep_for(std::chrono::milliseconds(5));
     }
+    // A writer counts a reader matched once it has the reader's discovery data; the reader takes the writer's
+    // samples only once it has the writer's, which comes in another message, and a volatile reader skips what came
+    // before (seen: a reader matched on this side lost the first period). Half a second covers that on a busy host.
+    std::this_thread::sleep_for(kReaderSideMatch);
     return true;
   }
 
