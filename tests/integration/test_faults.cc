@@ -94,36 +94,46 @@ MissionRun Launch(int domain, const std::string& name, const std::vector<std::st
   return run;
 }
 
-// Which rows of steps.csv are of the manipulation phase.
-std::vector<bool> InManipulation(const std::string& steps) {
+// What the caging checks read of steps.csv: the default scene's bodies, row by row.
+struct BodiesLog {
+  Scene scene = LoadScene(Config("paper_scene.textproto"));
+  std::vector<double> t, ox, oy, ovx, ovy, held;
+  std::vector<std::vector<double>> rx, ry;  // by robot
+  std::vector<bool> manipulation;           // the row is of the manipulation phase
+};
+
+BodiesLog ReadBodies(const std::string& steps) {
+  BodiesLog log;
+  log.t = Column(steps, "t_s");
+  log.ox = Column(steps, "object_x");
+  log.oy = Column(steps, "object_y");
+  log.ovx = Column(steps, "object_vx");
+  log.ovy = Column(steps, "object_vy");
+  log.held = Column(steps, "held");
+  for (int i = 0; i < log.scene.robots(); ++i) {
+    log.rx.push_back(Column(steps, "r" + std::to_string(i) + "_x"));
+    log.ry.push_back(Column(steps, "r" + std::to_string(i) + "_y"));
+  }
   std::istringstream rows(steps);
   std::string row;
   std::getline(rows, row);
-  std::vector<bool> manipulation;
-  while (std::getline(rows, row)) manipulation.push_back(row.find(",manipulation,") != std::string::npos);
-  return manipulation;
+  while (std::getline(rows, row)) log.manipulation.push_back(row.find(",manipulation,") != std::string::npos);
+  return log;
 }
 
 // Every manipulation period of the log through the caging check: the object could never get out (no gap between
 // neighbours wide enough, its centre inside the robots' polygon).
-void ExpectObjectNeverFree(const std::string& steps) {
-  const Scene scene = LoadScene(Config("paper_scene.textproto"));
+void ExpectObjectNeverFree(const BodiesLog& log) {
+  const Scene& scene = log.scene;
   CagingOracle oracle(scene.object.radius_m, scene.robot.body_radius_m, scene.contact.overlap_tolerance_m,
                       scene.robots());
-  const std::vector<double> ox = Column(steps, "object_x"), oy = Column(steps, "object_y");
-  std::vector<std::vector<double>> rx, ry;
-  for (int i = 0; i < scene.robots(); ++i) {
-    rx.push_back(Column(steps, "r" + std::to_string(i) + "_x"));
-    ry.push_back(Column(steps, "r" + std::to_string(i) + "_y"));
-  }
-  const std::vector<bool> in_manipulation = InManipulation(steps);
   TeamState team(scene.robots());
   long manipulation = 0;
-  for (size_t k = 0; k < in_manipulation.size(); ++k) {
-    if (!in_manipulation[k]) continue;
+  for (size_t k = 0; k < log.manipulation.size(); ++k) {
+    if (!log.manipulation[k]) continue;
     ++manipulation;
-    for (int i = 0; i < scene.robots(); ++i) team.q.segment<2>(3 * i) = Eigen::Vector2d(rx[i][k], ry[i][k]);
-    const CageCheck check = oracle.Check(Eigen::Vector2d(ox[k], oy[k]), team);
+    for (int i = 0; i < scene.robots(); ++i) team.q.segment<2>(3 * i) = Eigen::Vector2d(log.rx[i][k], log.ry[i][k]);
+    const CageCheck check = oracle.Check(Eigen::Vector2d(log.ox[k], log.oy[k]), team);
     ASSERT_TRUE(check.gaps_closed && check.centre_inside) << "row " << k << ": the object could get out";
   }
   EXPECT_GT(manipulation, 1000);
@@ -142,30 +152,25 @@ struct Overlap {
 // its wheels' inertia (10.4 kg of effective mass: closing at 0.6 m/s, 14 mm deep, where the free 2 kg object met
 // as fast would give way after 5.5 mm). Such an overlap is marked: one in the five periods after the object stood
 // still.
-std::vector<Overlap> OverlapsBeyondTolerance(const std::string& steps) {
-  const Scene scene = LoadScene(Config("paper_scene.textproto"));
+std::vector<Overlap> OverlapsBeyondTolerance(const BodiesLog& log) {
+  const Scene& scene = log.scene;
   const double contact = scene.object.radius_m + scene.robot.body_radius_m - scene.contact.overlap_tolerance_m;
-  const std::vector<double> t = Column(steps, "t_s"), ox = Column(steps, "object_x"), oy = Column(steps, "object_y"),
-                            ovx = Column(steps, "object_vx"), ovy = Column(steps, "object_vy"),
-                            held = Column(steps, "held");
   constexpr size_t kAfterStandingStill = 5;
-  std::vector<bool> stood_still(t.size(), false);
-  for (size_t k = 1; k < t.size(); ++k) {
-    stood_still[k] = ox[k] == ox[k - 1] && oy[k] == oy[k - 1] &&
-                     std::hypot(ovx[k - 1], ovy[k - 1]) > scene.rest_speed_m_s;
+  const size_t rows = std::min(log.t.size(), log.manipulation.size());
+  std::vector<bool> stood_still(rows, false);
+  for (size_t k = 1; k < rows; ++k) {
+    stood_still[k] = log.ox[k] == log.ox[k - 1] && log.oy[k] == log.oy[k - 1] &&
+                     std::hypot(log.ovx[k - 1], log.ovy[k - 1]) > scene.rest_speed_m_s;
   }
-  const std::vector<bool> manipulation = InManipulation(steps);
   std::vector<Overlap> overlaps;
   for (int i = 0; i < scene.robots(); ++i) {
-    const std::vector<double> x = Column(steps, "r" + std::to_string(i) + "_x");
-    const std::vector<double> y = Column(steps, "r" + std::to_string(i) + "_y");
-    for (size_t k = 0; k < t.size() && k < manipulation.size(); ++k) {
-      const double gap = std::hypot(x[k] - ox[k], y[k] - oy[k]) - contact;
-      if (!manipulation[k] || gap >= 0) continue;
+    for (size_t k = 0; k < rows; ++k) {
+      const double gap = std::hypot(log.rx[i][k] - log.ox[k], log.ry[i][k] - log.oy[k]) - contact;
+      if (!log.manipulation[k] || gap >= 0) continue;
       const size_t from = k > kAfterStandingStill ? k - kAfterStandingStill : 0;
       const bool after_standing_still = std::any_of(stood_still.begin() + from, stood_still.begin() + k + 1,
                                                     [](bool b) { return b; });
-      overlaps.push_back({t[k], -gap, i, held[k] == 1.0, after_standing_still});
+      overlaps.push_back({log.t[k], -gap, i, log.held[k] == 1.0, after_standing_still});
     }
   }
   return overlaps;
@@ -203,14 +208,15 @@ void ExpectMissionAccomplished(const MissionRun& run) {
   const std::string caging_failure = "\"object not caged at every step of the manipulation phase\"";
   const bool success = run.summary.find("\"success\": true") != std::string::npos;
   const bool only_caging = run.summary.find("\"failures\": [" + caging_failure + "]") != std::string::npos;
-  const std::vector<Overlap> overlaps = OverlapsBeyondTolerance(run.steps);
+  const BodiesLog bodies = ReadBodies(run.steps);
+  const std::vector<Overlap> overlaps = OverlapsBeyondTolerance(bodies);
   const bool all_while_standing_still = std::all_of(overlaps.begin(), overlaps.end(), [](const Overlap& o) {
     return o.while_the_object_stood_still && o.depth_m <= 0.01;
   });
   // A caging failure the log shows no overlap for is not explained by one.
   EXPECT_TRUE(success || (only_caging && !overlaps.empty() && all_while_standing_still))
       << run.summary << Describe(overlaps) << ProcessFigures(run.out);
-  ExpectObjectNeverFree(run.steps);
+  ExpectObjectNeverFree(bodies);
   EXPECT_GE(Figure(run.summary, "min_robot_object_clearance_m"), -0.02) << run.summary;
   EXPECT_GT(Figure(run.summary, "min_robot_obstacle_clearance_m"), 0.0) << run.summary;
 }
