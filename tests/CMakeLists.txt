@@ -52,7 +52,7 @@ endif()
 # The distributed system: real processes over real Fast DDS, each test on a domain id of its own.
 if(CAGING_BUILD_DDS)
   add_executable(caging_integration_tests integration/test_distributed.cc integration/test_faults.cc
-    integration/test_replay.cc integration/test_partitions.cc)
+    integration/test_replay.cc)
   target_link_libraries(caging_integration_tests PRIVATE caging_dds GTest::gtest_main)
   target_compile_definitions(caging_integration_tests PRIVATE
     CAGING_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}"
@@ -65,6 +65,10 @@ if(CAGING_BUILD_DDS)
   target_link_libraries(caging_launch_unit_tests PRIVATE caging_launch_parts GTest::gtest_main)
   target_include_directories(caging_launch_unit_tests PRIVATE ${PROJECT_SOURCE_DIR}/services/launch)
   gtest_discover_tests(caging_launch_unit_tests PROPERTIES LABELS unit)
+  # The team samples' conversions and checks, without DDS traffic.
+  add_executable(caging_wire_unit_tests unit/test_wire.cc)
+  target_link_libraries(caging_wire_unit_tests PRIVATE caging_dds GTest::gtest_main)
+  gtest_discover_tests(caging_wire_unit_tests PROPERTIES LABELS unit)
   # The transport's floor for the distributed benchmark (deploy/bench-distributed.sh).
   add_executable(caging-pingpong bench/pingpong.cc)
   target_link_libraries(caging-pingpong PRIVATE caging_dds)

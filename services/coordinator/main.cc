@@ -61,10 +61,10 @@ class Coordinator {
         control_(scene, options.agent, options.seed),
         bus_(name_, options.service.bus),
         announce_(bus_, wire::kAnnounceTopic, "announce"),
-        command_out_(bus_, wire::kCommandTopic, wire::ControlProfile(options.mode), scene.robots()),
+        command_out_(bus_, wire::kCommandTopic, wire::ControlProfile(options.mode)),
         status_out_(bus_, wire::kStatusTopic, "control"),
         states_(bus_, wire::kRobotStateTopic, wire::ControlProfile(options.mode)),
-        environment_(bus_, wire::kEnvironmentTopic, wire::ControlProfile(options.mode), caging::dds::kEveryRobotPartition),
+        measurements_(bus_, wire::kEnvironmentTopic, wire::ControlProfile(options.mode)),
         objects_(bus_, wire::kObjectTopic, wire::ControlProfile(options.mode)),
         status_in_(bus_, wire::kStatusTopic, "control"),
         announcements_(bus_, wire::kAnnounceTopic, "announce"),
@@ -73,9 +73,7 @@ class Coordinator {
         team_(scene.robots()),
         contact_(Eigen::VectorXd::Zero(3 * scene.robots())),
         have_state_(n_),
-        have_environment_(n_),
         fresh_state_(n_),
-        environment_state_tick_(n_, 0),
         state_stamp_(n_, 0),
         state_heard_(n_),
         state_latency_ns_(n_, 0),
@@ -93,6 +91,7 @@ class Coordinator {
       std::lock_guard<std::mutex> lock(bus_.mutex());
       for (auto& q = announcements_.queue(); !q.empty(); q.pop_front()) {
         digests[q.front().participant().to_string()] = q.front().config_digest();
+        robots_.Add(q.front());
       }
       int expected = 0;
       for (const auto& [who, digest] : digests) {
@@ -115,14 +114,15 @@ class Coordinator {
       }
       // The status is read by every robot, the environment, the recorder and this coordinator itself (status_in_,
       // for a standby's sake): without the recorder's reader matched its first periods would go unrecorded.
-      if (announced && command_out_.EveryRobotMatched() && status_out_.matched() >= n_ + 3) {
+      if (announced && robots_.AllMatchedBy(command_out_, n_) && status_out_.matched() >= n_ + 3) {
         std::cerr << name_ << ": all " << n_ + 2 << " participants matched after "
                   << std::chrono::duration<double>(Clock::now() - wait_start).count() << " s\n";
         return 0;
       }
       if (wire::StopRequested() || Clock::now() - wait_start > wire::kStartTimeout) {
         std::cerr << name_ << ": the robots, environment and recorder did not appear (commands "
-                  << (command_out_.EveryRobotMatched() ? "matched by every robot" : "not matched by every robot") << ", status by " << status_out_.matched()
+                  << (robots_.AllMatchedBy(command_out_, n_) ? "matched by every robot" : "not matched by every robot")
+                  << ", status by " << status_out_.matched()
                   << " of " << n_ + 3 << " readers, " << digests.size() << " participants announced)\n";
         return 3;
       }
@@ -133,9 +133,9 @@ class Coordinator {
   int RunLockstep() {
     for (;;) {
       std::fill(have_state_.begin(), have_state_.end(), false);
-      std::fill(have_environment_.begin(), have_environment_.end(), false);
+      have_measurement_ = false;
       have_object_ = false;
-      int missing = 2 * n_ + 1;
+      int missing = n_ + 2;
       const bool ready = bus_.WaitUntil(
           [&] {
             Drain(tick_, &missing);
@@ -181,7 +181,7 @@ class Coordinator {
         }
         TakeOver();
       }
-      const bool everything = have_object_ && AllOf(have_state_) && AllOf(have_environment_);
+      const bool everything = have_object_ && AllOf(have_state_) && have_measurement_;
       if (everything) {  // else the first measurements are still on their way
         const std::vector<int> missing = stalled ? std::vector<int>{} : Missing();
         if (missing.empty()) {
@@ -200,6 +200,7 @@ class Coordinator {
                        {{"ticks", static_cast<double>(tick_)},
                         {"samples_sent", static_cast<double>(sent_)},
                         {"samples_received", static_cast<double>(received_)},
+                        {"measurements_rejected", static_cast<double>(rejected_measurements_)},
                         {"held_periods", static_cast<double>(held_periods_)},
                         {"takeovers", static_cast<double>(takeovers_)},
                         {"late_robot_periods", static_cast<double>(late_periods_)},
@@ -215,7 +216,7 @@ class Coordinator {
   static bool AllOf(const std::vector<bool>& flags) {
     return std::all_of(flags.begin(), flags.end(), [](bool b) { return b; });
   }
-  long Misses() const { return states_.deadline_misses() + environment_.deadline_misses() + objects_.deadline_misses(); }
+  long Misses() const { return states_.deadline_misses() + measurements_.deadline_misses() + objects_.deadline_misses(); }
   Clock::duration Periods(int k) const {
     return std::chrono::nanoseconds(static_cast<long long>(k * scene_.dt_s * 1e9));
   }
@@ -239,17 +240,21 @@ class Coordinator {
       have_state_[i] = true;
       fresh_state_[i] = true;
     }
-    for (auto& q = environment_.queue(); !q.empty(); q.pop_front()) {
-      const msg::RobotEnvironment& e = q.front();
+    for (auto& q = measurements_.queue(); !q.empty(); q.pop_front()) {
+      const msg::TeamMeasurement& m = q.front();
       ++received_;
-      const int i = static_cast<int>(e.robot_id());
-      if (i < 0 || i >= n_ || (wanted && (e.tick() != *wanted || have_environment_[i]))) continue;
-      if (!environment_term_.Accept(e.term())) continue;
-      wire::FromMessage(e, &proximity_, &contact_);
-      environment_state_tick_[i] = e.state_tick();
+      if (wanted && (m.tick() != *wanted || have_measurement_)) continue;
+      if (const char* wrong = wire::WhatIsWrong(m, n_, proximity_.obstacles())) {
+        ++rejected_measurements_;
+        std::cerr << name_ << ": rejected the measurement of tick " << m.tick() << ": " << wrong << "\n";
+        continue;
+      }
+      if (!environment_term_.Accept(m.term())) continue;
+      wire::FromMessage(m, &proximity_, &contact_);
+      measurement_state_ticks_.assign(m.state_ticks().begin(), m.state_ticks().end());
       environment_heard_ = now;
-      if (!have_environment_[i] && missing) --*missing;
-      have_environment_[i] = true;
+      if (!have_measurement_ && missing) --*missing;
+      have_measurement_ = true;
     }
     for (auto& q = objects_.queue(); !q.empty(); q.pop_front()) {
       ++received_;
@@ -284,7 +289,7 @@ class Coordinator {
   // measurement that merely came since the last period may be of the state before: one that missed its period
   // arrives in the next, and taken then as that period's it would keep the control a period behind from then on.
   bool MeasuredFromTheStates() const {
-    return object_state_ticks_ == state_tick_ && environment_state_tick_ == state_tick_;
+    return object_state_ticks_ == state_tick_ && measurement_state_ticks_ == state_tick_;
   }
 
   // Realtime: who has been silent for more than three periods (robots by id, the environment as -1).
@@ -411,9 +416,7 @@ class Coordinator {
       std::cerr << name_ << ": " << NumericalFault(record_.step, record_.time_s, "controller output").what() << "\n";
       return 3;
     }
-    for (int i = 0; i < n_; ++i) {
-      SendCommand(i, {out.wheel_torques(3 * i), out.wheel_torques(3 * i + 1), out.wheel_torques(3 * i + 2)}, false);
-    }
+    SendCommand(out.wheel_torques, false);
     PublishStatus({});
     return 1;
   }
@@ -429,22 +432,21 @@ class Coordinator {
     last_missing_ = missing;
     control_.Hold(&record_);
     stuck_.Forget();
-    for (int i = 0; i < n_; ++i) SendCommand(i, {0.0, 0.0, 0.0}, true);
+    SendCommand(Eigen::VectorXd::Zero(3 * n_), true);
     PublishStatus(missing);
     ++held_periods_;
     return 1;
   }
 
-  void SendCommand(int i, const std::array<double, 3>& torques, bool safe_stop) {
-    msg::RobotCommand c;
-    c.robot_id(static_cast<uint32_t>(i));
-    c.tick(tick_);
-    c.coordinator_id(options_.id);
-    c.wheel_torques(torques);
-    c.safe_stop(safe_stop);
-    c.stamp_ns(caging::dds::NowNs());
-    c.state_stamp_ns(state_stamp_[i]);
-    command_out_.Write(c);
+  // The team's wheel torques (3 per robot), one sample for all robots.
+  void SendCommand(const Eigen::VectorXd& wheel_torques, bool safe_stop) {
+    command_.tick(tick_);
+    command_.coordinator_id(options_.id);
+    command_.wheel_torques().assign(wheel_torques.data(), wheel_torques.data() + wheel_torques.size());
+    command_.state_stamps_ns(state_stamp_);
+    command_.safe_stop(safe_stop);
+    command_.stamp_ns(caging::dds::NowNs());
+    command_out_.Write(command_);
   }
 
   void PublishStatus(const std::vector<int>& missing) {
@@ -470,7 +472,7 @@ class Coordinator {
     s.environment_tick(object_round_.second);
     s.stamp_ns(caging::dds::NowNs());
     status_out_.Write(s);
-    sent_ += n_ + 1;
+    sent_ += 2;
     ++tick_;
   }
 
@@ -500,13 +502,14 @@ class Coordinator {
   MissionControl control_;
   caging::dds::Bus bus_;
   caging::dds::Writer<msg::AnnouncePubSubType> announce_;
-  caging::dds::PerRobotWriters<msg::RobotCommandPubSubType> command_out_;
+  caging::dds::Writer<msg::TeamCommandPubSubType> command_out_;
   caging::dds::Writer<msg::StepStatusPubSubType> status_out_;
   caging::dds::Reader<msg::RobotStatePubSubType> states_;
-  caging::dds::Reader<msg::RobotEnvironmentPubSubType> environment_;
+  caging::dds::Reader<msg::TeamMeasurementPubSubType> measurements_;
   caging::dds::Reader<msg::ObjectStatePubSubType> objects_;
   caging::dds::Reader<msg::StepStatusPubSubType> status_in_;
   caging::dds::Reader<msg::AnnouncePubSubType> announcements_;
+  wire::RobotParticipants robots_;  // announced: whose readers the commands wait for
   wire::FaultHook faults_;
   wire::StateFile state_file_;
   std::vector<double> saved_;
@@ -523,20 +526,22 @@ class Coordinator {
   std::pair<std::uint32_t, std::uint64_t> object_round_{0, 0};  // term, tick
   ProximityTable proximity_;
   Eigen::VectorXd contact_;
-  std::vector<bool> have_state_, have_environment_;
+  std::vector<bool> have_state_;
+  bool have_measurement_ = false;
   // Realtime: each robot's state of this period must be in too, not only the environment's measurement made from
   // it. The environment can answer before a robot's state has reached this process (the robot writes to its
   // readers one after another), and a command computed from the state before is one the robot does not take.
   std::vector<bool> fresh_state_;
-  // The robots' state ticks the newest measurements were made from (RobotEnvironment.state_tick, per robot, and
+  // The robots' state ticks the newest measurements were made from (TeamMeasurement.state_ticks and
   // ObjectState.state_ticks).
-  std::vector<std::uint64_t> environment_state_tick_, object_state_ticks_;
+  std::vector<std::uint64_t> measurement_state_ticks_, object_state_ticks_;
   bool have_object_ = false;
   std::vector<std::uint64_t> state_stamp_;
   std::vector<Clock::time_point> state_heard_;
   Clock::time_point environment_heard_, object_heard_;
   std::vector<std::uint64_t> state_latency_ns_;
   StepRecord record_;
+  msg::TeamCommand command_;  // reused: its sequences keep their storage
   std::uint64_t tick_ = 0;
   bool concluded_ = false;
   long gap_periods_ = 0;
@@ -548,7 +553,7 @@ class Coordinator {
   bool leader_finished_ = false;
   std::vector<int> last_missing_;
 
-  long received_ = 0, sent_ = 0, held_periods_ = 0, takeovers_ = 0, late_periods_ = 0;
+  long received_ = 0, sent_ = 0, held_periods_ = 0, takeovers_ = 0, late_periods_ = 0, rejected_measurements_ = 0;
   long stale_measurement_periods_ = 0, stale_state_periods_ = 0;
   long misses_at_start_ = 0, misses_during_mission_ = 0;
 };

@@ -23,8 +23,6 @@ namespace caging::dds {
 
 namespace fdds = eprosima::fastdds::dds;
 
-std::string RobotPartition(int id) { return "robot-" + std::to_string(id); }
-
 std::uint64_t NowNs() {
   return static_cast<std::uint64_t>(
       std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch()).count());
@@ -136,12 +134,19 @@ Bus::Bus(const std::string& name, const BusOptions& options, fdds::DomainPartici
                                              fdds::StatusMask::none());
   id_lock.reset();
   if (!participant_) throw DdsError("cannot create the DDS participant '" + name + "' on domain " + std::to_string(options.domain));
+  publisher_ = participant_->create_publisher(participant_->get_default_publisher_qos());
+  subscriber_ = participant_->create_subscriber(participant_->get_default_subscriber_qos());
+  if (!publisher_ || !subscriber_) {
+    participant_->delete_contained_entities();
+    factory->delete_participant(participant_);
+    throw DdsError("cannot create the publisher and subscriber of '" + name + "'");
+  }
 }
 
 Bus::~Bus() {
   // Endpoints are deleted by their owners (Writer, Reader) first; then what is left, in reverse order.
-  for (auto& [partition, publisher] : publishers_) participant_->delete_publisher(publisher);
-  for (auto& [partition, subscriber] : subscribers_) participant_->delete_subscriber(subscriber);
+  participant_->delete_publisher(publisher_);
+  participant_->delete_subscriber(subscriber_);
   for (auto& [name, topic] : topics_) participant_->delete_topic(topic);
   fdds::DomainParticipantFactory::get_instance()->delete_participant(participant_);
 }
@@ -159,28 +164,6 @@ fdds::Topic* Bus::TopicFor(const std::string& name, fdds::TopicDataType* type) {
   if (!topic) throw DdsError("cannot create topic '" + name + "'");
   topics_.emplace(name, topic);
   return topic;
-}
-
-fdds::Publisher* Bus::PublisherIn(const std::string& partition) {
-  auto it = publishers_.find(partition);
-  if (it != publishers_.end()) return it->second;
-  fdds::PublisherQos qos = participant_->get_default_publisher_qos();
-  if (!partition.empty()) qos.partition().push_back(partition.c_str());
-  fdds::Publisher* publisher = participant_->create_publisher(qos);
-  if (!publisher) throw DdsError("cannot create a publisher in partition '" + partition + "'");
-  publishers_.emplace(partition, publisher);
-  return publisher;
-}
-
-fdds::Subscriber* Bus::SubscriberIn(const std::string& partition) {
-  auto it = subscribers_.find(partition);
-  if (it != subscribers_.end()) return it->second;
-  fdds::SubscriberQos qos = participant_->get_default_subscriber_qos();
-  if (!partition.empty()) qos.partition().push_back(partition.c_str());
-  fdds::Subscriber* subscriber = participant_->create_subscriber(qos);
-  if (!subscriber) throw DdsError("cannot create a subscriber in partition '" + partition + "'");
-  subscribers_.emplace(partition, subscriber);
-  return subscriber;
 }
 
 void DelayLine::SetDelay(std::chrono::nanoseconds delay) {

@@ -3,8 +3,7 @@
 // condition, checked as samples arrive, decides when the loop wakes).
 //
 // QoS comes from one profile file (deploy/qos/caging_profiles.xml), never from code: a participant profile per
-// transport ("caging_shm", "caging_udp") and the endpoint profiles "control" and "announce". The one exception is
-// the partition, which names whose samples an endpoint carries: one robot's ("robot-K"), or every robot's.
+// transport ("caging_shm", "caging_udp") and the endpoint profiles "control" and "announce".
 #pragma once
 
 #include <fastdds/dds/core/status/StatusMask.hpp>
@@ -56,12 +55,6 @@ struct BusOptions {
 // installed beside them.
 std::string DefaultProfilesFile();
 
-// The partition of the endpoints that carry robot `id`'s samples only (its commands and measurements): a robot's
-// reader there matches no other robot's writer, so its process is never sent another robot's samples.
-std::string RobotPartition(int id);
-// The partition pattern of readers that take every robot's samples (the coordinator, the recorder, the monitor).
-inline constexpr const char* kEveryRobotPartition = "robot-*";
-
 // Held while a participant picks its id and opens its shared-memory ports (Bus), and while a process removes the
 // files of dead participants: a lock on the /dev/shm directory itself (no file is made), so that processes started
 // together do not pick the same id, and no file is taken for debris between its creation and its mapping.
@@ -107,7 +100,7 @@ class DelayLine {
   bool stopping_ = false;
 };
 
-// One DomainParticipant, with a publisher and a subscriber per partition in use.
+// One DomainParticipant, with its publisher and its subscriber.
 class Bus {
  public:
   // listener, if given, sees the participant's discovery events from its creation on.
@@ -118,9 +111,8 @@ class Bus {
   Bus& operator=(const Bus&) = delete;
 
   eprosima::fastdds::dds::DomainParticipant* participant() const { return participant_; }
-  // The publisher and subscriber of a partition ("" is the default one), created on first use.
-  eprosima::fastdds::dds::Publisher* PublisherIn(const std::string& partition);
-  eprosima::fastdds::dds::Subscriber* SubscriberIn(const std::string& partition);
+  eprosima::fastdds::dds::Publisher* publisher() const { return publisher_; }
+  eprosima::fastdds::dds::Subscriber* subscriber() const { return subscriber_; }
   // The topic of that name, created (and its type registered) on first use.
   eprosima::fastdds::dds::Topic* TopicFor(const std::string& name, eprosima::fastdds::dds::TopicDataType* type);
 
@@ -135,8 +127,8 @@ class Bus {
 
  private:
   eprosima::fastdds::dds::DomainParticipant* participant_ = nullptr;
-  std::map<std::string, eprosima::fastdds::dds::Publisher*> publishers_;    // by partition
-  std::map<std::string, eprosima::fastdds::dds::Subscriber*> subscribers_;  // by partition
+  eprosima::fastdds::dds::Publisher* publisher_ = nullptr;
+  eprosima::fastdds::dds::Subscriber* subscriber_ = nullptr;
   std::map<std::string, eprosima::fastdds::dds::Topic*> topics_;
   std::map<std::string, eprosima::fastdds::dds::TypeSupport> types_;
   std::mutex mutex_;
@@ -151,8 +143,7 @@ template <class PubSubType>
 class Writer : public eprosima::fastdds::dds::DataWriterListener {
  public:
   using Sample = typename PubSubType::type;
-  Writer(Bus& bus, const std::string& topic, const std::string& profile, const std::string& partition = "")
-      : bus_(bus), publisher_(bus.PublisherIn(partition)) {
+  Writer(Bus& bus, const std::string& topic, const std::string& profile) : bus_(bus), publisher_(bus.publisher()) {
     writer_ = publisher_->create_datawriter_with_profile(bus.TopicFor(topic, new PubSubType()), profile, this,
                                                          eprosima::fastdds::dds::StatusMask::publication_matched());
     if (!writer_) throw DdsError("cannot create a writer on '" + topic + "' with profile '" + profile + "'");
@@ -180,6 +171,13 @@ class Writer : public eprosima::fastdds::dds::DataWriterListener {
     std::lock_guard<std::mutex> lock(matched_mutex_);
     return matched_readers_;
   }
+  // Whether a reader of the participant with this GUID prefix has been matched.
+  bool MatchedReaderOf(const eprosima::fastrtps::rtps::GuidPrefix_t& participant) const {
+    std::lock_guard<std::mutex> lock(matched_mutex_);
+    return std::any_of(matched_readers_.begin(), matched_readers_.end(), [&](const auto& reader) {
+      return static_cast<const eprosima::fastrtps::rtps::GUID_t&>(reader).guidPrefix == participant;
+    });
+  }
   void on_publication_matched(eprosima::fastdds::dds::DataWriter*,
                               const eprosima::fastdds::dds::PublicationMatchedStatus& status) override {
     std::lock_guard<std::mutex> lock(matched_mutex_);
@@ -199,54 +197,12 @@ class Writer : public eprosima::fastdds::dds::DataWriterListener {
   std::set<eprosima::fastdds::dds::InstanceHandle_t> matched_readers_;
 };
 
-// One writer per robot, each in that robot's partition: every robot's process is sent its own samples only, where
-// one writer for all would send every robot all of them (for n robots, n times the deliveries and wake-ups).
-template <class PubSubType>
-class PerRobotWriters {
- public:
-  using Sample = typename PubSubType::type;
-  PerRobotWriters(Bus& bus, const std::string& topic, const std::string& profile, int robots) {
-    for (int i = 0; i < robots; ++i) {
-      writers_.push_back(std::make_unique<Writer<PubSubType>>(bus, topic, profile, RobotPartition(i)));
-    }
-  }
-  // Through the writer of the robot the sample names.
-  bool Write(Sample& sample) { return writers_.at(sample.robot_id())->Write(sample); }
-  // The fewest readers any robot's writer has matched.
-  int matched() const {
-    int fewest = std::numeric_limits<int>::max();
-    for (const auto& w : writers_) fewest = std::min(fewest, w->matched());
-    return writers_.empty() ? 0 : fewest;
-  }
-  int matched(int robot) const { return writers_.at(robot)->matched(); }
-  // Whether every robot's own reader (in its partition: matched by its writer alone) has been matched, besides the
-  // readers of every robot's samples (a monitor, say), which match all writers alike.
-  bool EveryRobotMatched() const {
-    std::vector<std::set<eprosima::fastdds::dds::InstanceHandle_t>> matched;
-    for (const auto& w : writers_) matched.push_back(w->matched_readers());
-    for (size_t k = 0; k < matched.size(); ++k) {
-      const bool own_reader = std::any_of(matched[k].begin(), matched[k].end(), [&](const auto& reader) {
-        for (size_t j = 0; j < matched.size(); ++j) {
-          if (j != k && matched[j].count(reader)) return false;
-        }
-        return true;
-      });
-      if (!own_reader) return false;
-    }
-    return true;
-  }
-
- private:
-  std::vector<std::unique_ptr<Writer<PubSubType>>> writers_;
-};
-
 // Keeps every sample that arrives, in order, until the loop takes it (guarded by the bus's mutex).
 template <class PubSubType>
 class Reader : public eprosima::fastdds::dds::DataReaderListener {
  public:
   using Sample = typename PubSubType::type;
-  Reader(Bus& bus, const std::string& topic, const std::string& profile, const std::string& partition = "")
-      : bus_(bus), subscriber_(bus.SubscriberIn(partition)) {
+  Reader(Bus& bus, const std::string& topic, const std::string& profile) : bus_(bus), subscriber_(bus.subscriber()) {
     eprosima::fastdds::dds::StatusMask mask = eprosima::fastdds::dds::StatusMask::data_available();
     mask << eprosima::fastdds::dds::StatusMask::requested_deadline_missed();
     reader_ = subscriber_->create_datareader_with_profile(bus.TopicFor(topic, new PubSubType()), profile, this, mask);

@@ -31,9 +31,9 @@ Eigen::VectorXd FromVector(const std::vector<double>& v) {
   return Eigen::Map<const Eigen::VectorXd>(v.data(), static_cast<Eigen::Index>(v.size()));
 }
 
-template <size_t N>
-bool AllFinite(const std::array<double, N>& a) {
-  for (double x : a) {
+template <class Numbers>
+bool AllFinite(const Numbers& numbers) {
+  for (double x : numbers) {
     if (!std::isfinite(x)) return false;
   }
   return true;
@@ -105,6 +105,11 @@ Scene LoadServiceScene(const std::string& path) {
     throw ConfigError(path + ": the distributed system carries at most " + std::to_string(kMaxObstacles) +
                       " obstacles");
   }
+  if (scene.robots() * static_cast<int>(scene.obstacles.size()) > kMaxProximities) {
+    throw ConfigError(path + ": the distributed system measures at most " + std::to_string(kMaxProximities) +
+                      " robot-obstacle pairs a period, this scene has " + std::to_string(scene.robots()) +
+                      " robots and " + std::to_string(scene.obstacles.size()) + " obstacles");
+  }
   return scene;
 }
 
@@ -123,7 +128,17 @@ void Announce(dds::Writer<msg::AnnouncePubSubType>& writer, const std::string& p
   a.config_digest(digest);
   a.pid(static_cast<int32_t>(getpid()));
   a.started_unix_ns(ProcessStartUnixNs());
+  const auto& prefix = writer.raw()->get_publisher()->get_participant()->guid().guidPrefix;
+  std::copy(std::begin(prefix.value), std::end(prefix.value), a.guid_prefix().begin());
   writer.Write(a);
+}
+
+void RobotParticipants::Add(const msg::Announce& a) {
+  if (a.role().to_string() != "robot" || a.robot_id() < 0) return;
+  auto& [prefix, started] = by_robot_[a.robot_id()];
+  if (a.started_unix_ns() < started) return;
+  started = a.started_unix_ns();
+  std::copy(a.guid_prefix().begin(), a.guid_prefix().end(), std::begin(prefix.value));
 }
 
 msg::RobotState ToMessage(int robot, std::uint64_t tick, const TeamState& team, const Eigen::Vector3d& applied) {
@@ -147,40 +162,48 @@ void FromMessage(const msg::RobotState& m, TeamState* team) {
   }
 }
 
-msg::RobotEnvironment ToMessage(int robot, std::uint64_t tick, const ProximityTable& table,
-                                const Eigen::VectorXd& contact_force, std::uint32_t term) {
-  msg::RobotEnvironment m;
-  m.robot_id(static_cast<uint32_t>(robot));
+msg::TeamMeasurement ToMessage(std::uint64_t tick, const ProximityTable& table, const Eigen::VectorXd& contact_force,
+                               const std::vector<std::uint64_t>& state_ticks, std::uint32_t term) {
+  msg::TeamMeasurement m;
   m.tick(tick);
   m.term(term);
-  for (int k = 0; k < table.obstacles(); ++k) {
-    const Proximity& p = table.at(robot, k);
-    msg::Proximity w;
-    w.distance_m(p.distance_m);
-    w.nearest_point({p.nearest_point.x(), p.nearest_point.y()});
-    w.normal({p.normal.x(), p.normal.y()});
-    w.radius_of_curvature_m(std::isinf(p.radius_of_curvature_m) ? -1.0 : p.radius_of_curvature_m);
-    m.obstacles().push_back(w);
+  m.state_ticks(state_ticks);
+  m.obstacles(static_cast<uint32_t>(table.obstacles()));
+  m.proximities().reserve(static_cast<size_t>(table.robots() * table.obstacles()));
+  for (int i = 0; i < table.robots(); ++i) {
+    for (int k = 0; k < table.obstacles(); ++k) {
+      const Proximity& p = table.at(i, k);
+      msg::Proximity w;
+      w.distance_m(p.distance_m);
+      w.nearest_point({p.nearest_point.x(), p.nearest_point.y()});
+      w.normal({p.normal.x(), p.normal.y()});
+      w.radius_of_curvature_m(std::isinf(p.radius_of_curvature_m) ? -1.0 : p.radius_of_curvature_m);
+      m.proximities().push_back(w);
+    }
+    m.contact_force().push_back(contact_force(3 * i));
+    m.contact_force().push_back(contact_force(3 * i + 1));
   }
-  m.contact_force({contact_force(3 * robot), contact_force(3 * robot + 1)});
   m.stamp_ns(dds::NowNs());
   return m;
 }
 
-void FromMessage(const msg::RobotEnvironment& m, ProximityTable* table, Eigen::VectorXd* contact_force) {
-  const int i = static_cast<int>(m.robot_id());
-  for (int k = 0; k < table->obstacles() && k < static_cast<int>(m.obstacles().size()); ++k) {
-    const msg::Proximity& w = m.obstacles()[k];
-    Proximity& p = table->at(i, k);
-    p.distance_m = w.distance_m();
-    p.nearest_point = Eigen::Vector2d(w.nearest_point()[0], w.nearest_point()[1]);
-    p.normal = Eigen::Vector2d(w.normal()[0], w.normal()[1]);
-    p.radius_of_curvature_m =
-        w.radius_of_curvature_m() < 0 ? std::numeric_limits<double>::infinity() : w.radius_of_curvature_m();
+void FromMessage(const msg::TeamMeasurement& m, ProximityTable* table, Eigen::VectorXd* contact_force) {
+  for (int i = 0; i < table->robots(); ++i) {
+    for (int k = 0; k < table->obstacles(); ++k) {
+      const msg::Proximity& w = m.proximities()[static_cast<size_t>(i * table->obstacles() + k)];
+      Proximity& p = table->at(i, k);
+      p.distance_m = w.distance_m();
+      p.nearest_point = Eigen::Vector2d(w.nearest_point()[0], w.nearest_point()[1]);
+      p.normal = Eigen::Vector2d(w.normal()[0], w.normal()[1]);
+      p.radius_of_curvature_m =
+          w.radius_of_curvature_m() < 0 ? std::numeric_limits<double>::infinity() : w.radius_of_curvature_m();
+    }
+    contact_force->segment<3>(3 * i) = Eigen::Vector3d(m.contact_force()[2 * i], m.contact_force()[2 * i + 1], 0.0);
   }
-  (*contact_force)(3 * i) = m.contact_force()[0];
-  (*contact_force)(3 * i + 1) = m.contact_force()[1];
-  (*contact_force)(3 * i + 2) = 0.0;
+}
+
+Eigen::Vector2d ContactForceOn(const msg::TeamMeasurement& m, int robot) {
+  return Eigen::Vector2d(m.contact_force()[2 * robot], m.contact_force()[2 * robot + 1]);
 }
 
 msg::ObjectState ToMessage(std::uint64_t tick, const ObjectState& object, std::uint32_t replica, std::uint32_t term) {
@@ -303,7 +326,27 @@ std::pair<double, double> MedianAndP99(std::vector<double>* v) {
   return {(*v)[(v->size() - 1) / 2], (*v)[static_cast<size_t>(0.99 * (v->size() - 1))]};
 }
 
-bool IsFinite(const msg::RobotCommand& c) { return AllFinite(c.wheel_torques()); }
+const char* WhatIsWrong(const msg::TeamCommand& c, int robots) {
+  if (c.wheel_torques().size() != static_cast<size_t>(3 * robots) || c.state_stamps_ns().size() != static_cast<size_t>(robots)) {
+    return "for a team of another size";
+  }
+  return AllFinite(c.wheel_torques()) ? nullptr : "not finite";
+}
+
+const char* WhatIsWrong(const msg::TeamMeasurement& m, int robots, int obstacles) {
+  if (m.obstacles() != static_cast<uint32_t>(obstacles) || m.proximities().size() != static_cast<size_t>(robots * obstacles) ||
+      m.contact_force().size() != static_cast<size_t>(2 * robots) || m.state_ticks().size() != static_cast<size_t>(robots)) {
+    return "for a team of another size";
+  }
+  if (!AllFinite(m.contact_force())) return "not finite";
+  for (const msg::Proximity& p : m.proximities()) {
+    if (!std::isfinite(p.distance_m()) || !AllFinite(p.nearest_point()) || !AllFinite(p.normal()) ||
+        !std::isfinite(p.radius_of_curvature_m())) {
+      return "not finite";
+    }
+  }
+  return nullptr;
+}
 
 bool IsFinite(const msg::RobotState& s) { return AllFinite(s.q()) && AllFinite(s.qdot()); }
 

@@ -5,6 +5,7 @@
 
 #include <chrono>
 #include <cstdint>
+#include <map>
 #include <optional>
 #include <set>
 #include <string>
@@ -41,6 +42,8 @@ constexpr auto kStepTimeout = std::chrono::seconds(10);
 // The largest scene the messages carry (their sequence bounds).
 constexpr int kMaxRobots = 256;
 constexpr int kMaxObstacles = 64;
+// Robots times obstacles: one TeamMeasurement carries every robot's proximity to every obstacle.
+constexpr int kMaxProximities = 1024;
 
 // Flags every process takes: --config FILE --domain D --transport shm|udp --discovery-server IP:PORT
 // --profiles FILE --stats FILE --realtime-priority P. Throws UsageError.
@@ -66,12 +69,34 @@ std::uint64_t ProcessStartUnixNs();
 void Announce(dds::Writer<msg::AnnouncePubSubType>& writer, const std::string& participant, const std::string& role,
               int robot_id, std::uint64_t digest);
 
+// The robots' participants, from their announcements (the newest of each robot's: a restarted process replaces the
+// one before), to tell whether every robot reads what a writer sends: counting a writer's matched readers would
+// take a monitor's reader for a robot's.
+class RobotParticipants {
+ public:
+  void Add(const msg::Announce& announcement);
+  template <class PubSubType>
+  bool AllMatchedBy(const dds::Writer<PubSubType>& writer, int robots) const {
+    for (int i = 0; i < robots; ++i) {
+      const auto it = by_robot_.find(i);
+      if (it == by_robot_.end() || !writer.MatchedReaderOf(it->second.first)) return false;
+    }
+    return true;
+  }
+
+ private:
+  std::map<int, std::pair<eprosima::fastrtps::rtps::GuidPrefix_t, std::uint64_t>> by_robot_;  // prefix, started
+};
+
 // Conversions.
 msg::RobotState ToMessage(int robot, std::uint64_t tick, const TeamState& team, const Eigen::Vector3d& applied);
 void FromMessage(const msg::RobotState& m, TeamState* team);
-msg::RobotEnvironment ToMessage(int robot, std::uint64_t tick, const ProximityTable& table,
-                                const Eigen::VectorXd& contact_force, std::uint32_t term);
-void FromMessage(const msg::RobotEnvironment& m, ProximityTable* table, Eigen::VectorXd* contact_force);
+msg::TeamMeasurement ToMessage(std::uint64_t tick, const ProximityTable& table, const Eigen::VectorXd& contact_force,
+                               const std::vector<std::uint64_t>& state_ticks, std::uint32_t term);
+// The whole team's proximities and contact forces (the table sized for the scene; the message checked first).
+void FromMessage(const msg::TeamMeasurement& m, ProximityTable* table, Eigen::VectorXd* contact_force);
+// Robot i's contact force (the message checked first).
+Eigen::Vector2d ContactForceOn(const msg::TeamMeasurement& m, int robot);
 msg::ObjectState ToMessage(std::uint64_t tick, const ObjectState& object, std::uint32_t replica, std::uint32_t term);
 ObjectState FromMessage(const msg::ObjectState& m);
 // Of the environment's replicas, the samples of the one that leads: those of the highest term seen. A replica
@@ -135,10 +160,13 @@ class Period {
 // Median and 99th percentile of a sample (sorted in place); 0 when empty.
 std::pair<double, double> MedianAndP99(std::vector<double>* values);
 
-// Whether every number a robot would act on is finite.
-bool IsFinite(const msg::RobotCommand& command);
+// Whether every number a process would act on is finite.
 bool IsFinite(const msg::RobotState& state);
 bool IsFinite(const msg::ObjectState& object);
+// Why a team's sample cannot be used by a scene of `robots` robots and `obstacles` obstacles ("not finite", "for a
+// team of another size"), or nullptr when it can.
+const char* WhatIsWrong(const msg::TeamCommand& command, int robots);
+const char* WhatIsWrong(const msg::TeamMeasurement& measurement, int robots, int obstacles);
 
 // What survives a participant's process: the physical state it simulates (a robot's pose and twist, the object),
 // kept in a small file written every period, so that a restarted process resumes where the hardware is rather

@@ -10,7 +10,7 @@
 // object where it was.
 // Lockstep: period `tick` runs when every robot's state for `tick` is in. Realtime (--mode realtime): a period every
 // dt of wall-clock time with the newest state of each robot; every measurement names the robot states it was made
-// from (RobotEnvironment.state_tick, ObjectState.state_ticks), by which its readers pair them.
+// from (TeamMeasurement.state_ticks, ObjectState.state_ticks), by which its readers pair them.
 //
 // Replicas (realtime): the object's physics runs where the environment runs, so without one the object stands
 // still. --standby starts replica R (--replica, 1 by default) as a hot standby: every period it takes the leading
@@ -71,10 +71,11 @@ class Environment {
         physics_(model_, obstacles_, scene.object, scene.contact),
         bus_(name_, options.service.bus),
         announce_(bus_, wire::kAnnounceTopic, "announce"),
-        environment_out_(bus_, wire::kEnvironmentTopic, wire::ControlProfile(mode_), n_),
+        measurement_out_(bus_, wire::kEnvironmentTopic, wire::ControlProfile(mode_)),
         object_out_(bus_, wire::kObjectTopic, wire::ControlProfile(mode_)),
         states_(bus_, wire::kRobotStateTopic, wire::ControlProfile(mode_)),
         status_(bus_, wire::kStatusTopic, "control"),
+        announcements_(bus_, wire::kAnnounceTopic, "announce"),
         replicas_(mode_ == wire::Mode::kRealtime ? std::make_unique<caging::dds::Reader<msg::ObjectStatePubSubType>>(
                                                        bus_, wire::kObjectTopic, wire::ControlProfile(mode_))
                                                  : nullptr),
@@ -109,20 +110,27 @@ class Environment {
   }
 
  private:
-  // Each robot's measurements are read by the robot, the coordinator and the recorder; the object by the
-  // coordinator and the recorder, and in realtime by every robot and by this process itself (its replica reader).
+  // The measurements are read by every robot, the coordinator and the recorder; the object by the coordinator
+  // and the recorder, and in realtime by every robot and by this process itself (its replica reader).
   bool AwaitReaders() {
     const int object_readers = mode_ == wire::Mode::kRealtime ? n_ + 3 : 2;
     const auto wait_start = Clock::now();
-    while (!environment_out_.EveryRobotMatched() || environment_out_.matched() < 3 ||
-           object_out_.matched() < object_readers) {
+    wire::RobotParticipants robots;
+    for (;;) {
+      {
+        std::lock_guard<std::mutex> lock(bus_.mutex());
+        for (auto& q = announcements_.queue(); !q.empty(); q.pop_front()) robots.Add(q.front());
+      }
+      if (robots.AllMatchedBy(measurement_out_, n_) && measurement_out_.matched() >= n_ + 2 &&
+          object_out_.matched() >= object_readers) {
+        return true;
+      }
       if (wire::StopRequested() || Clock::now() - wait_start > wire::kStartTimeout) {
         std::cerr << name_ << ": the robots, coordinator and recorder did not appear\n";
         return false;
       }
       std::this_thread::sleep_for(std::chrono::milliseconds(5));
     }
-    return true;
   }
 
   // Under the bus's lock: takes robot states (for `wanted` in lockstep, counting down the robots still missing;
@@ -173,12 +181,9 @@ class Environment {
       msg::ObjectState object_message = wire::ToMessage(tick_, object_, replica_, term_);
       object_message.state_ticks(state_tick_);
       object_out_.Write(object_message);
-      for (int i = 0; i < n_; ++i) {
-        msg::RobotEnvironment m = wire::ToMessage(i, tick_, proximity_, contact_, term_);
-        m.state_tick(state_tick_[i]);
-        environment_out_.Write(m);
-      }
-      sent_ += n_ + 1;
+      msg::TeamMeasurement measurement = wire::ToMessage(tick_, proximity_, contact_, state_tick_, term_);
+      measurement_out_.Write(measurement);
+      sent_ += 2;
     }
     physics_.AdvanceObject(scene_.dt_s, push_, &object_);
     saved_object_.assign({object_.position.x(), object_.position.y()});
@@ -308,10 +313,11 @@ class Environment {
   PhysicsWorld physics_;
   caging::dds::Bus bus_;
   caging::dds::Writer<msg::AnnouncePubSubType> announce_;
-  caging::dds::PerRobotWriters<msg::RobotEnvironmentPubSubType> environment_out_;
+  caging::dds::Writer<msg::TeamMeasurementPubSubType> measurement_out_;
   caging::dds::Writer<msg::ObjectStatePubSubType> object_out_;
   caging::dds::Reader<msg::RobotStatePubSubType> states_;
   caging::dds::Reader<msg::StepStatusPubSubType> status_;
+  caging::dds::Reader<msg::AnnouncePubSubType> announcements_;
   std::unique_ptr<caging::dds::Reader<msg::ObjectStatePubSubType>> replicas_;  // realtime: the other replicas
   wire::FaultHook faults_;
   wire::StateFile state_file_;

@@ -264,8 +264,7 @@ int main(int argc, char** argv) {
     caging::dds::Bus bus("recorder", options.bus);
     caging::dds::Writer<msg::AnnouncePubSubType> announce(bus, wire::kAnnounceTopic, "announce");
     caging::dds::Reader<msg::RobotStatePubSubType> states(bus, wire::kRobotStateTopic, "control");
-    caging::dds::Reader<msg::RobotEnvironmentPubSubType> environment(bus, wire::kEnvironmentTopic, "control",
-                                                                      caging::dds::kEveryRobotPartition);
+    caging::dds::Reader<msg::TeamMeasurementPubSubType> measurements(bus, wire::kEnvironmentTopic, "control");
     caging::dds::Reader<msg::ObjectStatePubSubType> objects(bus, wire::kObjectTopic, "control");
     caging::dds::Reader<msg::StepStatusPubSubType> status(bus, wire::kStatusTopic, "control");
     caging::dds::Writer<msg::FaultCommandPubSubType> fault_out(bus, wire::kFaultTopic, "control");
@@ -415,14 +414,14 @@ int main(int argc, char** argv) {
     const std::uint64_t progress_every = std::max<std::uint64_t>(1, std::llround(1.0 / scene.dt_s));
 
     auto complete_state = [&](const Tick& t) {
-      return static_cast<int>(t.states.size()) == n && static_cast<int>(t.environment.size()) == n && t.object;
+      return static_cast<int>(t.states.size()) == n && t.measurement && t.object;
     };
     auto team_of = [&](const Tick& t, TeamState* into) {
       for (const auto& [i, s] : t.states) wire::FromMessage(s, into);
     };
     auto observe_state = [&](const Tick& t, PhaseId phase) {
       team_of(t, &team);
-      for (const auto& [i, e] : t.environment) wire::FromMessage(e, &proximity, &contact);
+      if (t.measurement) wire::FromMessage(*t.measurement, &proximity, &contact);
       recorder.ObserveState(team, wire::FromMessage(*t.object), proximity, phase);
     };
 
@@ -489,10 +488,11 @@ int main(int argc, char** argv) {
               tick_clock();
               faults.ObserveRobotState(q.front(), sent_at(q.front().stamp_ns()));
             }
-            for (auto& q = environment.queue(); !q.empty(); q.pop_front()) {
+            for (auto& q = measurements.queue(); !q.empty(); q.pop_front()) {
+              if (wire::WhatIsWrong(q.front(), n, static_cast<int>(scene.obstacles.size()))) continue;
               if (!environment_term.Accept(q.front().term())) continue;
               if (by_tick) {
-                ticks[q.front().tick()].environment[q.front().robot_id()] = q.front();
+                ticks[q.front().tick()].measurement = q.front();
               } else {
                 periods.Add(q.front());
               }

@@ -15,9 +15,9 @@ void PeriodMatcher::Add(const msg::RobotState& state) {
   latest_.states[static_cast<int>(state.robot_id())] = state;
 }
 
-void PeriodMatcher::Add(const msg::RobotEnvironment& measurement) {
-  RoundOf(measurement.term(), measurement.tick()).environment[static_cast<int>(measurement.robot_id())] = measurement;
-  latest_.environment[static_cast<int>(measurement.robot_id())] = measurement;
+void PeriodMatcher::Add(const msg::TeamMeasurement& measurement) {
+  RoundOf(measurement.term(), measurement.tick()).measurement = measurement;
+  latest_.measurement = measurement;
 }
 
 void PeriodMatcher::Add(const msg::ObjectState& object) {
@@ -31,7 +31,7 @@ void PeriodMatcher::Add(const msg::StepStatus& status, Clock::time_point arrived
 
 PeriodMatcher::Round& PeriodMatcher::RoundOf(std::uint32_t term, std::uint64_t tick) {
   if (const Round* known = FindRound(term, tick)) return const_cast<Round&>(*known);
-  rounds_.push_back({term, tick, std::nullopt, {}});
+  rounds_.push_back({term, tick, std::nullopt, std::nullopt});
   if (rounds_.size() > kRecentPeriods) rounds_.pop_front();
   return rounds_.back();
 }
@@ -85,13 +85,13 @@ std::optional<PeriodMatcher::Period> PeriodMatcher::Next(std::uint64_t next_tick
   // and the object it holds is not where it was when the robots were where they are).
   const Round* round = FindRoundMeasuredFrom(status.state_ticks());
   if (!round) round = FindRound(status.environment_term(), status.environment_tick());
-  if (round && round->object && static_cast<int>(round->environment.size()) == robots_) {
+  if (round && round->object && round->measurement) {
     period.now.object = round->object;
-    period.now.environment = round->environment;
+    period.now.measurement = round->measurement;
   } else {
     period.complete = false;
     period.now.object = latest_.object;
-    period.now.environment = latest_.environment;
+    period.now.measurement = latest_.measurement;
   }
   if (!period.complete && now - arrived < wait_) return std::nullopt;
   statuses_.erase(statuses_.begin());

@@ -22,7 +22,7 @@ namespace caging {
 // Everything crossing the wire for one period.
 struct PeriodSamples {
   std::map<int, msg::RobotState> states;
-  std::map<int, msg::RobotEnvironment> environment;
+  std::optional<msg::TeamMeasurement> measurement;
   std::optional<msg::ObjectState> object;
   std::optional<msg::StepStatus> status;
 };
@@ -34,7 +34,7 @@ class PeriodMatcher {
   PeriodMatcher(int robots, Clock::duration wait) : robots_(robots), wait_(wait) {}
 
   void Add(const msg::RobotState& state);
-  void Add(const msg::RobotEnvironment& measurement);
+  void Add(const msg::TeamMeasurement& measurement);
   void Add(const msg::ObjectState& object);
   void Add(const msg::StepStatus& status, Clock::time_point arrived);
 
@@ -48,15 +48,15 @@ class PeriodMatcher {
   // ticks before `next_tick` (recorded already: a coordinator that was away may report one again) are dropped.
   std::optional<Period> Next(std::uint64_t next_tick, Clock::time_point now);
 
-  // The newest of everything (every robot's state, measurement, the object).
+  // The newest of everything (every robot's state, the measurement, the object).
   const PeriodSamples& latest() const { return latest_; }
 
  private:
-  struct Round {  // one environment measurement: the object and each robot's
+  struct Round {  // one environment measurement: the object and the robots'
     std::uint32_t term;
     std::uint64_t tick;
     std::optional<msg::ObjectState> object;
-    std::map<int, msg::RobotEnvironment> environment;
+    std::optional<msg::TeamMeasurement> measurement;
   };
   Round& RoundOf(std::uint32_t term, std::uint64_t tick);
   const msg::RobotState* FindState(int robot, std::uint64_t tick) const;

@@ -125,11 +125,9 @@ int main(int argc, char** argv) {
     caging::dds::Bus bus("monitor-" + std::to_string(getpid()), bus_options, &discovery);
     caging::dds::Reader<msg::AnnouncePubSubType> announcements(bus, wire::kAnnounceTopic, "announce");
     caging::dds::Reader<msg::RobotStatePubSubType> states(bus, wire::kRobotStateTopic, "control");
-    caging::dds::Reader<msg::RobotEnvironmentPubSubType> environment(bus, wire::kEnvironmentTopic, "control",
-                                                                      caging::dds::kEveryRobotPartition);
+    caging::dds::Reader<msg::TeamMeasurementPubSubType> environment(bus, wire::kEnvironmentTopic, "control");
     caging::dds::Reader<msg::ObjectStatePubSubType> objects(bus, wire::kObjectTopic, "control");
-    caging::dds::Reader<msg::RobotCommandPubSubType> commands(bus, wire::kCommandTopic, "control",
-                                                              caging::dds::kEveryRobotPartition);
+    caging::dds::Reader<msg::TeamCommandPubSubType> commands(bus, wire::kCommandTopic, "control");
     caging::dds::Reader<msg::StepStatusPubSubType> status(bus, wire::kStatusTopic, "control");
 
     std::map<std::string, msg::Announce> who;

@@ -19,6 +19,7 @@
 // Exit code: 0 when the coordinator ends the mission, 2 bad input, 3 a runtime error.
 #include <unistd.h>
 
+#include <array>
 #include <iostream>
 #include <memory>
 #include <optional>
@@ -41,11 +42,19 @@ constexpr int kStalePeriods = 3;
 // takes over after three silent periods (caging-coordinator), and its first commands must not be turned away.
 constexpr int kSwitchPeriods = 2;
 
+// This robot's part of a team command (msg::TeamCommand).
+struct Command {
+  std::uint64_t stamp_ns = 0;
+  std::uint64_t state_stamp_ns = 0;  // of the state it answers
+  bool safe_stop = false;
+  std::array<double, 3> wheel_torques{};
+};
+
 struct Figures {
   long ticks = 0, sent = 0, received = 0, rejected = 0, stale_periods = 0, safe_stop_periods = 0;
   long coordinator_switches = 0;
   long own_contact_periods = 0;  // realtime periods run on a contact worked out here (no measurement in time)
-  long other_robots_samples = 0;  // commands and measurements for other robots (the partition lets none through)
+  long measurements_rejected = 0;
   std::vector<double> latency_us;  // state stamp -> command applied (realtime)
   // The same, split into its three legs to show where the time goes (periods with the command and the measurement of
   // the state both in): the state to the environment sending its measurement of it, that to the coordinator sending
@@ -68,9 +77,8 @@ class Robot {
         bus_(name_, bus_options),
         announce_(bus_, wire::kAnnounceTopic, "announce"),
         state_out_(bus_, wire::kRobotStateTopic, wire::ControlProfile(mode)),
-        // In this robot's partition: its process is sent only its own commands and measurements.
-        commands_(bus_, wire::kCommandTopic, wire::ControlProfile(mode), caging::dds::RobotPartition(id)),
-        environment_(bus_, wire::kEnvironmentTopic, wire::ControlProfile(mode), caging::dds::RobotPartition(id)),
+        commands_(bus_, wire::kCommandTopic, wire::ControlProfile(mode)),
+        environment_(bus_, wire::kEnvironmentTopic, wire::ControlProfile(mode)),
         status_(bus_, wire::kStatusTopic, "control"),
         announcements_(bus_, wire::kAnnounceTopic, "announce"),
         // The object matters to a robot only when it must work out its contacts alone (realtime).
@@ -126,7 +134,7 @@ class Robot {
     for (std::uint64_t tick = 0;; ++tick) {
       Publish(tick);
       bool have_environment = false;
-      std::optional<msg::RobotCommand> command;
+      std::optional<Command> command;
       const bool ready = bus_.WaitUntil(
           [&] {
             Drain(tick, &command, &have_environment);
@@ -138,7 +146,7 @@ class Robot {
         std::cerr << name_ << ": no command or measurement for tick " << tick << "\n";
         return 3;
       }
-      Apply(command->wheel_torques());
+      Apply(command->wheel_torques);
       command_age_ = 0;
     }
   }
@@ -149,13 +157,13 @@ class Robot {
   int RunRealtime() {
     wire::Period period(scene_.dt_s);
     period.Wait();
-    std::optional<msg::RobotCommand> command;
+    std::optional<Command> command;
     long environment_age = 0;
     const auto half_period = std::chrono::nanoseconds(static_cast<long long>(scene_.dt_s * 0.5e9));
     for (std::uint64_t tick = 0; !finished_ && !wire::StopRequested(); ++tick) {
       faults_.Poll();
       Publish(tick);
-      std::optional<msg::RobotCommand> fresh;
+      std::optional<Command> fresh;
       bool have_environment = false;
       bus_.WaitUntil(
           [&] {
@@ -165,7 +173,7 @@ class Robot {
             // millimetre of travel is 20 N of push that the object does not feel back).
             // An environment silent last period is not waited for.
             return finished_ || wire::StopRequested() ||
-                   (fresh && fresh->state_stamp_ns() == state_stamp_ns_ && (have_environment || environment_age > 0));
+                   (fresh && fresh->state_stamp_ns == state_stamp_ns_ && (have_environment || environment_age > 0));
           },
           half_period);
       if (fresh) {
@@ -173,8 +181,8 @@ class Robot {
         command = fresh;
         command_age_ = 0;
         const double now_ns = static_cast<double>(caging::dds::NowNs());
-        const double state_ns = static_cast<double>(fresh->state_stamp_ns());
-        const double command_ns = static_cast<double>(fresh->stamp_ns());
+        const double state_ns = static_cast<double>(fresh->state_stamp_ns);
+        const double command_ns = static_cast<double>(fresh->stamp_ns);
         figures_.latency_us.push_back((now_ns - state_ns) * 1e-3);
         if (have_environment) {
           figures_.to_measurement_us.push_back((static_cast<double>(measurement_stamp_ns_) - state_ns) * 1e-3);
@@ -197,12 +205,12 @@ class Robot {
                                 : Eigen::Vector2d::Zero();
         ++figures_.own_contact_periods;
       }
-      holding_ = !(command && command_age_ <= kStalePeriods && !command->safe_stop());
+      holding_ = !(command && command_age_ <= kStalePeriods && !command->safe_stop);
       if (!holding_) {
-        Apply(command->wheel_torques());
+        Apply(command->wheel_torques);
       } else {
         // No valid command: brake to rest, never an old command reused.
-        ++(command && command->safe_stop() && command_age_ <= kStalePeriods ? figures_.safe_stop_periods
+        ++(command && command->safe_stop && command_age_ <= kStalePeriods ? figures_.safe_stop_periods
                                                                              : figures_.stale_periods);
         const Eigen::Vector3d twist = Rotation(team_.heading(id_)).transpose() * team_.qdot.segment<3>(3 * id_);
         const Eigen::Vector3d brake = model_.SafeStopWheelTorques(twist, kSafeStopTimeConstantS);
@@ -224,7 +232,7 @@ class Robot {
         {"safe_stop_periods", static_cast<double>(figures_.safe_stop_periods)},
         {"coordinator_switches", static_cast<double>(figures_.coordinator_switches)},
         {"own_contact_periods", static_cast<double>(figures_.own_contact_periods)},
-        {"other_robots_samples", static_cast<double>(figures_.other_robots_samples)},
+        {"measurements_rejected", static_cast<double>(figures_.measurements_rejected)},
         {"deadline_misses", static_cast<double>(deadline_misses)},
         {"period_overruns", static_cast<double>(overruns_)}};
     for (auto [name, values] : {std::pair{"state_to_command", &figures_.latency_us},
@@ -253,21 +261,18 @@ class Robot {
     ++figures_.sent;
   }
 
-  // Under the bus's lock: takes this robot's commands (checked) and measurements, for `tick` in lockstep or the
-  // newest in realtime, and notices the end of the mission.
-  void Drain(std::optional<std::uint64_t> tick, std::optional<msg::RobotCommand>* command, bool* have_environment) {
+  // Under the bus's lock: takes this robot's part of the team's commands (checked) and measurements, for `tick` in
+  // lockstep or the newest in realtime, and notices the end of the mission.
+  void Drain(std::optional<std::uint64_t> tick, std::optional<Command>* command, bool* have_environment) {
     for (auto& q = commands_.queue(); !q.empty(); q.pop_front()) {
-      const msg::RobotCommand& c = q.front();
-      if (static_cast<int>(c.robot_id()) != id_) {  // the partition lets none through: counted, to show it
-        ++figures_.other_robots_samples;
-        continue;
-      }
+      const msg::TeamCommand& c = q.front();
       ++figures_.received;
       const bool right_tick = tick ? c.tick() == *tick : !last_command_tick_ || c.tick() > *last_command_tick_;
       const bool known = coordinators_.count(c.coordinator_id()) > 0;
       // Another coordinator than the one followed is taken only once that one has fallen silent.
       const bool takeover = following_ && c.coordinator_id() != *following_;
-      const char* reason = !wire::IsFinite(c)                         ? "not finite"
+      const char* wrong = wire::WhatIsWrong(c, scene_.robots());
+      const char* reason = wrong                                       ? wrong
                            : !known                                    ? "from an unexpected coordinator"
                            : takeover && command_age_ < kSwitchPeriods ? "from a coordinator other than the one followed"
                            : !right_tick                               ? "for another tick"
@@ -284,21 +289,25 @@ class Robot {
                   << " (coordinator " << *following_ << " silent)\n";
       }
       following_ = c.coordinator_id();
-      *command = c;
+      *command = Command{c.stamp_ns(), c.state_stamps_ns()[id_], c.safe_stop(),
+                         {c.wheel_torques()[3 * id_], c.wheel_torques()[3 * id_ + 1], c.wheel_torques()[3 * id_ + 2]}};
       last_command_tick_ = c.tick();
     }
     for (auto& q = environment_.queue(); !q.empty(); q.pop_front()) {
-      const msg::RobotEnvironment& e = q.front();
-      if (static_cast<int>(e.robot_id()) != id_) {
-        ++figures_.other_robots_samples;
-        continue;
-      }
+      const msg::TeamMeasurement& m = q.front();
       // Realtime: only the measurement made from the state just published; one of an earlier state (late) is of
       // where the robot was, not where it is.
-      const bool of_this_state = tick ? e.tick() == *tick : e.state_tick() == published_tick_;
-      if (!of_this_state || !environment_term_.Accept(e.term())) continue;
-      contact_ = Eigen::Vector2d(e.contact_force()[0], e.contact_force()[1]);
-      measurement_stamp_ns_ = e.stamp_ns();
+      const bool of_this_state =
+          tick ? m.tick() == *tick : id_ < static_cast<int>(m.state_ticks().size()) && m.state_ticks()[id_] == published_tick_;
+      if (!of_this_state) continue;
+      if (const char* wrong = wire::WhatIsWrong(m, scene_.robots(), static_cast<int>(scene_.obstacles.size()))) {
+        ++figures_.measurements_rejected;
+        std::cerr << name_ << ": rejected the measurement of tick " << m.tick() << ": " << wrong << "\n";
+        continue;
+      }
+      if (!environment_term_.Accept(m.term())) continue;
+      contact_ = wire::ContactForceOn(m, id_);
+      measurement_stamp_ns_ = m.stamp_ns();
       *have_environment = true;
     }
     if (objects_) {
@@ -336,8 +345,8 @@ class Robot {
   caging::dds::Bus bus_;
   caging::dds::Writer<msg::AnnouncePubSubType> announce_;
   caging::dds::Writer<msg::RobotStatePubSubType> state_out_;
-  caging::dds::Reader<msg::RobotCommandPubSubType> commands_;
-  caging::dds::Reader<msg::RobotEnvironmentPubSubType> environment_;
+  caging::dds::Reader<msg::TeamCommandPubSubType> commands_;
+  caging::dds::Reader<msg::TeamMeasurementPubSubType> environment_;
   caging::dds::Reader<msg::StepStatusPubSubType> status_;
   caging::dds::Reader<msg::AnnouncePubSubType> announcements_;
   std::unique_ptr<caging::dds::Reader<msg::ObjectStatePubSubType>> objects_;

@@ -1,5 +1,6 @@
 // caging-pingpong: the transport's own floor for the distributed system's benchmark. One process sends a RobotState
-// (the size and QoS of the control loop's), the other answers each with a RobotCommand; the round trip is timed.
+// (the size and QoS of the control loop's), the other answers each with a TeamCommand for three robots; the round
+// trip is timed.
 //
 //   caging-pingpong --role echo --domain D [--transport shm|udp]            (runs until the pinger is done)
 //   caging-pingpong --role ping --domain D [--transport shm|udp] [--count N]
@@ -39,7 +40,7 @@ int main(int argc, char** argv) {
   caging::dds::Bus bus("pingpong-" + role, options);
   if (role == "echo") {
     caging::dds::Reader<msg::RobotStatePubSubType> pings(bus, wire::kRobotStateTopic, "control");
-    caging::dds::Writer<msg::RobotCommandPubSubType> pongs(bus, wire::kCommandTopic, "control");
+    caging::dds::Writer<msg::TeamCommandPubSubType> pongs(bus, wire::kCommandTopic, "control");
     bool done = false;
     while (!done && !wire::StopRequested()) {
       std::vector<msg::RobotState> got;
@@ -52,16 +53,17 @@ int main(int argc, char** argv) {
       if (got.empty()) break;
       for (const msg::RobotState& s : got) {
         if (s.tick() == std::numeric_limits<std::uint64_t>::max()) done = true;
-        msg::RobotCommand c;
+        msg::TeamCommand c;
         c.tick(s.tick());
-        c.state_stamp_ns(s.stamp_ns());
+        c.wheel_torques(std::vector<double>(9, 0.0));
+        c.state_stamps_ns(std::vector<std::uint64_t>(3, s.stamp_ns()));
         pongs.Write(c);
       }
     }
     return 0;
   }
   caging::dds::Writer<msg::RobotStatePubSubType> pings(bus, wire::kRobotStateTopic, "control");
-  caging::dds::Reader<msg::RobotCommandPubSubType> pongs(bus, wire::kCommandTopic, "control");
+  caging::dds::Reader<msg::TeamCommandPubSubType> pongs(bus, wire::kCommandTopic, "control");
   while (pings.matched() < 1 && !wire::StopRequested()) std::this_thread::sleep_for(std::chrono::milliseconds(10));
   std::this_thread::sleep_for(std::chrono::milliseconds(500));  // let the echo's writer match us too
   std::vector<double> rtt_us;

@@ -75,11 +75,10 @@ TEST(Lockstep, MissionSucceedsAndEqualsTheOneProcessSimulatorByteForByte) {
     const std::string figures = Read(dir / "launch" / "logs" / (std::string(who) + ".json"));
     EXPECT_NE(figures.find("\"ticks\": "), std::string::npos) << who << ": " << figures;
   }
-  EXPECT_NE(Read(dir / "launch" / "logs" / "robot-0.json").find("\"commands_rejected\": 0"), std::string::npos);
-  // Each robot took only its own commands and measurements (their partitions), and every one of them.
   for (const char* robot : {"robot-0", "robot-1", "robot-2"}) {
     const std::string figures = Read(dir / "launch" / "logs" / (std::string(robot) + ".json"));
-    EXPECT_EQ(Figure(figures, "other_robots_samples"), 0.0) << robot << ": " << figures;
+    EXPECT_EQ(Figure(figures, "commands_rejected"), 0.0) << robot << ": " << figures;
+    EXPECT_EQ(Figure(figures, "measurements_rejected"), 0.0) << robot << ": " << figures;
   }
   // Nothing left behind.
   EXPECT_TRUE(ProcessesOnDomain(domain).empty());
@@ -203,8 +202,9 @@ TEST(BadInput, CoordinatorRefusesAParticipantWithAnotherConfig) {
   environment.WaitFor(std::chrono::seconds(10));
 }
 
-// A robot on its own, driven by this test as environment, coordinator and recorder: a command carrying a NaN,
-// one from an unexpected coordinator and one for a stale tick are rejected and counted, never applied.
+// A robot on its own, driven by this test as environment, coordinator and recorder: a command carrying a NaN (in
+// another robot's part), one for a team of another size, one from an unexpected coordinator and one for a stale
+// tick are rejected and counted, never applied; so is a measurement carrying a NaN.
 TEST(BadInput, RobotRejectsBadCommandsAndAppliesOnlyTheValidOne) {
   const int domain = 76;
   const fs::path dir = Scratch("bad_commands");
@@ -217,8 +217,8 @@ TEST(BadInput, RobotRejectsBadCommandsAndAppliesOnlyTheValidOne) {
   dds::Reader<msg::RobotStatePubSubType> states(bus, wire::kRobotStateTopic, "control");
   dds::Reader<msg::RobotStatePubSubType> states2(bus, wire::kRobotStateTopic, "control");
   dds::Reader<msg::RobotStatePubSubType> states3(bus, wire::kRobotStateTopic, "control");
-  dds::Writer<msg::RobotCommandPubSubType> commands(bus, wire::kCommandTopic, "control", dds::RobotPartition(0));
-  dds::Writer<msg::RobotEnvironmentPubSubType> environment(bus, wire::kEnvironmentTopic, "control", dds::RobotPartition(0));
+  dds::Writer<msg::TeamCommandPubSubType> commands(bus, wire::kCommandTopic, "control");
+  dds::Writer<msg::TeamMeasurementPubSubType> environment(bus, wire::kEnvironmentTopic, "control");
   dds::Writer<msg::StepStatusPubSubType> status(bus, wire::kStatusTopic, "control");
   Process robot = Start({Bin("caging-robot"), "--id", "0", "--config", Config("paper_scene.textproto"), "--domain",
                          std::to_string(domain), "--stats", (dir / "robot.json").string()},
@@ -240,23 +240,34 @@ TEST(BadInput, RobotRejectsBadCommandsAndAppliesOnlyTheValidOne) {
   while (commands.matched() < 1 || environment.matched() < 1 || status.matched() < 1) {
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
   }
-  auto command = [&](std::uint64_t tick, std::uint32_t coordinator, double torque) {
-    msg::RobotCommand c;
-    c.robot_id(0);
+  const int robots = scene.robots();
+  // Robot 0 is told `torque`, the others `others`.
+  auto command = [&](std::uint64_t tick, std::uint32_t coordinator, double torque, double others, int team) {
+    msg::TeamCommand c;
     c.tick(tick);
     c.coordinator_id(coordinator);
-    c.wheel_torques({torque, 0.0, -torque});
+    c.wheel_torques(std::vector<double>(3 * team, others));
+    c.wheel_torques()[0] = torque;
+    c.wheel_torques()[2] = -torque;
+    c.state_stamps_ns(std::vector<std::uint64_t>(team, first->stamp_ns()));
     commands.Write(c);
   };
-  msg::RobotEnvironment measured;
-  measured.robot_id(0);
-  measured.tick(0);
-  measured.contact_force({0.0, 0.0});
-  environment.Write(measured);
-  command(0, 1, std::nan(""));  // not finite
-  command(0, 9, 0.5);           // another coordinator
-  command(5, 1, 0.5);           // another tick
-  command(0, 1, 0.25);          // the valid one
+  ProximityTable proximity;
+  proximity.Resize(robots, static_cast<int>(scene.obstacles.size()));
+  Eigen::VectorXd contact = Eigen::VectorXd::Zero(3 * robots);
+  auto measure = [&] {
+    msg::TeamMeasurement m = wire::ToMessage(0, proximity, contact, std::vector<std::uint64_t>(robots, 0), 1);
+    environment.Write(m);
+  };
+  contact(3) = std::nan("");  // robot 1's
+  measure();                  // not finite
+  contact(3) = 0.0;
+  measure();
+  command(0, 1, 0.5, std::nan(""), robots);  // not finite
+  command(0, 1, 0.5, 0.0, robots + 1);       // another team
+  command(0, 9, 0.5, 0.0, robots);           // another coordinator
+  command(5, 1, 0.5, 0.0, robots);           // another tick
+  command(0, 1, 0.25, 0.0, robots);          // the valid one
   const auto second = next_state(1);
   ASSERT_TRUE(second) << Read(dir / "robot.out");
   EXPECT_EQ(second->applied_wheel_torques()[0], 0.25);
@@ -268,9 +279,12 @@ TEST(BadInput, RobotRejectsBadCommandsAndAppliesOnlyTheValidOne) {
   status.Write(end);
   EXPECT_EQ(robot.WaitFor(std::chrono::seconds(15)), 0) << Read(dir / "robot.out");
   const std::string figures = Read(dir / "robot.json");
-  EXPECT_NE(figures.find("\"commands_rejected\": 3"), std::string::npos) << figures;
+  EXPECT_EQ(Figure(figures, "commands_rejected"), 4.0) << figures;
+  EXPECT_EQ(Figure(figures, "measurements_rejected"), 1.0) << figures;
   const std::string log = Read(dir / "robot.out");
-  EXPECT_NE(log.find("not finite"), std::string::npos) << log;
+  EXPECT_NE(log.find("rejected the measurement of tick 0: not finite"), std::string::npos) << log;
+  EXPECT_NE(log.find("from coordinator 1: not finite"), std::string::npos) << log;
+  EXPECT_NE(log.find("for a team of another size"), std::string::npos) << log;
   EXPECT_NE(log.find("from an unexpected coordinator"), std::string::npos) << log;
   EXPECT_NE(log.find("for another tick"), std::string::npos) << log;
 }

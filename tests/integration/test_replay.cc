@@ -84,20 +84,20 @@ class KeepAllReader : public fdds::DataReaderListener {
   using Sample = typename PubSubType::type;
   KeepAllReader(dds::Bus& bus, const std::string& topic) : bus_(bus) {
     fdds::DataReaderQos qos;
-    EXPECT_EQ(bus.SubscriberIn("")->get_datareader_qos_from_profile("control", qos), ReturnCode_t::RETCODE_OK);
+    EXPECT_EQ(bus.subscriber()->get_datareader_qos_from_profile("control", qos), ReturnCode_t::RETCODE_OK);
     qos.history().kind = fdds::KEEP_ALL_HISTORY_QOS;
     // A whole paper-scene run per robot; Fast DDS wants max_samples >= max_instances * max_samples_per_instance.
     qos.resource_limits().max_instances = 8;
     qos.resource_limits().max_samples_per_instance = 20000;
     qos.resource_limits().max_samples = 8 * 20000;
-    reader_ = bus.SubscriberIn("")->create_datareader(bus.TopicFor(topic, new PubSubType()), qos, this,
+    reader_ = bus.subscriber()->create_datareader(bus.TopicFor(topic, new PubSubType()), qos, this,
                                                   fdds::StatusMask::data_available());
     EXPECT_NE(reader_, nullptr) << topic;
   }
   ~KeepAllReader() override {
     if (reader_ == nullptr) return;
     reader_->set_listener(nullptr);
-    bus_.SubscriberIn("")->delete_datareader(reader_);
+    bus_.subscriber()->delete_datareader(reader_);
   }
   void on_data_available(fdds::DataReader* reader) override {
     Sample sample;

@@ -26,12 +26,12 @@ msg::ObjectState Object(std::uint32_t term, std::uint64_t tick, double x) {
   return o;
 }
 
-msg::RobotEnvironment Measurement(int robot, std::uint32_t term, std::uint64_t tick, double force) {
-  msg::RobotEnvironment e;
-  e.robot_id(robot);
+// The team's measurement: robot i pushed by forces[i] along x.
+msg::TeamMeasurement Measurement(std::uint32_t term, std::uint64_t tick, const std::vector<double>& forces) {
+  msg::TeamMeasurement e;
   e.term(term);
   e.tick(tick);
-  e.contact_force({force, 0});
+  for (double f : forces) e.contact_force().insert(e.contact_force().end(), {f, 0.0});
   return e;
 }
 
@@ -54,8 +54,7 @@ void AddPeriodsOfTwoRobots(PeriodMatcher* m, std::uint64_t periods) {
     msg::ObjectState object = Object(1, 30 + k, 3.0 + k);
     object.state_ticks({10 + k, 20 + k});
     m->Add(object);
-    m->Add(Measurement(0, 1, 30 + k, 4.0 + k));
-    m->Add(Measurement(1, 1, 30 + k, 5.0 + k));
+    m->Add(Measurement(1, 30 + k, {4.0 + k, 5.0 + k}));
   }
 }
 
@@ -73,7 +72,7 @@ TEST(PeriodMatcher, ARecordIsMadeOfTheSamplesItsStatusNamesNotTheNewest) {
   EXPECT_EQ(period->now.states.at(0).tick(), 11u);
   EXPECT_EQ(period->now.states.at(1).q()[0], 3.0);
   EXPECT_EQ(period->now.object->position()[0], 4.0);
-  EXPECT_EQ(period->now.environment.at(1).contact_force()[0], 6.0);
+  EXPECT_EQ(period->now.measurement->contact_force()[2], 6.0);
   // The torques applied over the period come with each robot's next state.
   EXPECT_EQ(period->after.states.at(0).tick(), 12u);
   EXPECT_EQ(period->after.states.at(1).applied_wheel_torques()[0], 4.0);
@@ -94,7 +93,7 @@ TEST(PeriodMatcher, TheObjectRecordedIsTheOneMeasuredFromTheStatesRecorded) {
   EXPECT_TRUE(period->complete);
   EXPECT_EQ(period->now.object->tick(), 31u);
   EXPECT_EQ(period->now.object->position()[0], 4.0);
-  EXPECT_EQ(period->now.environment.at(0).contact_force()[0], 5.0);
+  EXPECT_EQ(period->now.measurement->contact_force()[0], 5.0);
   // A status whose states no round was measured from (the environment measured without one of them) keeps the
   // round it names.
   m.Add(Status(8, {10, 21}, 1, 32), t0);
@@ -110,7 +109,7 @@ TEST(PeriodMatcher, AMissingSampleIsWaitedForThenTakenAsTheNewestSeen) {
   m.Add(State(0, 5, 1.0));
   m.Add(State(0, 6, 2.0));
   m.Add(Object(1, 0, 3.0));
-  m.Add(Measurement(0, 1, 0, 4.0));
+  m.Add(Measurement(1, 0, {4.0}));
   m.Add(Status(0, {6}, 1, 0), t0);  // state 7 (the torques over the period) is not in yet
   EXPECT_FALSE(m.Next(0, t0 + kWait / 2));
   m.Add(State(0, 7, 2.5));
@@ -135,7 +134,7 @@ TEST(PeriodMatcher, StatusesComeOutInTickOrderOnceAndARestartedRobotsNewestSampl
   PeriodMatcher m(1, kWait);
   const Clock::time_point t0 = Clock::now();
   m.Add(Object(1, 0, 0.0));
-  m.Add(Measurement(0, 1, 0, 0.0));
+  m.Add(Measurement(1, 0, {0.0}));
   m.Add(State(0, 0, 1.0));  // the process before the restart
   m.Add(State(0, 1, 1.5));
   m.Add(State(0, 0, 9.0));  // the restarted one
@@ -161,16 +160,16 @@ TEST(PeriodMatcher, TheEnvironmentRoundIsMatchedByTermAndTick) {
   m.Add(State(0, 0, 0.0));
   m.Add(State(0, 1, 0.0));
   m.Add(Object(1, 40, 1.0));
-  m.Add(Measurement(0, 1, 40, 1.0));
+  m.Add(Measurement(1, 40, {1.0}));
   m.Add(Object(2, 40, 2.0));
-  m.Add(Measurement(0, 2, 40, 2.0));
+  m.Add(Measurement(2, 40, {2.0}));
   m.Add(Status(0, {0}, 1, 40), t0);
   m.Add(Status(1, {0}, 2, 40), t0);
   EXPECT_EQ(m.Next(0, t0)->now.object->position()[0], 1.0);
   const auto second = m.Next(1, t0);
   ASSERT_TRUE(second);
   EXPECT_EQ(second->now.object->position()[0], 2.0);
-  EXPECT_EQ(second->now.environment.at(0).contact_force()[0], 2.0);
+  EXPECT_EQ(second->now.measurement->contact_force()[0], 2.0);
 }
 
 }  // namespace
