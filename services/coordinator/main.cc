@@ -112,9 +112,9 @@ class Coordinator {
         std::cerr << name_ << ": " << mismatch << "\n";
         return 2;
       }
-      // The status is read by every robot, the environment, the recorder and this coordinator itself (status_in_,
-      // for a standby's sake): without the recorder's reader matched its first periods would go unrecorded.
-      if (announced && robots_.AllMatchedBy(command_out_, n_) && status_out_.matched() >= n_ + 3) {
+      // The status is read by the environment, the recorder and this coordinator itself (status_in_, for a
+      // standby's sake): without the recorder's reader matched its first periods would go unrecorded.
+      if (announced && robots_.AllMatchedBy(command_out_, n_) && status_out_.matched() >= 3) {
         std::cerr << name_ << ": all " << n_ + 2 << " participants matched after "
                   << std::chrono::duration<double>(Clock::now() - wait_start).count() << " s\n";
         return 0;
@@ -123,7 +123,7 @@ class Coordinator {
         std::cerr << name_ << ": the robots, environment and recorder did not appear (commands "
                   << (robots_.AllMatchedBy(command_out_, n_) ? "matched by every robot" : "not matched by every robot")
                   << ", status by " << status_out_.matched()
-                  << " of " << n_ + 3 << " readers, " << digests.size() << " participants announced)\n";
+                  << " of 3 readers, " << digests.size() << " participants announced)\n";
         return 3;
       }
       std::this_thread::sleep_for(std::chrono::milliseconds(5));
@@ -439,12 +439,13 @@ class Coordinator {
   }
 
   // The team's wheel torques (3 per robot), one sample for all robots.
-  void SendCommand(const Eigen::VectorXd& wheel_torques, bool safe_stop) {
+  void SendCommand(const Eigen::VectorXd& wheel_torques, bool safe_stop, bool finished = false) {
     command_.tick(tick_);
     command_.coordinator_id(options_.id);
     command_.wheel_torques().assign(wheel_torques.data(), wheel_torques.data() + wheel_torques.size());
     command_.state_stamps_ns(state_stamp_);
     command_.safe_stop(safe_stop);
+    command_.finished(finished);
     command_.stamp_ns(caging::dds::NowNs());
     command_out_.Write(command_);
   }
@@ -490,8 +491,10 @@ class Coordinator {
     end.finished(true);
     end.phase(static_cast<uint8_t>(control_.phase()));
     status_out_.Write(end);
-    // Let the reliable end-of-mission sample reach every reader before the participant goes.
+    SendCommand(Eigen::VectorXd::Zero(3 * n_), true, true);  // the robots learn of the end from the commands
+    // Let the reliable end-of-mission samples reach every reader before the participant goes.
     status_out_.raw()->wait_for_acknowledgments(eprosima::fastrtps::Duration_t(2, 0));
+    command_out_.raw()->wait_for_acknowledgments(eprosima::fastrtps::Duration_t(2, 0));
     return 0;
   }
 

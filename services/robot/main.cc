@@ -79,7 +79,6 @@ class Robot {
         state_out_(bus_, wire::kRobotStateTopic, wire::ControlProfile(mode)),
         commands_(bus_, wire::kCommandTopic, wire::ControlProfile(mode)),
         environment_(bus_, wire::kEnvironmentTopic, wire::ControlProfile(mode)),
-        status_(bus_, wire::kStatusTopic, "control"),
         announcements_(bus_, wire::kAnnounceTopic, "announce"),
         // The object matters to a robot only when it must work out its contacts alone (realtime).
         objects_(mode == wire::Mode::kRealtime
@@ -272,6 +271,13 @@ class Robot {
       // Another coordinator than the one followed is taken only once that one has fallen silent.
       const bool takeover = following_ && c.coordinator_id() != *following_;
       const char* wrong = wire::WhatIsWrong(c, scene_.robots());
+      // The end of the mission, from whichever known coordinator ends it (one that took over in the last periods
+      // too), for whatever tick.
+      if (c.finished() && !wrong && known) {
+        if (!finished_) misses_at_end_ = commands_.deadline_misses() + environment_.deadline_misses();  // then the others stop
+        finished_ = true;
+        continue;
+      }
       const char* reason = wrong                                       ? wrong
                            : !known                                    ? "from an unexpected coordinator"
                            : takeover && command_age_ < kSwitchPeriods ? "from a coordinator other than the one followed"
@@ -315,12 +321,6 @@ class Robot {
         if (environment_term_.Accept(q.front().term())) last_object_ = wire::FromMessage(q.front());
       }
     }
-    for (auto& q = status_.queue(); !q.empty(); q.pop_front()) {
-      if (q.front().finished() && !finished_) {
-        finished_ = true;
-        misses_at_end_ = commands_.deadline_misses() + environment_.deadline_misses();  // then the others stop
-      }
-    }
   }
 
   void Apply(const std::array<double, 3>& wheel_torques) {
@@ -347,7 +347,6 @@ class Robot {
   caging::dds::Writer<msg::RobotStatePubSubType> state_out_;
   caging::dds::Reader<msg::TeamCommandPubSubType> commands_;
   caging::dds::Reader<msg::TeamMeasurementPubSubType> environment_;
-  caging::dds::Reader<msg::StepStatusPubSubType> status_;
   caging::dds::Reader<msg::AnnouncePubSubType> announcements_;
   std::unique_ptr<caging::dds::Reader<msg::ObjectStatePubSubType>> objects_;
   wire::FaultHook faults_;

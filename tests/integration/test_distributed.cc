@@ -219,7 +219,6 @@ TEST(BadInput, RobotRejectsBadCommandsAndAppliesOnlyTheValidOne) {
   dds::Reader<msg::RobotStatePubSubType> states3(bus, wire::kRobotStateTopic, "control");
   dds::Writer<msg::TeamCommandPubSubType> commands(bus, wire::kCommandTopic, "control");
   dds::Writer<msg::TeamMeasurementPubSubType> environment(bus, wire::kEnvironmentTopic, "control");
-  dds::Writer<msg::StepStatusPubSubType> status(bus, wire::kStatusTopic, "control");
   Process robot = Start({Bin("caging-robot"), "--id", "0", "--config", Config("paper_scene.textproto"), "--domain",
                          std::to_string(domain), "--stats", (dir / "robot.json").string()},
                         dir / "robot.out");
@@ -237,13 +236,15 @@ TEST(BadInput, RobotRejectsBadCommandsAndAppliesOnlyTheValidOne) {
   };
   const auto first = next_state(0);
   ASSERT_TRUE(first) << Read(dir / "robot.out");
-  while (commands.matched() < 1 || environment.matched() < 1 || status.matched() < 1) {
+  while (commands.matched() < 1 || environment.matched() < 1) {
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
   }
   const int robots = scene.robots();
   // Robot 0 is told `torque`, the others `others`.
-  auto command = [&](std::uint64_t tick, std::uint32_t coordinator, double torque, double others, int team) {
+  auto command = [&](std::uint64_t tick, std::uint32_t coordinator, double torque, double others, int team,
+                     bool finished = false) {
     msg::TeamCommand c;
+    c.finished(finished);
     c.tick(tick);
     c.coordinator_id(coordinator);
     c.wheel_torques(std::vector<double>(3 * team, others));
@@ -273,13 +274,14 @@ TEST(BadInput, RobotRejectsBadCommandsAndAppliesOnlyTheValidOne) {
   EXPECT_EQ(second->applied_wheel_torques()[0], 0.25);
   EXPECT_EQ(second->applied_wheel_torques()[2], -0.25);
   EXPECT_TRUE(std::isfinite(second->q()[0]) && std::isfinite(second->qdot()[0]));
-  msg::StepStatus end;
-  end.tick(1);
-  end.finished(true);
-  status.Write(end);
+  command(1, 9, 0.0, 0.0, robots, true);  // the end, from another coordinator: rejected
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  int status = 0;
+  EXPECT_EQ(waitpid(robot.pid, &status, WNOHANG), 0) << "ended by an unexpected coordinator";
+  command(7, 1, 0.0, 0.0, robots, true);  // the end, for whatever tick: the robot stops
   EXPECT_EQ(robot.WaitFor(std::chrono::seconds(15)), 0) << Read(dir / "robot.out");
   const std::string figures = Read(dir / "robot.json");
-  EXPECT_EQ(Figure(figures, "commands_rejected"), 4.0) << figures;
+  EXPECT_EQ(Figure(figures, "commands_rejected"), 5.0) << figures;
   EXPECT_EQ(Figure(figures, "measurements_rejected"), 1.0) << figures;
   const std::string log = Read(dir / "robot.out");
   EXPECT_NE(log.find("rejected the measurement of tick 0: not finite"), std::string::npos) << log;
