@@ -1,18 +1,18 @@
-// caging-coordinator: the decision agent and the task hierarchy (MissionControl). From the robots' states and the
-// environment's measurements it computes every robot's wheel torques, broadcasts them, and publishes the phase and
-// what the controller computed for each period.
+// caging-coordinator: the decision agent and the task hierarchy (MissionControl). From the environment's measurement
+// of the world (the robots' states it was made from, the object, the proximities and contact forces) it computes
+// every robot's wheel torques, broadcasts them, and publishes the phase and what the controller computed for each
+// period.
 //
 //   caging-coordinator --config FILE [--agent dtmc|fsm] [--seed N] [--id ID] [--standby] [--state-file PATH]
 //                      [--mode lockstep|realtime] [--domain D] [--transport shm|udp]
 //                      [--discovery-server IP:PORT] [--profiles FILE] [--stats FILE]
 //
-// Lockstep: period `tick` runs when every robot's state, every robot's measurement and the object for `tick` are in.
-// Realtime (--mode realtime): a period every dt of wall-clock time, as soon as every robot's state of the period
-// and the measurements made from those states are in, or at the middle of the period with the newest. There the
-// coordinator also watches its inputs: a robot or the environment silent for more than three periods is missing,
-// and while one is, no control runs: the period is held (the robots are told to hold a safe stop) and the status
-// says who is missing.
-// A robot whose states arrive more than a period old is reported late.
+// Lockstep: period `tick` runs when the measurement of `tick` is in. Realtime (--mode realtime): a period every dt of
+// wall-clock time, as soon as a measurement that came in the period is in, or at the middle of the period with the
+// newest. There the coordinator also watches its inputs: a robot whose state has not changed in the measurements,
+// or the environment, silent for more than three periods is missing, and while one is, no control runs: the period
+// is held (the robots are told to hold a safe stop) and the status says who is missing.
+// A robot whose state a period used is more than a period old is reported late.
 //
 // --standby: a hot standby. It follows the active coordinator's status and takes over, in the same phase and with
 // the mission's clock, when that has been silent for more than three periods; the periods of the gap are logged as
@@ -63,20 +63,15 @@ class Coordinator {
         announce_(bus_, wire::kAnnounceTopic, "announce"),
         command_out_(bus_, wire::kCommandTopic, wire::ControlProfile(options.mode)),
         status_out_(bus_, wire::kStatusTopic, "control"),
-        states_(bus_, wire::kRobotStateTopic, wire::ControlProfile(options.mode)),
         measurements_(bus_, wire::kEnvironmentTopic, wire::ControlProfile(options.mode)),
-        objects_(bus_, wire::kObjectTopic, wire::ControlProfile(options.mode)),
         status_in_(bus_, wire::kStatusTopic, "control"),
         announcements_(bus_, wire::kAnnounceTopic, "announce"),
         faults_(bus_, name_),
         state_file_(options.state_file),
         team_(scene.robots()),
         contact_(Eigen::VectorXd::Zero(3 * scene.robots())),
-        have_state_(n_),
-        fresh_state_(n_),
         state_stamp_(n_, 0),
         state_heard_(n_),
-        state_latency_ns_(n_, 0),
         following_(options.standby) {
     proximity_.Resize(n_, static_cast<int>(scene.obstacles.size()));
     wire::Announce(announce_, name_, "coordinator", -1, scene.digest);
@@ -91,7 +86,7 @@ class Coordinator {
       std::lock_guard<std::mutex> lock(bus_.mutex());
       for (auto& q = announcements_.queue(); !q.empty(); q.pop_front()) {
         digests[q.front().participant().to_string()] = q.front().config_digest();
-        robots_.Add(q.front());
+        participants_.Add(q.front());
       }
       int expected = 0;
       for (const auto& [who, digest] : digests) {
@@ -114,16 +109,18 @@ class Coordinator {
       }
       // The status is read by the environment, the recorder and this coordinator itself (status_in_, for a
       // standby's sake): without the recorder's reader matched its first periods would go unrecorded.
-      if (announced && robots_.AllMatchedBy(command_out_, n_) && status_out_.matched() >= 3) {
+      const bool status_read = participants_.SomeMatchedBy(status_out_, "environment") &&
+                               participants_.SomeMatchedBy(status_out_, "recorder") && wire::MatchedHere(status_out_);
+      if (announced && participants_.EveryRobotMatchedBy(command_out_, n_) && status_read) {
         std::cerr << name_ << ": all " << n_ + 2 << " participants matched after "
                   << std::chrono::duration<double>(Clock::now() - wait_start).count() << " s\n";
         return 0;
       }
       if (wire::StopRequested() || Clock::now() - wait_start > wire::kStartTimeout) {
         std::cerr << name_ << ": the robots, environment and recorder did not appear (commands "
-                  << (robots_.AllMatchedBy(command_out_, n_) ? "matched by every robot" : "not matched by every robot")
-                  << ", status by " << status_out_.matched()
-                  << " of 3 readers, " << digests.size() << " participants announced)\n";
+                  << (participants_.EveryRobotMatchedBy(command_out_, n_) ? "matched by every robot" : "not matched by every robot")
+                  << ", status " << (status_read ? "matched" : "not matched") << " by the environment, the recorder and "
+                  << "this process, " << digests.size() << " participants announced)\n";
         return 3;
       }
       std::this_thread::sleep_for(std::chrono::milliseconds(5));
@@ -132,19 +129,16 @@ class Coordinator {
 
   int RunLockstep() {
     for (;;) {
-      std::fill(have_state_.begin(), have_state_.end(), false);
-      have_measurement_ = false;
-      have_object_ = false;
-      int missing = n_ + 2;
+      fresh_measurement_ = false;
       const bool ready = bus_.WaitUntil(
           [&] {
-            Drain(tick_, &missing);
-            return missing == 0 || wire::StopRequested();
+            Drain(tick_);
+            return fresh_measurement_ || wire::StopRequested();
           },
           tick_ == 0 ? wire::kStartTimeout : wire::kStepTimeout);
       if (wire::StopRequested()) return 3;
       if (!ready) {
-        std::cerr << name_ << ": inputs for tick " << tick_ << " missing after 10 s\n";
+        std::cerr << name_ << ": the measurement of tick " << tick_ << " missing after 10 s\n";
         return 3;
       }
       const int result = PeriodOfControl();
@@ -152,22 +146,31 @@ class Coordinator {
     }
   }
 
-  // Control as soon as every measurement of the period is in, or at the middle of the period with what is newest.
+  // Control as soon as a measurement that came in the period is in, or at the middle of the period with the newest.
   int RunRealtime() {
     ResumeFromStateFile();
     wire::Period period(scene_.dt_s);
     for (;;) {
       PollFaults();
+      // What came before the period began is not of this period's states: one that missed its period arrives in
+      // the next, and taken then as that period's it would keep the control a period behind from then on. It is
+      // the newest, not a fresh one. (The measurement is made from the states the robots send on the boundary,
+      // so it cannot come before the first look here, on the same boundary.)
+      {
+        std::lock_guard<std::mutex> lock(bus_.mutex());
+        Drain(std::nullopt);
+      }
+      fresh_measurement_ = false;
       bus_.WaitUntil(
           [&] {
-            Drain(std::nullopt, nullptr);
-            return wire::StopRequested() || (AllOf(fresh_state_) && MeasuredFromTheStates());
+            Drain(std::nullopt);
+            return wire::StopRequested() || fresh_measurement_;
           },
-          period.NextMiddle() - Clock::now());
+          period.NextAt(0.5) - Clock::now());
       if (wire::StopRequested()) return following_ ? 0 : 3;  // a standby is stopped with the mission
       // What the period is computed from if it is: the newest, which is not this period's when one did not come.
-      const bool fresh_states = AllOf(fresh_state_), fresh_measurements = MeasuredFromTheStates();
-      std::fill(fresh_state_.begin(), fresh_state_.end(), false);
+      const bool fresh_measurement = fresh_measurement_;
+      const bool fresh_states = state_tick_ != used_state_tick_;
       // This process itself was held up (descheduled on a busy host): what looks silent may only not have been
       // taken in yet. Judge silence from the next period on.
       const auto now = Clock::now();
@@ -181,13 +184,13 @@ class Coordinator {
         }
         TakeOver();
       }
-      const bool everything = have_object_ && AllOf(have_state_) && have_measurement_;
-      if (everything) {  // else the first measurements are still on their way
+      if (have_measurement_) {  // else the first measurement is still on its way
         const std::vector<int> missing = stalled ? std::vector<int>{} : Missing();
         if (missing.empty()) {
-          stale_measurement_periods_ += !fresh_measurements;
+          stale_measurement_periods_ += !fresh_measurement;
           stale_state_periods_ += !fresh_states;
         }
+        used_state_tick_ = state_tick_;
         const int result = missing.empty() ? PeriodOfControl() : HeldPeriod(missing);
         if (result != 1) return result == 3 ? 3 : Finish();
       }
@@ -204,8 +207,9 @@ class Coordinator {
                         {"held_periods", static_cast<double>(held_periods_)},
                         {"takeovers", static_cast<double>(takeovers_)},
                         {"late_robot_periods", static_cast<double>(late_periods_)},
-                        // Realtime: periods controlled, at the middle of the period, with the newest of the
-                        // environment's measurements or the robots' states rather than this period's.
+                        // Realtime: periods controlled, at the middle of the period, with the newest measurement
+                        // rather than one of this period; and periods whose measurement had a robot's state of the
+                        // period before (the environment went on without it).
                         {"stale_measurement_periods", static_cast<double>(stale_measurement_periods_)},
                         {"stale_state_periods", static_cast<double>(stale_state_periods_)},
                         {"deadline_misses", static_cast<double>(misses_during_mission_)},
@@ -213,59 +217,40 @@ class Coordinator {
   }
 
  private:
-  static bool AllOf(const std::vector<bool>& flags) {
-    return std::all_of(flags.begin(), flags.end(), [](bool b) { return b; });
-  }
-  long Misses() const { return states_.deadline_misses() + measurements_.deadline_misses() + objects_.deadline_misses(); }
+  long Misses() const { return measurements_.deadline_misses(); }
   Clock::duration Periods(int k) const {
     return std::chrono::nanoseconds(static_cast<long long>(k * scene_.dt_s * 1e9));
   }
 
-  // Under the bus's lock: takes inputs, those of `wanted` in lockstep (counting what is still missing), the newest
-  // in realtime; and other coordinators' statuses.
-  void Drain(std::optional<std::uint64_t> wanted, int* missing) {
+  // Under the bus's lock: takes the measurement, of `wanted` in lockstep, the newest in realtime; and other
+  // coordinators' statuses.
+  void Drain(std::optional<std::uint64_t> wanted) {
     const auto now = Clock::now();
-    for (auto& q = states_.queue(); !q.empty(); q.pop_front()) {
-      const msg::RobotState& s = q.front();
-      ++received_;
-      const int i = static_cast<int>(s.robot_id());
-      if (i < 0 || i >= n_ || !wire::IsFinite(s) || (wanted && (s.tick() != *wanted || have_state_[i]))) continue;
-      wire::FromMessage(s, &team_);
-      state_stamp_[i] = s.stamp_ns();
-      state_heard_[i] = now;
-      state_tick_[i] = s.tick();
-      const std::uint64_t now_ns = caging::dds::NowNs();  // same host: one steady clock
-      state_latency_ns_[i] = now_ns > s.stamp_ns() ? now_ns - s.stamp_ns() : 0;
-      if (!have_state_[i] && missing) --*missing;
-      have_state_[i] = true;
-      fresh_state_[i] = true;
-    }
     for (auto& q = measurements_.queue(); !q.empty(); q.pop_front()) {
       const msg::TeamMeasurement& m = q.front();
       ++received_;
-      if (wanted && (m.tick() != *wanted || have_measurement_)) continue;
+      if (wanted && (m.tick() != *wanted || fresh_measurement_)) continue;
       if (const char* wrong = wire::WhatIsWrong(m, n_, proximity_.obstacles())) {
         ++rejected_measurements_;
         std::cerr << name_ << ": rejected the measurement of tick " << m.tick() << ": " << wrong << "\n";
         continue;
       }
       if (!environment_term_.Accept(m.term())) continue;
+      for (int i = 0; i < n_; ++i) {
+        const msg::RobotState& s = m.states()[static_cast<size_t>(i)];
+        wire::FromMessage(s, &team_);
+        // A robot is heard when its state is new: the environment measures with the newest it has, so a robot
+        // that went silent keeps its last state in every measurement.
+        if (s.stamp_ns() != state_stamp_[i]) state_heard_[i] = now;
+        state_stamp_[i] = s.stamp_ns();
+        state_tick_[i] = s.tick();
+      }
       wire::FromMessage(m, &proximity_, &contact_);
-      measurement_state_ticks_.assign(m.state_ticks().begin(), m.state_ticks().end());
+      object_ = wire::ObjectOf(m);
+      environment_round_ = {m.term(), m.tick()};
       environment_heard_ = now;
-      if (!have_measurement_ && missing) --*missing;
       have_measurement_ = true;
-    }
-    for (auto& q = objects_.queue(); !q.empty(); q.pop_front()) {
-      ++received_;
-      if (wanted && (q.front().tick() != *wanted || have_object_)) continue;
-      if (!environment_term_.Accept(q.front().term())) continue;
-      object_ = wire::FromMessage(q.front());
-      object_round_ = {q.front().term(), q.front().tick()};
-      object_state_ticks_.assign(q.front().state_ticks().begin(), q.front().state_ticks().end());
-      object_heard_ = now;
-      if (!have_object_ && missing) --*missing;
-      have_object_ = true;
+      fresh_measurement_ = true;
     }
     for (auto& q = status_in_.queue(); !q.empty(); q.pop_front()) {
       const msg::StepStatus& s = q.front();
@@ -285,13 +270,6 @@ class Coordinator {
     }
   }
 
-  // Realtime: whether the newest measurements (each robot's and the object) were made from the newest states. A
-  // measurement that merely came since the last period may be of the state before: one that missed its period
-  // arrives in the next, and taken then as that period's it would keep the control a period behind from then on.
-  bool MeasuredFromTheStates() const {
-    return object_state_ticks_ == state_tick_ && measurement_state_ticks_ == state_tick_;
-  }
-
   // Realtime: who has been silent for more than three periods (robots by id, the environment as -1).
   std::vector<int> Missing() const {
     std::vector<int> missing;
@@ -299,9 +277,7 @@ class Coordinator {
     for (int i = 0; i < n_; ++i) {
       if (now - state_heard_[i] > Periods(kSilentPeriods)) missing.push_back(i);
     }
-    // Its measurements and the object come from two writers, which a restarted environment's readers may match
-    // periods apart: it is back when both are heard.
-    if (now - std::min(environment_heard_, object_heard_) > Periods(kSilentPeriods)) missing.push_back(-1);
+    if (now - environment_heard_ > Periods(kSilentPeriods)) missing.push_back(-1);
     return missing;
   }
 
@@ -460,17 +436,20 @@ class Coordinator {
       }
     }
     const auto dt_ns = static_cast<std::uint64_t>(scene_.dt_s * 1e9);
+    const std::uint64_t now_ns = caging::dds::NowNs();  // same host: one steady clock
     for (int i = 0; i < n_; ++i) {
-      // Late: its newest state is more than a period old, this period's sample was lost (a drop fault: no new
+      // Late: the state used is more than a period old, this period's sample was lost (a drop fault: no new
       // sample came), or the state used is stuck at an old value (the pose of the period before with a velocity
       // that says it moved: a stuck sensor that keeps sending, or a state that missed the period and is used again).
       const bool lost = measurement_.has_faults() && measurement_.faulted(i) && DropActive(i);
-      if (state_latency_ns_[i] > dt_ns || lost || stuck_.stuck(i)) s.late_robots().push_back(i);
+      // (Lockstep has no wall-clock period for a state to be late for.)
+      const bool old = options_.mode == wire::Mode::kRealtime && now_ns > state_stamp_[i] && now_ns - state_stamp_[i] > dt_ns;
+      if (old || lost || stuck_.stuck(i)) s.late_robots().push_back(i);
     }
     if (!s.late_robots().empty()) ++late_periods_;
     s.state_ticks(state_tick_);
-    s.environment_term(object_round_.first);
-    s.environment_tick(object_round_.second);
+    s.environment_term(environment_round_.first);
+    s.environment_tick(environment_round_.second);
     s.stamp_ns(caging::dds::NowNs());
     status_out_.Write(s);
     sent_ += 2;
@@ -507,12 +486,10 @@ class Coordinator {
   caging::dds::Writer<msg::AnnouncePubSubType> announce_;
   caging::dds::Writer<msg::TeamCommandPubSubType> command_out_;
   caging::dds::Writer<msg::StepStatusPubSubType> status_out_;
-  caging::dds::Reader<msg::RobotStatePubSubType> states_;
   caging::dds::Reader<msg::TeamMeasurementPubSubType> measurements_;
-  caging::dds::Reader<msg::ObjectStatePubSubType> objects_;
   caging::dds::Reader<msg::StepStatusPubSubType> status_in_;
   caging::dds::Reader<msg::AnnouncePubSubType> announcements_;
-  wire::RobotParticipants robots_;  // announced: whose readers the commands wait for
+  wire::Participants participants_;  // announced: whose readers the commands and the status wait for
   wire::FaultHook faults_;
   wire::StateFile state_file_;
   std::vector<double> saved_;
@@ -524,25 +501,17 @@ class Coordinator {
   TeamState team_;
   ObjectState object_;
   wire::TermFilter environment_term_;  // the leading environment replica's samples only
-  // What the newest inputs are, named in the status (the recorder logs exactly those).
+  // What the newest measurement was made from, named in the status (the recorder logs exactly those samples).
   std::vector<std::uint64_t> state_tick_ = std::vector<std::uint64_t>(n_);
-  std::pair<std::uint32_t, std::uint64_t> object_round_{0, 0};  // term, tick
+  std::pair<std::uint32_t, std::uint64_t> environment_round_{0, 0};  // term, tick
+  std::vector<std::uint64_t> used_state_tick_ = std::vector<std::uint64_t>(n_);  // realtime: of the period before
   ProximityTable proximity_;
   Eigen::VectorXd contact_;
-  std::vector<bool> have_state_;
-  bool have_measurement_ = false;
-  // Realtime: each robot's state of this period must be in too, not only the environment's measurement made from
-  // it. The environment can answer before a robot's state has reached this process (the robot writes to its
-  // readers one after another), and a command computed from the state before is one the robot does not take.
-  std::vector<bool> fresh_state_;
-  // The robots' state ticks the newest measurements were made from (TeamMeasurement.state_ticks and
-  // ObjectState.state_ticks).
-  std::vector<std::uint64_t> measurement_state_ticks_, object_state_ticks_;
-  bool have_object_ = false;
+  bool have_measurement_ = false;   // one has come: there is a world to control
+  bool fresh_measurement_ = false;  // one came in this period (realtime), the one of this tick (lockstep)
   std::vector<std::uint64_t> state_stamp_;
   std::vector<Clock::time_point> state_heard_;
-  Clock::time_point environment_heard_, object_heard_;
-  std::vector<std::uint64_t> state_latency_ns_;
+  Clock::time_point environment_heard_;
   StepRecord record_;
   msg::TeamCommand command_;  // reused: its sequences keep their storage
   std::uint64_t tick_ = 0;

@@ -233,6 +233,12 @@ class Reader : public eprosima::fastdds::dds::DataReaderListener {
     deadline_misses_.fetch_add(1, std::memory_order_relaxed);
   }
   long deadline_misses() const { return deadline_misses_.load(std::memory_order_relaxed); }
+  // How many writers it has matched.
+  int matched() const {
+    eprosima::fastdds::dds::SubscriptionMatchedStatus status;
+    reader_->get_subscription_matched_status(status);
+    return status.current_count;
+  }
 
   // Under the bus's lock (inside WaitUntil's predicate, or with the lock held).
   std::deque<Sample>& queue() { return queue_; }

@@ -133,12 +133,12 @@ void Announce(dds::Writer<msg::AnnouncePubSubType>& writer, const std::string& p
   writer.Write(a);
 }
 
-void RobotParticipants::Add(const msg::Announce& a) {
-  if (a.role().to_string() != "robot" || a.robot_id() < 0) return;
-  auto& [prefix, started] = by_robot_[a.robot_id()];
-  if (a.started_unix_ns() < started) return;
-  started = a.started_unix_ns();
-  std::copy(a.guid_prefix().begin(), a.guid_prefix().end(), std::begin(prefix.value));
+void Participants::Add(const msg::Announce& a) {
+  Known& known = by_name_[a.participant().to_string()];
+  if (a.started_unix_ns() < known.started_unix_ns) return;
+  known.started_unix_ns = a.started_unix_ns();
+  known.role = a.role().to_string();
+  std::copy(a.guid_prefix().begin(), a.guid_prefix().end(), std::begin(known.prefix.value));
 }
 
 msg::RobotState ToMessage(int robot, std::uint64_t tick, const TeamState& team, const Eigen::Vector3d& applied) {
@@ -162,12 +162,16 @@ void FromMessage(const msg::RobotState& m, TeamState* team) {
   }
 }
 
-msg::TeamMeasurement ToMessage(std::uint64_t tick, const ProximityTable& table, const Eigen::VectorXd& contact_force,
-                               const std::vector<std::uint64_t>& state_ticks, std::uint32_t term) {
+msg::TeamMeasurement ToMessage(std::uint64_t tick, const std::vector<msg::RobotState>& states, const ObjectState& object,
+                               const ProximityTable& table, const Eigen::VectorXd& contact_force, std::uint32_t replica,
+                               std::uint32_t term) {
   msg::TeamMeasurement m;
   m.tick(tick);
+  m.replica(replica);
   m.term(term);
-  m.state_ticks(state_ticks);
+  m.states(states);
+  m.object_position({object.position.x(), object.position.y()});
+  m.object_velocity({object.velocity.x(), object.velocity.y()});
   m.obstacles(static_cast<uint32_t>(table.obstacles()));
   m.proximities().reserve(static_cast<size_t>(table.robots() * table.obstacles()));
   for (int i = 0; i < table.robots(); ++i) {
@@ -206,22 +210,18 @@ Eigen::Vector2d ContactForceOn(const msg::TeamMeasurement& m, int robot) {
   return Eigen::Vector2d(m.contact_force()[2 * robot], m.contact_force()[2 * robot + 1]);
 }
 
-msg::ObjectState ToMessage(std::uint64_t tick, const ObjectState& object, std::uint32_t replica, std::uint32_t term) {
-  msg::ObjectState m;
-  m.tick(tick);
-  m.replica(replica);
-  m.term(term);
-  m.position({object.position.x(), object.position.y()});
-  m.velocity({object.velocity.x(), object.velocity.y()});
-  m.stamp_ns(dds::NowNs());
-  return m;
+ObjectState ObjectOf(const msg::TeamMeasurement& m) {
+  ObjectState o;
+  o.position = Eigen::Vector2d(m.object_position()[0], m.object_position()[1]);
+  o.velocity = Eigen::Vector2d(m.object_velocity()[0], m.object_velocity()[1]);
+  return o;
 }
 
-ObjectState FromMessage(const msg::ObjectState& m) {
-  ObjectState o;
-  o.position = Eigen::Vector2d(m.position()[0], m.position()[1]);
-  o.velocity = Eigen::Vector2d(m.velocity()[0], m.velocity()[1]);
-  return o;
+std::vector<std::uint64_t> StateTicks(const msg::TeamMeasurement& m) {
+  std::vector<std::uint64_t> ticks;
+  ticks.reserve(m.states().size());
+  for (const msg::RobotState& s : m.states()) ticks.push_back(s.tick());
+  return ticks;
 }
 
 msg::StepStatus ToStatus(std::uint64_t tick, std::uint32_t coordinator, const StepRecord& r, PhaseId next,
@@ -314,10 +314,10 @@ void Period::Wait() {
   std::this_thread::sleep_until(next_);
 }
 
-std::chrono::steady_clock::time_point Period::NextMiddle() const {
+std::chrono::steady_clock::time_point Period::NextAt(double fraction) const {
   const auto now = std::chrono::steady_clock::now().time_since_epoch();
-  const auto middle = (now / dt_) * dt_ + dt_ / 2;
-  return std::chrono::steady_clock::time_point(middle > now ? middle : middle + dt_);
+  const auto point = (now / dt_) * dt_ + std::chrono::duration_cast<std::chrono::nanoseconds>(dt_ * fraction);
+  return std::chrono::steady_clock::time_point(point > now ? point : point + dt_);
 }
 
 std::pair<double, double> MedianAndP99(std::vector<double>* v) {
@@ -335,10 +335,16 @@ const char* WhatIsWrong(const msg::TeamCommand& c, int robots) {
 
 const char* WhatIsWrong(const msg::TeamMeasurement& m, int robots, int obstacles) {
   if (m.obstacles() != static_cast<uint32_t>(obstacles) || m.proximities().size() != static_cast<size_t>(robots * obstacles) ||
-      m.contact_force().size() != static_cast<size_t>(2 * robots) || m.state_ticks().size() != static_cast<size_t>(robots)) {
+      m.contact_force().size() != static_cast<size_t>(2 * robots) || m.states().size() != static_cast<size_t>(robots)) {
     return "for a team of another size";
   }
-  if (!AllFinite(m.contact_force())) return "not finite";
+  for (size_t i = 0; i < m.states().size(); ++i) {
+    if (m.states()[i].robot_id() != i) return "robot states out of order";
+    if (!IsFinite(m.states()[i])) return "not finite";
+  }
+  if (!AllFinite(m.contact_force()) || !AllFinite(m.object_position()) || !AllFinite(m.object_velocity())) {
+    return "not finite";
+  }
   for (const msg::Proximity& p : m.proximities()) {
     if (!std::isfinite(p.distance_m()) || !AllFinite(p.nearest_point()) || !AllFinite(p.normal()) ||
         !std::isfinite(p.radius_of_curvature_m())) {
@@ -350,7 +356,6 @@ const char* WhatIsWrong(const msg::TeamMeasurement& m, int robots, int obstacles
 
 bool IsFinite(const msg::RobotState& s) { return AllFinite(s.q()) && AllFinite(s.qdot()); }
 
-bool IsFinite(const msg::ObjectState& o) { return AllFinite(o.position()) && AllFinite(o.velocity()); }
 
 namespace {
 

@@ -25,7 +25,6 @@ namespace caging::wire {
 inline const char* kAnnounceTopic = "caging/announce";
 inline const char* kRobotStateTopic = "caging/robot_state";
 inline const char* kEnvironmentTopic = "caging/environment";
-inline const char* kObjectTopic = "caging/object";
 inline const char* kCommandTopic = "caging/command";
 inline const char* kStatusTopic = "caging/status";
 inline const char* kFaultTopic = "caging/fault";
@@ -69,36 +68,59 @@ std::uint64_t ProcessStartUnixNs();
 void Announce(dds::Writer<msg::AnnouncePubSubType>& writer, const std::string& participant, const std::string& role,
               int robot_id, std::uint64_t digest);
 
-// The robots' participants, from their announcements (the newest of each robot's: a restarted process replaces the
-// one before), to tell whether every robot reads what a writer sends: counting a writer's matched readers would
-// take a monitor's reader for a robot's.
-class RobotParticipants {
+// The participants that announced themselves (the newest process of each name: a restarted one replaces the one
+// before), to tell whether those a writer waits for read what it sends. Counting a writer's matched readers would
+// take a monitor's reader for a robot's or the environment's.
+class Participants {
  public:
   void Add(const msg::Announce& announcement);
+  // Whether `writer` has matched a reader of every robot 0 .. robots-1.
   template <class PubSubType>
-  bool AllMatchedBy(const dds::Writer<PubSubType>& writer, int robots) const {
+  bool EveryRobotMatchedBy(const dds::Writer<PubSubType>& writer, int robots) const {
     for (int i = 0; i < robots; ++i) {
-      const auto it = by_robot_.find(i);
-      if (it == by_robot_.end() || !writer.MatchedReaderOf(it->second.first)) return false;
+      const auto it = by_name_.find("robot-" + std::to_string(i));
+      if (it == by_name_.end() || !writer.MatchedReaderOf(it->second.prefix)) return false;
     }
     return true;
   }
+  // Whether `writer` has matched a reader of a participant in `role` ("environment", "coordinator", "recorder").
+  template <class PubSubType>
+  bool SomeMatchedBy(const dds::Writer<PubSubType>& writer, const std::string& role) const {
+    for (const auto& [name, known] : by_name_) {
+      if (known.role == role && writer.MatchedReaderOf(known.prefix)) return true;
+    }
+    return false;
+  }
 
  private:
-  std::map<int, std::pair<eprosima::fastrtps::rtps::GuidPrefix_t, std::uint64_t>> by_robot_;  // prefix, started
+  struct Known {
+    std::string role;
+    eprosima::fastrtps::rtps::GuidPrefix_t prefix;
+    std::uint64_t started_unix_ns = 0;
+  };
+  std::map<std::string, Known> by_name_;
 };
+
+// Whether `writer` has matched a reader of its own participant's.
+template <class PubSubType>
+bool MatchedHere(const dds::Writer<PubSubType>& writer) {
+  return writer.MatchedReaderOf(writer.raw()->get_publisher()->get_participant()->guid().guidPrefix);
+}
 
 // Conversions.
 msg::RobotState ToMessage(int robot, std::uint64_t tick, const TeamState& team, const Eigen::Vector3d& applied);
 void FromMessage(const msg::RobotState& m, TeamState* team);
-msg::TeamMeasurement ToMessage(std::uint64_t tick, const ProximityTable& table, const Eigen::VectorXd& contact_force,
-                               const std::vector<std::uint64_t>& state_ticks, std::uint32_t term);
+// The environment's measurement of period `tick`: `states` robot i's at i.
+msg::TeamMeasurement ToMessage(std::uint64_t tick, const std::vector<msg::RobotState>& states, const ObjectState& object,
+                               const ProximityTable& table, const Eigen::VectorXd& contact_force, std::uint32_t replica,
+                               std::uint32_t term);
 // The whole team's proximities and contact forces (the table sized for the scene; the message checked first).
 void FromMessage(const msg::TeamMeasurement& m, ProximityTable* table, Eigen::VectorXd* contact_force);
 // Robot i's contact force (the message checked first).
 Eigen::Vector2d ContactForceOn(const msg::TeamMeasurement& m, int robot);
-msg::ObjectState ToMessage(std::uint64_t tick, const ObjectState& object, std::uint32_t replica, std::uint32_t term);
-ObjectState FromMessage(const msg::ObjectState& m);
+ObjectState ObjectOf(const msg::TeamMeasurement& m);
+// The tick of each robot's state the measurement was made from.
+std::vector<std::uint64_t> StateTicks(const msg::TeamMeasurement& m);
 // Of the environment's replicas, the samples of the one that leads: those of the highest term seen. A replica
 // that was stopped and comes back still publishing under its old term is not listened to.
 class TermFilter {
@@ -146,9 +168,10 @@ class Period {
   explicit Period(double dt_s);
   void Wait();
   std::chrono::steady_clock::time_point next() const { return next_ + dt_; }
-  // The middle of the period after now: when the environment and the coordinator stop waiting for fresh inputs
-  // (robots publish on the boundaries), so that their deadline never races the robots' next states.
-  std::chrono::steady_clock::time_point NextMiddle() const;
+  // The point `fraction` of the way through the period after now: when the environment and the coordinator stop
+  // waiting for fresh inputs (robots publish on the boundaries), so that their deadline never races the robots'
+  // next states.
+  std::chrono::steady_clock::time_point NextAt(double fraction) const;
   long overruns() const { return overruns_; }
 
  private:
@@ -162,9 +185,8 @@ std::pair<double, double> MedianAndP99(std::vector<double>* values);
 
 // Whether every number a process would act on is finite.
 bool IsFinite(const msg::RobotState& state);
-bool IsFinite(const msg::ObjectState& object);
 // Why a team's sample cannot be used by a scene of `robots` robots and `obstacles` obstacles ("not finite", "for a
-// team of another size"), or nullptr when it can.
+// team of another size", "robot states out of order"), or nullptr when it can.
 const char* WhatIsWrong(const msg::TeamCommand& command, int robots);
 const char* WhatIsWrong(const msg::TeamMeasurement& measurement, int robots, int obstacles);
 

@@ -9,8 +9,9 @@
 // --state-file keeps the object's state across processes: an environment restarted after a crash resumes the
 // object where it was.
 // Lockstep: period `tick` runs when every robot's state for `tick` is in. Realtime (--mode realtime): a period every
-// dt of wall-clock time with the newest state of each robot; every measurement names the robot states it was made
-// from (TeamMeasurement.state_ticks, ObjectState.state_ticks), by which its readers pair them.
+// dt of wall-clock time with the newest state of each robot, as soon as every robot has reported since the last
+// one (or 0.4 of the way through the period). Every measurement carries the robot states it was
+// made from and the object, so that its readers have one instant of the world in one sample.
 //
 // Replicas (realtime): the object's physics runs where the environment runs, so without one the object stands
 // still. --standby starts replica R (--replica, 1 by default) as a hot standby: every period it takes the leading
@@ -49,6 +50,10 @@ constexpr double kAwayPeriods = 2.5;
 constexpr int kInStepPeriods = 10;
 // A robot whose state has not come for this many periods is not waited for: it publishes on every boundary.
 constexpr double kSilentRobotPeriods = 2.0;
+// How far into the period the environment waits for a robot's late state before it measures with the one before.
+// The coordinator waits for the measurement to the middle of the period and the robots for the command until then:
+// measuring at the middle, as they give up, would leave every robot without its command, not only the late one.
+constexpr double kGiveUpOnLateRobots = 0.4;
 
 struct Options {
   wire::ServiceOptions service;
@@ -72,13 +77,13 @@ class Environment {
         bus_(name_, options.service.bus),
         announce_(bus_, wire::kAnnounceTopic, "announce"),
         measurement_out_(bus_, wire::kEnvironmentTopic, wire::ControlProfile(mode_)),
-        object_out_(bus_, wire::kObjectTopic, wire::ControlProfile(mode_)),
         states_(bus_, wire::kRobotStateTopic, wire::ControlProfile(mode_)),
         status_(bus_, wire::kStatusTopic, "control"),
         announcements_(bus_, wire::kAnnounceTopic, "announce"),
-        replicas_(mode_ == wire::Mode::kRealtime ? std::make_unique<caging::dds::Reader<msg::ObjectStatePubSubType>>(
-                                                       bus_, wire::kObjectTopic, wire::ControlProfile(mode_))
-                                                 : nullptr),
+        replicas_(mode_ == wire::Mode::kRealtime
+                      ? std::make_unique<caging::dds::Reader<msg::TeamMeasurementPubSubType>>(
+                            bus_, wire::kEnvironmentTopic, wire::ControlProfile(mode_))
+                      : nullptr),
         faults_(bus_, name_),
         state_file_(options.state_path),
         stats_file_(options.service.stats_file),
@@ -87,7 +92,7 @@ class Environment {
         contact_(Eigen::VectorXd::Zero(3 * n_)),
         have_(n_),
         fresh_(n_),
-        state_tick_(n_, 0),
+        states_used_(n_),
         heard_(n_) {
     proximity_.Resize(n_, obstacles_.size());
     object_.position = scene.object_start;
@@ -110,19 +115,20 @@ class Environment {
   }
 
  private:
-  // The measurements are read by every robot, the coordinator and the recorder; the object by the coordinator
-  // and the recorder, and in realtime by every robot and by this process itself (its replica reader).
+  // The measurements are read by every robot, the coordinator and the recorder, and in realtime by this process
+  // itself (its replica reader).
   bool AwaitReaders() {
-    const int object_readers = mode_ == wire::Mode::kRealtime ? n_ + 3 : 2;
     const auto wait_start = Clock::now();
-    wire::RobotParticipants robots;
+    wire::Participants participants;
     for (;;) {
       {
         std::lock_guard<std::mutex> lock(bus_.mutex());
-        for (auto& q = announcements_.queue(); !q.empty(); q.pop_front()) robots.Add(q.front());
+        for (auto& q = announcements_.queue(); !q.empty(); q.pop_front()) participants.Add(q.front());
       }
-      if (robots.AllMatchedBy(measurement_out_, n_) && measurement_out_.matched() >= n_ + 2 &&
-          object_out_.matched() >= object_readers) {
+      if (participants.EveryRobotMatchedBy(measurement_out_, n_) &&
+          participants.SomeMatchedBy(measurement_out_, "coordinator") &&
+          participants.SomeMatchedBy(measurement_out_, "recorder") &&
+          (mode_ != wire::Mode::kRealtime || wire::MatchedHere(measurement_out_))) {
         return true;
       }
       if (wire::StopRequested() || Clock::now() - wait_start > wire::kStartTimeout) {
@@ -134,7 +140,7 @@ class Environment {
   }
 
   // Under the bus's lock: takes robot states (for `wanted` in lockstep, counting down the robots still missing;
-  // the newest in realtime), the other replicas' objects, and the mission's end.
+  // the newest in realtime), the other replicas' measurements, and the mission's end.
   void Drain(std::optional<std::uint64_t> wanted, int* missing) {
     for (auto& q = states_.queue(); !q.empty(); q.pop_front()) {
       const msg::RobotState& s = q.front();
@@ -142,7 +148,7 @@ class Environment {
       const int i = static_cast<int>(s.robot_id());
       if (i < 0 || i >= n_ || !wire::IsFinite(s) || (wanted && (s.tick() != *wanted || have_[i]))) continue;
       wire::FromMessage(s, &team_);
-      state_tick_[i] = s.tick();
+      states_used_[i] = s;
       heard_[i] = Clock::now();
       if (!have_[i] && missing) --*missing;
       have_[i] = true;
@@ -159,9 +165,9 @@ class Environment {
     }
   }
 
-  // Another replica's object: a leader ahead of this one is followed; its newest object is kept for adoption.
-  void HearReplica(const msg::ObjectState& m) {
-    if (m.replica() == replica_ || !wire::IsFinite(m)) return;
+  // Another replica's measurement: a leader ahead of this one is followed; its newest is kept for its object.
+  void HearReplica(const msg::TeamMeasurement& m) {
+    if (m.replica() == replica_ || wire::WhatIsWrong(m, n_, obstacles_.size()) != nullptr) return;
     const bool ahead = m.term() > term_ || (m.term() == term_ && m.replica() < replica_);
     if (leading_ && ahead) {
       leading_ = false;
@@ -169,7 +175,7 @@ class Environment {
     }
     if (!leading_ && m.term() >= term_) {
       term_ = m.term();
-      leader_object_ = m;
+      leader_measurement_ = m;
     }
   }
 
@@ -178,12 +184,9 @@ class Environment {
     physics_.ComputeContacts(team_, object_, &contact_, &push_);
     if (publish) {
       obstacles_.QueryAll(team_, &proximity_);
-      msg::ObjectState object_message = wire::ToMessage(tick_, object_, replica_, term_);
-      object_message.state_ticks(state_tick_);
-      object_out_.Write(object_message);
-      msg::TeamMeasurement measurement = wire::ToMessage(tick_, proximity_, contact_, state_tick_, term_);
+      msg::TeamMeasurement measurement = wire::ToMessage(tick_, states_used_, object_, proximity_, contact_, replica_, term_);
       measurement_out_.Write(measurement);
-      sent_ += 2;
+      ++sent_;
     }
     physics_.AdvanceObject(scene_.dt_s, push_, &object_);
     saved_object_.assign({object_.position.x(), object_.position.y()});
@@ -211,8 +214,8 @@ class Environment {
     return 0;
   }
 
-  // Measure as soon as every robot has reported since the last measurement, or at the middle of the period with
-  // what is newest.
+  // Measure as soon as every robot has reported since the last measurement, or 0.4 of the way through the period
+  // with what is newest.
   int RunRealtime() {
     wire::Period period(scene_.dt_s);
     const auto leader_wait = std::chrono::nanoseconds(static_cast<long long>(kLeaderWaitPeriods * scene_.dt_s * 1e9));
@@ -229,7 +232,7 @@ class Environment {
             Drain(std::nullopt, nullptr);
             return finished_ || wire::StopRequested() || EveryLiveRobotFresh(silent);
           },
-          period.NextMiddle() - Clock::now());
+          period.NextAt(kGiveUpOnLateRobots) - Clock::now());
       if (finished_ || wire::StopRequested()) break;
       // A standby that was stopped holds an old object: it is in step again only after taking the leader's anew.
       if (was_away) in_step_ = 0;
@@ -270,12 +273,12 @@ class Environment {
         [&] {
           Drain(std::nullopt, nullptr);
           return wire::StopRequested() ||
-                 (leader_object_ && (!adopted_ || leader_object_->stamp_ns() != adopted_->stamp_ns()));
+                 (leader_measurement_ && (!adopted_ || leader_measurement_->stamp_ns() != adopted_->stamp_ns()));
         },
         leader_wait);
-    if (heard && leader_object_) {
-      object_ = wire::FromMessage(*leader_object_);
-      adopted_ = leader_object_;
+    if (heard && leader_measurement_) {
+      object_ = wire::ObjectOf(*leader_measurement_);
+      adopted_ = leader_measurement_;
       ++in_step_;
       MeasureAndAdvance(false);
       return;
@@ -314,11 +317,10 @@ class Environment {
   caging::dds::Bus bus_;
   caging::dds::Writer<msg::AnnouncePubSubType> announce_;
   caging::dds::Writer<msg::TeamMeasurementPubSubType> measurement_out_;
-  caging::dds::Writer<msg::ObjectStatePubSubType> object_out_;
   caging::dds::Reader<msg::RobotStatePubSubType> states_;
   caging::dds::Reader<msg::StepStatusPubSubType> status_;
   caging::dds::Reader<msg::AnnouncePubSubType> announcements_;
-  std::unique_ptr<caging::dds::Reader<msg::ObjectStatePubSubType>> replicas_;  // realtime: the other replicas
+  std::unique_ptr<caging::dds::Reader<msg::TeamMeasurementPubSubType>> replicas_;  // realtime: the other replicas
   wire::FaultHook faults_;
   wire::StateFile state_file_;
   std::string stats_file_;
@@ -326,8 +328,8 @@ class Environment {
   bool leading_;
   int in_step_ = 0;                               // a standby's periods in a row with the leader's object
   std::uint32_t term_ = 0;                        // of the leadership it follows or holds; 0 before any
-  std::optional<msg::ObjectState> leader_object_;  // the leader's newest object
-  std::optional<msg::ObjectState> adopted_;        // the last of them taken
+  std::optional<msg::TeamMeasurement> leader_measurement_;  // the leader's newest
+  std::optional<msg::TeamMeasurement> adopted_;             // the last of them whose object was taken
 
   TeamState team_;
   ObjectState object_;
@@ -336,7 +338,7 @@ class Environment {
   Eigen::Vector2d push_ = Eigen::Vector2d::Zero();
   std::vector<double> saved_object_ = std::vector<double>(2);
   std::vector<bool> have_, fresh_;  // heard from at all; heard from since the last measurement
-  std::vector<std::uint64_t> state_tick_;  // of each robot's state in team_
+  std::vector<msg::RobotState> states_used_;  // each robot's newest, in team_: the measurement carries them
   std::vector<Clock::time_point> heard_;   // when each robot's state last came
   long received_ = 0, sent_ = 0, deadline_misses_ = 0, misses_at_start_ = 0;
   std::uint64_t tick_ = 0;

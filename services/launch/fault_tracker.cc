@@ -133,9 +133,9 @@ void FaultTracker::ObserveRobotState(const msg::RobotState& state, double t) {
   }
 }
 
-void FaultTracker::ObserveObjectState(const msg::ObjectState& object, double t) {
-  if (object.replica() == leading_environment_) return;
-  leading_environment_ = object.replica();
+void FaultTracker::ObserveMeasurement(const msg::TeamMeasurement& measurement, double t) {
+  if (measurement.replica() == leading_environment_) return;
+  leading_environment_ = measurement.replica();
   // Another replica leads: the one that led before was noticed gone.
   for (const Open& open : open_) {
     FaultReport& report = reports_[open.report];

@@ -37,8 +37,8 @@ class FaultTracker {
 
   void ObserveStatus(const msg::StepStatus& status, double t);
   void ObserveRobotState(const msg::RobotState& state, double t);
-  // The leading environment replica's objects only (wire::TermFilter).
-  void ObserveObjectState(const msg::ObjectState& object, double t);
+  // The leading environment replica's measurements only (wire::TermFilter).
+  void ObserveMeasurement(const msg::TeamMeasurement& measurement, double t);
 
   const std::vector<FaultReport>& reports() const { return reports_; }
 
@@ -62,7 +62,7 @@ class FaultTracker {
   std::vector<bool> injected_ = std::vector<bool>(planned_.size(), false);
   std::vector<FaultReport> reports_;
   std::vector<Open> open_;
-  std::uint32_t leading_environment_ = 1;  // the replica whose objects are of the highest term
+  std::uint32_t leading_environment_ = 1;  // the replica whose measurements are of the highest term
 };
 
 }  // namespace caging

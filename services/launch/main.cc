@@ -265,7 +265,6 @@ int main(int argc, char** argv) {
     caging::dds::Writer<msg::AnnouncePubSubType> announce(bus, wire::kAnnounceTopic, "announce");
     caging::dds::Reader<msg::RobotStatePubSubType> states(bus, wire::kRobotStateTopic, "control");
     caging::dds::Reader<msg::TeamMeasurementPubSubType> measurements(bus, wire::kEnvironmentTopic, "control");
-    caging::dds::Reader<msg::ObjectStatePubSubType> objects(bus, wire::kObjectTopic, "control");
     caging::dds::Reader<msg::StepStatusPubSubType> status(bus, wire::kStatusTopic, "control");
     caging::dds::Writer<msg::FaultCommandPubSubType> fault_out(bus, wire::kFaultTopic, "control");
     wire::Announce(announce, "recorder", "recorder", -1, scene.digest);
@@ -414,7 +413,7 @@ int main(int argc, char** argv) {
     const std::uint64_t progress_every = std::max<std::uint64_t>(1, std::llround(1.0 / scene.dt_s));
 
     auto complete_state = [&](const Tick& t) {
-      return static_cast<int>(t.states.size()) == n && t.measurement && t.object;
+      return static_cast<int>(t.states.size()) == n && t.measurement;
     };
     auto team_of = [&](const Tick& t, TeamState* into) {
       for (const auto& [i, s] : t.states) wire::FromMessage(s, into);
@@ -422,7 +421,7 @@ int main(int argc, char** argv) {
     auto observe_state = [&](const Tick& t, PhaseId phase) {
       team_of(t, &team);
       if (t.measurement) wire::FromMessage(*t.measurement, &proximity, &contact);
-      recorder.ObserveState(team, wire::FromMessage(*t.object), proximity, phase);
+      recorder.ObserveState(team, wire::ObjectOf(*t.measurement), proximity, phase);
     };
 
     // The record of one period: the coordinator's account of it, the states at its start (`now`) and the torques
@@ -435,7 +434,7 @@ int main(int argc, char** argv) {
       wire::FromStatus(status_message, &record);
       record.time_s = static_cast<double>(status_message.tick()) * scene.dt_s;
       team_of(now, &team);
-      const ObjectState object = wire::FromMessage(*now.object);
+      const ObjectState object = wire::ObjectOf(*now.measurement);
       FillStateRecord(team, object, &record);
       for (const auto& [i, s] : after.states) {
         for (int k = 0; k < 3; ++k) record.wheel_torques(3 * i + k) = s.applied_wheel_torques()[k];
@@ -496,15 +495,7 @@ int main(int argc, char** argv) {
               } else {
                 periods.Add(q.front());
               }
-            }
-            for (auto& q = objects.queue(); !q.empty(); q.pop_front()) {
-              if (!environment_term.Accept(q.front().term())) continue;
-              if (by_tick) {
-                ticks[q.front().tick()].object = q.front();
-              } else {
-                periods.Add(q.front());
-              }
-              faults.ObserveObjectState(q.front(), sent_at(q.front().stamp_ns()));
+              faults.ObserveMeasurement(q.front(), sent_at(q.front().stamp_ns()));
             }
             for (auto& q = status.queue(); !q.empty(); q.pop_front(), reported = true) {
               if (q.front().finished()) {
@@ -584,7 +575,7 @@ int main(int argc, char** argv) {
       TeamState final_team(n);
       team_of(last, &final_team);
       summary = recorder.Summarize(wire::OutcomeFromStatus(*finished, agent, seed, scene.dt_s), final_team,
-                                   last.object ? wire::FromMessage(*last.object) : ObjectState{}, wall);
+                                   last.measurement ? wire::ObjectOf(*last.measurement) : ObjectState{}, wall);
     } else {
       MissionOutcome outcome;
       outcome.agent = agent;

@@ -16,24 +16,13 @@ void PeriodMatcher::Add(const msg::RobotState& state) {
 }
 
 void PeriodMatcher::Add(const msg::TeamMeasurement& measurement) {
-  RoundOf(measurement.term(), measurement.tick()).measurement = measurement;
+  measurements_.push_back(measurement);
+  if (measurements_.size() > kRecentPeriods) measurements_.pop_front();
   latest_.measurement = measurement;
-}
-
-void PeriodMatcher::Add(const msg::ObjectState& object) {
-  RoundOf(object.term(), object.tick()).object = object;
-  latest_.object = object;
 }
 
 void PeriodMatcher::Add(const msg::StepStatus& status, Clock::time_point arrived) {
   statuses_.emplace(status.tick(), std::make_pair(status, arrived));
-}
-
-PeriodMatcher::Round& PeriodMatcher::RoundOf(std::uint32_t term, std::uint64_t tick) {
-  if (const Round* known = FindRound(term, tick)) return const_cast<Round&>(*known);
-  rounds_.push_back({term, tick, std::nullopt, std::nullopt});
-  if (rounds_.size() > kRecentPeriods) rounds_.pop_front();
-  return rounds_.back();
 }
 
 // Newest first: a restarted process counts its ticks from 0 again, and its samples are the ones meant.
@@ -44,16 +33,9 @@ const msg::RobotState* PeriodMatcher::FindState(int robot, std::uint64_t tick) c
   return nullptr;
 }
 
-const PeriodMatcher::Round* PeriodMatcher::FindRound(std::uint32_t term, std::uint64_t tick) const {
-  for (auto it = rounds_.rbegin(); it != rounds_.rend(); ++it) {
-    if (it->term == term && it->tick == tick) return &*it;
-  }
-  return nullptr;
-}
-
-const PeriodMatcher::Round* PeriodMatcher::FindRoundMeasuredFrom(const std::vector<std::uint64_t>& state_ticks) const {
-  for (auto it = rounds_.rbegin(); it != rounds_.rend(); ++it) {
-    if (it->object && it->object->state_ticks() == state_ticks) return &*it;
+const msg::TeamMeasurement* PeriodMatcher::FindRound(std::uint32_t term, std::uint64_t tick) const {
+  for (auto it = measurements_.rbegin(); it != measurements_.rend(); ++it) {
+    if (it->term() == term && it->tick() == tick) return &*it;
   }
   return nullptr;
 }
@@ -80,17 +62,11 @@ std::optional<PeriodMatcher::Period> PeriodMatcher::Next(std::uint64_t next_tick
       period.complete = false;
     }
   }
-  // The object of the same instant as the states: the round measured from them. The coordinator controls from
-  // the round it names, which is that one unless it had to go on without it (then its round is of earlier states,
-  // and the object it holds is not where it was when the robots were where they are).
-  const Round* round = FindRoundMeasuredFrom(status.state_ticks());
-  if (!round) round = FindRound(status.environment_term(), status.environment_tick());
-  if (round && round->object && round->measurement) {
-    period.now.object = round->object;
-    period.now.measurement = round->measurement;
+  // The object of the same instant as the states: in the measurement the coordinator names, which carries them.
+  if (const msg::TeamMeasurement* measurement = FindRound(status.environment_term(), status.environment_tick())) {
+    period.now.measurement = *measurement;
   } else {
     period.complete = false;
-    period.now.object = latest_.object;
     period.now.measurement = latest_.measurement;
   }
   if (!period.complete && now - arrived < wait_) return std::nullopt;

@@ -2,10 +2,8 @@
 // and the recorder, a normal process among realtime ones, is often woken after several periods' samples have come:
 // the newest of everything at that moment belongs to a later period than some of the statuses it then writes. So
 // the coordinator's status names, for the period it ran, the tick of each robot's state and the environment's
-// round (term, tick) it computed from, and a record is made of those states, the environment's round measured
-// from them (ObjectState.state_ticks; the named round if none was), and the torques each robot reports applying
-// over the period (in its next state). What has not come within the wait (a sample lost with
-// its process) is taken as the newest seen.
+// round (term, tick) it computed from (the measurement that carries those states), and a record is made of those
+// states, that measurement, and the torques each robot reports applying over the period (in its next state). What has not come within the wait (a sample lost with its process) is taken as the newest seen.
 #pragma once
 
 #include <chrono>
@@ -22,8 +20,7 @@ namespace caging {
 // Everything crossing the wire for one period.
 struct PeriodSamples {
   std::map<int, msg::RobotState> states;
-  std::optional<msg::TeamMeasurement> measurement;
-  std::optional<msg::ObjectState> object;
+  std::optional<msg::TeamMeasurement> measurement;  // the object's state with it
   std::optional<msg::StepStatus> status;
 };
 
@@ -35,7 +32,6 @@ class PeriodMatcher {
 
   void Add(const msg::RobotState& state);
   void Add(const msg::TeamMeasurement& measurement);
-  void Add(const msg::ObjectState& object);
   void Add(const msg::StepStatus& status, Clock::time_point arrived);
 
   struct Period {
@@ -48,25 +44,17 @@ class PeriodMatcher {
   // ticks before `next_tick` (recorded already: a coordinator that was away may report one again) are dropped.
   std::optional<Period> Next(std::uint64_t next_tick, Clock::time_point now);
 
-  // The newest of everything (every robot's state, the measurement, the object).
+  // The newest of everything (every robot's state, the measurement).
   const PeriodSamples& latest() const { return latest_; }
 
  private:
-  struct Round {  // one environment measurement: the object and the robots'
-    std::uint32_t term;
-    std::uint64_t tick;
-    std::optional<msg::ObjectState> object;
-    std::optional<msg::TeamMeasurement> measurement;
-  };
-  Round& RoundOf(std::uint32_t term, std::uint64_t tick);
   const msg::RobotState* FindState(int robot, std::uint64_t tick) const;
-  const Round* FindRound(std::uint32_t term, std::uint64_t tick) const;
-  const Round* FindRoundMeasuredFrom(const std::vector<std::uint64_t>& state_ticks) const;
+  const msg::TeamMeasurement* FindRound(std::uint32_t term, std::uint64_t tick) const;
 
   int robots_;
   Clock::duration wait_;
   std::deque<msg::RobotState> states_;  // the recent ones, newest last
-  std::deque<Round> rounds_;
+  std::deque<msg::TeamMeasurement> measurements_;  // the recent ones, newest last
   std::multimap<std::uint64_t, std::pair<msg::StepStatus, Clock::time_point>> statuses_;  // by tick
   PeriodSamples latest_;
 };

@@ -126,7 +126,6 @@ int main(int argc, char** argv) {
     caging::dds::Reader<msg::AnnouncePubSubType> announcements(bus, wire::kAnnounceTopic, "announce");
     caging::dds::Reader<msg::RobotStatePubSubType> states(bus, wire::kRobotStateTopic, "control");
     caging::dds::Reader<msg::TeamMeasurementPubSubType> environment(bus, wire::kEnvironmentTopic, "control");
-    caging::dds::Reader<msg::ObjectStatePubSubType> objects(bus, wire::kObjectTopic, "control");
     caging::dds::Reader<msg::TeamCommandPubSubType> commands(bus, wire::kCommandTopic, "control");
     caging::dds::Reader<msg::StepStatusPubSubType> status(bus, wire::kStatusTopic, "control");
 
@@ -142,7 +141,6 @@ int main(int argc, char** argv) {
         robot_tick[static_cast<int>(q.front().robot_id())] = q.front().tick();
       }
       for (auto& q = environment.queue(); !q.empty(); q.pop_front()) topics[wire::kEnvironmentTopic].Add(q.front().stamp_ns());
-      for (auto& q = objects.queue(); !q.empty(); q.pop_front()) topics[wire::kObjectTopic].Add(q.front().stamp_ns());
       for (auto& q = commands.queue(); !q.empty(); q.pop_front()) topics[wire::kCommandTopic].Add(q.front().stamp_ns());
       for (auto& q = status.queue(); !q.empty(); q.pop_front()) {
         topics[wire::kStatusTopic].Add(0);
@@ -152,7 +150,7 @@ int main(int argc, char** argv) {
     // Wake as soon as anything arrives, so that latencies are measured at arrival, not at the next poll.
     auto anything = [&] {
       return !announcements.queue().empty() || !states.queue().empty() || !environment.queue().empty() ||
-             !objects.queue().empty() || !commands.queue().empty() || !status.queue().empty() || wire::StopRequested();
+             !commands.queue().empty() || !status.queue().empty() || wire::StopRequested();
     };
     const auto start = std::chrono::steady_clock::now();
     auto report = [&](double window_s) {

@@ -5,8 +5,9 @@
 //                 [--discovery-server IP:PORT] [--profiles FILE]
 //
 // Reads DIR/run.mcap (the recording caging-sim writes, docs/recording.md), checks all of it, then publishes it on
-// the live system's topics and types: per period a RobotState per robot (caging/robot_state), the ObjectState
-// (caging/object) and a StepStatus with the phase, alpha and task errors (caging/status), spaced as their log
+// the live system's topics and types: per period a RobotState per robot (caging/robot_state), a TeamMeasurement
+// with those states and the object (caging/environment; without proximities or contact forces, which the recording
+// does not hold: obstacles 0) and a StepStatus with the phase, alpha and task errors (caging/status), spaced as their log
 // times are (divided by R: 2 plays twice as fast); an Announce as participant "replay" with the run's config
 // digest first, and a StepStatus with `finished` at the end. With --wait-readers N it waits (up to 30 s) for N
 // readers on each of those topics, and half a second more, before the first period, so that they see the run
@@ -141,14 +142,17 @@ msg::RobotState ToRobotState(const RecordedPeriod& p, const RecordedPeriod* befo
   return m;
 }
 
-msg::ObjectState ToObjectState(const RecordedPeriod& p) {
-  msg::ObjectState m;
+// The environment's measurement of the period as far as the recording has it: the states and the object.
+msg::TeamMeasurement ToMeasurement(const RecordedPeriod& p, const std::vector<msg::RobotState>& states) {
+  msg::TeamMeasurement m;
   m.tick(static_cast<std::uint64_t>(p.object.step()));
-  m.position({p.object.position().x(), p.object.position().y()});
-  m.velocity({p.object.velocity().x(), p.object.velocity().y()});
-  m.stamp_ns(caging::dds::NowNs());
   m.replica(1);
   m.term(1);
+  m.states(states);
+  m.object_position({p.object.position().x(), p.object.position().y()});
+  m.object_velocity({p.object.velocity().x(), p.object.velocity().y()});
+  m.obstacles(0);
+  m.stamp_ns(caging::dds::NowNs());
   return m;
 }
 
@@ -188,7 +192,7 @@ class Replay {
         bus_(kParticipant, options.bus),
         announce_(bus_, wire::kAnnounceTopic, "announce"),
         states_(bus_, wire::kRobotStateTopic, "control"),
-        objects_(bus_, wire::kObjectTopic, "control"),
+        measurements_(bus_, wire::kEnvironmentTopic, "control"),
         status_(bus_, wire::kStatusTopic, "control") {
     PlanPhases();
   }
@@ -214,12 +218,13 @@ class Replay {
       }
       std::this_thread::sleep_until(due(periods[k].log_time_ns));
       const RecordedPeriod* before = k > 0 ? &periods[k - 1] : nullptr;
+      std::vector<msg::RobotState> states;
       for (int i = 0; i < n; ++i) {
-        msg::RobotState s = ToRobotState(periods[k], before, i);
-        Count(states_.Write(s));
+        states.push_back(ToRobotState(periods[k], before, i));
+        Count(states_.Write(states.back()));
       }
-      msg::ObjectState o = ToObjectState(periods[k]);
-      Count(objects_.Write(o));
+      msg::TeamMeasurement measurement = ToMeasurement(periods[k], states);
+      Count(measurements_.Write(measurement));
       // Entered by now: the phases of this period and of the next (the coordinator enters a phase when it decides).
       for (int p = 0; p < 5; ++p) entries[p] = first_period_[p] <= k + 1 ? entry_times_s_[p] : -1.0;
       msg::StepStatus status = ToStatus(periods[k], NextPhase(k), entries);
@@ -238,7 +243,7 @@ class Replay {
     // Let the reliable samples, the end above all, reach every matched reader before the participant goes.
     const eprosima::fastrtps::Duration_t patience(2, 0);
     states_.raw()->wait_for_acknowledgments(patience);
-    objects_.raw()->wait_for_acknowledgments(patience);
+    measurements_.raw()->wait_for_acknowledgments(patience);
     status_.raw()->wait_for_acknowledgments(patience);
 
     const double log_s = static_cast<double>(run_.end_log_time_ns - first_ns) * 1e-9;
@@ -260,11 +265,11 @@ class Replay {
   bool WaitForReaders() {
     const long want = static_cast<long>(options_.wait_readers);
     const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
-    while (states_.matched() < want || objects_.matched() < want || status_.matched() < want) {
+    while (states_.matched() < want || measurements_.matched() < want || status_.matched() < want) {
       if (wire::StopRequested()) return false;
       if (std::chrono::steady_clock::now() > deadline) {
-        std::fprintf(stderr, "caging-replay: %ld readers wanted, after 30 s matched: robot_state %d, object %d, "
-                     "status %d; playing anyway\n", want, states_.matched(), objects_.matched(), status_.matched());
+        std::fprintf(stderr, "caging-replay: %ld readers wanted, after 30 s matched: robot_state %d, environment %d, "
+                     "status %d; playing anyway\n", want, states_.matched(), measurements_.matched(), status_.matched());
         return true;
       }
       std::this_thread::sleep_for(std::chrono::milliseconds(5));
@@ -305,7 +310,7 @@ class Replay {
   caging::dds::Bus bus_;
   caging::dds::Writer<msg::AnnouncePubSubType> announce_;
   caging::dds::Writer<msg::RobotStatePubSubType> states_;
-  caging::dds::Writer<msg::ObjectStatePubSubType> objects_;
+  caging::dds::Writer<msg::TeamMeasurementPubSubType> measurements_;
   caging::dds::Writer<msg::StepStatusPubSubType> status_;
   std::array<double, 5> entry_times_s_{};
   std::array<std::size_t, 5> first_period_{};

@@ -80,11 +80,6 @@ class Robot {
         commands_(bus_, wire::kCommandTopic, wire::ControlProfile(mode)),
         environment_(bus_, wire::kEnvironmentTopic, wire::ControlProfile(mode)),
         announcements_(bus_, wire::kAnnounceTopic, "announce"),
-        // The object matters to a robot only when it must work out its contacts alone (realtime).
-        objects_(mode == wire::Mode::kRealtime
-                     ? std::make_unique<caging::dds::Reader<msg::ObjectStatePubSubType>>(bus_, wire::kObjectTopic,
-                                                                                          wire::ControlProfile(mode))
-                     : nullptr),
         faults_(bus_, name_),
         state_file_(state_file),
         team_(scene.robots()) {
@@ -102,17 +97,22 @@ class Robot {
     wire::Announce(announce_, name_, "robot", id, scene.digest);
   }
 
-  // Waits for the environment, the coordinator and the recorder (reliable, volatile topics reach only matched
-  // readers). Returns 2 if another process for this robot started earlier, 3 on timeout, 0 when ready.
+  // Waits for the readers of its states, the environment's and the recorder's (reliable, volatile topics reach only
+  // matched readers; by participant, as a monitor's reader counts as well), and for a coordinator's commands: in
+  // realtime the periods before those come would be held for nothing. Returns 2 if another process for this robot
+  // started earlier, 3 on timeout, 0 when ready.
   int AwaitPeers() {
     const std::uint64_t started = wire::ProcessStartUnixNs();
     const auto me = static_cast<int32_t>(getpid());
     const auto wait_start = std::chrono::steady_clock::now();
-    while (state_out_.matched() < 3) {
+    wire::Participants participants;
+    while (!participants.SomeMatchedBy(state_out_, "environment") || !participants.SomeMatchedBy(state_out_, "recorder") ||
+           commands_.matched() < 1) {
       {
         std::lock_guard<std::mutex> lock(bus_.mutex());
         for (auto& q = announcements_.queue(); !q.empty(); q.pop_front()) {
           const msg::Announce& a = q.front();
+          participants.Add(a);
           if (a.participant().to_string() != name_ || a.pid() == me || a.pid() == replaces_) continue;
           if (a.started_unix_ns() < started || (a.started_unix_ns() == started && a.pid() < me)) {
             std::cerr << name_ << ": robot " << id_ << " is already running (pid " << a.pid() << "): refusing to start\n";
@@ -121,7 +121,7 @@ class Robot {
         }
       }
       if (wire::StopRequested() || std::chrono::steady_clock::now() - wait_start > wire::kStartTimeout) {
-        std::cerr << name_ << ": the environment, coordinator and recorder did not appear\n";
+        std::cerr << name_ << ": the environment, the coordinator and the recorder did not appear\n";
         return 3;
       }
       std::this_thread::sleep_for(std::chrono::milliseconds(5));
@@ -301,25 +301,20 @@ class Robot {
     }
     for (auto& q = environment_.queue(); !q.empty(); q.pop_front()) {
       const msg::TeamMeasurement& m = q.front();
-      // Realtime: only the measurement made from the state just published; one of an earlier state (late) is of
-      // where the robot was, not where it is.
-      const bool of_this_state =
-          tick ? m.tick() == *tick : id_ < static_cast<int>(m.state_ticks().size()) && m.state_ticks()[id_] == published_tick_;
-      if (!of_this_state) continue;
       if (const char* wrong = wire::WhatIsWrong(m, scene_.robots(), static_cast<int>(scene_.obstacles.size()))) {
         ++figures_.measurements_rejected;
         std::cerr << name_ << ": rejected the measurement of tick " << m.tick() << ": " << wrong << "\n";
         continue;
       }
       if (!environment_term_.Accept(m.term())) continue;
+      last_object_ = wire::ObjectOf(m);
+      // Realtime: only the measurement made from the state just published; one of an earlier state (late) is of
+      // where the robot was, not where it is.
+      const bool of_this_state = tick ? m.tick() == *tick : m.states()[static_cast<size_t>(id_)].tick() == published_tick_;
+      if (!of_this_state) continue;
       contact_ = wire::ContactForceOn(m, id_);
       measurement_stamp_ns_ = m.stamp_ns();
       *have_environment = true;
-    }
-    if (objects_) {
-      for (auto& q = objects_->queue(); !q.empty(); q.pop_front()) {
-        if (environment_term_.Accept(q.front().term())) last_object_ = wire::FromMessage(q.front());
-      }
     }
   }
 
@@ -348,7 +343,6 @@ class Robot {
   caging::dds::Reader<msg::TeamCommandPubSubType> commands_;
   caging::dds::Reader<msg::TeamMeasurementPubSubType> environment_;
   caging::dds::Reader<msg::AnnouncePubSubType> announcements_;
-  std::unique_ptr<caging::dds::Reader<msg::ObjectStatePubSubType>> objects_;
   wire::FaultHook faults_;
   wire::StateFile state_file_;
   std::vector<double> saved_;

@@ -213,10 +213,14 @@ TEST(BadInput, RobotRejectsBadCommandsAndAppliesOnlyTheValidOne) {
   options.domain = domain;
   options.profiles_file = dds::DefaultProfilesFile();
   dds::Bus bus("test-driver", options);
-  // Three readers of the robot's state stand for the environment, the coordinator and the recorder.
+  // This participant stands for the environment and the recorder, the readers of the robot's state.
+  dds::Writer<msg::AnnouncePubSubType> announce(bus, wire::kAnnounceTopic, "announce");
+  wire::Announce(announce, "recorder", "recorder", -1, scene.digest);
   dds::Reader<msg::RobotStatePubSubType> states(bus, wire::kRobotStateTopic, "control");
-  dds::Reader<msg::RobotStatePubSubType> states2(bus, wire::kRobotStateTopic, "control");
-  dds::Reader<msg::RobotStatePubSubType> states3(bus, wire::kRobotStateTopic, "control");
+  // A reader that is not the environment's (a monitor's) does not count: a state sent before the environment
+  // reads it would be lost to it.
+  dds::Bus monitor("test-monitor", options);
+  dds::Reader<msg::RobotStatePubSubType> monitor_states(monitor, wire::kRobotStateTopic, "control");
   dds::Writer<msg::TeamCommandPubSubType> commands(bus, wire::kCommandTopic, "control");
   dds::Writer<msg::TeamMeasurementPubSubType> environment(bus, wire::kEnvironmentTopic, "control");
   Process robot = Start({Bin("caging-robot"), "--id", "0", "--config", Config("paper_scene.textproto"), "--domain",
@@ -234,6 +238,12 @@ TEST(BadInput, RobotRejectsBadCommandsAndAppliesOnlyTheValidOne) {
         std::chrono::seconds(20));
     return got;
   };
+  std::this_thread::sleep_for(std::chrono::seconds(1));
+  {
+    std::lock_guard<std::mutex> lock(bus.mutex());
+    EXPECT_TRUE(states.queue().empty()) << "the robot started without the environment";
+  }
+  wire::Announce(announce, "environment", "environment", -1, scene.digest);
   const auto first = next_state(0);
   ASSERT_TRUE(first) << Read(dir / "robot.out");
   while (commands.matched() < 1 || environment.matched() < 1) {
@@ -256,8 +266,13 @@ TEST(BadInput, RobotRejectsBadCommandsAndAppliesOnlyTheValidOne) {
   ProximityTable proximity;
   proximity.Resize(robots, static_cast<int>(scene.obstacles.size()));
   Eigen::VectorXd contact = Eigen::VectorXd::Zero(3 * robots);
+  std::vector<msg::RobotState> team_states;
+  for (int i = 0; i < robots; ++i) {
+    team_states.push_back(wire::ToMessage(i, 0, TeamState(robots), Eigen::Vector3d::Zero()));
+  }
   auto measure = [&] {
-    msg::TeamMeasurement m = wire::ToMessage(0, proximity, contact, std::vector<std::uint64_t>(robots, 0), 1);
+    msg::TeamMeasurement m =
+        wire::ToMessage(0, team_states, ObjectState{scene.object_start, Eigen::Vector2d::Zero()}, proximity, contact, 1, 1);
     environment.Write(m);
   };
   contact(3) = std::nan("");  // robot 1's

@@ -69,7 +69,7 @@ std::string Hex(std::uint64_t v) {
 // What a test participant on the replay's domain received, each sample as it came.
 struct Received {
   std::vector<msg::RobotState> states;
-  std::vector<msg::ObjectState> objects;
+  std::vector<msg::TeamMeasurement> measurements;
   std::vector<msg::StepStatus> statuses;
 };
 
@@ -122,7 +122,7 @@ class KeepAllReader : public fdds::DataReaderListener {
 // Reads the replay's three control topics until `replay` exits; a reader of each, so that --wait-readers counts it.
 Received ReceiveUntilExit(dds::Bus& bus, Process& replay, int* exit_code) {
   KeepAllReader<msg::RobotStatePubSubType> states(bus, wire::kRobotStateTopic);
-  KeepAllReader<msg::ObjectStatePubSubType> objects(bus, wire::kObjectTopic);
+  KeepAllReader<msg::TeamMeasurementPubSubType> measurements(bus, wire::kEnvironmentTopic);
   KeepAllReader<msg::StepStatusPubSubType> status(bus, wire::kStatusTopic);
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(120);
   bool exited = false;
@@ -137,7 +137,7 @@ Received ReceiveUntilExit(dds::Bus& bus, Process& replay, int* exit_code) {
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
   EXPECT_TRUE(exited) << "caging-replay still running after 120 s";
-  return {states.Take(), objects.Take(), status.Take()};
+  return {states.Take(), measurements.Take(), status.Take()};
 }
 
 dds::BusOptions TestBus() {
@@ -217,7 +217,7 @@ TEST_F(Replay, TheMonitorWatchesARunPlayedBackAsItsLogHasIt) {
   // This test's reader: every sample equals its steps.csv row, and (after waiting for the readers) every one
   // arrived, in order.
   EXPECT_EQ(got.states.size(), 3 * steps.rows());
-  EXPECT_EQ(got.objects.size(), steps.rows());
+  EXPECT_EQ(got.measurements.size(), steps.rows());
   ASSERT_EQ(got.statuses.size(), steps.rows() + 1) << "a status per period, and the end";
   for (const msg::RobotState& s : got.states) {
     const std::size_t row = s.tick();
@@ -237,9 +237,14 @@ TEST_F(Replay, TheMonitorWatchesARunPlayedBackAsItsLogHasIt) {
       ExpectLogged(s.applied_wheel_torques()[w], applied, at + "applied torque " + std::to_string(w));
     }
   }
-  for (const msg::ObjectState& o : got.objects) {
-    ExpectLogged(o.position()[0], steps.At(o.tick(), "object_x"), "object x");
-    ExpectLogged(o.velocity()[1], steps.At(o.tick(), "object_vy"), "object vy");
+  // The measurement: the object, and the same states (the recording holds no proximities or contact forces).
+  for (const msg::TeamMeasurement& m : got.measurements) {
+    ExpectLogged(m.object_position()[0], steps.At(m.tick(), "object_x"), "object x");
+    ExpectLogged(m.object_velocity()[1], steps.At(m.tick(), "object_vy"), "object vy");
+    ASSERT_EQ(m.states().size(), 3u);
+    EXPECT_EQ(m.states()[2].robot_id(), 2u);
+    ExpectLogged(m.states()[2].q()[1], steps.At(m.tick(), "r2_y"), "robot 2's y in the measurement");
+    EXPECT_EQ(m.obstacles(), 0u);
   }
   for (std::size_t j = 0; j + 1 < got.statuses.size(); ++j) {
     const msg::StepStatus& s = got.statuses[j];

@@ -18,19 +18,12 @@ msg::RobotState State(int robot, std::uint64_t tick, double x) {
   return s;
 }
 
-msg::ObjectState Object(std::uint32_t term, std::uint64_t tick, double x) {
-  msg::ObjectState o;
-  o.term(term);
-  o.tick(tick);
-  o.position({x, 0});
-  return o;
-}
-
-// The team's measurement: robot i pushed by forces[i] along x.
-msg::TeamMeasurement Measurement(std::uint32_t term, std::uint64_t tick, const std::vector<double>& forces) {
+// The team's measurement: the object at x, robot i pushed by forces[i] along x.
+msg::TeamMeasurement Measurement(std::uint32_t term, std::uint64_t tick, double x, const std::vector<double>& forces) {
   msg::TeamMeasurement e;
   e.term(term);
   e.tick(tick);
+  e.object_position({x, 0});
   for (double f : forces) e.contact_force().insert(e.contact_force().end(), {f, 0.0});
   return e;
 }
@@ -46,15 +39,14 @@ msg::StepStatus Status(std::uint64_t tick, std::vector<std::uint64_t> state_tick
 }
 
 // Period k: robot 0's state of tick 10 + k, robot 1's of 20 + k, and the environment's round 30 + k (term 1)
-// measured from those two states.
+// measured from those two states, the object at 3 + k.
 void AddPeriodsOfTwoRobots(PeriodMatcher* m, std::uint64_t periods) {
   for (std::uint64_t k = 0; k < periods; ++k) {
     m->Add(State(0, 10 + k, 1.0 + k));
     m->Add(State(1, 20 + k, 2.0 + k));
-    msg::ObjectState object = Object(1, 30 + k, 3.0 + k);
-    object.state_ticks({10 + k, 20 + k});
-    m->Add(object);
-    m->Add(Measurement(1, 30 + k, {4.0 + k, 5.0 + k}));
+    msg::TeamMeasurement measurement = Measurement(1, 30 + k, 3.0 + k, {4.0 + k, 5.0 + k});
+    measurement.states({State(0, 10 + k, 1.0 + k), State(1, 20 + k, 2.0 + k)});
+    m->Add(measurement);
   }
 }
 
@@ -71,35 +63,14 @@ TEST(PeriodMatcher, ARecordIsMadeOfTheSamplesItsStatusNamesNotTheNewest) {
   EXPECT_EQ(period->status.tick(), 7u);
   EXPECT_EQ(period->now.states.at(0).tick(), 11u);
   EXPECT_EQ(period->now.states.at(1).q()[0], 3.0);
-  EXPECT_EQ(period->now.object->position()[0], 4.0);
+  EXPECT_EQ(period->now.measurement->object_position()[0], 4.0);
   EXPECT_EQ(period->now.measurement->contact_force()[2], 6.0);
   // The torques applied over the period come with each robot's next state.
   EXPECT_EQ(period->after.states.at(0).tick(), 12u);
   EXPECT_EQ(period->after.states.at(1).applied_wheel_torques()[0], 4.0);
-  EXPECT_FALSE(period->after.object);  // the measurement of the next states is another period's
-  EXPECT_EQ(m.latest().object->position()[0], 6.0);
+  EXPECT_FALSE(period->after.measurement);  // the measurement of the next states is another period's
+  EXPECT_EQ(m.latest().measurement->object_position()[0], 6.0);
   EXPECT_FALSE(m.Next(8, t0));
-}
-
-// A coordinator that had to go on with the measurement of the states before names that round; the record
-// still pairs the states with the object of their instant, the round measured from them.
-TEST(PeriodMatcher, TheObjectRecordedIsTheOneMeasuredFromTheStatesRecorded) {
-  PeriodMatcher m(2, kWait);
-  const Clock::time_point t0 = Clock::now();
-  AddPeriodsOfTwoRobots(&m, 3);
-  m.Add(Status(7, {11, 21}, 1, 30), t0);  // controlled from round 30, made from ticks 10 and 20
-  const auto period = m.Next(0, t0);
-  ASSERT_TRUE(period);
-  EXPECT_TRUE(period->complete);
-  EXPECT_EQ(period->now.object->tick(), 31u);
-  EXPECT_EQ(period->now.object->position()[0], 4.0);
-  EXPECT_EQ(period->now.measurement->contact_force()[0], 5.0);
-  // A status whose states no round was measured from (the environment measured without one of them) keeps the
-  // round it names.
-  m.Add(Status(8, {10, 21}, 1, 32), t0);
-  const auto named = m.Next(8, t0);
-  ASSERT_TRUE(named);
-  EXPECT_EQ(named->now.object->tick(), 32u);
 }
 
 // What has not come is waited for, up to the wait; then the newest seen stands for it, and the record says so.
@@ -108,8 +79,7 @@ TEST(PeriodMatcher, AMissingSampleIsWaitedForThenTakenAsTheNewestSeen) {
   const Clock::time_point t0 = Clock::now();
   m.Add(State(0, 5, 1.0));
   m.Add(State(0, 6, 2.0));
-  m.Add(Object(1, 0, 3.0));
-  m.Add(Measurement(1, 0, {4.0}));
+  m.Add(Measurement(1, 0, 3.0, {4.0}));
   m.Add(Status(0, {6}, 1, 0), t0);  // state 7 (the torques over the period) is not in yet
   EXPECT_FALSE(m.Next(0, t0 + kWait / 2));
   m.Add(State(0, 7, 2.5));
@@ -124,7 +94,7 @@ TEST(PeriodMatcher, AMissingSampleIsWaitedForThenTakenAsTheNewestSeen) {
   ASSERT_TRUE(late);
   EXPECT_FALSE(late->complete);
   EXPECT_EQ(late->now.states.at(0).q()[0], 2.5);
-  EXPECT_EQ(late->now.object->position()[0], 3.0);
+  EXPECT_EQ(late->now.measurement->object_position()[0], 3.0);
   EXPECT_TRUE(late->after.states.empty());
 }
 
@@ -133,8 +103,7 @@ TEST(PeriodMatcher, AMissingSampleIsWaitedForThenTakenAsTheNewestSeen) {
 TEST(PeriodMatcher, StatusesComeOutInTickOrderOnceAndARestartedRobotsNewestSamplesCount) {
   PeriodMatcher m(1, kWait);
   const Clock::time_point t0 = Clock::now();
-  m.Add(Object(1, 0, 0.0));
-  m.Add(Measurement(1, 0, {0.0}));
+  m.Add(Measurement(1, 0, 0.0, {0.0}));
   m.Add(State(0, 0, 1.0));  // the process before the restart
   m.Add(State(0, 1, 1.5));
   m.Add(State(0, 0, 9.0));  // the restarted one
@@ -159,16 +128,14 @@ TEST(PeriodMatcher, TheEnvironmentRoundIsMatchedByTermAndTick) {
   const Clock::time_point t0 = Clock::now();
   m.Add(State(0, 0, 0.0));
   m.Add(State(0, 1, 0.0));
-  m.Add(Object(1, 40, 1.0));
-  m.Add(Measurement(1, 40, {1.0}));
-  m.Add(Object(2, 40, 2.0));
-  m.Add(Measurement(2, 40, {2.0}));
+  m.Add(Measurement(1, 40, 1.0, {1.0}));
+  m.Add(Measurement(2, 40, 2.0, {2.0}));
   m.Add(Status(0, {0}, 1, 40), t0);
   m.Add(Status(1, {0}, 2, 40), t0);
-  EXPECT_EQ(m.Next(0, t0)->now.object->position()[0], 1.0);
+  EXPECT_EQ(m.Next(0, t0)->now.measurement->object_position()[0], 1.0);
   const auto second = m.Next(1, t0);
   ASSERT_TRUE(second);
-  EXPECT_EQ(second->now.object->position()[0], 2.0);
+  EXPECT_EQ(second->now.measurement->object_position()[0], 2.0);
   EXPECT_EQ(second->now.measurement->contact_force()[0], 2.0);
 }
 

@@ -1,5 +1,6 @@
 // The team samples on the wire (services/dds/wire.h): what the environment measures comes out of the message as
-// it went in, every robot's part where that robot takes it, and a sample that cannot be used says why.
+// it went in (the robots' states, the object, every robot's part where that robot takes it), and a sample that
+// cannot be used says why.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -33,13 +34,41 @@ Eigen::VectorXd SomeContactForces() {
   return f;
 }
 
-TEST(TeamMeasurement, EveryRobotsProximitiesAndContactForceComeBackAsTheyWent) {
+// Robot i's state of tick `first_tick + i`.
+std::vector<msg::RobotState> SomeStates(std::uint64_t first_tick) {
+  TeamState team(3);
+  for (int k = 0; k < 9; ++k) {
+    team.q(k) = 0.5 * k;
+    team.qdot(k) = -0.25 * k;
+  }
+  std::vector<msg::RobotState> states;
+  for (int i = 0; i < 3; ++i) states.push_back(wire::ToMessage(i, first_tick + i, team, Eigen::Vector3d(i, 1, 2)));
+  return states;
+}
+
+const ObjectState kSomeObject{Eigen::Vector2d(1.5, -2.5), Eigen::Vector2d(0.25, 0.125)};
+
+msg::TeamMeasurement SomeMeasurement() {
+  return wire::ToMessage(7, SomeStates(10), kSomeObject, SomeProximities(), SomeContactForces(), 3, 2);
+}
+
+TEST(TeamMeasurement, TheStatesTheObjectAndEveryRobotsProximitiesAndContactForceComeBackAsTheyWent) {
   const ProximityTable sent = SomeProximities();
-  const msg::TeamMeasurement m = wire::ToMessage(7, sent, SomeContactForces(), {10, 11, 12}, 2);
+  const msg::TeamMeasurement m = SomeMeasurement();
   ASSERT_EQ(wire::WhatIsWrong(m, 3, 2), nullptr);
   EXPECT_EQ(m.tick(), 7u);
+  EXPECT_EQ(m.replica(), 3u);
   EXPECT_EQ(m.term(), 2u);
-  EXPECT_EQ(m.state_ticks()[1], 11u);
+  EXPECT_EQ(wire::StateTicks(m), (std::vector<std::uint64_t>{10, 11, 12}));
+  TeamState team(3);
+  for (const msg::RobotState& s : m.states()) wire::FromMessage(s, &team);
+  for (int k = 0; k < 9; ++k) {
+    EXPECT_EQ(team.q(k), 0.5 * k) << k;
+    EXPECT_EQ(team.qdot(k), -0.25 * k) << k;
+  }
+  EXPECT_EQ(m.states()[2].applied_wheel_torques()[0], 2.0);
+  EXPECT_EQ(wire::ObjectOf(m).position, kSomeObject.position);
+  EXPECT_EQ(wire::ObjectOf(m).velocity, kSomeObject.velocity);
   ProximityTable got;
   got.Resize(3, 2);
   Eigen::VectorXd contact = Eigen::VectorXd::Constant(9, 99.0);
@@ -57,12 +86,21 @@ TEST(TeamMeasurement, EveryRobotsProximitiesAndContactForceComeBackAsTheyWent) {
 }
 
 TEST(TeamMeasurement, ASampleForAnotherTeamOrWithANumberNotFiniteIsRefusedSayingWhy) {
-  const msg::TeamMeasurement good = wire::ToMessage(0, SomeProximities(), SomeContactForces(), {0, 0, 0}, 1);
+  const msg::TeamMeasurement good = SomeMeasurement();
   EXPECT_STREQ(wire::WhatIsWrong(good, 4, 2), "for a team of another size");
   EXPECT_STREQ(wire::WhatIsWrong(good, 3, 3), "for a team of another size");
-  msg::TeamMeasurement short_ticks = good;
-  short_ticks.state_ticks().pop_back();
-  EXPECT_STREQ(wire::WhatIsWrong(short_ticks, 3, 2), "for a team of another size");
+  msg::TeamMeasurement short_states = good;
+  short_states.states().pop_back();
+  EXPECT_STREQ(wire::WhatIsWrong(short_states, 3, 2), "for a team of another size");
+  msg::TeamMeasurement swapped = good;
+  std::swap(swapped.states()[0], swapped.states()[1]);
+  EXPECT_STREQ(wire::WhatIsWrong(swapped, 3, 2), "robot states out of order");
+  msg::TeamMeasurement nan_state = good;
+  nan_state.states()[1].qdot()[2] = std::nan("");
+  EXPECT_STREQ(wire::WhatIsWrong(nan_state, 3, 2), "not finite");
+  msg::TeamMeasurement infinite_object = good;
+  infinite_object.object_velocity()[0] = std::numeric_limits<double>::infinity();
+  EXPECT_STREQ(wire::WhatIsWrong(infinite_object, 3, 2), "not finite");
   msg::TeamMeasurement nan_normal = good;
   nan_normal.proximities()[5].normal()[1] = std::nan("");
   EXPECT_STREQ(wire::WhatIsWrong(nan_normal, 3, 2), "not finite");
