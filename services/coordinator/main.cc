@@ -152,24 +152,19 @@ class Coordinator {
     wire::Period period(scene_.dt_s);
     for (;;) {
       PollFaults();
-      // What came before the period began is not of this period's states: one that missed its period arrives in
-      // the next, and taken then as that period's it would keep the control a period behind from then on. It is
-      // the newest, not a fresh one. (The measurement is made from the states the robots send on the boundary,
-      // so it cannot come before the first look here, on the same boundary.)
-      {
-        std::lock_guard<std::mutex> lock(bus_.mutex());
-        Drain(std::nullopt);
-      }
-      fresh_measurement_ = false;
+      // A measurement is the period's when it came after the period's boundary. One that came before missed its
+      // own period; taken as this one's it would keep the control a period behind from then on. It is the newest,
+      // not a fresh one. (Between periods the samples are taken in as they come: WaitTakingIn.)
+      auto fresh = [&] { return have_measurement_ && environment_heard_ >= period.start(); };
       bus_.WaitUntil(
           [&] {
             Drain(std::nullopt);
-            return wire::StopRequested() || fresh_measurement_;
+            return wire::StopRequested() || fresh();
           },
           period.NextAt(0.5) - Clock::now());
       if (wire::StopRequested()) return following_ ? 0 : 3;  // a standby is stopped with the mission
       // What the period is computed from if it is: the newest, which is not this period's when one did not come.
-      const bool fresh_measurement = fresh_measurement_;
+      const bool fresh_measurement = fresh();
       const bool fresh_states = state_tick_ != used_state_tick_;
       // This process itself was held up (descheduled on a busy host): what looks silent may only not have been
       // taken in yet. Judge silence from the next period on.
@@ -179,7 +174,7 @@ class Coordinator {
       if (following_) {
         if (leader_finished_) return 0;  // the leader ended the mission
         if (stalled || !LeaderSilent()) {
-          period.Wait();
+          period.WaitTakingIn(bus_, [&] { Drain(std::nullopt); });
           continue;
         }
         TakeOver();
@@ -194,7 +189,8 @@ class Coordinator {
         const int result = missing.empty() ? PeriodOfControl() : HeldPeriod(missing);
         if (result != 1) return result == 3 ? 3 : Finish();
       }
-      period.Wait();  // once per period: the mission's clock is the control periods
+      // Once per period: the mission's clock is the control periods.
+      period.WaitTakingIn(bus_, [&] { Drain(std::nullopt); });
     }
   }
 
@@ -508,7 +504,7 @@ class Coordinator {
   ProximityTable proximity_;
   Eigen::VectorXd contact_;
   bool have_measurement_ = false;   // one has come: there is a world to control
-  bool fresh_measurement_ = false;  // one came in this period (realtime), the one of this tick (lockstep)
+  bool fresh_measurement_ = false;  // lockstep: the one of this tick has come
   std::vector<std::uint64_t> state_stamp_;
   std::vector<Clock::time_point> state_heard_;
   Clock::time_point environment_heard_;

@@ -314,6 +314,16 @@ void Period::Wait() {
   std::this_thread::sleep_until(next_);
 }
 
+void Period::WaitTakingIn(dds::Bus& bus, const std::function<void()>& drain) {
+  bus.WaitUntil(
+      [&] {
+        drain();
+        return false;
+      },
+      next() - std::chrono::steady_clock::now());
+  Wait();
+}
+
 std::chrono::steady_clock::time_point Period::NextAt(double fraction) const {
   const auto now = std::chrono::steady_clock::now().time_since_epoch();
   const auto point = (now / dt_) * dt_ + std::chrono::duration_cast<std::chrono::nanoseconds>(dt_ * fraction);

@@ -167,6 +167,13 @@ class Period {
  public:
   explicit Period(double dt_s);
   void Wait();
+  // The same, taking in what arrives meanwhile (`drain`, called on the listener's thread as samples come, under
+  // the bus's lock), so that the process knows whether a sample came before or after the boundary: one that came
+  // before belongs to the period before, however late it is, and the process's own wake-up on the boundary may
+  // come after the first samples of the new period.
+  void WaitTakingIn(dds::Bus& bus, const std::function<void()>& drain);
+  // The boundary the current period began on.
+  std::chrono::steady_clock::time_point start() const { return next_; }
   std::chrono::steady_clock::time_point next() const { return next_ + dt_; }
   // The point `fraction` of the way through the period after now: when the environment and the coordinator stop
   // waiting for fresh inputs (robots publish on the boundaries), so that their deadline never races the robots'

@@ -91,7 +91,6 @@ class Environment {
         team_(n_),
         contact_(Eigen::VectorXd::Zero(3 * n_)),
         have_(n_),
-        fresh_(n_),
         states_used_(n_),
         heard_(n_) {
     proximity_.Resize(n_, obstacles_.size());
@@ -152,7 +151,6 @@ class Environment {
       heard_[i] = Clock::now();
       if (!have_[i] && missing) --*missing;
       have_[i] = true;
-      fresh_[i] = true;
     }
     if (replicas_) {
       for (auto& q = replicas_->queue(); !q.empty(); q.pop_front()) HearReplica(q.front());
@@ -214,8 +212,7 @@ class Environment {
     return 0;
   }
 
-  // Measure as soon as every robot has reported since the last measurement, or 0.4 of the way through the period
-  // with what is newest.
+  // Measure as soon as every robot has reported in the period, or 0.4 of the way through it with what is newest.
   int RunRealtime() {
     wire::Period period(scene_.dt_s);
     const auto leader_wait = std::chrono::nanoseconds(static_cast<long long>(kLeaderWaitPeriods * scene_.dt_s * 1e9));
@@ -230,7 +227,7 @@ class Environment {
       bus_.WaitUntil(
           [&] {
             Drain(std::nullopt, nullptr);
-            return finished_ || wire::StopRequested() || EveryLiveRobotFresh(silent);
+            return finished_ || wire::StopRequested() || EveryLiveRobotFresh(period.start(), silent);
           },
           period.NextAt(kGiveUpOnLateRobots) - Clock::now());
       if (finished_ || wire::StopRequested()) break;
@@ -244,19 +241,21 @@ class Environment {
         std::cerr << name_ << ": a robot state missed its deadline near tick " << tick_ << " (" << reported_misses
                   << " so far)\n";
       }
-      std::fill(fresh_.begin(), fresh_.end(), false);
-      period.Wait();  // once per period: the next states come on the next boundary
+      // Once per period: the next states come on the next boundary. What comes before it is late for this one.
+      period.WaitTakingIn(bus_, [&] { Drain(std::nullopt, nullptr); });
     }
     return 0;
   }
 
-  // Whether every robot has reported since the last measurement, but for those silent for longer than `silent`
-  // (killed, frozen): waiting for them would hold the others' measurements to the middle of the period, past
-  // when those robots stop waiting for them.
-  bool EveryLiveRobotFresh(std::chrono::nanoseconds silent) const {
+  // Whether every robot has reported in this period, but for those silent for longer than `silent` (killed,
+  // frozen): waiting for them would hold the others' measurements to the middle of the period, past when those
+  // robots stop waiting for them. A state is of the period when it came after the period's boundary: one of a
+  // robot that was late for the period before, taken in after that period's measurement, is not this period's,
+  // and measuring as soon as it is in would measure that robot a period behind from then on.
+  bool EveryLiveRobotFresh(Clock::time_point period_start, std::chrono::nanoseconds silent) const {
     const auto now = Clock::now();
     for (int i = 0; i < n_; ++i) {
-      if (!fresh_[i] && now - heard_[i] <= silent) return false;
+      if (heard_[i] < period_start && now - heard_[i] <= silent) return false;
     }
     return true;
   }
@@ -337,7 +336,7 @@ class Environment {
   Eigen::VectorXd contact_;
   Eigen::Vector2d push_ = Eigen::Vector2d::Zero();
   std::vector<double> saved_object_ = std::vector<double>(2);
-  std::vector<bool> have_, fresh_;  // heard from at all; heard from since the last measurement
+  std::vector<bool> have_;  // heard from at all
   std::vector<msg::RobotState> states_used_;  // each robot's newest, in team_: the measurement carries them
   std::vector<Clock::time_point> heard_;   // when each robot's state last came
   long received_ = 0, sent_ = 0, deadline_misses_ = 0, misses_at_start_ = 0;

@@ -10,6 +10,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <regex>
 #include <set>
 #include <sstream>
@@ -133,6 +134,95 @@ TEST(Realtime, RunsAtTheScenesRateAndCountsMissedDeadlines) {
     }
   }
   EXPECT_TRUE(ProcessesOnDomain(domain).empty());
+}
+
+// The environment alone in realtime, driven by this test as the three robots, the coordinator and the recorder:
+// robot 2's state that missed its period (it came after the environment gave up on it, 0.4 of the way through)
+// is not taken as the next period's. The environment waits for robot 2's state of the next period instead of
+// measuring as soon as the others' are in, which would keep robot 2 a period behind from then on.
+TEST(Realtime, AStateThatMissedItsPeriodIsNotTakenAsTheNextOnes) {
+  const int domain = 87;
+  const fs::path dir = Scratch("late_state");
+  const Scene scene = LoadScene(Config("paper_scene.textproto"));
+  dds::BusOptions options;
+  options.domain = domain;
+  options.profiles_file = dds::DefaultProfilesFile();
+  dds::Bus bus("test-team", options);
+  dds::Writer<msg::AnnouncePubSubType> announce(bus, wire::kAnnounceTopic, "announce");
+  for (int i = 0; i < 3; ++i) wire::Announce(announce, "robot-" + std::to_string(i), "robot", i, scene.digest);
+  wire::Announce(announce, "coordinator", "coordinator", -1, scene.digest);
+  wire::Announce(announce, "recorder", "recorder", -1, scene.digest);
+  dds::Writer<msg::RobotStatePubSubType> states(bus, wire::kRobotStateTopic, wire::ControlProfile(wire::Mode::kRealtime));
+  dds::Writer<msg::StepStatusPubSubType> status(bus, wire::kStatusTopic, "control");
+  dds::Reader<msg::TeamMeasurementPubSubType> measurements(bus, wire::kEnvironmentTopic, "control");
+  Process environment = Start({Bin("caging-environment"), "--config", Config("paper_scene.textproto"), "--mode",
+                               "realtime", "--domain", std::to_string(domain)},
+                              dir / "environment.out");
+  const auto wait_start = std::chrono::steady_clock::now();
+  while ((states.matched() < 1 || status.matched() < 1) &&
+         std::chrono::steady_clock::now() - wait_start < std::chrono::seconds(30)) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  ASSERT_GE(states.matched(), 1) << Read(dir / "environment.out");
+
+  // The environment's periods begin on multiples of dt of the steady clock, as this test's do.
+  using Clock = std::chrono::steady_clock;
+  const auto dt = std::chrono::nanoseconds(static_cast<long long>(std::llround(scene.dt_s * 1e9)));
+  TeamState team(3);
+  for (int i = 0; i < 3; ++i) team.q.segment<3>(3 * i) = scene.robot_start[i];
+  // Robot i's state of `tick`, sent `after` the boundary of the period; returns how late after it it went out.
+  auto send = [&](int robot, std::uint64_t tick, Clock::time_point boundary, std::chrono::microseconds after) {
+    std::this_thread::sleep_until(boundary + after);
+    msg::RobotState s = wire::ToMessage(robot, tick, team, Eigen::Vector3d::Zero());
+    states.Write(s);
+    return Clock::now() - boundary;
+  };
+  auto next_boundary = [&] { return Clock::time_point((Clock::now().time_since_epoch() / dt + 1) * dt); };
+  std::uint64_t tick = 0;
+  auto on_time_period = [&] {
+    const auto boundary = next_boundary();
+    for (int i = 0; i < 3; ++i) send(i, tick, boundary, std::chrono::microseconds(500));
+    ++tick;
+  };
+  // Robot 2 sends `late_by` after the boundary; the others 0.5 ms after it. False if this test itself was late.
+  auto period_with_robot_2_at = [&](std::chrono::microseconds late_by) {
+    const auto boundary = next_boundary();
+    bool on_time = send(0, tick, boundary, std::chrono::microseconds(500)) < std::chrono::microseconds(1500);
+    on_time = send(1, tick, boundary, std::chrono::microseconds(500)) < std::chrono::microseconds(1500) && on_time;
+    on_time = send(2, tick, boundary, late_by) < late_by + std::chrono::microseconds(1000) && on_time;
+    ++tick;
+    return on_time;
+  };
+  // The measurement made with robot 0's state of `tick`: which state of robot 2 it was made with.
+  std::map<std::uint64_t, std::uint64_t> robot_2_tick_with;
+  auto take_measurements = [&] {
+    std::lock_guard<std::mutex> lock(bus.mutex());
+    for (auto& q = measurements.queue(); !q.empty(); q.pop_front()) {
+      if (q.front().states().size() == 3) robot_2_tick_with[q.front().states()[0].tick()] = q.front().states()[2].tick();
+    }
+  };
+  // A few tries: this test is a normal process on a shared host, and a try counts only when its own sends and
+  // the environment's give-up were on time (robot 2's late state measured with the one before).
+  int tries_that_count = 0;
+  for (int attempt = 0; attempt < 5 && tries_that_count == 0; ++attempt) {
+    for (int k = 0; k < 20; ++k) on_time_period();
+    const std::uint64_t missed = tick;
+    const bool sent_on_time = period_with_robot_2_at(std::chrono::microseconds(7000)) &&  // after the give-up at 4 ms
+                              period_with_robot_2_at(std::chrono::microseconds(2500));
+    for (int k = 0; k < 3; ++k) on_time_period();
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    take_measurements();
+    ASSERT_TRUE(robot_2_tick_with.count(missed) && robot_2_tick_with.count(missed + 1)) << Read(dir / "environment.out");
+    if (!sent_on_time || robot_2_tick_with[missed] != missed - 1) continue;
+    ++tries_that_count;
+    EXPECT_EQ(robot_2_tick_with[missed + 1], missed + 1)
+        << "the environment measured the period after robot 2's late state with that state";
+  }
+  EXPECT_EQ(tries_that_count, 1) << "no try was on time";
+  msg::StepStatus end;
+  end.finished(true);
+  status.Write(end);
+  EXPECT_EQ(environment.WaitFor(std::chrono::seconds(15)), 0) << Read(dir / "environment.out");
 }
 
 TEST(Shutdown, InterruptStopsEveryProcessAndLeavesNoSharedMemory) {
