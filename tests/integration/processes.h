@@ -21,6 +21,8 @@
 #include <thread>
 #include <vector>
 
+#include "bus.h"
+
 namespace caging::testing {
 
 namespace fs = std::filesystem;
@@ -34,6 +36,14 @@ inline std::string Read(const fs::path& path) {
 
 inline std::string Bin(const std::string& name) { return std::string(CAGING_BIN_DIR) + "/" + name; }
 inline std::string Config(const std::string& name) { return std::string(CAGING_CONFIG_DIR) + "/" + name; }
+
+// A participant of the test's own on `domain`, with the project's profiles.
+inline dds::BusOptions TestBusOptions(int domain) {
+  dds::BusOptions options;
+  options.domain = domain;
+  options.profiles_file = dds::DefaultProfilesFile();
+  return options;
+}
 
 inline fs::path Scratch(const std::string& name) {
   const fs::path dir = fs::temp_directory_path() / ("caging_it_" + std::to_string(getpid())) / name;

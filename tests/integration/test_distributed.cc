@@ -144,10 +144,7 @@ TEST(Realtime, AStateThatMissedItsPeriodIsNotTakenAsTheNextOnes) {
   const int domain = 87;
   const fs::path dir = Scratch("late_state");
   const Scene scene = LoadScene(Config("paper_scene.textproto"));
-  dds::BusOptions options;
-  options.domain = domain;
-  options.profiles_file = dds::DefaultProfilesFile();
-  dds::Bus bus("test-team", options);
+  dds::Bus bus("test-team", TestBusOptions(domain));
   dds::Writer<msg::AnnouncePubSubType> announce(bus, wire::kAnnounceTopic, "announce");
   for (int i = 0; i < 3; ++i) wire::Announce(announce, "robot-" + std::to_string(i), "robot", i, scene.digest);
   wire::Announce(announce, "coordinator", "coordinator", -1, scene.digest);
@@ -299,9 +296,7 @@ TEST(BadInput, RobotRejectsBadCommandsAndAppliesOnlyTheValidOne) {
   const int domain = 76;
   const fs::path dir = Scratch("bad_commands");
   const Scene scene = LoadScene(Config("paper_scene.textproto"));
-  dds::BusOptions options;
-  options.domain = domain;
-  options.profiles_file = dds::DefaultProfilesFile();
+  const dds::BusOptions options = TestBusOptions(domain);
   dds::Bus bus("test-driver", options);
   // This participant stands for the environment and the recorder, the readers of the robot's state.
   dds::Writer<msg::AnnouncePubSubType> announce(bus, wire::kAnnounceTopic, "announce");

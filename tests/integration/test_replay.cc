@@ -140,12 +140,7 @@ Received ReceiveUntilExit(dds::Bus& bus, Process& replay, int* exit_code) {
   return {states.Take(), measurements.Take(), status.Take()};
 }
 
-dds::BusOptions TestBus() {
-  dds::BusOptions options;
-  options.domain = kDomain;
-  options.profiles_file = dds::DefaultProfilesFile();
-  return options;
-}
+dds::BusOptions TestBus() { return TestBusOptions(kDomain); }
 
 // One caging-sim run of the paper scene for all the tests here.
 class Replay : public ::testing::Test {
