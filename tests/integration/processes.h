@@ -94,10 +94,20 @@ struct Process {
     kill(pid, SIGKILL);
     return Wait();
   }
+  // A process a test left running (it failed, or returned early) is asked to stop first: one killed outright
+  // leaves its shared-memory files behind, and the next test would find them.
   ~Process() {
-    if (pid > 0) {
-      kill(pid, SIGKILL);
-      Wait();
+    if (pid <= 0) return;
+    kill(pid, SIGTERM);
+    const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(5);
+    int status = 0;
+    while (waitpid(pid, &status, WNOHANG) != pid) {
+      if (std::chrono::steady_clock::now() > end) {
+        kill(pid, SIGKILL);
+        Wait();
+        return;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
     }
   }
 };
