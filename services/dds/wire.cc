@@ -217,13 +217,6 @@ ObjectState ObjectOf(const msg::TeamMeasurement& m) {
   return o;
 }
 
-std::vector<std::uint64_t> StateTicks(const msg::TeamMeasurement& m) {
-  std::vector<std::uint64_t> ticks;
-  ticks.reserve(m.states().size());
-  for (const msg::RobotState& s : m.states()) ticks.push_back(s.tick());
-  return ticks;
-}
-
 msg::StepStatus ToStatus(std::uint64_t tick, std::uint32_t coordinator, const StepRecord& r, PhaseId next,
                          const MissionOutcome& outcome) {
   msg::StepStatus m;

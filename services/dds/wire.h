@@ -119,8 +119,6 @@ void FromMessage(const msg::TeamMeasurement& m, ProximityTable* table, Eigen::Ve
 // Robot i's contact force (the message checked first).
 Eigen::Vector2d ContactForceOn(const msg::TeamMeasurement& m, int robot);
 ObjectState ObjectOf(const msg::TeamMeasurement& m);
-// The tick of each robot's state the measurement was made from.
-std::vector<std::uint64_t> StateTicks(const msg::TeamMeasurement& m);
 // Of the environment's replicas, the samples of the one that leads: those of the highest term seen. A replica
 // that was stopped and comes back still publishing under its old term is not listened to.
 class TermFilter {

@@ -59,7 +59,8 @@ TEST(TeamMeasurement, TheStatesTheObjectAndEveryRobotsProximitiesAndContactForce
   EXPECT_EQ(m.tick(), 7u);
   EXPECT_EQ(m.replica(), 3u);
   EXPECT_EQ(m.term(), 2u);
-  EXPECT_EQ(wire::StateTicks(m), (std::vector<std::uint64_t>{10, 11, 12}));
+  ASSERT_EQ(m.states().size(), 3u);
+  for (int i = 0; i < 3; ++i) EXPECT_EQ(m.states()[i].tick(), 10u + i) << i;
   TeamState team(3);
   for (const msg::RobotState& s : m.states()) wire::FromMessage(s, &team);
   for (int k = 0; k < 9; ++k) {
