@@ -266,14 +266,15 @@ class Coordinator {
     }
   }
 
-  // Realtime: who has been silent for more than three periods (robots by id, the environment as -1).
+  // Realtime: who has been silent for more than three periods (robots by id, the environment as -1). The robots
+  // are heard through the environment's measurements: while it is silent nothing is known of them.
   std::vector<int> Missing() const {
-    std::vector<int> missing;
     const auto now = Clock::now();
+    if (now - environment_heard_ > Periods(kSilentPeriods)) return {-1};
+    std::vector<int> missing;
     for (int i = 0; i < n_; ++i) {
       if (now - state_heard_[i] > Periods(kSilentPeriods)) missing.push_back(i);
     }
-    if (now - environment_heard_ > Periods(kSilentPeriods)) missing.push_back(-1);
     return missing;
   }
 

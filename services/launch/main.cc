@@ -31,6 +31,7 @@
 #include <fstream>
 #include <iostream>
 #include <map>
+#include <optional>
 #include <set>
 
 #include "caging/mission_recorder.h"
@@ -263,7 +264,11 @@ int main(int argc, char** argv) {
   try {
     caging::dds::Bus bus("recorder", options.bus);
     caging::dds::Writer<msg::AnnouncePubSubType> announce(bus, wire::kAnnounceTopic, "announce");
-    caging::dds::Reader<msg::RobotStatePubSubType> states(bus, wire::kRobotStateTopic, "control");
+    // Lockstep: the robots' states of a tick are those its measurement carries (the environment waits for every
+    // robot's state of the tick). Realtime: those a measurement carries may be older than a robot's newest, and
+    // the faults are read from each robot's own states, so they are read here too.
+    std::optional<caging::dds::Reader<msg::RobotStatePubSubType>> states;
+    if (mode == wire::Mode::kRealtime) states.emplace(bus, wire::kRobotStateTopic, "control");
     caging::dds::Reader<msg::TeamMeasurementPubSubType> measurements(bus, wire::kEnvironmentTopic, "control");
     caging::dds::Reader<msg::StepStatusPubSubType> status(bus, wire::kStatusTopic, "control");
     caging::dds::Writer<msg::FaultCommandPubSubType> fault_out(bus, wire::kFaultTopic, "control");
@@ -478,20 +483,18 @@ int main(int argc, char** argv) {
             bool reported = false;
             // Lockstep: by tick, which every process shares. Realtime: to the matcher, by arrival.
             const bool by_tick = mode == wire::Mode::kLockstep;
-            for (auto& q = states.queue(); !q.empty(); q.pop_front()) {
-              if (by_tick) {
-                ticks[q.front().tick()].states[q.front().robot_id()] = q.front();
-              } else {
-                periods.Add(q.front());
-              }
+            for (auto* q = states ? &states->queue() : nullptr; q && !q->empty(); q->pop_front()) {
+              periods.Add(q->front());
               tick_clock();
-              faults.ObserveRobotState(q.front(), sent_at(q.front().stamp_ns()));
+              faults.ObserveRobotState(q->front(), sent_at(q->front().stamp_ns()));
             }
             for (auto& q = measurements.queue(); !q.empty(); q.pop_front()) {
               if (wire::WhatIsWrong(q.front(), n, static_cast<int>(scene.obstacles.size()))) continue;
               if (!environment_term.Accept(q.front().term())) continue;
               if (by_tick) {
-                ticks[q.front().tick()].measurement = q.front();
+                Tick& tick = ticks[q.front().tick()];
+                tick.measurement = q.front();
+                for (const msg::RobotState& s : q.front().states()) tick.states[static_cast<int>(s.robot_id())] = s;
               } else {
                 periods.Add(q.front());
               }

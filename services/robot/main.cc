@@ -55,7 +55,7 @@ struct Figures {
   long coordinator_switches = 0;
   long own_contact_periods = 0;  // realtime periods run on a contact worked out here (no measurement in time)
   long measurements_rejected = 0;
-  std::vector<double> latency_us;  // state stamp -> command applied (realtime)
+  std::vector<double> latency_us;  // state stamp -> command applied
   // The same, split into its three legs to show where the time goes (periods with the command and the measurement of
   // the state both in): the state to the environment sending its measurement of it, that to the coordinator sending
   // the command, that to the command applied. Every stamp is of this host's steady clock.
@@ -68,6 +68,7 @@ class Robot {
         const caging::dds::BusOptions& bus_options, const std::string& state_file, int replaces)
       : scene_(scene),
         id_(id),
+        mode_(mode),
         name_("robot-" + std::to_string(id)),
         coordinators_(std::move(coordinators)),
         replaces_(replaces),
@@ -106,8 +107,10 @@ class Robot {
     const auto me = static_cast<int32_t>(getpid());
     const auto wait_start = std::chrono::steady_clock::now();
     wire::Participants participants;
-    while (!participants.SomeMatchedBy(state_out_, "environment") || !participants.SomeMatchedBy(state_out_, "recorder") ||
-           commands_.matched() < 1) {
+    // (In lockstep the recorder reads the states in the measurements.)
+    const bool recorder_reads = mode_ == wire::Mode::kRealtime;
+    while (!participants.SomeMatchedBy(state_out_, "environment") ||
+           (recorder_reads && !participants.SomeMatchedBy(state_out_, "recorder")) || commands_.matched() < 1) {
       {
         std::lock_guard<std::mutex> lock(bus_.mutex());
         for (auto& q = announcements_.queue(); !q.empty(); q.pop_front()) {
@@ -145,6 +148,7 @@ class Robot {
         std::cerr << name_ << ": no command or measurement for tick " << tick << "\n";
         return 3;
       }
+      RecordLatency(*command, true);
       Apply(command->wheel_torques);
       command_age_ = 0;
     }
@@ -179,15 +183,7 @@ class Robot {
         if (!command) misses_at_start_ = commands_.deadline_misses() + environment_.deadline_misses();
         command = fresh;
         command_age_ = 0;
-        const double now_ns = static_cast<double>(caging::dds::NowNs());
-        const double state_ns = static_cast<double>(fresh->state_stamp_ns);
-        const double command_ns = static_cast<double>(fresh->stamp_ns);
-        figures_.latency_us.push_back((now_ns - state_ns) * 1e-3);
-        if (have_environment) {
-          figures_.to_measurement_us.push_back((static_cast<double>(measurement_stamp_ns_) - state_ns) * 1e-3);
-          figures_.to_command_us.push_back((command_ns - static_cast<double>(measurement_stamp_ns_)) * 1e-3);
-          figures_.to_applied_us.push_back((now_ns - command_ns) * 1e-3);
-        }
+        RecordLatency(*fresh, have_environment);
       } else {
         ++command_age_;
       }
@@ -318,6 +314,19 @@ class Robot {
     }
   }
 
+  // The state-to-command latency of a command about to be applied, and its legs when the measurement of the state
+  // is in (a command answers the state published last: in lockstep by its tick, in realtime by the stamp).
+  void RecordLatency(const Command& command, bool have_environment) {
+    const double now_ns = static_cast<double>(caging::dds::NowNs());
+    const double state_ns = static_cast<double>(command.state_stamp_ns);
+    const double command_ns = static_cast<double>(command.stamp_ns);
+    figures_.latency_us.push_back((now_ns - state_ns) * 1e-3);
+    if (!have_environment) return;
+    figures_.to_measurement_us.push_back((static_cast<double>(measurement_stamp_ns_) - state_ns) * 1e-3);
+    figures_.to_command_us.push_back((command_ns - static_cast<double>(measurement_stamp_ns_)) * 1e-3);
+    figures_.to_applied_us.push_back((now_ns - command_ns) * 1e-3);
+  }
+
   void Apply(const std::array<double, 3>& wheel_torques) {
     const Eigen::Vector3d torques(wheel_torques[0], wheel_torques[1], wheel_torques[2]);
     AdvanceRobot(model_, scene_.dt_s, scene_.contact.substeps, torques, contact_, team_.q.segment<3>(3 * id_),
@@ -331,6 +340,7 @@ class Robot {
 
   Scene scene_;
   int id_;
+  wire::Mode mode_;
   std::string name_;
   std::set<std::uint32_t> coordinators_;  // whose commands are valid
   int replaces_;                          // pid of the dead process this one replaces, or -1

@@ -10,6 +10,7 @@
 #include <gtest/gtest.h>
 
 #include <optional>
+#include <sstream>
 
 #include "caging/caging.h"
 #include "caging/config.h"
@@ -92,6 +93,23 @@ MissionRun Launch(int domain, const std::string& name, const std::vector<std::st
   EXPECT_TRUE(ProcessesOnDomain(domain).empty()) << "a process of the mission is still running";
   EXPECT_EQ(SharedMemoryFiles(), shm_before) << "shared-memory files left behind";
   return run;
+}
+
+// The ticks at which the coordinator's log says it started holding with `who` missing ("holding at tick N:
+// missing robot-0 environment").
+std::vector<long> HoldsFor(const std::string& coordinator_log, const std::string& who) {
+  std::vector<long> ticks;
+  std::istringstream lines(coordinator_log);
+  for (std::string line; std::getline(lines, line);) {
+    const size_t at = line.find("holding at tick ");
+    const size_t missing = line.find(": missing ");
+    if (at == std::string::npos || missing == std::string::npos) continue;
+    std::istringstream names(line.substr(missing + 10));
+    for (std::string name; names >> name;) {
+      if (name == who) ticks.push_back(std::stol(line.substr(at + 16)));
+    }
+  }
+  return ticks;
 }
 
 // What the caging checks read of steps.csv: the default scene's bodies, row by row.
@@ -292,12 +310,17 @@ TEST(Faults, HotStandbyEnvironmentTakesOverWithinThePeriodAndTheObjectMovesOn) {
   ASSERT_EQ(faults.size(), 1u) << run.summary;
   EXPECT_EQ(faults[0].participant, "environment");
   ExpectDetectedAndRecovered(run, faults[0], 2 * kPeriod);  // detected at the standby's first object
-  // No period was held for the environment (a stall of the host may hold one for a robot, as in any realtime run).
+  // No period was held for the environment in the second after the kill. (A stall of the host may hold one, for
+  // a robot or an environment, at any time of any realtime run: on a host busy compiling, one held robot-0 for 8
+  // periods 41 s after the kill.)
   const std::string coordinator_log = Read(run.out / "logs" / "coordinator.log");
   const std::string standby_log = Read(run.out / "logs" / "environment-2.log");
   const std::string restarted_log = Read(run.out / "logs" / "environment.log");
-  EXPECT_EQ(coordinator_log.find("missing environment"), std::string::npos)
-      << coordinator_log << standby_log << restarted_log;
+  for (long tick : HoldsFor(coordinator_log, "environment")) {
+    const double t = tick * kPeriod;
+    EXPECT_FALSE(t >= faults[0].injected_s && t <= faults[0].injected_s + 1.0)
+        << "held for the environment at t = " << t << " s\n" << coordinator_log << standby_log << restarted_log;
+  }
   EXPECT_NE(standby_log.find("taking over at tick"), std::string::npos) << standby_log;
   // The restarted replica came back as a standby: it took the object from the leader, not from its state file.
   EXPECT_EQ(restarted_log.find("resumed the object"), std::string::npos) << restarted_log;
