@@ -243,6 +243,7 @@ class Coordinator {
       }
       wire::FromMessage(m, &proximity_, &contact_);
       object_ = wire::ObjectOf(m);
+      measurement_stamp_ns_ = m.stamp_ns();
       environment_round_ = {m.term(), m.tick()};
       environment_heard_ = now;
       have_measurement_ = true;
@@ -417,6 +418,8 @@ class Coordinator {
     command_.coordinator_id(options_.id);
     command_.wheel_torques().assign(wheel_torques.data(), wheel_torques.data() + wheel_torques.size());
     command_.state_stamps_ns(state_stamp_);
+    wire::SetWorld(object_, contact_, &command_);  // the robots' dynamics need it: they read no measurement
+    command_.measurement_stamp_ns(measurement_stamp_ns_);
     command_.safe_stop(safe_stop);
     command_.finished(finished);
     command_.stamp_ns(caging::dds::NowNs());
@@ -504,6 +507,7 @@ class Coordinator {
   std::vector<std::uint64_t> used_state_tick_ = std::vector<std::uint64_t>(n_);  // realtime: of the period before
   ProximityTable proximity_;
   Eigen::VectorXd contact_;
+  std::uint64_t measurement_stamp_ns_ = 0;
   bool have_measurement_ = false;   // one has come: there is a world to control
   bool fresh_measurement_ = false;  // lockstep: the one of this tick has come
   std::vector<std::uint64_t> state_stamp_;

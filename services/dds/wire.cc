@@ -170,8 +170,7 @@ msg::TeamMeasurement ToMessage(std::uint64_t tick, const std::vector<msg::RobotS
   m.replica(replica);
   m.term(term);
   m.states(states);
-  m.object_position({object.position.x(), object.position.y()});
-  m.object_velocity({object.velocity.x(), object.velocity.y()});
+  SetWorld(object, contact_force, &m);
   m.obstacles(static_cast<uint32_t>(table.obstacles()));
   m.proximities().reserve(static_cast<size_t>(table.robots() * table.obstacles()));
   for (int i = 0; i < table.robots(); ++i) {
@@ -184,8 +183,6 @@ msg::TeamMeasurement ToMessage(std::uint64_t tick, const std::vector<msg::RobotS
       w.radius_of_curvature_m(std::isinf(p.radius_of_curvature_m) ? -1.0 : p.radius_of_curvature_m);
       m.proximities().push_back(w);
     }
-    m.contact_force().push_back(contact_force(3 * i));
-    m.contact_force().push_back(contact_force(3 * i + 1));
   }
   m.stamp_ns(dds::NowNs());
   return m;
@@ -204,17 +201,6 @@ void FromMessage(const msg::TeamMeasurement& m, ProximityTable* table, Eigen::Ve
     }
     contact_force->segment<3>(3 * i) = Eigen::Vector3d(m.contact_force()[2 * i], m.contact_force()[2 * i + 1], 0.0);
   }
-}
-
-Eigen::Vector2d ContactForceOn(const msg::TeamMeasurement& m, int robot) {
-  return Eigen::Vector2d(m.contact_force()[2 * robot], m.contact_force()[2 * robot + 1]);
-}
-
-ObjectState ObjectOf(const msg::TeamMeasurement& m) {
-  ObjectState o;
-  o.position = Eigen::Vector2d(m.object_position()[0], m.object_position()[1]);
-  o.velocity = Eigen::Vector2d(m.object_velocity()[0], m.object_velocity()[1]);
-  return o;
 }
 
 msg::StepStatus ToStatus(std::uint64_t tick, std::uint32_t coordinator, const StepRecord& r, PhaseId next,
@@ -330,10 +316,14 @@ std::pair<double, double> MedianAndP99(std::vector<double>* v) {
 }
 
 const char* WhatIsWrong(const msg::TeamCommand& c, int robots) {
-  if (c.wheel_torques().size() != static_cast<size_t>(3 * robots) || c.state_stamps_ns().size() != static_cast<size_t>(robots)) {
+  if (c.wheel_torques().size() != static_cast<size_t>(3 * robots) || c.state_stamps_ns().size() != static_cast<size_t>(robots) ||
+      c.contact_force().size() != static_cast<size_t>(2 * robots)) {
     return "for a team of another size";
   }
-  return AllFinite(c.wheel_torques()) ? nullptr : "not finite";
+  return AllFinite(c.wheel_torques()) && AllFinite(c.contact_force()) && AllFinite(c.object_position()) &&
+                 AllFinite(c.object_velocity())
+             ? nullptr
+             : "not finite";
 }
 
 const char* WhatIsWrong(const msg::TeamMeasurement& m, int robots, int obstacles) {

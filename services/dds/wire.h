@@ -116,9 +116,27 @@ msg::TeamMeasurement ToMessage(std::uint64_t tick, const std::vector<msg::RobotS
                                std::uint32_t term);
 // The whole team's proximities and contact forces (the table sized for the scene; the message checked first).
 void FromMessage(const msg::TeamMeasurement& m, ProximityTable* table, Eigen::VectorXd* contact_force);
-// Robot i's contact force (the message checked first).
-Eigen::Vector2d ContactForceOn(const msg::TeamMeasurement& m, int robot);
-ObjectState ObjectOf(const msg::TeamMeasurement& m);
+// The object and every robot's contact force, into a measurement or a command (which passes them on).
+template <class Sample>
+void SetWorld(const ObjectState& object, const Eigen::VectorXd& contact_force, Sample* m) {
+  m->object_position({object.position.x(), object.position.y()});
+  m->object_velocity({object.velocity.x(), object.velocity.y()});
+  m->contact_force().clear();
+  for (Eigen::Index i = 0; i < contact_force.size() / 3; ++i) {
+    m->contact_force().push_back(contact_force(3 * i));
+    m->contact_force().push_back(contact_force(3 * i + 1));
+  }
+}
+// Robot i's contact force, of a measurement or a command (the message checked first).
+template <class Sample>
+Eigen::Vector2d ContactForceOn(const Sample& m, int robot) {
+  return Eigen::Vector2d(m.contact_force()[2 * robot], m.contact_force()[2 * robot + 1]);
+}
+template <class Sample>
+ObjectState ObjectOf(const Sample& m) {
+  return ObjectState{Eigen::Vector2d(m.object_position()[0], m.object_position()[1]),
+                     Eigen::Vector2d(m.object_velocity()[0], m.object_velocity()[1])};
+}
 // Of the environment's replicas, the samples of the one that leads: those of the highest term seen. A replica
 // that was stopped and comes back still publishing under its old term is not listened to.
 class TermFilter {

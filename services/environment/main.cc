@@ -114,8 +114,8 @@ class Environment {
   }
 
  private:
-  // The measurements are read by every robot, the coordinator and the recorder, and in realtime by this process
-  // itself (its replica reader).
+  // The measurements are read by the coordinator and the recorder, and in realtime by this process itself (its
+  // replica reader). (The robots have what they need of them from the commands.)
   bool AwaitReaders() {
     const auto wait_start = Clock::now();
     wire::Participants participants;
@@ -124,14 +124,13 @@ class Environment {
         std::lock_guard<std::mutex> lock(bus_.mutex());
         for (auto& q = announcements_.queue(); !q.empty(); q.pop_front()) participants.Add(q.front());
       }
-      if (participants.EveryRobotMatchedBy(measurement_out_, n_) &&
-          participants.SomeMatchedBy(measurement_out_, "coordinator") &&
+      if (participants.SomeMatchedBy(measurement_out_, "coordinator") &&
           participants.SomeMatchedBy(measurement_out_, "recorder") &&
           (mode_ != wire::Mode::kRealtime || wire::MatchedHere(measurement_out_))) {
         return true;
       }
       if (wire::StopRequested() || Clock::now() - wait_start > wire::kStartTimeout) {
-        std::cerr << name_ << ": the robots, coordinator and recorder did not appear\n";
+        std::cerr << name_ << ": the coordinator and the recorder did not appear\n";
         return false;
       }
       std::this_thread::sleep_for(std::chrono::milliseconds(5));

@@ -1,5 +1,6 @@
 // caging-robot: one Robotino. It owns that robot's dynamics: it publishes its state, applies the wheel torques it
-// is commanded (clipped per wheel) with the contact force the environment measured, and integrates.
+// is commanded (clipped per wheel) with the contact force the environment measured (passed on with the command
+// computed from that measurement), and integrates.
 //
 //   caging-robot --id K --config FILE [--mode lockstep|realtime] [--coordinator-id C[,C2...]] [--state-file PATH]
 //                [--replaces PID] [--domain D] [--transport shm|udp] [--discovery-server IP:PORT] [--profiles FILE]
@@ -8,11 +9,11 @@
 // A command for another tick, from a coordinator not in --coordinator-id, or carrying a NaN or infinity is
 // rejected, counted and never applied. Of several coordinators (a hot standby) the robot follows one: it takes
 // another's commands only once the one it follows has been silent for two periods, so it never applies commands
-// of two in turn. Lockstep: period `tick` runs when the command and the measurement for `tick` are in. Realtime:
-// a period every dt of wall-clock time with the newest command and the measurement made from the state
-// published; with no valid command for three periods, or told to by the coordinator (a participant missing), the
-// robot holds a safe stop (it brakes itself to rest), and counts those periods; while the environment is silent
-// it works out its contact with the object as last seen.
+// of two in turn. Lockstep: period `tick` runs when the command for `tick` is in. Realtime: a period every dt of
+// wall-clock time with the newest command; with no valid command for three periods, or told to by the
+// coordinator (a participant missing), the robot holds a safe stop (it brakes itself to rest), and counts those
+// periods. When no command answering the state just published came (the environment or the coordinator silent,
+// or late), it works out its contact with the object as last reported itself.
 //
 // --state-file keeps the robot's physical state across processes: a robot restarted after a crash resumes from
 // it (the hardware does not move back to the scene's start); --replaces PID is the dead process it replaces.
@@ -45,20 +46,21 @@ constexpr int kSwitchPeriods = 2;
 // This robot's part of a team command (msg::TeamCommand).
 struct Command {
   std::uint64_t stamp_ns = 0;
-  std::uint64_t state_stamp_ns = 0;  // of the state it answers
+  std::uint64_t state_stamp_ns = 0;        // of the state it answers
+  std::uint64_t measurement_stamp_ns = 0;  // of the measurement of that state
   bool safe_stop = false;
   std::array<double, 3> wheel_torques{};
+  Eigen::Vector2d contact_force = Eigen::Vector2d::Zero();  // measured from that state
 };
 
 struct Figures {
   long ticks = 0, sent = 0, received = 0, rejected = 0, stale_periods = 0, safe_stop_periods = 0;
   long coordinator_switches = 0;
-  long own_contact_periods = 0;  // realtime periods run on a contact worked out here (no measurement in time)
-  long measurements_rejected = 0;
+  long own_contact_periods = 0;  // realtime periods run on a contact worked out here (no command of the state)
   std::vector<double> latency_us;  // state stamp -> command applied
-  // The same, split into its three legs to show where the time goes (periods with the command and the measurement of
-  // the state both in): the state to the environment sending its measurement of it, that to the coordinator sending
-  // the command, that to the command applied. Every stamp is of this host's steady clock.
+  // The same, split into its three legs to show where the time goes: the state to the environment sending its
+  // measurement of it, that to the coordinator sending the command, that to the command applied. Every stamp is
+  // of this host's steady clock.
   std::vector<double> to_measurement_us, to_command_us, to_applied_us;
 };
 
@@ -79,7 +81,6 @@ class Robot {
         announce_(bus_, wire::kAnnounceTopic, "announce"),
         state_out_(bus_, wire::kRobotStateTopic, wire::ControlProfile(mode)),
         commands_(bus_, wire::kCommandTopic, wire::ControlProfile(mode)),
-        environment_(bus_, wire::kEnvironmentTopic, wire::ControlProfile(mode)),
         announcements_(bus_, wire::kAnnounceTopic, "announce"),
         faults_(bus_, name_),
         state_file_(state_file),
@@ -87,7 +88,7 @@ class Robot {
     team_.q.segment<3>(3 * id) = scene.robot_start[id];
     // A restart: the robot is where the hardware is. Its drives stopped with the process that commanded them, so
     // it stands still there (the twist saved is that of the last period run). The object is wherever the mission
-    // took it: unknown until the environment reports it, not at its start.
+    // took it: unknown until a command reports it, not at its start.
     if (const auto saved = state_file_.Load(9)) {
       for (int k = 0; k < 3; ++k) team_.q(3 * id + k) = (*saved)[k];
       std::cerr << name_ << ": resumed from " << state_file << " at (" << (*saved)[0] << ", " << (*saved)[1]
@@ -135,20 +136,20 @@ class Robot {
   int RunLockstep() {
     for (std::uint64_t tick = 0;; ++tick) {
       Publish(tick);
-      bool have_environment = false;
       std::optional<Command> command;
       const bool ready = bus_.WaitUntil(
           [&] {
-            Drain(tick, &command, &have_environment);
-            return finished_ || (command && have_environment) || wire::StopRequested();
+            Drain(tick, &command);
+            return finished_ || command || wire::StopRequested();
           },
           tick == 0 ? wire::kStartTimeout : wire::kStepTimeout);  // the coordinator starts when it sees everyone
       if (finished_ || wire::StopRequested()) return 0;
       if (!ready) {
-        std::cerr << name_ << ": no command or measurement for tick " << tick << "\n";
+        std::cerr << name_ << ": no command for tick " << tick << "\n";
         return 3;
       }
-      RecordLatency(*command, true);
+      RecordLatency(*command);
+      contact_ = command->contact_force;
       Apply(command->wheel_torques);
       command_age_ = 0;
     }
@@ -161,41 +162,37 @@ class Robot {
     wire::Period period(scene_.dt_s);
     period.Wait();
     std::optional<Command> command;
-    long environment_age = 0;
     const auto half_period = std::chrono::nanoseconds(static_cast<long long>(scene_.dt_s * 0.5e9));
     for (std::uint64_t tick = 0; !finished_ && !wire::StopRequested(); ++tick) {
       faults_.Poll();
       Publish(tick);
       std::optional<Command> fresh;
-      bool have_environment = false;
+      // The command answering this state: it carries the contact measured from it. One computed from an older
+      // state (the environment silent) is not waited for beyond the half period.
+      auto answers_this_state = [&] { return fresh && fresh->state_stamp_ns == state_stamp_ns_; };
       bus_.WaitUntil(
           [&] {
-            Drain(std::nullopt, &fresh, &have_environment);
-            // The measurement too: the coordinator's command is computed from it, so it is on its way, and a
-            // contact worked out here instead is of the object as last seen, up to a period old (at 2e4 N/m a
-            // millimetre of travel is 20 N of push that the object does not feel back).
-            // An environment silent last period is not waited for.
-            return finished_ || wire::StopRequested() ||
-                   (fresh && fresh->state_stamp_ns == state_stamp_ns_ && (have_environment || environment_age > 0));
+            Drain(std::nullopt, &fresh);
+            return finished_ || wire::StopRequested() || answers_this_state();
           },
           half_period);
       if (fresh) {
-        if (!command) misses_at_start_ = commands_.deadline_misses() + environment_.deadline_misses();
+        if (!command) misses_at_start_ = commands_.deadline_misses();
         command = fresh;
         command_age_ = 0;
-        RecordLatency(*fresh, have_environment);
+        RecordLatency(*fresh);
       } else {
         ++command_age_;
       }
-      // While the environment is silent the object stays where it was last seen (its physics runs there): the
-      // robot works out its contact with it, and with the obstacles, itself. Neither an old force held (it would
-      // push the robot away for ever) nor none (braking would carry the robot into the object).
-      // From the first period without a measurement: held for five, the last force would let the robot run into
-      // an object that stopped with the environment (and then be thrown back by the penetration).
-      environment_age = have_environment ? 0 : environment_age + 1;
-      if (environment_age > 0) {
-        // No object heard yet (a robot restarted mid-mission): no contact worked out, rather than one against the
-        // object's start, which a robot on the cage overlaps by metres.
+      if (answers_this_state()) {
+        contact_ = fresh->contact_force;
+      } else {
+        // No contact measured from this state: the environment or the coordinator is silent or late. The robot
+        // works out its contact with the object as last reported (it stays there while the environment, where its
+        // physics runs, is down) itself. Neither an old force held (it would push the robot away for ever) nor
+        // none (braking would carry the robot into the object). No object heard yet (a robot restarted
+        // mid-mission): no contact, rather than one against the object's start, which a robot on the cage
+        // overlaps by metres.
         contact_ = last_object_ ? physics_.ContactOnRobot(team_.position(id_), team_.velocity(id_), *last_object_)
                                 : Eigen::Vector2d::Zero();
         ++figures_.own_contact_periods;
@@ -227,7 +224,6 @@ class Robot {
         {"safe_stop_periods", static_cast<double>(figures_.safe_stop_periods)},
         {"coordinator_switches", static_cast<double>(figures_.coordinator_switches)},
         {"own_contact_periods", static_cast<double>(figures_.own_contact_periods)},
-        {"measurements_rejected", static_cast<double>(figures_.measurements_rejected)},
         {"deadline_misses", static_cast<double>(deadline_misses)},
         {"period_overruns", static_cast<double>(overruns_)}};
     for (auto [name, values] : {std::pair{"state_to_command", &figures_.latency_us},
@@ -243,7 +239,7 @@ class Robot {
   // DEADLINE misses while the mission ran, from the first command to the end (before, the others are starting;
   // after, they are stopping).
   long deadline_misses() const {
-    return (finished_ ? misses_at_end_ : commands_.deadline_misses() + environment_.deadline_misses()) - misses_at_start_;
+    return (finished_ ? misses_at_end_ : commands_.deadline_misses()) - misses_at_start_;
   }
 
  private:
@@ -256,9 +252,9 @@ class Robot {
     ++figures_.sent;
   }
 
-  // Under the bus's lock: takes this robot's part of the team's commands (checked) and measurements, for `tick` in
-  // lockstep or the newest in realtime, and notices the end of the mission.
-  void Drain(std::optional<std::uint64_t> tick, std::optional<Command>* command, bool* have_environment) {
+  // Under the bus's lock: takes this robot's part of the team's commands (checked), for `tick` in lockstep or the
+  // newest in realtime, and notices the end of the mission.
+  void Drain(std::optional<std::uint64_t> tick, std::optional<Command>* command) {
     for (auto& q = commands_.queue(); !q.empty(); q.pop_front()) {
       const msg::TeamCommand& c = q.front();
       ++figures_.received;
@@ -270,7 +266,7 @@ class Robot {
       // The end of the mission, from whichever known coordinator ends it (one that took over in the last periods
       // too), for whatever tick.
       if (c.finished() && !wrong && known) {
-        if (!finished_) misses_at_end_ = commands_.deadline_misses() + environment_.deadline_misses();  // then the others stop
+        if (!finished_) misses_at_end_ = commands_.deadline_misses();  // then the others stop
         finished_ = true;
         continue;
       }
@@ -291,39 +287,26 @@ class Robot {
                   << " (coordinator " << *following_ << " silent)\n";
       }
       following_ = c.coordinator_id();
-      *command = Command{c.stamp_ns(), c.state_stamps_ns()[id_], c.safe_stop(),
-                         {c.wheel_torques()[3 * id_], c.wheel_torques()[3 * id_ + 1], c.wheel_torques()[3 * id_ + 2]}};
+      *command = Command{c.stamp_ns(),
+                         c.state_stamps_ns()[id_],
+                         c.measurement_stamp_ns(),
+                         c.safe_stop(),
+                         {c.wheel_torques()[3 * id_], c.wheel_torques()[3 * id_ + 1], c.wheel_torques()[3 * id_ + 2]},
+                         wire::ContactForceOn(c, id_)};
+      last_object_ = wire::ObjectOf(c);
       last_command_tick_ = c.tick();
-    }
-    for (auto& q = environment_.queue(); !q.empty(); q.pop_front()) {
-      const msg::TeamMeasurement& m = q.front();
-      if (const char* wrong = wire::WhatIsWrong(m, scene_.robots(), static_cast<int>(scene_.obstacles.size()))) {
-        ++figures_.measurements_rejected;
-        std::cerr << name_ << ": rejected the measurement of tick " << m.tick() << ": " << wrong << "\n";
-        continue;
-      }
-      if (!environment_term_.Accept(m.term())) continue;
-      last_object_ = wire::ObjectOf(m);
-      // Realtime: only the measurement made from the state just published; one of an earlier state (late) is of
-      // where the robot was, not where it is.
-      const bool of_this_state = tick ? m.tick() == *tick : m.states()[static_cast<size_t>(id_)].tick() == published_tick_;
-      if (!of_this_state) continue;
-      contact_ = wire::ContactForceOn(m, id_);
-      measurement_stamp_ns_ = m.stamp_ns();
-      *have_environment = true;
     }
   }
 
-  // The state-to-command latency of a command about to be applied, and its legs when the measurement of the state
-  // is in (a command answers the state published last: in lockstep by its tick, in realtime by the stamp).
-  void RecordLatency(const Command& command, bool have_environment) {
+  // The latency of a command about to be applied, from the stamp of the state it answers, and its legs.
+  void RecordLatency(const Command& command) {
     const double now_ns = static_cast<double>(caging::dds::NowNs());
     const double state_ns = static_cast<double>(command.state_stamp_ns);
+    const double measurement_ns = static_cast<double>(command.measurement_stamp_ns);
     const double command_ns = static_cast<double>(command.stamp_ns);
     figures_.latency_us.push_back((now_ns - state_ns) * 1e-3);
-    if (!have_environment) return;
-    figures_.to_measurement_us.push_back((static_cast<double>(measurement_stamp_ns_) - state_ns) * 1e-3);
-    figures_.to_command_us.push_back((command_ns - static_cast<double>(measurement_stamp_ns_)) * 1e-3);
+    figures_.to_measurement_us.push_back((measurement_ns - state_ns) * 1e-3);
+    figures_.to_command_us.push_back((command_ns - measurement_ns) * 1e-3);
     figures_.to_applied_us.push_back((now_ns - command_ns) * 1e-3);
   }
 
@@ -351,7 +334,6 @@ class Robot {
   caging::dds::Writer<msg::AnnouncePubSubType> announce_;
   caging::dds::Writer<msg::RobotStatePubSubType> state_out_;
   caging::dds::Reader<msg::TeamCommandPubSubType> commands_;
-  caging::dds::Reader<msg::TeamMeasurementPubSubType> environment_;
   caging::dds::Reader<msg::AnnouncePubSubType> announcements_;
   wire::FaultHook faults_;
   wire::StateFile state_file_;
@@ -359,9 +341,7 @@ class Robot {
   TeamState team_;  // only this robot's entries are used
   Eigen::Vector3d applied_ = Eigen::Vector3d::Zero();
   Eigen::Vector2d contact_ = Eigen::Vector2d::Zero();
-  std::uint64_t measurement_stamp_ns_ = 0;  // of the newest measurement of the state published (realtime)
-  std::optional<ObjectState> last_object_;  // as the environment last reported it
-  wire::TermFilter environment_term_;  // the leading environment replica's samples only
+  std::optional<ObjectState> last_object_;  // as the newest command reported it
   std::optional<std::uint64_t> last_command_tick_;
   std::optional<std::uint32_t> following_;  // the coordinator whose commands are applied
   long command_age_ = kStalePeriods + 1;    // periods since the last valid command

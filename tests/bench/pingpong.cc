@@ -57,6 +57,7 @@ int main(int argc, char** argv) {
         c.tick(s.tick());
         c.wheel_torques(std::vector<double>(9, 0.0));
         c.state_stamps_ns(std::vector<std::uint64_t>(3, s.stamp_ns()));
+        wire::SetWorld(ObjectState{}, Eigen::VectorXd::Zero(9), &c);
         pongs.Write(c);
       }
     }

@@ -22,6 +22,7 @@
 #include "processes.h"
 #include "caging/config.h"
 #include "caging/mcap_reader.h"
+#include "caging/physics.h"
 #include "wire.h"
 
 namespace caging::testing {
@@ -79,7 +80,6 @@ TEST(Lockstep, MissionSucceedsAndEqualsTheOneProcessSimulatorByteForByte) {
   for (const char* robot : {"robot-0", "robot-1", "robot-2"}) {
     const std::string figures = Read(dir / "launch" / "logs" / (std::string(robot) + ".json"));
     EXPECT_EQ(Figure(figures, "commands_rejected"), 0.0) << robot << ": " << figures;
-    EXPECT_EQ(Figure(figures, "measurements_rejected"), 0.0) << robot << ": " << figures;
   }
   // Nothing left behind.
   EXPECT_TRUE(ProcessesOnDomain(domain).empty());
@@ -289,9 +289,10 @@ TEST(BadInput, CoordinatorRefusesAParticipantWithAnotherConfig) {
   environment.WaitFor(std::chrono::seconds(10));
 }
 
-// A robot on its own, driven by this test as environment, coordinator and recorder: a command carrying a NaN (in
-// another robot's part), one for a team of another size, one from an unexpected coordinator and one for a stale
-// tick are rejected and counted, never applied; so is a measurement carrying a NaN.
+// A robot on its own, driven by this test as environment, coordinator and recorder: a command carrying a NaN in
+// another robot's torques or contact force, one for a team of another size, one from an unexpected coordinator
+// and one for a stale tick are rejected and counted, never applied. The valid one is applied with the contact
+// force it carries.
 TEST(BadInput, RobotRejectsBadCommandsAndAppliesOnlyTheValidOne) {
   const int domain = 76;
   const fs::path dir = Scratch("bad_commands");
@@ -307,7 +308,6 @@ TEST(BadInput, RobotRejectsBadCommandsAndAppliesOnlyTheValidOne) {
   dds::Bus monitor("test-monitor", options);
   dds::Reader<msg::RobotStatePubSubType> monitor_states(monitor, wire::kRobotStateTopic, "control");
   dds::Writer<msg::TeamCommandPubSubType> commands(bus, wire::kCommandTopic, "control");
-  dds::Writer<msg::TeamMeasurementPubSubType> environment(bus, wire::kEnvironmentTopic, "control");
   Process robot = Start({Bin("caging-robot"), "--id", "0", "--config", Config("paper_scene.textproto"), "--domain",
                          std::to_string(domain), "--stats", (dir / "robot.json").string()},
                         dir / "robot.out");
@@ -331,13 +331,13 @@ TEST(BadInput, RobotRejectsBadCommandsAndAppliesOnlyTheValidOne) {
   wire::Announce(announce, "environment", "environment", -1, scene.digest);
   const auto first = next_state(0);
   ASSERT_TRUE(first) << Read(dir / "robot.out");
-  while (commands.matched() < 1 || environment.matched() < 1) {
+  while (commands.matched() < 1) {
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
   }
   const int robots = scene.robots();
-  // Robot 0 is told `torque`, the others `others`.
+  // Robot 0 is told `torque` and pushed by (10, -5) N, the others `others` and `others_pushed`.
   auto command = [&](std::uint64_t tick, std::uint32_t coordinator, double torque, double others, int team,
-                     bool finished = false) {
+                     bool finished = false, double others_pushed = 0.0) {
     msg::TeamCommand c;
     c.finished(finished);
     c.tick(tick);
@@ -346,34 +346,29 @@ TEST(BadInput, RobotRejectsBadCommandsAndAppliesOnlyTheValidOne) {
     c.wheel_torques()[0] = torque;
     c.wheel_torques()[2] = -torque;
     c.state_stamps_ns(std::vector<std::uint64_t>(team, first->stamp_ns()));
+    Eigen::VectorXd contact = Eigen::VectorXd::Constant(3 * team, others_pushed);
+    contact.head<2>() = Eigen::Vector2d(10, -5);
+    wire::SetWorld(ObjectState{scene.object_start, Eigen::Vector2d::Zero()}, contact, &c);
     commands.Write(c);
   };
-  ProximityTable proximity;
-  proximity.Resize(robots, static_cast<int>(scene.obstacles.size()));
-  Eigen::VectorXd contact = Eigen::VectorXd::Zero(3 * robots);
-  std::vector<msg::RobotState> team_states;
-  for (int i = 0; i < robots; ++i) {
-    team_states.push_back(wire::ToMessage(i, 0, TeamState(robots), Eigen::Vector3d::Zero()));
-  }
-  auto measure = [&] {
-    msg::TeamMeasurement m =
-        wire::ToMessage(0, team_states, ObjectState{scene.object_start, Eigen::Vector2d::Zero()}, proximity, contact, 1, 1);
-    environment.Write(m);
-  };
-  contact(3) = std::nan("");  // robot 1's
-  measure();                  // not finite
-  contact(3) = 0.0;
-  measure();
-  command(0, 1, 0.5, std::nan(""), robots);  // not finite
-  command(0, 1, 0.5, 0.0, robots + 1);       // another team
-  command(0, 9, 0.5, 0.0, robots);           // another coordinator
-  command(5, 1, 0.5, 0.0, robots);           // another tick
-  command(0, 1, 0.25, 0.0, robots);          // the valid one
+  command(0, 1, 0.5, std::nan(""), robots);                 // not finite
+  command(0, 1, 0.5, 0.0, robots, false, std::nan(""));     // not finite
+  command(0, 1, 0.5, 0.0, robots + 1);                      // another team
+  command(0, 9, 0.5, 0.0, robots);                          // another coordinator
+  command(5, 1, 0.5, 0.0, robots);                          // another tick
+  command(0, 1, 0.25, 0.0, robots);                         // the valid one
   const auto second = next_state(1);
   ASSERT_TRUE(second) << Read(dir / "robot.out");
   EXPECT_EQ(second->applied_wheel_torques()[0], 0.25);
   EXPECT_EQ(second->applied_wheel_torques()[2], -0.25);
-  EXPECT_TRUE(std::isfinite(second->q()[0]) && std::isfinite(second->qdot()[0]));
+  // Exactly the valid command's torques and contact force over the period, from where the robot started.
+  Eigen::Vector3d q = scene.robot_start[0], qdot = Eigen::Vector3d::Zero();
+  AdvanceRobot(RobotinoModel(scene.robot), scene.dt_s, scene.contact.substeps, Eigen::Vector3d(0.25, 0, -0.25),
+               Eigen::Vector2d(10, -5), q, qdot);
+  for (int k = 0; k < 3; ++k) {
+    EXPECT_EQ(second->q()[k], q(k)) << k;
+    EXPECT_EQ(second->qdot()[k], qdot(k)) << k;
+  }
   command(1, 9, 0.0, 0.0, robots, true);  // the end, from another coordinator: rejected
   std::this_thread::sleep_for(std::chrono::milliseconds(200));
   int status = 0;
@@ -381,10 +376,8 @@ TEST(BadInput, RobotRejectsBadCommandsAndAppliesOnlyTheValidOne) {
   command(7, 1, 0.0, 0.0, robots, true);  // the end, for whatever tick: the robot stops
   EXPECT_EQ(robot.WaitFor(std::chrono::seconds(15)), 0) << Read(dir / "robot.out");
   const std::string figures = Read(dir / "robot.json");
-  EXPECT_EQ(Figure(figures, "commands_rejected"), 5.0) << figures;
-  EXPECT_EQ(Figure(figures, "measurements_rejected"), 1.0) << figures;
+  EXPECT_EQ(Figure(figures, "commands_rejected"), 6.0) << figures;
   const std::string log = Read(dir / "robot.out");
-  EXPECT_NE(log.find("rejected the measurement of tick 0: not finite"), std::string::npos) << log;
   EXPECT_NE(log.find("from coordinator 1: not finite"), std::string::npos) << log;
   EXPECT_NE(log.find("for a team of another size"), std::string::npos) << log;
   EXPECT_NE(log.find("from an unexpected coordinator"), std::string::npos) << log;

@@ -110,16 +110,41 @@ TEST(TeamMeasurement, ASampleForAnotherTeamOrWithANumberNotFiniteIsRefusedSaying
   EXPECT_STREQ(wire::WhatIsWrong(infinite_force, 3, 2), "not finite");
 }
 
-TEST(TeamCommand, ACommandForAnotherTeamOrWithATorqueNotFiniteIsRefusedSayingWhy) {
+// The command passes on the world a robot's dynamics needs from the measurement it was computed from.
+TEST(TeamCommand, CarriesTheMeasuredObjectAndContactForcesAsTheyWere) {
+  const Eigen::VectorXd forces = SomeContactForces();
+  msg::TeamCommand c;
+  wire::SetWorld(kSomeObject, forces, &c);
+  ASSERT_EQ(c.contact_force().size(), 6u);
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_EQ(wire::ContactForceOn(c, i), Eigen::Vector2d(forces.segment<2>(3 * i))) << i;
+    EXPECT_EQ(wire::ContactForceOn(c, i), wire::ContactForceOn(SomeMeasurement(), i)) << i;
+  }
+  EXPECT_EQ(wire::ObjectOf(c).position, kSomeObject.position);
+  EXPECT_EQ(wire::ObjectOf(c).velocity, kSomeObject.velocity);
+}
+
+TEST(TeamCommand, ACommandForAnotherTeamOrWithANumberNotFiniteIsRefusedSayingWhy) {
   msg::TeamCommand c;
   c.wheel_torques(std::vector<double>(6, 0.5));
   c.state_stamps_ns({1, 2});
+  wire::SetWorld(kSomeObject, Eigen::VectorXd::Constant(6, 1.5), &c);
+  const msg::TeamCommand good = c;
   EXPECT_EQ(wire::WhatIsWrong(c, 2), nullptr);
   EXPECT_STREQ(wire::WhatIsWrong(c, 3), "for a team of another size");
   c.state_stamps_ns({1});
   EXPECT_STREQ(wire::WhatIsWrong(c, 2), "for a team of another size");
-  c.state_stamps_ns({1, 2});
+  c = good;
+  c.contact_force().pop_back();
+  EXPECT_STREQ(wire::WhatIsWrong(c, 2), "for a team of another size");
+  c = good;
   c.wheel_torques()[4] = -std::numeric_limits<double>::infinity();  // robot 1's, the other robot's for robot 0
+  EXPECT_STREQ(wire::WhatIsWrong(c, 2), "not finite");
+  c = good;
+  c.contact_force()[3] = std::nan("");
+  EXPECT_STREQ(wire::WhatIsWrong(c, 2), "not finite");
+  c = good;
+  c.object_position()[1] = std::numeric_limits<double>::infinity();
   EXPECT_STREQ(wire::WhatIsWrong(c, 2), "not finite");
 }
 
