@@ -80,6 +80,12 @@
         <reliability><kind>RELIABLE</kind></reliability>
         <durability><kind>VOLATILE</kind></durability>
         <publishMode><kind>SYNCHRONOUS</kind></publishMode>
+        <!-- No heartbeat with every sample. Fast DDS 2.9 adds one to every sample of a writer whose history is
+             full, which a KEEP_LAST history always is, and sends it to every reader (a profile shows it flushing
+             a shared-memory push of its own). Without: 3-robot lockstep missions 14 % more ticks a second
+             (docs/benchmarks.md). The periodic heartbeat (50 ms) still repairs a lost sample; a lockstep tick
+             waiting for one writes nothing else that could carry a heartbeat anyway. -->
+        <disable_heartbeat_piggyback>true</disable_heartbeat_piggyback>
         <!-- Data-sharing (automatic for bounded unkeyed types on one host) lets a reader that joins mid-run lose
              samples of a KEEP_LAST history; the lockstep cycle cannot lose one. Shared memory transport stays. -->
         <data_sharing><kind>OFF</kind></data_sharing>
@@ -122,6 +128,7 @@
         <reliability><kind>RELIABLE</kind></reliability>
         <durability><kind>VOLATILE</kind></durability>
         <publishMode><kind>SYNCHRONOUS</kind></publishMode>
+        <disable_heartbeat_piggyback>true</disable_heartbeat_piggyback>
         <data_sharing><kind>OFF</kind></data_sharing>
         <deadline><period><sec>0</sec><nanosec>50000000</nanosec></period></deadline>
       </qos>
