@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # The distributed system's benchmark, on this host: the transport's floor (a Fast DDS ping-pong of the control
-# loop's messages and QoS), lockstep ticks per second, and realtime latency from a robot's state to the command
-# computed from it being applied, for 3, 6 and 12 robots. Prints a Markdown table.
+# loop's messages and QoS), lockstep ticks per second (of the mission, as the coordinator times it from its first
+# period to the end, against the floor's three one-way hops a tick needs; and with start-up and shut-down, as the
+# launcher times the run), and realtime latency from a robot's state to the command computed from it being
+# applied, for 3, 6 and 12 robots. Prints a Markdown table.
 #
 #   deploy/bench-distributed.sh [BUILD_DIR]        (default: build; domains 90-99 are used)
 set -euo pipefail
@@ -14,9 +16,10 @@ trap 'rm -rf "$work"' EXIT
 floor=$("$bin/caging-pingpong" --role ping --domain 90 --count 5000)
 wait
 echo "Transport floor (ping-pong, 5000 round trips): $floor"
+one_way=$(echo "$floor" | grep -o 'one_way_us_p50 [0-9.]*' | grep -o '[0-9.]*$')
 echo
-echo "| robots | lockstep ticks/s | lockstep us/tick | realtime latency p50 (us) | realtime latency p99 (us) | realtime deadline misses |"
-echo "|---|---|---|---|---|---|"
+echo "| robots | lockstep ticks/s | lockstep us/tick | tick / 3 one-way hops | lockstep ticks/s with start-up | realtime latency p50 (us) | realtime latency p99 (us) | realtime deadline misses |"
+echo "|---|---|---|---|---|---|---|---|"
 domain=91
 for scene in paper_scene paper_scene_6_robots paper_scene_12_robots; do
   config=config/$scene.textproto
@@ -30,13 +33,19 @@ for scene in paper_scene paper_scene_6_robots paper_scene_12_robots; do
   "$bin/caging-launch" --config "$work/$scene-20s.textproto" --out "$work/$scene-realtime" --domain $domain \
     --mode realtime --quiet || true
   domain=$((domain + 1))
-  python3 - "$work/$scene-realtime/logs" "$steps" "$wall" "$robots" <<'PY'
+  python3 - "$work/$scene-realtime/logs" "$steps" "$wall" "$robots" "$work/$scene-lockstep/logs/coordinator.json" \
+    "$one_way" <<'PY'
 import glob, json, statistics, sys
 logs, steps, wall, robots = sys.argv[1], int(sys.argv[2]), float(sys.argv[3]), sys.argv[4]
+one_way = float(sys.argv[6])
+# The mission's own ticks: from the first period's control to the end, as the coordinator timed them.
+mission = json.load(open(sys.argv[5]))["mission_wall_time_s"]
 figures = [json.load(open(f)) for f in glob.glob(logs + "/robot-*.json")]
 p50 = statistics.median(f["latency_state_to_command_us_p50"] for f in figures)
 p99 = max(f["latency_state_to_command_us_p99"] for f in figures)
 misses = sum(json.load(open(f)).get("deadline_misses", 0) for f in glob.glob(logs + "/*.json"))
-print(f"| {robots} | {steps / wall:.0f} | {1e6 * wall / steps:.0f} | {p50:.0f} | {p99:.0f} | {misses:.0f} |")
+tick_us = 1e6 * mission / steps
+print(f"| {robots} | {steps / mission:.0f} | {tick_us:.0f} | {tick_us / (3 * one_way):.2f} | {steps / wall:.0f} | {p50:.0f} | "
+      f"{p99:.0f} | {misses:.0f} |")
 PY
 done
