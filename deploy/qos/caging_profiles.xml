@@ -83,8 +83,11 @@
         <!-- No heartbeat with every sample. Fast DDS 2.9 adds one to every sample of a writer whose history is
              full, which a KEEP_LAST history always is, and sends it to every reader (a profile shows it flushing
              a shared-memory push of its own). Without: 3-robot lockstep missions 14 % more ticks a second
-             (docs/benchmarks.md). The periodic heartbeat (50 ms) still repairs a lost sample; a lockstep tick
-             waiting for one writes nothing else that could carry a heartbeat anyway. -->
+             (docs/benchmarks.md). A lost sample is repaired at the periodic heartbeat (50 ms): a lockstep tick
+             waiting for it writes nothing else that could carry one anyway. Realtime writers (control_realtime)
+             and the status (status) keep the heartbeat with every sample: there the next period's sample
+             repairs a lost one at once, where a 50 ms wait would hold every later sample of the writer back
+             (in-order delivery) and make its readers take it for silent. -->
         <disable_heartbeat_piggyback>true</disable_heartbeat_piggyback>
         <!-- Data-sharing (automatic for bounded unkeyed types on one host) lets a reader that joins mid-run lose
              samples of a KEEP_LAST history; the lockstep cycle cannot lose one. Shared memory transport stays. -->
@@ -108,6 +111,29 @@
       </qos>
     </data_reader>
 
+    <!-- The coordinator's status, in both modes: the control writer with a heartbeat on every sample (see
+         above); a standby coordinator takes three silent periods for a dead leader. -->
+    <data_writer profile_name="status">
+      <times>
+        <initialHeartbeatDelay><sec>0</sec><nanosec>1000000</nanosec></initialHeartbeatDelay>
+        <heartbeatPeriod><sec>0</sec><nanosec>50000000</nanosec></heartbeatPeriod>
+      </times>
+      <topic>
+        <historyQos><kind>KEEP_LAST</kind><depth>8</depth></historyQos>
+        <resourceLimitsQos>
+          <max_samples>2400</max_samples>
+          <max_instances>300</max_instances>
+          <max_samples_per_instance>8</max_samples_per_instance>
+        </resourceLimitsQos>
+      </topic>
+      <qos>
+        <reliability><kind>RELIABLE</kind></reliability>
+        <durability><kind>VOLATILE</kind></durability>
+        <publishMode><kind>SYNCHRONOUS</kind></publishMode>
+        <data_sharing><kind>OFF</kind></data_sharing>
+      </qos>
+    </data_writer>
+
     <!-- Realtime mode: the same, plus a DEADLINE of five control periods (50 ms at dt = 0.01 s) per instance, so
          a robot, the environment or the coordinator that falls silent is noticed and counted. -->
     <data_writer profile_name="control_realtime">
@@ -128,7 +154,6 @@
         <reliability><kind>RELIABLE</kind></reliability>
         <durability><kind>VOLATILE</kind></durability>
         <publishMode><kind>SYNCHRONOUS</kind></publishMode>
-        <disable_heartbeat_piggyback>true</disable_heartbeat_piggyback>
         <data_sharing><kind>OFF</kind></data_sharing>
         <deadline><period><sec>0</sec><nanosec>50000000</nanosec></period></deadline>
       </qos>

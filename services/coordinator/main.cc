@@ -62,7 +62,7 @@ class Coordinator {
         bus_(name_, options.service.bus),
         announce_(bus_, wire::kAnnounceTopic, "announce"),
         command_out_(bus_, wire::kCommandTopic, wire::ControlProfile(options.mode)),
-        status_out_(bus_, wire::kStatusTopic, "control"),
+        status_out_(bus_, wire::kStatusTopic, "status"),
         measurements_(bus_, wire::kEnvironmentTopic, wire::ControlProfile(options.mode)),
         status_in_(bus_, wire::kStatusTopic, "control"),
         announcements_(bus_, wire::kAnnounceTopic, "announce"),

@@ -193,7 +193,7 @@ class Replay {
         announce_(bus_, wire::kAnnounceTopic, "announce"),
         states_(bus_, wire::kRobotStateTopic, "control"),
         measurements_(bus_, wire::kEnvironmentTopic, "control"),
-        status_(bus_, wire::kStatusTopic, "control") {
+        status_(bus_, wire::kStatusTopic, "status") {
     PlanPhases();
   }
 

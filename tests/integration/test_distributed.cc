@@ -150,7 +150,7 @@ TEST(Realtime, AStateThatMissedItsPeriodIsNotTakenAsTheNextOnes) {
   wire::Announce(announce, "coordinator", "coordinator", -1, scene.digest);
   wire::Announce(announce, "recorder", "recorder", -1, scene.digest);
   dds::Writer<msg::RobotStatePubSubType> states(bus, wire::kRobotStateTopic, wire::ControlProfile(wire::Mode::kRealtime));
-  dds::Writer<msg::StepStatusPubSubType> status(bus, wire::kStatusTopic, "control");
+  dds::Writer<msg::StepStatusPubSubType> status(bus, wire::kStatusTopic, "status");
   dds::Reader<msg::TeamMeasurementPubSubType> measurements(bus, wire::kEnvironmentTopic, "control");
   Process environment = Start({Bin("caging-environment"), "--config", Config("paper_scene.textproto"), "--mode",
                                "realtime", "--domain", std::to_string(domain)},
