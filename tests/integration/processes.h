@@ -151,6 +151,16 @@ inline std::set<std::string> SharedMemoryFiles() {
   return files;
 }
 
+// The shared-memory files there now that were not there at `before`: what a test left behind. (One that was there
+// may be gone: a launcher that had a participant killed removes the files no live process maps, whoever left them.)
+inline std::set<std::string> SharedMemoryFilesAddedSince(const std::set<std::string>& before) {
+  std::set<std::string> added;
+  for (const std::string& f : SharedMemoryFiles()) {
+    if (!before.count(f)) added.insert(f);
+  }
+  return added;
+}
+
 inline std::string WithoutWallTime(const std::string& summary) {
   return std::regex_replace(summary, std::regex("\\n  \"wall_time_s\": [^\\n]*"), "");
 }

@@ -83,7 +83,7 @@ TEST(Lockstep, MissionSucceedsAndEqualsTheOneProcessSimulatorByteForByte) {
   }
   // Nothing left behind.
   EXPECT_TRUE(ProcessesOnDomain(domain).empty());
-  EXPECT_EQ(SharedMemoryFiles(), shm_before);
+  EXPECT_EQ(SharedMemoryFilesAddedSince(shm_before), std::set<std::string>{});
 }
 
 // Realtime runs are not deterministic (who waits for whom depends on the scheduler), and the DTMC's decisions
@@ -239,7 +239,7 @@ TEST(Shutdown, InterruptStopsEveryProcessAndLeavesNoSharedMemory) {
   kill(launch.pid, SIGINT);
   EXPECT_EQ(launch.WaitFor(std::chrono::seconds(15)), 3);
   EXPECT_TRUE(ProcessesOnDomain(domain).empty());
-  EXPECT_EQ(SharedMemoryFiles(), shm_before);
+  EXPECT_EQ(SharedMemoryFilesAddedSince(shm_before), std::set<std::string>{});
   const std::string summary = Read(dir / "out" / "summary.json");
   EXPECT_NE(summary.find("interrupted"), std::string::npos) << summary;
   EXPECT_NE(summary.find("\"success\": false"), std::string::npos);
@@ -454,7 +454,7 @@ TEST(DiscoveryServer, LockstepMissionDiscoversThroughTheServer) {
   kill(server.pid, SIGINT);  // the 2.9.1 server stops on SIGINT only
   EXPECT_EQ(server.WaitFor(std::chrono::seconds(10)), 0) << Read(dir / "server.out");
   EXPECT_TRUE(ProcessesOnDomain(domain).empty());
-  EXPECT_EQ(SharedMemoryFiles(), shm_before);
+  EXPECT_EQ(SharedMemoryFilesAddedSince(shm_before), std::set<std::string>{});
 }
 
 }  // namespace

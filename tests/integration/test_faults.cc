@@ -91,7 +91,7 @@ MissionRun Launch(int domain, const std::string& name, const std::vector<std::st
   run.steps = Read(run.out / "steps.csv");
   run.output = Read(dir / "launch.out");
   EXPECT_TRUE(ProcessesOnDomain(domain).empty()) << "a process of the mission is still running";
-  EXPECT_EQ(SharedMemoryFiles(), shm_before) << "shared-memory files left behind";
+  EXPECT_EQ(SharedMemoryFilesAddedSince(shm_before), std::set<std::string>{}) << "shared-memory files left behind";
   return run;
 }
 

@@ -280,7 +280,7 @@ TEST_F(Replay, TheMonitorWatchesARunPlayedBackAsItsLogHasIt) {
               wall_span_s, worst_s * 1e3);
 
   EXPECT_TRUE(ProcessesOnDomain(kDomain).empty());
-  EXPECT_EQ(SharedMemoryFiles(), shm_before);
+  EXPECT_EQ(SharedMemoryFilesAddedSince(shm_before), std::set<std::string>{});
 }
 
 TEST_F(Replay, AKilledRunsRecordingIsPlayedUpToItsTornEnd) {
@@ -311,7 +311,7 @@ TEST_F(Replay, AKilledRunsRecordingIsPlayedUpToItsTornEnd) {
   EXPECT_TRUE(got.statuses.back().finished());
   EXPECT_NE(got.statuses.back().phase(), static_cast<int>(PhaseId::kDone)) << "the mission did not end";
   EXPECT_TRUE(ProcessesOnDomain(kDomain).empty());
-  EXPECT_EQ(SharedMemoryFiles(), shm_before);
+  EXPECT_EQ(SharedMemoryFilesAddedSince(shm_before), std::set<std::string>{});
 }
 
 // Bad input: exit code 2, a message naming what is wrong, and nothing published (it fails before the bus exists).
