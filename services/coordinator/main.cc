@@ -405,7 +405,8 @@ class Coordinator {
   int HeldPeriod(const std::vector<int>& missing) {
     if (!Conclude()) return 0;
     if (held_periods_ == 0 || missing != last_missing_) {
-      std::cerr << name_ << ": holding at tick " << tick_ << ": missing";
+      std::cerr << name_ << ": holding at tick " << tick_
+                << (missing.empty() ? ": periods nobody controlled (the mission resumes after them)" : ": missing");
       for (int who : missing) std::cerr << " " << (who < 0 ? "environment" : "robot-" + std::to_string(who));
       std::cerr << "\n";
     }
