@@ -209,8 +209,8 @@ class Coordinator {
                         {"stale_measurement_periods", static_cast<double>(stale_measurement_periods_)},
                         {"stale_state_periods", static_cast<double>(stale_state_periods_)},
                         {"deadline_misses", static_cast<double>(misses_during_mission_)},
-                        // From the first period's control to the end: the mission without start-up and shut-down
-                        // (the launcher's wall_time_s has both).
+                        // From this process's first period of control to the end: the mission without start-up
+                        // and shut-down (the launcher's wall_time_s has both).
                         {"mission_wall_time_s", mission_wall_s_},
                         {"deadline_misses_total", static_cast<double>(Misses())}});
   }
@@ -371,10 +371,8 @@ class Coordinator {
 
   // Closes the period before with the state it reached. False when the mission is over.
   bool Conclude() {
-    if (tick_ == 0) {  // the first control period: the mission runs
-      misses_at_start_ = Misses();
-      mission_start_ = Clock::now();
-    }
+    if (tick_ == 0) misses_at_start_ = Misses();  // the first control period: the mission runs
+    if (!first_period_) first_period_ = Clock::now();  // this process's first (a standby's, at its takeover)
     if (tick_ > 0 && !concluded_) control_.Conclude(team_, object_);
     concluded_ = false;
     SaveState();
@@ -472,7 +470,7 @@ class Coordinator {
   }
 
   int Finish() {
-    mission_wall_s_ = std::chrono::duration<double>(Clock::now() - mission_start_).count();
+    if (first_period_) mission_wall_s_ = std::chrono::duration<double>(Clock::now() - *first_period_).count();
     misses_during_mission_ = Misses() - misses_at_start_;  // before the others stop on the end below
     msg::StepStatus end = wire::ToStatus(tick_, options_.id, record_, control_.phase(), control_.Outcome());
     end.finished(true);
@@ -537,7 +535,7 @@ class Coordinator {
   long received_ = 0, sent_ = 0, held_periods_ = 0, takeovers_ = 0, late_periods_ = 0, rejected_measurements_ = 0;
   long stale_measurement_periods_ = 0, stale_state_periods_ = 0;
   long misses_at_start_ = 0, misses_during_mission_ = 0;
-  Clock::time_point mission_start_ = Clock::now();
+  std::optional<Clock::time_point> first_period_;
   double mission_wall_s_ = 0;
 };
 

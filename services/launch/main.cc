@@ -483,10 +483,12 @@ int main(int argc, char** argv) {
             bool reported = false;
             // Lockstep: by tick, which every process shares. Realtime: to the matcher, by arrival.
             const bool by_tick = mode == wire::Mode::kLockstep;
-            for (auto* q = states ? &states->queue() : nullptr; q && !q->empty(); q->pop_front()) {
-              periods.Add(q->front());
-              tick_clock();
-              faults.ObserveRobotState(q->front(), sent_at(q->front().stamp_ns()));
+            if (states) {  // realtime
+              for (auto& q = states->queue(); !q.empty(); q.pop_front()) {
+                periods.Add(q.front());
+                tick_clock();
+                faults.ObserveRobotState(q.front(), sent_at(q.front().stamp_ns()));
+              }
             }
             for (auto& q = measurements.queue(); !q.empty(); q.pop_front()) {
               if (wire::WhatIsWrong(q.front(), n, static_cast<int>(scene.obstacles.size()))) continue;
