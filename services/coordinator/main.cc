@@ -564,7 +564,7 @@ int main(int argc, char** argv) {
     if (options.standby && options.mode != wire::Mode::kRealtime) {
       throw UsageError("--standby needs --mode realtime (a lockstep mission stops with any participant)");
     }
-    wire::EnterRealtimeScheduling(options.mode, options.service.realtime_priority,
+    wire::EnterScheduling(options.mode, options.service,
                                   "coordinator-" + std::to_string(options.id));
   } catch (const std::exception& e) {
     std::cerr << "caging-coordinator: " << e.what() << "\n";

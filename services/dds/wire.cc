@@ -52,7 +52,7 @@ std::vector<std::string> BusValueFlags() { return {"--domain", "--transport", "-
 
 std::vector<std::string> ServiceValueFlags() {
   std::vector<std::string> flags = BusValueFlags();
-  flags.insert(flags.end(), {"--config", "--stats", "--realtime-priority"});
+  flags.insert(flags.end(), {"--config", "--stats", "--realtime-priority", "--cpu"});
   return flags;
 }
 
@@ -78,6 +78,13 @@ ServiceOptions ReadServiceOptions(const CommandLine& flags) {
   const std::uint64_t priority = flags.GetUint("--realtime-priority", 0);
   if (priority > 99) throw UsageError("--realtime-priority must lie in [0, 99], got " + std::to_string(priority));
   options.realtime_priority = static_cast<int>(priority);
+  if (flags.has("--cpu")) {
+    const std::uint64_t cpu = flags.GetUint("--cpu", 0);
+    if (cpu >= CPU_SETSIZE) {
+      throw UsageError("--cpu must lie in [0, " + std::to_string(CPU_SETSIZE - 1) + "], got " + std::to_string(cpu));
+    }
+    options.cpu = static_cast<int>(cpu);
+  }
   return options;
 }
 
@@ -430,7 +437,17 @@ void FaultHook::Poll(std::vector<msg::FaultCommand>* measurement_faults) {
   }
 }
 
-void EnterRealtimeScheduling(Mode mode, int priority, const std::string& who) {
+void EnterScheduling(Mode mode, const ServiceOptions& options, const std::string& who) {
+  if (options.cpu >= 0) {
+    cpu_set_t cpus;
+    CPU_ZERO(&cpus);
+    CPU_SET(options.cpu, &cpus);
+    if (sched_setaffinity(0, sizeof cpus, &cpus) != 0) {
+      throw UsageError("--cpu " + std::to_string(options.cpu) + ": this process may not run on that CPU (" +
+                       std::strerror(errno) + ")");
+    }
+  }
+  const int priority = options.realtime_priority;
   if (priority == 0) return;
   if (mode != Mode::kRealtime) throw UsageError("--realtime-priority needs --mode realtime");
   sched_param param{};
@@ -441,12 +458,31 @@ void EnterRealtimeScheduling(Mode mode, int priority, const std::string& who) {
   }
 }
 
+int PinnedCpu() {
+  int pinned = -1;
+  std::error_code error;
+  for (const auto& task : std::filesystem::directory_iterator("/proc/self/task", error)) {
+    cpu_set_t cpus;
+    CPU_ZERO(&cpus);
+    if (sched_getaffinity(static_cast<pid_t>(std::stol(task.path().filename().string())), sizeof cpus, &cpus) != 0) {
+      continue;  // the thread ended meanwhile
+    }
+    if (CPU_COUNT(&cpus) != 1) return -1;
+    int cpu = 0;
+    while (!CPU_ISSET(cpu, &cpus)) ++cpu;
+    if (pinned >= 0 && cpu != pinned) return -1;
+    pinned = cpu;
+  }
+  return pinned;
+}
+
 void WriteFigures(const std::string& path, const std::vector<std::pair<std::string, double>>& figures) {
   if (path.empty()) return;
   sched_param param{};
   const double priority = sched_getscheduler(0) == SCHED_RR && sched_getparam(0, &param) == 0 ? param.sched_priority : 0;
   std::vector<std::pair<std::string, double>> all = figures;
   all.emplace_back("realtime_priority", priority);
+  all.emplace_back("cpu", PinnedCpu());
   std::string json = "{";
   for (size_t k = 0; k < all.size(); ++k) {
     char number[40];

@@ -45,12 +45,13 @@ constexpr int kMaxObstacles = 64;
 constexpr int kMaxProximities = 1024;
 
 // Flags every process takes: --config FILE --domain D --transport shm|udp --discovery-server IP:PORT
-// --profiles FILE --stats FILE --realtime-priority P. Throws UsageError.
+// --profiles FILE --stats FILE --realtime-priority P --cpu K. Throws UsageError.
 struct ServiceOptions {
   std::string config;
   dds::BusOptions bus;
   std::string stats_file;  // where the process writes its figures at exit (JSON), empty: nowhere
   int realtime_priority = 0;  // SCHED_RR priority in [1, 99] for a realtime mission, 0: the normal scheduler
+  int cpu = -1;               // the one CPU every thread of the process runs on, -1: wherever the kernel puts them
 };
 std::vector<std::string> ServiceValueFlags();
 ServiceOptions ReadServiceOptions(const CommandLine& flags);
@@ -164,8 +165,16 @@ Mode ParseMode(const std::string& text);  // throws UsageError
 // The endpoint profile of the control topics for a mode ("control", or "control_realtime" with a DEADLINE).
 const char* ControlProfile(Mode mode);
 
-// Puts this process (its calling thread, and every thread it starts afterwards: call it before the Bus, whose
-// Fast DDS threads deliver the samples) on the SCHED_RR scheduler at the priority asked for, so that a period's work
+// Applies the scheduling the flags ask for to this process: its calling thread, and every thread it starts
+// afterwards (call it before the Bus, whose Fast DDS threads deliver the samples).
+//
+// --cpu K pins the process to CPU K. On a host with fewer cores than processes, the hand-off of a sample from
+// Fast DDS's receiving thread to the process's loop, and from one process to the next, costs least when the thread
+// woken is on the core of the thread that wakes it: waking an idle core is the dearest part of a delivery on a
+// virtual machine (measured in docs/benchmarks.md). caging-launch pins a lockstep mission's processes round-robin.
+// A CPU the process may not use is a UsageError.
+//
+// --realtime-priority P puts the process on the SCHED_RR scheduler at the priority asked for, so that a period's work
 // is not queued behind other processes of the host. Round-robin, not SCHED_FIFO: Fast DDS 2.9's flow-controller
 // thread busy-waits for a writer's mutex (FlowControllerImpl::run). Under SCHED_FIFO, a spinner and the mutex's
 // holder at the same priority never take turns, and two spinners in two processes held both cores for good (seen
@@ -175,7 +184,9 @@ const char* ControlProfile(Mode mode);
 // Realtime missions only: a lockstep process computes all the time and would starve the host, so a priority with
 // lockstep is a UsageError. Where the system refuses (no CAP_SYS_NICE, no rtprio limit), it says so on stderr and
 // the process runs on the normal scheduler. The figures report what the process ran at.
-void EnterRealtimeScheduling(Mode mode, int priority, const std::string& who);
+void EnterScheduling(Mode mode, const ServiceOptions& options, const std::string& who);
+// The CPU every thread of this process is pinned to, or -1 (the figures report it).
+int PinnedCpu();
 
 // A wall-clock period: Wait() sleeps until the next period boundary (multiples of dt of the steady clock, so that
 // the processes of one host tick together), counting the periods it was called more than half a period late for.

@@ -365,7 +365,7 @@ int main(int argc, char** argv) {
       throw UsageError("--standby and --replica need --mode realtime (a lockstep mission stops with any participant)");
     }
     scene = wire::LoadServiceScene(options.service.config);
-    wire::EnterRealtimeScheduling(options.mode, options.service.realtime_priority, "environment");
+    wire::EnterScheduling(options.mode, options.service, "environment");
   } catch (const std::exception& e) {
     std::cerr << "caging-environment: " << e.what() << "\n";
     return 2;

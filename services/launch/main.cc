@@ -4,10 +4,14 @@
 //
 //   caging-launch --config FILE --out DIR [--mode lockstep|realtime] [--agent dtmc|fsm] [--seed N] [--domain D]
 //                 [--transport shm|udp] [--discovery-server IP:PORT] [--profiles FILE] [--quiet] [--record-only]
-//                 [--standby] [--fault SPEC]... [--max-restarts N] [--realtime-priority P]
+//                 [--standby] [--fault SPEC]... [--max-restarts N] [--realtime-priority P] [--pin-cpus on|off]
 //
 // Realtime missions run the coordinator, the environment and the robots on SCHED_RR at priority P (default 20;
 // 0 for the normal scheduler), where the system allows it.
+// --pin-cpus on (the default in lockstep) pins every process to one CPU, round-robin over the CPUs the launcher may
+// run on, in the order of a tick: the environment, the coordinator, the robots, the recorder (see
+// wire::EnterScheduling for why). Realtime missions are not pinned unless asked: their processes wake together at
+// every period, and a core that has work is better taken by whichever is free.
 // --record-only starts no process: it records a mission whose processes were started by hand (across hosts).
 // --agent and --seed then only label the summary: they must match the coordinator's.
 //
@@ -56,7 +60,7 @@ constexpr const char* kUsage =
     "                     [--domain D]\n"
     "                     [--transport shm|udp] [--discovery-server IP:PORT] [--profiles FILE] [--quiet]\n"
     "                     [--record-only] [--standby] [--fault SPEC]... [--max-restarts N]\n"
-    "                     [--realtime-priority P]\n";
+    "                     [--realtime-priority P] [--pin-cpus on|off]\n";
 
 struct Child {
   std::string name;
@@ -69,6 +73,29 @@ struct Child {
   int restarts = 0;
   std::optional<std::chrono::steady_clock::time_point> restart_at;
   bool killed_once = false;  // it died of a signal at some point: it may have left shared-memory files
+};
+
+// The CPUs this process may run on, in order.
+std::vector<int> AllowedCpus() {
+  cpu_set_t cpus;
+  CPU_ZERO(&cpus);
+  std::vector<int> allowed;
+  if (sched_getaffinity(0, sizeof cpus, &cpus) != 0) return allowed;
+  for (int cpu = 0; cpu < CPU_SETSIZE; ++cpu) {
+    if (CPU_ISSET(cpu, &cpus)) allowed.push_back(cpu);
+  }
+  return allowed;
+}
+
+// Where the processes of the mission run: slot k (the environment 0, the coordinator 1, robot i 2 + i, the
+// recorder 2 + n, then the standbys) on allowed[k mod size]; nowhere in particular when pinning is off or there is
+// a single CPU to pin to.
+struct CpuPlan {
+  std::vector<int> allowed;
+  std::optional<int> For(int slot) const {
+    if (allowed.size() < 2) return std::nullopt;
+    return allowed[static_cast<size_t>(slot) % allowed.size()];
+  }
 };
 
 // Starts binary with args, its output appended to log_path.
@@ -195,9 +222,13 @@ int main(int argc, char** argv) {
   int max_restarts = 3;
   std::vector<wire::FaultSpec> planned_faults;
   std::vector<std::string> common_args;
+  CpuPlan cpu_plan;
   try {
     std::vector<std::string> value_flags = wire::ServiceValueFlags();
-    for (const char* f : {"--out", "--mode", "--agent", "--seed", "--fault", "--max-restarts"}) value_flags.push_back(f);
+    for (const char* f : {"--out", "--mode", "--agent", "--seed", "--fault", "--max-restarts", "--pin-cpus"}) {
+      value_flags.push_back(f);
+    }
+    value_flags.erase(std::find(value_flags.begin(), value_flags.end(), "--cpu"));  // it places them: --pin-cpus
     const CommandLine flags(argc, argv, value_flags, {"--quiet", "--help", "--record-only", "--standby"});
     if (flags.has("--help")) {
       std::cout << kUsage;
@@ -217,6 +248,9 @@ int main(int argc, char** argv) {
     record_only = flags.has("--record-only");
     standby = flags.has("--standby");
     max_restarts = static_cast<int>(std::min<std::uint64_t>(100, flags.GetUint("--max-restarts", 3)));
+    const std::string pin = flags.Get("--pin-cpus", mode == wire::Mode::kLockstep ? "on" : "off");
+    if (pin != "on" && pin != "off") throw UsageError("--pin-cpus must be 'on' or 'off', got '" + pin + "'");
+    if (pin == "on" && !record_only) cpu_plan.allowed = AllowedCpus();
     for (const std::string& spec : flags.GetAll("--fault")) {
       planned_faults.push_back(wire::ParseFaultSpec(spec, scene.robots(), standby));
       if (!planned_faults.back().at_s) throw UsageError("--fault " + spec + ": caging-launch needs the time @T");
@@ -262,6 +296,12 @@ int main(int argc, char** argv) {
   std::vector<Child> children;
   int exit_code = 0;
   try {
+    // Before the recorder's bus: its Fast DDS threads run where the launcher does.
+    if (const std::optional<int> cpu = cpu_plan.For(2 + n)) {
+      wire::ServiceOptions recorder;
+      recorder.cpu = *cpu;
+      wire::EnterScheduling(mode, recorder, "caging-launch");
+    }
     caging::dds::Bus bus("recorder", options.bus);
     caging::dds::Writer<msg::AnnouncePubSubType> announce(bus, wire::kAnnounceTopic, "announce");
     // Lockstep: the robots' states of a tick are those its measurement carries (the environment waits for every
@@ -276,8 +316,9 @@ int main(int argc, char** argv) {
 
     const std::filesystem::path bin = std::filesystem::read_symlink("/proc/self/exe").parent_path();
     const bool supervised = mode == wire::Mode::kRealtime && !record_only;
-    auto spawn = [&](const std::string& name, const std::string& binary, std::vector<std::string> args) {
+    auto spawn = [&](const std::string& name, const std::string& binary, std::vector<std::string> args, int slot) {
       args.insert(args.end(), common_args.begin(), common_args.end());
+      if (const std::optional<int> cpu = cpu_plan.For(slot)) args.insert(args.end(), {"--cpu", std::to_string(*cpu)});
       args.insert(args.end(), {"--stats", (out / "logs" / (name + ".json")).string()});
       // Every run starts from the scene: no state of an earlier run in DIR is resumed.
       const std::filesystem::path state = out / "state" / (name + ".state");
@@ -289,18 +330,18 @@ int main(int argc, char** argv) {
     };
     if (!record_only) {
       const std::vector<std::string> agent_args = {"--agent", agent_name, "--seed", std::to_string(seed)};
-      spawn("coordinator", "caging-coordinator", agent_args);
+      spawn("coordinator", "caging-coordinator", agent_args, 1);
       if (standby) {
         std::vector<std::string> args = agent_args;
         args.insert(args.end(), {"--id", "2", "--standby"});
-        spawn("coordinator-2", "caging-coordinator", args);
+        spawn("coordinator-2", "caging-coordinator", args, 3 + n);
       }
-      spawn("environment", "caging-environment", {});
-      if (standby) spawn("environment-2", "caging-environment", {"--replica", "2", "--standby"});
+      spawn("environment", "caging-environment", {}, 0);
+      if (standby) spawn("environment-2", "caging-environment", {"--replica", "2", "--standby"}, 4 + n);
       for (int i = 0; i < n; ++i) {
         std::vector<std::string> args = {"--id", std::to_string(i)};
         if (standby) args.insert(args.end(), {"--coordinator-id", "1,2"});
-        spawn("robot-" + std::to_string(i), "caging-robot", args);
+        spawn("robot-" + std::to_string(i), "caging-robot", args, 2 + i);
       }
     }
     FaultTracker faults(planned_faults, scene.dt_s);

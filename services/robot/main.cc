@@ -382,7 +382,7 @@ int main(int argc, char** argv) {
     if (id >= scene.robots()) {
       throw UsageError("--id " + std::to_string(id) + ": the scene has robots 0.." + std::to_string(scene.robots() - 1));
     }
-    wire::EnterRealtimeScheduling(mode, options.realtime_priority, "robot-" + std::to_string(id));
+    wire::EnterScheduling(mode, options, "robot-" + std::to_string(id));
   } catch (const std::exception& e) {
     std::cerr << "caging-robot: " << e.what() << "\n";
     return 2;

@@ -2,6 +2,7 @@
 // own, and nothing left behind (no process, no shared-memory file).
 #include <gtest/gtest.h>
 #include <fcntl.h>
+#include <sched.h>
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -81,6 +82,21 @@ TEST(Lockstep, MissionSucceedsAndEqualsTheOneProcessSimulatorByteForByte) {
     const std::string figures = Read(dir / "launch" / "logs" / (std::string(robot) + ".json"));
     EXPECT_EQ(Figure(figures, "commands_rejected"), 0.0) << robot << ": " << figures;
   }
+  // Pinned round-robin over the CPUs the launcher may use (this test's), in the order of a tick; the figures say
+  // where every thread of each process ran at its end.
+  cpu_set_t cpus;
+  ASSERT_EQ(sched_getaffinity(0, sizeof cpus, &cpus), 0);
+  std::vector<int> allowed;
+  for (int cpu = 0; cpu < CPU_SETSIZE; ++cpu) {
+    if (CPU_ISSET(cpu, &cpus)) allowed.push_back(cpu);
+  }
+  const std::vector<std::string> tick_order = {"environment", "coordinator", "robot-0",
+                                               "robot-1",     "robot-2",     "recorder"};
+  for (size_t slot = 0; slot < tick_order.size(); ++slot) {
+    const std::string figures = Read(dir / "launch" / "logs" / (tick_order[slot] + ".json"));
+    const double expected = allowed.size() < 2 ? -1.0 : allowed[slot % allowed.size()];
+    EXPECT_EQ(Figure(figures, "cpu"), expected) << tick_order[slot] << ": " << figures;
+  }
   // Nothing left behind.
   EXPECT_TRUE(ProcessesOnDomain(domain).empty());
   EXPECT_EQ(SharedMemoryFilesAddedSince(shm_before), std::set<std::string>{});
@@ -118,6 +134,7 @@ TEST(Realtime, RunsAtTheScenesRateAndCountsMissedDeadlines) {
     // The launcher's default: round-robin realtime scheduling at priority 20 (0 would be the normal scheduler,
     // which the process falls back to, saying so, when the system refuses it).
     EXPECT_EQ(Figure(figures, "realtime_priority"), 20.0) << who << ": " << figures;
+    EXPECT_EQ(Figure(figures, "cpu"), -1.0) << "a realtime mission is not pinned unless asked: " << figures;
   }
   for (const char* robot : {"robot-0", "robot-1", "robot-2"}) {
     const std::string figures = Read(dir / "out" / "logs" / (std::string(robot) + ".json"));
@@ -253,6 +270,30 @@ TEST(BadInput, RobotWithAnIdNotInTheSceneIsRefused) {
   EXPECT_EQ(robot.WaitFor(std::chrono::seconds(10)), 2);
   EXPECT_NE(Read(dir / "robot.out").find("--id 7: the scene has robots 0..2"), std::string::npos)
       << Read(dir / "robot.out");
+}
+
+TEST(BadInput, ACpuTheProcessMayNotRunOnIsRefused) {
+  const fs::path dir = Scratch("bad_cpu");
+  Process robot = Start({Bin("caging-robot"), "--id", "0", "--config", Config("paper_scene.textproto"), "--domain",
+                         "73", "--cpu", "1000"},
+                        dir / "robot.out");
+  EXPECT_EQ(robot.WaitFor(std::chrono::seconds(10)), 2);
+  EXPECT_NE(Read(dir / "robot.out").find("--cpu 1000: this process may not run on that CPU"), std::string::npos)
+      << Read(dir / "robot.out");
+  Process beyond = Start({Bin("caging-environment"), "--config", Config("paper_scene.textproto"), "--domain", "73",
+                          "--cpu", "5000"},
+                         dir / "environment.out");
+  EXPECT_EQ(beyond.WaitFor(std::chrono::seconds(10)), 2);
+  EXPECT_NE(Read(dir / "environment.out").find("--cpu must lie in [0, 1023], got 5000"), std::string::npos)
+      << Read(dir / "environment.out");
+  Process launch = Start({Bin("caging-launch"), "--config", Config("paper_scene.textproto"), "--out",
+                          (dir / "out").string(), "--domain", "73", "--pin-cpus", "sometimes"},
+                         dir / "launch.out");
+  EXPECT_EQ(launch.WaitFor(std::chrono::seconds(10)), 2);
+  EXPECT_NE(Read(dir / "launch.out").find("--pin-cpus must be 'on' or 'off', got 'sometimes'"), std::string::npos)
+      << Read(dir / "launch.out");
+  EXPECT_FALSE(fs::exists(dir / "out")) << "a refused launch writes nothing";
+  EXPECT_TRUE(ProcessesOnDomain(73).empty());
 }
 
 TEST(BadInput, SecondProcessForTheSameRobotIsRefused) {
