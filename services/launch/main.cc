@@ -8,9 +8,8 @@
 //
 // Realtime missions run the coordinator, the environment and the robots on SCHED_RR at priority P (default 20;
 // 0 for the normal scheduler), where the system allows it.
-// --pin-cpus on (the default in lockstep) pins every process to one CPU, round-robin over the CPUs the launcher may
-// run on, in the order of a tick: the environment, the coordinator, the robots, the recorder (see
-// wire::EnterScheduling for why). Realtime missions are not pinned unless asked: their processes wake together at
+// --pin-cpus on (the default in lockstep) pins every process to one CPU of those the launcher may run on (CpuPlan;
+// wire::EnterScheduling says why). Realtime missions are not pinned unless asked: their processes wake together at
 // every period, and a core that has work is better taken by whichever is free.
 // --record-only starts no process: it records a mission whose processes were started by hand (across hosts).
 // --agent and --seed then only label the summary: they must match the coordinator's.
@@ -87,14 +86,16 @@ std::vector<int> AllowedCpus() {
   return allowed;
 }
 
-// Where the processes of the mission run: slot k (the environment 0, the coordinator 1, robot i 2 + i, the
-// recorder 2 + n, then the standbys) on allowed[k mod size]; nowhere in particular when pinning is off or there is
-// a single CPU to pin to.
+// Where the processes of the mission run when they are pinned, by index into the CPUs the launcher may use (taken
+// modulo their number): the environment and the coordinator, whose parts of a tick come one after the other, share
+// CPU 0, so that the measurement passes between them on one core; robot i runs on 1 + i, round-robin from the
+// other core on; the recorder and the standbys on 1. Nowhere in particular when pinning is off or there is a single
+// CPU.
 struct CpuPlan {
   std::vector<int> allowed;
-  std::optional<int> For(int slot) const {
+  std::optional<int> For(int index) const {
     if (allowed.size() < 2) return std::nullopt;
-    return allowed[static_cast<size_t>(slot) % allowed.size()];
+    return allowed[static_cast<size_t>(index) % allowed.size()];
   }
 };
 
@@ -297,7 +298,7 @@ int main(int argc, char** argv) {
   int exit_code = 0;
   try {
     // Before the recorder's bus: its Fast DDS threads run where the launcher does.
-    if (const std::optional<int> cpu = cpu_plan.For(2 + n)) {
+    if (const std::optional<int> cpu = cpu_plan.For(1)) {
       wire::ServiceOptions recorder;
       recorder.cpu = *cpu;
       wire::EnterScheduling(mode, recorder, "caging-launch");
@@ -316,9 +317,11 @@ int main(int argc, char** argv) {
 
     const std::filesystem::path bin = std::filesystem::read_symlink("/proc/self/exe").parent_path();
     const bool supervised = mode == wire::Mode::kRealtime && !record_only;
-    auto spawn = [&](const std::string& name, const std::string& binary, std::vector<std::string> args, int slot) {
+    auto spawn = [&](const std::string& name, const std::string& binary, std::vector<std::string> args, int cpu_index) {
       args.insert(args.end(), common_args.begin(), common_args.end());
-      if (const std::optional<int> cpu = cpu_plan.For(slot)) args.insert(args.end(), {"--cpu", std::to_string(*cpu)});
+      if (const std::optional<int> cpu = cpu_plan.For(cpu_index)) {
+        args.insert(args.end(), {"--cpu", std::to_string(*cpu)});
+      }
       args.insert(args.end(), {"--stats", (out / "logs" / (name + ".json")).string()});
       // Every run starts from the scene: no state of an earlier run in DIR is resumed.
       const std::filesystem::path state = out / "state" / (name + ".state");
@@ -330,18 +333,18 @@ int main(int argc, char** argv) {
     };
     if (!record_only) {
       const std::vector<std::string> agent_args = {"--agent", agent_name, "--seed", std::to_string(seed)};
-      spawn("coordinator", "caging-coordinator", agent_args, 1);
+      spawn("coordinator", "caging-coordinator", agent_args, 0);
       if (standby) {
         std::vector<std::string> args = agent_args;
         args.insert(args.end(), {"--id", "2", "--standby"});
-        spawn("coordinator-2", "caging-coordinator", args, 3 + n);
+        spawn("coordinator-2", "caging-coordinator", args, 1);
       }
       spawn("environment", "caging-environment", {}, 0);
-      if (standby) spawn("environment-2", "caging-environment", {"--replica", "2", "--standby"}, 4 + n);
+      if (standby) spawn("environment-2", "caging-environment", {"--replica", "2", "--standby"}, 1);
       for (int i = 0; i < n; ++i) {
         std::vector<std::string> args = {"--id", std::to_string(i)};
         if (standby) args.insert(args.end(), {"--coordinator-id", "1,2"});
-        spawn("robot-" + std::to_string(i), "caging-robot", args, 2 + i);
+        spawn("robot-" + std::to_string(i), "caging-robot", args, 1 + i);
       }
     }
     FaultTracker faults(planned_faults, scene.dt_s);

@@ -82,20 +82,21 @@ TEST(Lockstep, MissionSucceedsAndEqualsTheOneProcessSimulatorByteForByte) {
     const std::string figures = Read(dir / "launch" / "logs" / (std::string(robot) + ".json"));
     EXPECT_EQ(Figure(figures, "commands_rejected"), 0.0) << robot << ": " << figures;
   }
-  // Pinned round-robin over the CPUs the launcher may use (this test's), in the order of a tick; the figures say
-  // where every thread of each process ran at its end.
+  // Pinned over the CPUs the launcher may use (this test's): the environment and the coordinator on the first,
+  // the robots round-robin from the second on, the recorder on the second. The figures say where every thread of
+  // each process ran at its end.
   cpu_set_t cpus;
   ASSERT_EQ(sched_getaffinity(0, sizeof cpus, &cpus), 0);
   std::vector<int> allowed;
   for (int cpu = 0; cpu < CPU_SETSIZE; ++cpu) {
     if (CPU_ISSET(cpu, &cpus)) allowed.push_back(cpu);
   }
-  const std::vector<std::string> tick_order = {"environment", "coordinator", "robot-0",
-                                               "robot-1",     "robot-2",     "recorder"};
-  for (size_t slot = 0; slot < tick_order.size(); ++slot) {
-    const std::string figures = Read(dir / "launch" / "logs" / (tick_order[slot] + ".json"));
-    const double expected = allowed.size() < 2 ? -1.0 : allowed[slot % allowed.size()];
-    EXPECT_EQ(Figure(figures, "cpu"), expected) << tick_order[slot] << ": " << figures;
+  const std::vector<std::pair<std::string, size_t>> cpu_index = {
+      {"environment", 0}, {"coordinator", 0}, {"robot-0", 1}, {"robot-1", 2}, {"robot-2", 3}, {"recorder", 1}};
+  for (const auto& [who, index] : cpu_index) {
+    const std::string figures = Read(dir / "launch" / "logs" / (who + ".json"));
+    const double expected = allowed.size() < 2 ? -1.0 : allowed[index % allowed.size()];
+    EXPECT_EQ(Figure(figures, "cpu"), expected) << who << ": " << figures;
   }
   // Nothing left behind.
   EXPECT_TRUE(ProcessesOnDomain(domain).empty());
