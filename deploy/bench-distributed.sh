@@ -3,7 +3,8 @@
 # loop's messages and QoS), lockstep ticks per second (of the mission, as the coordinator times it from its first
 # period to the end, against the floor's three one-way hops a tick needs; and with start-up and shut-down, as the
 # launcher times the run), and realtime latency from a robot's state to the command computed from it being
-# applied, for 3, 6 and 12 robots. Prints a Markdown table.
+# applied, for 3, 6 and 12 robots. Prints a Markdown table. The missions run as caging-launch places them (lockstep
+# pinned, realtime not); the floor is also measured with both ends pinned to one core, for comparison.
 #
 #   deploy/bench-distributed.sh [BUILD_DIR]        (default: build; domains 90-99 are used)
 set -euo pipefail
@@ -16,6 +17,11 @@ trap 'rm -rf "$work"' EXIT
 floor=$("$bin/caging-pingpong" --role ping --domain 90 --count 5000)
 wait
 echo "Transport floor (ping-pong, 5000 round trips): $floor"
+first_cpu=$(python3 -c 'import os; print(min(os.sched_getaffinity(0)))')
+taskset -c "$first_cpu" "$bin/caging-pingpong" --role echo --domain 90 > /dev/null &
+same_core=$(taskset -c "$first_cpu" "$bin/caging-pingpong" --role ping --domain 90 --count 5000)
+wait
+echo "The same with both ends on CPU $first_cpu: $same_core"
 one_way=$(echo "$floor" | grep -o 'one_way_us_p50 [0-9.]*' | grep -o '[0-9.]*$')
 echo
 echo "| robots | lockstep ticks/s | lockstep us/tick | tick / 3 one-way hops | lockstep ticks/s with start-up | realtime latency p50 (us) | realtime latency p99 (us) | realtime deadline misses |"
