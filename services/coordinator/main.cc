@@ -564,8 +564,7 @@ int main(int argc, char** argv) {
     if (options.standby && options.mode != wire::Mode::kRealtime) {
       throw UsageError("--standby needs --mode realtime (a lockstep mission stops with any participant)");
     }
-    wire::EnterScheduling(options.mode, options.service,
-                                  "coordinator-" + std::to_string(options.id));
+    wire::EnterScheduling(options.mode, options.service, "coordinator-" + std::to_string(options.id));
   } catch (const std::exception& e) {
     std::cerr << "caging-coordinator: " << e.what() << "\n";
     return 2;

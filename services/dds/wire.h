@@ -171,7 +171,7 @@ const char* ControlProfile(Mode mode);
 // --cpu K pins the process to CPU K. On a host with fewer cores than processes, the hand-off of a sample from
 // Fast DDS's receiving thread to the process's loop, and from one process to the next, costs least when the thread
 // woken is on the core of the thread that wakes it: waking an idle core is the dearest part of a delivery on a
-// virtual machine (measured in docs/benchmarks.md). caging-launch pins a lockstep mission's processes round-robin.
+// virtual machine (docs/distributed.md, Lockstep). caging-launch pins a lockstep mission's processes (its CpuPlan).
 // A CPU the process may not use is a UsageError.
 //
 // --realtime-priority P puts the process on the SCHED_RR scheduler at the priority asked for, so that a period's work

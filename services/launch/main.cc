@@ -88,9 +88,9 @@ std::vector<int> AllowedCpus() {
 
 // Where the processes of the mission run when they are pinned, by index into the CPUs the launcher may use (taken
 // modulo their number): the environment and the coordinator, whose parts of a tick come one after the other, share
-// CPU 0, so that the measurement passes between them on one core; robot i runs on 1 + i, round-robin from the
-// other core on; the recorder and the standbys on 1. Nowhere in particular when pinning is off or there is a single
-// CPU.
+// index 0, so that the measurement passes between them on one core; robot i runs on index 1 + i, round-robin from
+// the next core on; the recorder and the standbys on index 1. Nowhere in particular when pinning is off or there is
+// a single CPU.
 struct CpuPlan {
   std::vector<int> allowed;
   std::optional<int> For(int index) const {

@@ -13,12 +13,7 @@
 
 #include "wire.h"
 
-namespace {
-
 using namespace caging;
-
-
-}  // namespace
 
 int main(int argc, char** argv) {
   wire::InstallStopSignals();

@@ -245,14 +245,14 @@ TEST(Shutdown, InterruptStopsEveryProcessAndLeavesNoSharedMemory) {
   const std::set<std::string> shm_before = SharedMemoryFiles();
   const fs::path dir = Scratch("interrupt");
   Process launch = Start({Bin("caging-launch"), "--config", Config("paper_scene.textproto"), "--out",
-                          (dir / "out").string(), "--domain", std::to_string(domain), "--quiet"},
+                          (dir / "out").string(), "--domain", std::to_string(domain)},
                          dir / "launch.out");
-  // Wait until the mission is under way (the coordinator has published periods), then Ctrl-C.
+  // Wait until the mission is under way (the first progress line: the recorder has the first periods; the whole
+  // lockstep mission takes about 2 s), then Ctrl-C at once.
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
-  while (ProcessesOnDomain(domain).size() < 6 && std::chrono::steady_clock::now() < deadline) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  while (Read(dir / "launch.out").find("phase=") == std::string::npos && std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
   }
-  std::this_thread::sleep_for(std::chrono::seconds(2));
   ASSERT_EQ(ProcessesOnDomain(domain).size(), 6u) << "launcher, coordinator, environment and three robots";
   kill(launch.pid, SIGINT);
   EXPECT_EQ(launch.WaitFor(std::chrono::seconds(15)), 3);
