@@ -437,16 +437,18 @@ void FaultHook::Poll(std::vector<msg::FaultCommand>* measurement_faults) {
   }
 }
 
-void EnterScheduling(Mode mode, const ServiceOptions& options, const std::string& who) {
-  if (options.cpu >= 0) {
-    cpu_set_t cpus;
-    CPU_ZERO(&cpus);
-    CPU_SET(options.cpu, &cpus);
-    if (sched_setaffinity(0, sizeof cpus, &cpus) != 0) {
-      throw UsageError("--cpu " + std::to_string(options.cpu) + ": this process may not run on that CPU (" +
-                       std::strerror(errno) + ")");
-    }
+void PinToCpu(int cpu) {
+  cpu_set_t cpus;
+  CPU_ZERO(&cpus);
+  CPU_SET(cpu, &cpus);
+  if (sched_setaffinity(0, sizeof cpus, &cpus) != 0) {
+    throw UsageError("--cpu " + std::to_string(cpu) + ": this process may not run on that CPU (" +
+                     std::strerror(errno) + ")");
   }
+}
+
+void EnterScheduling(Mode mode, const ServiceOptions& options, const std::string& who) {
+  if (options.cpu >= 0) PinToCpu(options.cpu);
   const int priority = options.realtime_priority;
   if (priority == 0) return;
   if (mode != Mode::kRealtime) throw UsageError("--realtime-priority needs --mode realtime");
@@ -458,20 +460,25 @@ void EnterScheduling(Mode mode, const ServiceOptions& options, const std::string
   }
 }
 
+std::vector<int> AllowedCpus(pid_t thread) {
+  cpu_set_t cpus;
+  CPU_ZERO(&cpus);
+  std::vector<int> allowed;
+  if (sched_getaffinity(thread, sizeof cpus, &cpus) != 0) return allowed;
+  for (int cpu = 0; cpu < CPU_SETSIZE; ++cpu) {
+    if (CPU_ISSET(cpu, &cpus)) allowed.push_back(cpu);
+  }
+  return allowed;
+}
+
 int PinnedCpu() {
   int pinned = -1;
   std::error_code error;
   for (const auto& task : std::filesystem::directory_iterator("/proc/self/task", error)) {
-    cpu_set_t cpus;
-    CPU_ZERO(&cpus);
-    if (sched_getaffinity(static_cast<pid_t>(std::stol(task.path().filename().string())), sizeof cpus, &cpus) != 0) {
-      continue;  // the thread ended meanwhile
-    }
-    if (CPU_COUNT(&cpus) != 1) return -1;
-    int cpu = 0;
-    while (!CPU_ISSET(cpu, &cpus)) ++cpu;
-    if (pinned >= 0 && cpu != pinned) return -1;
-    pinned = cpu;
+    const std::vector<int> cpus = AllowedCpus(static_cast<pid_t>(std::stol(task.path().filename().string())));
+    if (cpus.empty()) continue;  // the thread ended meanwhile
+    if (cpus.size() != 1 || (pinned >= 0 && cpus[0] != pinned)) return -1;
+    pinned = cpus[0];
   }
   return pinned;
 }

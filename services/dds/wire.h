@@ -3,6 +3,8 @@
 // process computes from received data is what caging-sim computes from memory.
 #pragma once
 
+#include <sys/types.h>
+
 #include <chrono>
 #include <cstdint>
 #include <map>
@@ -185,6 +187,10 @@ const char* ControlProfile(Mode mode);
 // lockstep is a UsageError. Where the system refuses (no CAP_SYS_NICE, no rtprio limit), it says so on stderr and
 // the process runs on the normal scheduler. The figures report what the process ran at.
 void EnterScheduling(Mode mode, const ServiceOptions& options, const std::string& who);
+// --cpu's part of it alone (the launcher pins its recorder so); throws UsageError naming --cpu.
+void PinToCpu(int cpu);
+// The CPUs a thread (0: the calling one) may run on, in order; empty if it is gone.
+std::vector<int> AllowedCpus(pid_t thread = 0);
 // The CPU every thread of this process is pinned to, or -1 (the figures report it).
 int PinnedCpu();
 

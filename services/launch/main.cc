@@ -74,18 +74,6 @@ struct Child {
   bool killed_once = false;  // it died of a signal at some point: it may have left shared-memory files
 };
 
-// The CPUs this process may run on, in order.
-std::vector<int> AllowedCpus() {
-  cpu_set_t cpus;
-  CPU_ZERO(&cpus);
-  std::vector<int> allowed;
-  if (sched_getaffinity(0, sizeof cpus, &cpus) != 0) return allowed;
-  for (int cpu = 0; cpu < CPU_SETSIZE; ++cpu) {
-    if (CPU_ISSET(cpu, &cpus)) allowed.push_back(cpu);
-  }
-  return allowed;
-}
-
 // Where the processes of the mission run when they are pinned, by index into the CPUs the launcher may use (taken
 // modulo their number): the environment and the coordinator, whose parts of a tick come one after the other, share
 // index 0, so that the measurement passes between them on one core; robot i runs on index 1 + i, round-robin from
@@ -251,7 +239,7 @@ int main(int argc, char** argv) {
     max_restarts = static_cast<int>(std::min<std::uint64_t>(100, flags.GetUint("--max-restarts", 3)));
     const std::string pin = flags.Get("--pin-cpus", mode == wire::Mode::kLockstep ? "on" : "off");
     if (pin != "on" && pin != "off") throw UsageError("--pin-cpus must be 'on' or 'off', got '" + pin + "'");
-    if (pin == "on" && !record_only) cpu_plan.allowed = AllowedCpus();
+    if (pin == "on" && !record_only) cpu_plan.allowed = wire::AllowedCpus();
     for (const std::string& spec : flags.GetAll("--fault")) {
       planned_faults.push_back(wire::ParseFaultSpec(spec, scene.robots(), standby));
       if (!planned_faults.back().at_s) throw UsageError("--fault " + spec + ": caging-launch needs the time @T");
@@ -298,11 +286,7 @@ int main(int argc, char** argv) {
   int exit_code = 0;
   try {
     // Before the recorder's bus: its Fast DDS threads run where the launcher does.
-    if (const std::optional<int> cpu = cpu_plan.For(1)) {
-      wire::ServiceOptions recorder;
-      recorder.cpu = *cpu;
-      wire::EnterScheduling(mode, recorder, "caging-launch");
-    }
+    if (const std::optional<int> cpu = cpu_plan.For(1)) wire::PinToCpu(*cpu);
     caging::dds::Bus bus("recorder", options.bus);
     caging::dds::Writer<msg::AnnouncePubSubType> announce(bus, wire::kAnnounceTopic, "announce");
     // Lockstep: the robots' states of a tick are those its measurement carries (the environment waits for every
