@@ -1,6 +1,7 @@
 #include "caging/run_output.h"
 
 #include <cerrno>
+#include <charconv>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
@@ -109,6 +110,8 @@ StepLogWriter::StepLogWriter(const std::string& directory, int robots) : robots_
   partial_path_ = final_path_ + ".partial";
   file_ = std::fopen(partial_path_.c_str(), "wb");
   if (!file_) throw std::runtime_error(partial_path_ + ": " + std::strerror(errno));
+  // A row of 12 robots is some 2.5 KB: stdio's default buffer would make a write call every other row.
+  std::setvbuf(file_, nullptr, _IOFBF, 1 << 20);
   std::string header = "step,t_s,phase,alpha,phase_error,object_x,object_y,object_vx,object_vy";
   for (int i = 0; i < robots; ++i) {
     const std::string r = "r" + std::to_string(i) + "_";
@@ -132,11 +135,26 @@ StepLogWriter::~StepLogWriter() {
 }
 
 void StepLogWriter::Append(const StepRecord& r) {
-  const char* f = "%.10g";
   line_.clear();
-  auto put = [&](double v) { line_ += "," + Number(v, f); };
-  auto put_if = [&](bool present, double v) { line_ += present ? "," + Number(v, f) : ","; };
-  line_ += std::to_string(r.step) + "," + Number(r.time_s, f) + "," + PhaseName(r.phase);
+  // std::to_chars with a precision is specified as printf's "%.10g" in the C locale: the same bytes, without
+  // printf's cost (a 12-robot row holds some 240 numbers, written once a period by the distributed recorder).
+  auto number = [&](double v) {
+    char buffer[32];
+    const auto end = std::to_chars(buffer, buffer + sizeof buffer, v, std::chars_format::general, 10).ptr;
+    line_.append(buffer, end);
+  };
+  auto put = [&](double v) {
+    line_ += ',';
+    number(v);
+  };
+  auto put_if = [&](bool present, double v) {
+    line_ += ',';
+    if (present) number(v);
+  };
+  line_ += std::to_string(r.step);
+  put(r.time_s);
+  line_ += ',';
+  line_ += PhaseName(r.phase);
   put(r.alpha);
   put(r.phase_error_norm);
   put(r.object.position.x());
@@ -161,7 +179,9 @@ void StepLogWriter::Append(const StepRecord& r) {
   put_if(e.has_cooperative, e.cooperative.x());
   put_if(e.has_cooperative, e.cooperative.y());
   line_ += r.held ? ",1\n" : ",0\n";
-  if (std::fputs(line_.c_str(), file_) < 0) throw std::runtime_error(partial_path_ + ": write failed");
+  if (std::fwrite(line_.data(), 1, line_.size(), file_) != line_.size()) {
+    throw std::runtime_error(partial_path_ + ": write failed");
+  }
 }
 
 void StepLogWriter::Close() {
