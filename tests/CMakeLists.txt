@@ -15,6 +15,7 @@ add_executable(caging_unit_tests
   unit/test_phases.cc
   unit/test_physics.cc
   unit/test_robot_model.cc
+  unit/test_run_output.cc
   unit/test_statistics.cc
   unit/test_tasks.cc)
 target_link_libraries(caging_unit_tests PRIVATE caging_io GTest::gtest_main)
