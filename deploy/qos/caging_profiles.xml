@@ -66,6 +66,13 @@
       <times>
         <initialHeartbeatDelay><sec>0</sec><nanosec>1000000</nanosec></initialHeartbeatDelay>
         <heartbeatPeriod><sec>0</sec><nanosec>50000000</nanosec></heartbeatPeriod>
+        <!-- A sample sent is not resent on a NACK for 20 ms (Fast DDS's default is 0). The writer arms a timer for
+             that with every sample, one per reader, and with a duration of 0 it has always run out: each write
+             then wakes Fast DDS's event thread once per reader to arm it again (two thread switches each; a
+             lockstep tick has 3 + robots writes). Armed for 20 ms it is still running at the next writes of a
+             lockstep tick, which arm nothing. A lost sample is repaired at the periodic heartbeat (50 ms),
+             when the 20 ms have passed, as before. -->
+        <nackSupressionDuration><sec>0</sec><nanosec>20000000</nanosec></nackSupressionDuration>
       </times>
       <topic>
         <historyQos><kind>KEEP_LAST</kind><depth>8</depth></historyQos>
@@ -117,6 +124,9 @@
       <times>
         <initialHeartbeatDelay><sec>0</sec><nanosec>1000000</nanosec></initialHeartbeatDelay>
         <heartbeatPeriod><sec>0</sec><nanosec>50000000</nanosec></heartbeatPeriod>
+        <!-- As in "control", for 5 ms: under the control period, so that a realtime status lost is repaired at the
+             next period's heartbeat as before (a standby takes three silent periods for a dead leader). -->
+        <nackSupressionDuration><sec>0</sec><nanosec>5000000</nanosec></nackSupressionDuration>
       </times>
       <topic>
         <historyQos><kind>KEEP_LAST</kind><depth>8</depth></historyQos>
