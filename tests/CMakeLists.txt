@@ -53,13 +53,13 @@ endif()
 # The distributed system: real processes over real Fast DDS, each test on a domain id of its own.
 if(CAGING_BUILD_DDS)
   add_executable(caging_integration_tests integration/test_distributed.cc integration/test_faults.cc
-    integration/test_replay.cc)
+    integration/test_pingpong.cc integration/test_replay.cc)
   target_link_libraries(caging_integration_tests PRIVATE caging_dds GTest::gtest_main)
   target_compile_definitions(caging_integration_tests PRIVATE
     CAGING_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}"
     CAGING_CONFIG_DIR="${PROJECT_SOURCE_DIR}/config")
   add_dependencies(caging_integration_tests caging-sim caging-launch caging-robot caging-environment
-    caging-coordinator caging-monitor caging-fault caging-replay)
+    caging-coordinator caging-monitor caging-fault caging-replay caging-pingpong)
   # One at a time: they count processes and shared-memory files, which a concurrent test would add to.
   # The launcher's recording parts, without DDS traffic.
   add_executable(caging_launch_unit_tests unit/test_period_matcher.cc)

@@ -12,6 +12,9 @@
 //   caging-pingpong --role fan-robot --id K --robots N --domain D           (runs until the hub is done)
 //   caging-pingpong --role fan-hub --robots N --domain D [--count C]
 //
+// Exit code: 0 done, 2 bad input, 3 a runtime error (a profile file that cannot be loaded, the
+// answering processes not there, no answer for 5 s).
+//
 // The pinger and the hub print: round trips, median and 99th percentile of the round trip, and the median one-way
 // latency (half the round trip), in microseconds.
 #include <cstdio>
@@ -84,21 +87,35 @@ int AnswerEach(Bus& bus, const char* in_topic, const char* out_topic, const Make
 }
 
 // Waits until the writer has matched `readers` readers, and a little longer for the answering side to match back.
+// False when they did not all appear within 30 s.
 template <class W>
-void AwaitReaders(const W& writer, int readers) {
+bool AwaitReaders(const W& writer, int readers) {
+  const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(30);
   while (writer.matched() < readers && !wire::StopRequested()) {
+    if (std::chrono::steady_clock::now() > give_up) {
+      std::cerr << "caging-pingpong: " << writer.matched() << " of " << readers << " answering processes appeared\n";
+      return false;
+    }
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
   std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  return true;
+}
+
+// The end (kLastTick) must reach every answering process before this one goes: a shared-memory sample whose
+// writer is gone is dropped by its reader, and the answering process would wait 30 s for nothing.
+template <class W>
+void AwaitDelivered(const W& writer) {
+  writer.raw()->wait_for_acknowledgments(eprosima::fastrtps::Duration_t(2, 0));
 }
 
 int Ping(Bus& bus, long count) {
   caging::dds::Writer<msg::RobotStatePubSubType> pings(bus, wire::kRobotStateTopic, "control");
   caging::dds::Reader<msg::TeamCommandPubSubType> pongs(bus, wire::kCommandTopic, "control");
-  AwaitReaders(pings, 1);
+  if (!AwaitReaders(pings, 1)) return 3;
   const TeamState team(1);
   bool back = false;
-  return TimeRoundTrips(
+  const int code = TimeRoundTrips(
       bus, count,
       [&](std::uint64_t k) {
         back = false;
@@ -109,15 +126,17 @@ int Ping(Bus& bus, long count) {
         for (auto& q = pongs.queue(); !q.empty(); q.pop_front()) back = back || q.front().tick() == k;
         return back;
       });
+  AwaitDelivered(pings);
+  return code;
 }
 
 int FanHub(Bus& bus, int robots, long count) {
   caging::dds::Writer<msg::TeamCommandPubSubType> commands(bus, wire::kCommandTopic, "control");
   caging::dds::Reader<msg::RobotStatePubSubType> states(bus, wire::kRobotStateTopic, "control");
-  AwaitReaders(commands, robots);
+  if (!AwaitReaders(commands, robots)) return 3;
   std::vector<bool> answered(robots);
   int missing = 0;
-  return TimeRoundTrips(
+  const int code = TimeRoundTrips(
       bus, count,
       [&](std::uint64_t k) {
         std::fill(answered.begin(), answered.end(), false);
@@ -135,6 +154,8 @@ int FanHub(Bus& bus, int robots, long count) {
         }
         return missing == 0;
       });
+  AwaitDelivered(commands);
+  return code;
 }
 
 }  // namespace
@@ -168,16 +189,21 @@ int main(int argc, char** argv) {
     std::cerr << "caging-pingpong: " << e.what() << "\n";
     return 2;
   }
-  Bus bus("pingpong-" + role, options);
-  if (role == "ping") return Ping(bus, count);
-  if (role == "fan-hub") return FanHub(bus, robots, count);
-  if (role == "echo") {
-    return AnswerEach<msg::RobotStatePubSubType, msg::TeamCommandPubSubType>(
-        bus, wire::kRobotStateTopic, wire::kCommandTopic,
-        [](const msg::RobotState& s) { return CommandFor(s.tick(), 3, s.stamp_ns()); });
+  try {
+    Bus bus("pingpong-" + role, options);
+    if (role == "ping") return Ping(bus, count);
+    if (role == "fan-hub") return FanHub(bus, robots, count);
+    if (role == "echo") {
+      return AnswerEach<msg::RobotStatePubSubType, msg::TeamCommandPubSubType>(
+          bus, wire::kRobotStateTopic, wire::kCommandTopic,
+          [](const msg::RobotState& s) { return CommandFor(s.tick(), 3, s.stamp_ns()); });
+    }
+    const TeamState team(robots);
+    return AnswerEach<msg::TeamCommandPubSubType, msg::RobotStatePubSubType>(
+        bus, wire::kCommandTopic, wire::kRobotStateTopic,
+        [&](const msg::TeamCommand& c) { return wire::ToMessage(id, c.tick(), team, Eigen::Vector3d::Zero()); });
+  } catch (const std::exception& e) {
+    std::cerr << "caging-pingpong: " << e.what() << "\n";
+    return 3;
   }
-  const TeamState team(robots);
-  return AnswerEach<msg::TeamCommandPubSubType, msg::RobotStatePubSubType>(
-      bus, wire::kCommandTopic, wire::kRobotStateTopic,
-      [&](const msg::TeamCommand& c) { return wire::ToMessage(id, c.tick(), team, Eigen::Vector3d::Zero()); });
 }

@@ -19,6 +19,7 @@
 #include <sstream>
 #include <string>
 #include <thread>
+#include <utility>
 #include <vector>
 
 #include "bus.h"
@@ -73,6 +74,12 @@ inline fs::path EditedScene(const fs::path& dir, const std::string& find, const 
 struct Process {
   pid_t pid = -1;
   fs::path output;
+  Process() = default;
+  // One owner per process: a copy destroyed would stop the process the other still waits for.
+  Process(const Process&) = delete;
+  Process& operator=(const Process&) = delete;
+  Process(Process&& other) noexcept : pid(std::exchange(other.pid, -1)), output(std::move(other.output)) {}
+  Process& operator=(Process&&) = delete;
   int Wait() {
     int status = 0;
     waitpid(pid, &status, 0);
