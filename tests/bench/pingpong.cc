@@ -102,8 +102,8 @@ bool AwaitReaders(const W& writer, int readers) {
   return true;
 }
 
-// The end (kLastTick) must reach every answering process before this one goes: a shared-memory sample whose
-// writer is gone is dropped by its reader, and the answering process would wait 30 s for nothing.
+// The end (kLastTick) must reach every answering process before this one goes. Written just before the
+// participant was deleted, it did not reach an answering process 2 times in 7, which then waited 30 s.
 template <class W>
 void AwaitDelivered(const W& writer) {
   writer.raw()->wait_for_acknowledgments(eprosima::fastrtps::Duration_t(2, 0));
