@@ -1,5 +1,5 @@
 // caging-pingpong, the benchmark's transport floor (deploy/bench-distributed.sh), run as the script runs it, on a
-// domain id of its own (81): both patterns measure every round trip asked for and end on their own, bad flags are
+// domain id of its own (89): both patterns measure every round trip asked for and end on their own, bad flags are
 // refused, and nothing is left behind.
 #include <gtest/gtest.h>
 
@@ -14,7 +14,7 @@
 namespace caging::testing {
 namespace {
 
-constexpr int kDomain = 81;
+constexpr int kDomain = 89;
 
 // The figures a pinger or a hub prints: round trips, then p50 and p99 of the round trip, in microseconds.
 struct RoundTrips {
