@@ -478,8 +478,8 @@ class Coordinator {
     status_out_.Write(end);
     SendCommand(Eigen::VectorXd::Zero(3 * n_), true, true);  // the robots learn of the end from the commands
     // Let the reliable end-of-mission samples reach every reader before the participant goes.
-    status_out_.raw()->wait_for_acknowledgments(eprosima::fastrtps::Duration_t(2, 0));
-    command_out_.raw()->wait_for_acknowledgments(eprosima::fastrtps::Duration_t(2, 0));
+    status_out_.AwaitAcknowledged();
+    command_out_.AwaitAcknowledged();
     return 0;
   }
 

@@ -117,7 +117,7 @@ int main(int argc, char** argv) {
       msg::FaultCommand command = wire::ToCommand(fault, to, 1);
       commands.Write(command);
     }
-    commands.raw()->wait_for_acknowledgments(eprosima::fastrtps::Duration_t(2, 0));
+    commands.AwaitAcknowledged();
     std::cerr << "caging-fault: sent " << fault.text << "\n";
     return 0;
   } catch (const std::exception& e) {

@@ -241,10 +241,9 @@ class Replay {
     Count(status_.Write(end));
     const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     // Let the reliable samples, the end above all, reach every matched reader before the participant goes.
-    const eprosima::fastrtps::Duration_t patience(2, 0);
-    states_.raw()->wait_for_acknowledgments(patience);
-    measurements_.raw()->wait_for_acknowledgments(patience);
-    status_.raw()->wait_for_acknowledgments(patience);
+    states_.AwaitAcknowledged();
+    measurements_.AwaitAcknowledged();
+    status_.AwaitAcknowledged();
 
     const double log_s = static_cast<double>(run_.end_log_time_ns - first_ns) * 1e-9;
     std::fprintf(stderr,

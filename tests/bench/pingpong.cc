@@ -102,13 +102,6 @@ bool AwaitReaders(const W& writer, int readers) {
   return true;
 }
 
-// The end (kLastTick) must reach every answering process before this one goes. Written just before the
-// participant was deleted, it did not reach an answering process 2 times in 7, which then waited 30 s.
-template <class W>
-void AwaitDelivered(const W& writer) {
-  writer.raw()->wait_for_acknowledgments(eprosima::fastrtps::Duration_t(2, 0));
-}
-
 int Ping(Bus& bus, long count) {
   caging::dds::Writer<msg::RobotStatePubSubType> pings(bus, wire::kRobotStateTopic, "control");
   caging::dds::Reader<msg::TeamCommandPubSubType> pongs(bus, wire::kCommandTopic, "control");
@@ -126,7 +119,9 @@ int Ping(Bus& bus, long count) {
         for (auto& q = pongs.queue(); !q.empty(); q.pop_front()) back = back || q.front().tick() == k;
         return back;
       });
-  AwaitDelivered(pings);
+  // The end (kLastTick) must reach every answering process before this one goes. Written just before the
+  // participant was deleted, it did not reach an answering process 2 times in 7, which then waited 30 s.
+  pings.AwaitAcknowledged();
   return code;
 }
 
@@ -154,7 +149,7 @@ int FanHub(Bus& bus, int robots, long count) {
         }
         return missing == 0;
       });
-  AwaitDelivered(commands);
+  commands.AwaitAcknowledged();  // the end, as in Ping
   return code;
 }
 
