@@ -2,7 +2,6 @@
 // own, and nothing left behind (no process, no shared-memory file).
 #include <gtest/gtest.h>
 #include <fcntl.h>
-#include <sched.h>
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -85,12 +84,8 @@ TEST(Lockstep, MissionSucceedsAndEqualsTheOneProcessSimulatorByteForByte) {
   // Pinned over the CPUs the launcher may use (this test's): the environment and the coordinator on the first,
   // the robots round-robin from the second on, the recorder on the second. The figures say where every thread of
   // each process ran at its end.
-  cpu_set_t cpus;
-  ASSERT_EQ(sched_getaffinity(0, sizeof cpus, &cpus), 0);
-  std::vector<int> allowed;
-  for (int cpu = 0; cpu < CPU_SETSIZE; ++cpu) {
-    if (CPU_ISSET(cpu, &cpus)) allowed.push_back(cpu);
-  }
+  const std::vector<int> allowed = wire::AllowedCpus();
+  ASSERT_FALSE(allowed.empty());
   const std::vector<std::pair<std::string, size_t>> cpu_index = {
       {"environment", 0}, {"coordinator", 0}, {"robot-0", 1}, {"robot-1", 2}, {"robot-2", 3}, {"recorder", 1}};
   for (const auto& [who, index] : cpu_index) {
@@ -276,25 +271,25 @@ TEST(BadInput, RobotWithAnIdNotInTheSceneIsRefused) {
 TEST(BadInput, ACpuTheProcessMayNotRunOnIsRefused) {
   const fs::path dir = Scratch("bad_cpu");
   Process robot = Start({Bin("caging-robot"), "--id", "0", "--config", Config("paper_scene.textproto"), "--domain",
-                         "73", "--cpu", "1000"},
+                         "70", "--cpu", "1000"},
                         dir / "robot.out");
   EXPECT_EQ(robot.WaitFor(std::chrono::seconds(10)), 2);
   EXPECT_NE(Read(dir / "robot.out").find("--cpu 1000: this process may not run on that CPU"), std::string::npos)
       << Read(dir / "robot.out");
-  Process beyond = Start({Bin("caging-environment"), "--config", Config("paper_scene.textproto"), "--domain", "73",
+  Process beyond = Start({Bin("caging-environment"), "--config", Config("paper_scene.textproto"), "--domain", "70",
                           "--cpu", "5000"},
                          dir / "environment.out");
   EXPECT_EQ(beyond.WaitFor(std::chrono::seconds(10)), 2);
   EXPECT_NE(Read(dir / "environment.out").find("--cpu must lie in [0, 1023], got 5000"), std::string::npos)
       << Read(dir / "environment.out");
   Process launch = Start({Bin("caging-launch"), "--config", Config("paper_scene.textproto"), "--out",
-                          (dir / "out").string(), "--domain", "73", "--pin-cpus", "sometimes"},
+                          (dir / "out").string(), "--domain", "70", "--pin-cpus", "sometimes"},
                          dir / "launch.out");
   EXPECT_EQ(launch.WaitFor(std::chrono::seconds(10)), 2);
   EXPECT_NE(Read(dir / "launch.out").find("--pin-cpus must be 'on' or 'off', got 'sometimes'"), std::string::npos)
       << Read(dir / "launch.out");
   EXPECT_FALSE(fs::exists(dir / "out")) << "a refused launch writes nothing";
-  EXPECT_TRUE(ProcessesOnDomain(73).empty());
+  EXPECT_TRUE(ProcessesOnDomain(70).empty());
 }
 
 TEST(BadInput, SecondProcessForTheSameRobotIsRefused) {
