@@ -124,9 +124,6 @@
       <times>
         <initialHeartbeatDelay><sec>0</sec><nanosec>1000000</nanosec></initialHeartbeatDelay>
         <heartbeatPeriod><sec>0</sec><nanosec>50000000</nanosec></heartbeatPeriod>
-        <!-- As in "control", for 5 ms: under the control period, so that a realtime status lost is repaired at the
-             next period's heartbeat as before (a standby takes three silent periods for a dead leader). -->
-        <nackSupressionDuration><sec>0</sec><nanosec>5000000</nanosec></nackSupressionDuration>
       </times>
       <topic>
         <historyQos><kind>KEEP_LAST</kind><depth>8</depth></historyQos>
