@@ -16,7 +16,9 @@
 //
 // --standby: a hot standby. It follows the active coordinator's status and takes over, in the same phase and with
 // the mission's clock, when that has been silent for more than three periods; the periods of the gap are logged as
-// held. A coordinator that hears another one ahead of it steps back to standby, so that only one ever commands.
+// held. It leads under a term one higher than the leader's (wire::Lead): a coordinator that hears one of a higher
+// term steps back to standby, and the robots follow the highest term, so that a leader that was only stalled and
+// comes back is never obeyed beside the one that replaced it.
 // --state-file keeps the mission's state (clock, phase, entry times, parking slots) across processes: a restarted
 // coordinator resumes the mission.
 //
@@ -72,6 +74,7 @@ class Coordinator {
         contact_(Eigen::VectorXd::Zero(3 * scene.robots())),
         state_stamp_(n_, 0),
         state_heard_(n_),
+        lead_{options.standby ? 0u : 1u, options.id},
         following_(options.standby) {
     proximity_.Resize(n_, static_cast<int>(scene.obstacles.size()));
     wire::Announce(announce_, name_, "coordinator", -1, scene.digest);
@@ -166,21 +169,21 @@ class Coordinator {
       // What the period is computed from if it is: the newest, which is not this period's when one did not come.
       const bool fresh_measurement = fresh();
       const bool fresh_states = state_tick_ != used_state_tick_;
-      // This process itself was held up (descheduled on a busy host): what looks silent may only not have been
-      // taken in yet. Judge silence from the next period on.
+      // This process itself was held up (descheduled on a busy host, or the whole host stopped): what looks
+      // silent may only not have been taken in yet, or its sender held up alike. Silence is counted from now.
       const auto now = Clock::now();
-      const bool stalled = now - last_iteration_ > Periods(2);
+      if (now - last_iteration_ > Periods(2)) awake_since_ = now;
       last_iteration_ = now;
       if (following_) {
         if (leader_finished_) return 0;  // the leader ended the mission
-        if (stalled || !LeaderSilent()) {
+        if (!LeaderSilent()) {
           period.WaitTakingIn(bus_, [&] { Drain(std::nullopt); });
           continue;
         }
         TakeOver();
       }
       if (have_measurement_) {  // else the first measurement is still on its way
-        const std::vector<int> missing = stalled ? std::vector<int>{} : Missing();
+        const std::vector<int> missing = Missing();
         if (missing.empty()) {
           stale_measurement_periods_ += !fresh_measurement;
           stale_state_periods_ += !fresh_states;
@@ -234,7 +237,7 @@ class Coordinator {
         std::cerr << name_ << ": rejected the measurement of tick " << m.tick() << ": " << wrong << "\n";
         continue;
       }
-      if (!environment_term_.Accept(m.term())) continue;
+      if (!environment_lead_.Accept(wire::LeadOf(m))) continue;
       for (int i = 0; i < n_; ++i) {
         const msg::RobotState& s = m.states()[static_cast<size_t>(i)];
         wire::FromMessage(s, &team_);
@@ -259,13 +262,18 @@ class Coordinator {
         leader_finished_ = true;
         continue;
       }
-      if (!leader_ || s.tick() >= leader_->tick()) leader_ = s;
+      const wire::Lead theirs = wire::LeadOf(s);
+      // One behind the coordinator followed (a leader replaced, reporting on until it hears of it) says nothing of
+      // whether the one followed is alive.
+      if (leader_ && wire::Ahead(wire::LeadOf(*leader_), theirs)) continue;
+      if (!leader_ || wire::Ahead(theirs, wire::LeadOf(*leader_)) || s.tick() >= leader_->tick()) leader_ = s;
       leader_heard_ = now;
-      // Another coordinator is ahead: it took over while this one was away (frozen, cut off). Step back.
-      if (!following_ && s.tick() >= tick_) {
+      // Another coordinator leads under a higher term: it took over while this one was away (frozen, stalled, cut
+      // off). Step back, whatever the ticks.
+      if (!following_ && wire::Ahead(theirs, lead_)) {
         following_ = true;
-        std::cerr << name_ << ": coordinator " << s.coordinator_id() << " is at tick " << s.tick()
-                  << ", ahead of this one (" << tick_ << "): stepping back to standby\n";
+        std::cerr << name_ << ": coordinator " << s.coordinator_id() << " leads under term " << theirs.term
+                  << " (this one's " << lead_.term << ") at tick " << s.tick() << ": stepping back to standby\n";
       }
     }
   }
@@ -273,18 +281,22 @@ class Coordinator {
   // Realtime: who has been silent for more than three periods (robots by id, the environment as -1). The robots
   // are heard through the environment's measurements: while it is silent nothing is known of them.
   std::vector<int> Missing() const {
-    const auto now = Clock::now();
-    if (now - environment_heard_ > Periods(kSilentPeriods)) return {-1};
+    if (Silent(environment_heard_)) return {-1};
     std::vector<int> missing;
     for (int i = 0; i < n_; ++i) {
-      if (now - state_heard_[i] > Periods(kSilentPeriods)) missing.push_back(i);
+      if (Silent(state_heard_[i])) missing.push_back(i);
     }
     return missing;
   }
 
   bool LeaderSilent() const {
     if (!leader_) return false;  // nobody to take over from yet
-    return Clock::now() - leader_heard_ > Periods(kSilentPeriods);
+    return Silent(leader_heard_);
+  }
+
+  // Whether one last heard at `heard` has been silent for more than three periods while this process ran.
+  bool Silent(Clock::time_point heard) const {
+    return Clock::now() - std::max(heard, awake_since_) > Periods(kSilentPeriods);
   }
 
   // The mission as it was left (the leader's last status, or this process's state file) resumes here: the periods
@@ -300,16 +312,19 @@ class Coordinator {
   void TakeOver() {
     following_ = false;
     ++takeovers_;
+    lead_.term = leader_->coordinator_term() + 1;
     MissionOutcome outcome = wire::OutcomeFromStatus(*leader_, options_.agent, options_.seed, scene_.dt_s);
     outcome.steps += 1;  // the leader's status closed its period: the next one runs here
     Resume(outcome, Clock::now() - leader_heard_);
     std::cerr << name_ << ": coordinator " << leader_->coordinator_id() << " silent; taking over at tick " << tick_
-              << " in phase " << PhaseName(control_.phase()) << " (" << gap_periods_ << " periods held)\n";
+              << " in phase " << PhaseName(control_.phase()) << " under term " << lead_.term << " (" << gap_periods_
+              << " periods held)\n";
   }
 
   void ResumeFromStateFile() {
     if (following_) return;  // a standby resumes from the leader
-    const size_t size = 2 + kPhaseCount + 1 + static_cast<size_t>(n_) + 1;
+    // The layout SaveState writes: steps, phase, entry times, parking slots, term, wall-clock time of the save.
+    const size_t size = 2 + kPhaseCount + 1 + static_cast<size_t>(n_) + 2;
     const auto saved = state_file_.Load(size);
     if (!saved) return;
     MissionOutcome outcome;
@@ -319,6 +334,7 @@ class Coordinator {
       if ((*saved)[2 + p] >= 0) outcome.entry_times_s[p] = (*saved)[2 + p];
     }
     for (int i = 0; i < n_; ++i) outcome.parking_slots.push_back(static_cast<int>((*saved)[3 + kPhaseCount + i]));
+    lead_.term = static_cast<std::uint32_t>((*saved)[size - 2]);  // the robots follow it still
     const double saved_unix_s = (*saved)[size - 1];
     const double now_unix_s = std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
     Resume(outcome, std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(std::max(0.0, now_unix_s - saved_unix_s))));
@@ -332,6 +348,7 @@ class Coordinator {
     saved_.assign({static_cast<double>(outcome.steps), static_cast<double>(static_cast<int>(outcome.phase))});
     for (int p = 0; p <= kPhaseCount; ++p) saved_.push_back(outcome.entry_times_s[p] ? *outcome.entry_times_s[p] : -1.0);
     for (int slot : outcome.parking_slots) saved_.push_back(slot);
+    saved_.push_back(lead_.term);
     saved_.push_back(std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count());
     state_file_.Save(saved_);
   }
@@ -420,7 +437,8 @@ class Coordinator {
   // The team's wheel torques (3 per robot), one sample for all robots.
   void SendCommand(const Eigen::VectorXd& wheel_torques, bool safe_stop, bool finished = false) {
     command_.tick(tick_);
-    command_.coordinator_id(options_.id);
+    command_.coordinator_id(lead_.member);
+    command_.coordinator_term(lead_.term);
     command_.wheel_torques().assign(wheel_torques.data(), wheel_torques.data() + wheel_torques.size());
     command_.state_stamps_ns(state_stamp_);
     wire::SetWorld(object_, contact_, &command_);  // the robots' dynamics need it: they read no measurement
@@ -432,7 +450,7 @@ class Coordinator {
   }
 
   void PublishStatus(const std::vector<int>& missing) {
-    msg::StepStatus s = wire::ToStatus(tick_, options_.id, record_, control_.phase(), control_.Outcome());
+    msg::StepStatus s = wire::ToStatus(tick_, lead_, record_, control_.phase(), control_.Outcome());
     for (int who : missing) {
       if (who < 0) {
         s.environment_missing(true);
@@ -472,7 +490,7 @@ class Coordinator {
   int Finish() {
     if (first_period_) mission_wall_s_ = std::chrono::duration<double>(Clock::now() - *first_period_).count();
     misses_during_mission_ = Misses() - misses_at_start_;  // before the others stop on the end below
-    msg::StepStatus end = wire::ToStatus(tick_, options_.id, record_, control_.phase(), control_.Outcome());
+    msg::StepStatus end = wire::ToStatus(tick_, lead_, record_, control_.phase(), control_.Outcome());
     end.finished(true);
     end.phase(static_cast<uint8_t>(control_.phase()));
     status_out_.Write(end);
@@ -506,7 +524,7 @@ class Coordinator {
 
   TeamState team_;
   ObjectState object_;
-  wire::TermFilter environment_term_;  // the leading environment replica's samples only
+  wire::LeadFilter environment_lead_;  // the leading environment replica's samples only
   // What the newest measurement was made from, named in the status (the recorder logs exactly those samples).
   std::vector<std::uint64_t> state_tick_ = std::vector<std::uint64_t>(n_);
   std::pair<std::uint32_t, std::uint64_t> environment_round_{0, 0};  // term, tick
@@ -525,10 +543,12 @@ class Coordinator {
   bool concluded_ = false;
   long gap_periods_ = 0;
 
+  wire::Lead lead_;                         // this coordinator's term (0 for a standby that never led) and id
   bool following_;                          // standby: another coordinator leads
-  std::optional<msg::StepStatus> leader_;   // its newest status
+  std::optional<msg::StepStatus> leader_;   // the newest status of the one ahead of all others heard
   Clock::time_point leader_heard_;
   Clock::time_point last_iteration_ = Clock::now();
+  Clock::time_point awake_since_;           // the end of this process's last stall: silence counts from there
   bool leader_finished_ = false;
   std::vector<int> last_missing_;
 

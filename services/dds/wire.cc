@@ -210,11 +210,12 @@ void FromMessage(const msg::TeamMeasurement& m, ProximityTable* table, Eigen::Ve
   }
 }
 
-msg::StepStatus ToStatus(std::uint64_t tick, std::uint32_t coordinator, const StepRecord& r, PhaseId next,
+msg::StepStatus ToStatus(std::uint64_t tick, const Lead& coordinator, const StepRecord& r, PhaseId next,
                          const MissionOutcome& outcome) {
   msg::StepStatus m;
   m.tick(tick);
-  m.coordinator_id(coordinator);
+  m.coordinator_id(coordinator.member);
+  m.coordinator_term(coordinator.term);
   m.finished(false);
   m.phase(static_cast<uint8_t>(r.phase));
   m.next_phase(static_cast<uint8_t>(next));

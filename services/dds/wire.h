@@ -7,6 +7,7 @@
 
 #include <chrono>
 #include <cstdint>
+#include <limits>
 #include <map>
 #include <optional>
 #include <set>
@@ -140,22 +141,36 @@ ObjectState ObjectOf(const Sample& m) {
   return ObjectState{Eigen::Vector2d(m.object_position()[0], m.object_position()[1]),
                      Eigen::Vector2d(m.object_velocity()[0], m.object_velocity()[1])};
 }
-// Of the environment's replicas, the samples of the one that leads: those of the highest term seen. A replica
-// that was stopped and comes back still publishing under its old term is not listened to.
-class TermFilter {
+// Who leads among the replicas of one role (the coordinators, the environment's replicas): the one of the highest
+// term, and of one term the lowest member number (the coordinator id, the replica number). A standby that takes over
+// leads under a term one higher than the leader it took over from; a replica that hears one ahead of itself follows
+// it. So a leader that was only stalled, not dead, and comes back is behind, whatever its tick, and nobody mixes
+// its samples with the new leader's.
+struct Lead {
+  std::uint32_t term = 0;
+  std::uint32_t member = 0;
+};
+inline bool Ahead(const Lead& a, const Lead& b) { return a.term > b.term || (a.term == b.term && a.member < b.member); }
+inline Lead LeadOf(const msg::TeamCommand& c) { return {c.coordinator_term(), c.coordinator_id()}; }
+inline Lead LeadOf(const msg::StepStatus& s) { return {s.coordinator_term(), s.coordinator_id()}; }
+
+// Of the samples of one role's replicas, those of the one that leads: none behind the most advanced lead seen. A
+// replica that was stopped and comes back still publishing under its old term is not listened to.
+class LeadFilter {
  public:
-  bool Accept(std::uint32_t term) {
-    if (term < highest_) return false;
-    highest_ = term;
+  bool Accept(const Lead& lead) {
+    if (Ahead(highest_, lead)) return false;
+    highest_ = lead;
     return true;
   }
 
  private:
-  std::uint32_t highest_ = 0;
+  Lead highest_{0, std::numeric_limits<std::uint32_t>::max()};  // behind every lead
 };
+inline Lead LeadOf(const msg::TeamMeasurement& m) { return {m.term(), m.replica()}; }
 
 // The control part of a record, the parking slots and entry times.
-msg::StepStatus ToStatus(std::uint64_t tick, std::uint32_t coordinator, const StepRecord& record, PhaseId next,
+msg::StepStatus ToStatus(std::uint64_t tick, const Lead& coordinator, const StepRecord& record, PhaseId next,
                          const MissionOutcome& outcome);
 void FromStatus(const msg::StepStatus& m, StepRecord* record);
 MissionOutcome OutcomeFromStatus(const msg::StepStatus& m, AgentKind agent, std::uint64_t seed, double dt_s);

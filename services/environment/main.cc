@@ -20,7 +20,7 @@
 // after the standby's own measurement was due, the standby leads from that period on, under a term one
 // higher: no period goes without a measurement, and the object moves on as it would have. A replica that hears a
 // leader of a higher term (or of the same term and a lower replica number) follows it, and every reader of the
-// environment takes the samples of the highest term it has seen only (wire::TermFilter), so that a leader that was
+// environment takes the samples of the highest term it has seen only (wire::LeadFilter), so that a leader that was
 // frozen and comes back is not listened to. A standby leads only once it has been in step for ten periods in a row.
 // Exit code: 0 when the coordinator ends the mission, 2 bad input, 3 a runtime error.
 #include <algorithm>
@@ -165,7 +165,7 @@ class Environment {
   // Another replica's measurement: a leader ahead of this one is followed; its newest is kept for its object.
   void HearReplica(const msg::TeamMeasurement& m) {
     if (m.replica() == replica_ || wire::WhatIsWrong(m, n_, obstacles_.size()) != nullptr) return;
-    const bool ahead = m.term() > term_ || (m.term() == term_ && m.replica() < replica_);
+    const bool ahead = wire::Ahead(wire::LeadOf(m), {term_, replica_});
     if (leading_ && ahead) {
       leading_ = false;
       std::cerr << name_ << ": replica " << m.replica() << " leads (term " << m.term() << "): following it\n";

@@ -37,7 +37,7 @@ class FaultTracker {
 
   void ObserveStatus(const msg::StepStatus& status, double t);
   void ObserveRobotState(const msg::RobotState& state, double t);
-  // The leading environment replica's measurements only (wire::TermFilter).
+  // The leading environment replica's measurements only (wire::LeadFilter).
   void ObserveMeasurement(const msg::TeamMeasurement& measurement, double t);
 
   const std::vector<FaultReport>& reports() const { return reports_; }

@@ -485,7 +485,8 @@ int main(int argc, char** argv) {
       }
       observe_state(observed, record.phase);
     };
-    wire::TermFilter environment_term;         // the leading environment replica's samples only
+    wire::LeadFilter environment_lead;         // the leading environment replica's samples only
+    wire::LeadFilter coordinator_lead;         // the leading coordinator's statuses only
     std::uint64_t next_observed = 0;           // realtime: the next period whose status the faults are read from
     auto observe_realtime_status = [&](const msg::StepStatus& s) {
       if (s.tick() < next_observed) return;  // a coordinator that was away reporting a period again
@@ -520,7 +521,7 @@ int main(int argc, char** argv) {
             }
             for (auto& q = measurements.queue(); !q.empty(); q.pop_front()) {
               if (wire::WhatIsWrong(q.front(), n, static_cast<int>(scene.obstacles.size()))) continue;
-              if (!environment_term.Accept(q.front().term())) continue;
+              if (!environment_lead.Accept(wire::LeadOf(q.front()))) continue;
               if (by_tick) {
                 Tick& tick = ticks[q.front().tick()];
                 tick.measurement = q.front();
@@ -533,6 +534,8 @@ int main(int argc, char** argv) {
             for (auto& q = status.queue(); !q.empty(); q.pop_front(), reported = true) {
               if (q.front().finished()) {
                 finished = q.front();
+              } else if (!coordinator_lead.Accept(wire::LeadOf(q.front()))) {
+                continue;  // a replaced coordinator reporting on until it hears of its successor
               } else if (by_tick) {
                 ticks[q.front().tick()].status = q.front();
               } else {

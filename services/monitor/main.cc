@@ -133,6 +133,7 @@ int main(int argc, char** argv) {
     std::map<std::string, TopicFigures> topics;
     std::map<int, std::uint64_t> robot_tick;
     std::optional<msg::StepStatus> last_status;
+    wire::LeadFilter coordinator_lead;
     auto drain = [&] {
       std::lock_guard<std::mutex> lock(bus.mutex());
       for (auto& q = announcements.queue(); !q.empty(); q.pop_front()) who[q.front().participant().to_string()] = q.front();
@@ -144,7 +145,8 @@ int main(int argc, char** argv) {
       for (auto& q = commands.queue(); !q.empty(); q.pop_front()) topics[wire::kCommandTopic].Add(q.front().stamp_ns());
       for (auto& q = status.queue(); !q.empty(); q.pop_front()) {
         topics[wire::kStatusTopic].Add(0);
-        last_status = q.front();
+        // The leading coordinator's (a replaced one may report on until it hears of its successor).
+        if (q.front().finished() || coordinator_lead.Accept(wire::LeadOf(q.front()))) last_status = q.front();
       }
     };
     // Wake as soon as anything arrives, so that latencies are measured at arrival, not at the next poll.
@@ -184,7 +186,8 @@ int main(int argc, char** argv) {
         if (last_status) {
           o << "\"" << PhaseName(static_cast<PhaseId>(last_status->phase())) << "\", \"alpha\": " << last_status->alpha()
             << ", \"tick\": " << last_status->tick() << ", \"finished\": " << (last_status->finished() ? "true" : "false")
-            << ", \"coordinator\": " << last_status->coordinator_id() << ", \"held\": " << (last_status->held() ? "true" : "false")
+            << ", \"coordinator\": " << last_status->coordinator_id()
+            << ", \"coordinator_term\": " << last_status->coordinator_term() << ", \"held\": " << (last_status->held() ? "true" : "false")
             << ", \"missing_robots\": " << JsonList(last_status->missing_robots())
             << ", \"environment_missing\": " << (last_status->environment_missing() ? "true" : "false")
             << ", \"late_robots\": " << JsonList(last_status->late_robots());
@@ -212,7 +215,8 @@ int main(int argc, char** argv) {
         o << "\n";
         if (last_status) {
           o << "phase " << PhaseName(static_cast<PhaseId>(last_status->phase())) << "  alpha " << last_status->alpha()
-            << "  tick " << last_status->tick() << "  coordinator " << last_status->coordinator_id() << "\n";
+            << "  tick " << last_status->tick() << "  coordinator " << last_status->coordinator_id() << " (term "
+            << last_status->coordinator_term() << ")\n";
           if (last_status->held()) {
             o << "  HELD (safe stop): missing robots " << JsonList(last_status->missing_robots())
               << (last_status->environment_missing() ? " and the environment" : "") << "\n";

@@ -7,9 +7,9 @@
 //                [--stats FILE]
 //
 // A command for another tick, from a coordinator not in --coordinator-id, or carrying a NaN or infinity is
-// rejected, counted and never applied. Of several coordinators (a hot standby) the robot follows one: it takes
-// another's commands only once the one it follows has been silent for two periods, so it never applies commands
-// of two in turn. Lockstep: period `tick` runs when the command for `tick` is in. Realtime: a period every dt of
+// rejected, counted and never applied. Of several coordinators (a hot standby) the robot follows the one of the
+// highest leadership term it has heard (wire::Lead): a standby that took over, from its first command on, and
+// never again one it replaced, so it never applies commands of two in turn. Lockstep: period `tick` runs when the command for `tick` is in. Realtime: a period every dt of
 // wall-clock time with the newest command; with no valid command for three periods, or told to by the
 // coordinator (a participant missing), the robot holds a safe stop (it brakes itself to rest), and counts those
 // periods. When no command answering the state just published came (the environment or the coordinator silent,
@@ -39,9 +39,6 @@ using namespace caging;
 // periods a loss must be noticed in. A standby's first command comes in the fourth (it takes over after three
 // silent periods), in time.
 constexpr int kStalePeriods = 3;
-// The coordinator followed is given up for another after this many periods without a command from it: a standby
-// takes over after three silent periods (caging-coordinator), and its first commands must not be turned away.
-constexpr int kSwitchPeriods = 2;
 
 // This robot's part of a team command (msg::TeamCommand).
 struct Command {
@@ -260,8 +257,11 @@ class Robot {
       ++figures_.received;
       const bool right_tick = tick ? c.tick() == *tick : !last_command_tick_ || c.tick() > *last_command_tick_;
       const bool known = coordinators_.count(c.coordinator_id()) > 0;
-      // Another coordinator than the one followed is taken only once that one has fallen silent.
-      const bool takeover = following_ && c.coordinator_id() != *following_;
+      // The coordinator of the highest term leads (wire::Lead): one of a higher term than the one followed took
+      // over, and one of a lower term was replaced (it may not know yet: it was stalled, or cut off).
+      const wire::Lead lead = wire::LeadOf(c);
+      const bool takeover = following_ && wire::Ahead(lead, *following_);
+      const bool replaced = following_ && wire::Ahead(*following_, lead);
       const char* wrong = wire::WhatIsWrong(c, scene_.robots());
       // The end of the mission, from whichever known coordinator ends it (one that took over in the last periods
       // too), for whatever tick.
@@ -272,8 +272,8 @@ class Robot {
       }
       const char* reason = wrong                                       ? wrong
                            : !known                                    ? "from an unexpected coordinator"
-                           : takeover && command_age_ < kSwitchPeriods ? "from a coordinator other than the one followed"
-                           : !right_tick                               ? "for another tick"
+                           : replaced                                  ? "from a coordinator of an earlier term"
+                           : !right_tick && !takeover                  ? "for another tick"
                                                                        : nullptr;
       if (reason) {
         ++figures_.rejected;
@@ -283,10 +283,11 @@ class Robot {
       }
       if (takeover) {
         ++figures_.coordinator_switches;
-        std::cerr << name_ << ": following coordinator " << c.coordinator_id() << " from tick " << c.tick()
-                  << " (coordinator " << *following_ << " silent)\n";
+        std::cerr << name_ << ": following coordinator " << lead.member << " (term " << lead.term << ") from tick "
+                  << c.tick() << ", after coordinator " << following_->member << " (term " << following_->term
+                  << ")\n";
       }
-      following_ = c.coordinator_id();
+      following_ = lead;
       *command = Command{c.stamp_ns(),
                          c.state_stamps_ns()[id_],
                          c.measurement_stamp_ns(),
@@ -343,7 +344,7 @@ class Robot {
   Eigen::Vector2d contact_ = Eigen::Vector2d::Zero();
   std::optional<ObjectState> last_object_;  // as the newest command reported it
   std::optional<std::uint64_t> last_command_tick_;
-  std::optional<std::uint32_t> following_;  // the coordinator whose commands are applied
+  std::optional<wire::Lead> following_;      // the coordinator whose commands are applied
   long command_age_ = kStalePeriods + 1;    // periods since the last valid command
   std::uint64_t state_stamp_ns_ = 0;
   std::uint64_t published_tick_ = 0;  // of the state last published

@@ -374,11 +374,12 @@ TEST(BadInput, RobotRejectsBadCommandsAndAppliesOnlyTheValidOne) {
   const int robots = scene.robots();
   // Robot 0 is told `torque` and pushed by (10, -5) N, the others `others` and `others_pushed`.
   auto command = [&](std::uint64_t tick, std::uint32_t coordinator, double torque, double others, int team,
-                     bool finished = false, double others_pushed = 0.0) {
+                     bool finished = false, double others_pushed = 0.0, std::uint32_t term = 2) {
     msg::TeamCommand c;
     c.finished(finished);
     c.tick(tick);
     c.coordinator_id(coordinator);
+    c.coordinator_term(term);
     c.wheel_torques(std::vector<double>(3 * team, others));
     c.wheel_torques()[0] = torque;
     c.wheel_torques()[2] = -torque;
@@ -406,6 +407,7 @@ TEST(BadInput, RobotRejectsBadCommandsAndAppliesOnlyTheValidOne) {
     EXPECT_EQ(second->q()[k], q(k)) << k;
     EXPECT_EQ(second->qdot()[k], qdot(k)) << k;
   }
+  command(1, 1, 0.0, 0.0, robots, false, 0.0, 1);  // of a term before the one followed: rejected
   command(1, 9, 0.0, 0.0, robots, true);  // the end, from another coordinator: rejected
   std::this_thread::sleep_for(std::chrono::milliseconds(200));
   int status = 0;
@@ -413,12 +415,13 @@ TEST(BadInput, RobotRejectsBadCommandsAndAppliesOnlyTheValidOne) {
   command(7, 1, 0.0, 0.0, robots, true);  // the end, for whatever tick: the robot stops
   EXPECT_EQ(robot.WaitFor(std::chrono::seconds(15)), 0) << Read(dir / "robot.out");
   const std::string figures = Read(dir / "robot.json");
-  EXPECT_EQ(Figure(figures, "commands_rejected"), 6.0) << figures;
+  EXPECT_EQ(Figure(figures, "commands_rejected"), 7.0) << figures;
   const std::string log = Read(dir / "robot.out");
   EXPECT_NE(log.find("from coordinator 1: not finite"), std::string::npos) << log;
   EXPECT_NE(log.find("for a team of another size"), std::string::npos) << log;
   EXPECT_NE(log.find("from an unexpected coordinator"), std::string::npos) << log;
   EXPECT_NE(log.find("for another tick"), std::string::npos) << log;
+  EXPECT_NE(log.find("from a coordinator of an earlier term"), std::string::npos) << log;
 }
 
 // caging-monitor --json watching a realtime mission of 15 simulated seconds (still running while the monitor
@@ -446,6 +449,7 @@ TEST(Monitor, JsonReportsEveryParticipantAndThePhase) {
         << who << " in " << report;
   }
   EXPECT_TRUE(std::regex_search(report, std::regex("\"phase\": \"[a-z]+\", \"alpha\": [0-9.e-]+"))) << report;
+  EXPECT_NE(report.find("\"coordinator\": 1, \"coordinator_term\": 1,"), std::string::npos) << report;
   EXPECT_TRUE(std::regex_search(report, std::regex("\"caging/robot_state\": \\{\"samples\": [1-9]"))) << report;
   EXPECT_NE(report.find("\"statistics_topics\": {}"), std::string::npos) << "off in the profile file: " << report;
 }

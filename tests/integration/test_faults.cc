@@ -9,7 +9,10 @@
 // effect. The FSM's transitions follow the measured errors only.
 #include <gtest/gtest.h>
 
+#include <cstdio>
+#include <map>
 #include <optional>
+#include <set>
 #include <sstream>
 
 #include "caging/caging.h"
@@ -338,6 +341,40 @@ TEST(Faults, HotStandbyEnvironmentTakesOverWithinThePeriodAndTheObjectMovesOn) {
   ExpectEveryPeriodLogged(run.steps);
 }
 
+// A change of the coordinator a robot follows, as its log has it: "following coordinator 2 (term 2) from tick 3002,
+// after coordinator 1 (term 1)".
+struct Switch {
+  wire::Lead to, from;
+  long tick = 0;
+};
+std::vector<Switch> Switches(const std::string& robot_log) {
+  std::vector<Switch> switches;
+  std::istringstream lines(robot_log);
+  for (std::string line; std::getline(lines, line);) {
+    Switch s;
+    if (std::sscanf(line.c_str(), "%*s following coordinator %u (term %u) from tick %ld, after coordinator %u (term %u)",
+                    &s.to.member, &s.to.term, &s.tick, &s.from.member, &s.from.term) == 5) {
+      switches.push_back(s);
+    }
+  }
+  return switches;
+}
+
+// The terms a coordinator's log says it took over under ("... taking over at tick 3002 in phase manipulation under
+// term 2 ...").
+std::set<std::uint32_t> TakeoverTerms(const std::string& coordinator_log) {
+  std::set<std::uint32_t> terms;
+  for (size_t at = coordinator_log.find(" under term "); at != std::string::npos;
+       at = coordinator_log.find(" under term ", at + 1)) {
+    terms.insert(static_cast<std::uint32_t>(std::stoul(coordinator_log.substr(at + 12))));
+  }
+  return terms;
+}
+
+// The standby takes over from the killed leader within ten periods, in the phase the mission was in, and every
+// robot follows it from then on. A whole-host stall of this virtual machine (tens of milliseconds now and then)
+// may make a coordinator take over from one that was only stalled: the robots then follow the higher term, as the
+// replaced one does, so no robot ever goes back to a coordinator it left.
 TEST(Faults, HotStandbyTakesOverFromAKilledCoordinatorInTheSamePhase) {
   const MissionRun run = Launch(83, "kill_coordinator", {"--standby", "--fault", "kill:coordinator@30"});
   ExpectMissionAccomplished(run);
@@ -347,12 +384,39 @@ TEST(Faults, HotStandbyTakesOverFromAKilledCoordinatorInTheSamePhase) {
   ExpectDetectedAndRecovered(run, faults[0], kDetectionBound);
   EXPECT_LE(*faults[0].recovered_s - faults[0].injected_s, 10 * kPeriod) << "takeover took too long";
   const std::string standby_log = Read(run.out / "logs" / "coordinator-2.log");
+  const std::string restarted_log = Read(run.out / "logs" / "coordinator.log");  // the killed one's, and its successor's
   EXPECT_NE(standby_log.find("taking over at tick"), std::string::npos) << standby_log;
   EXPECT_NE(standby_log.find("in phase manipulation"), std::string::npos) << standby_log;
-  // Every robot changed the coordinator it follows exactly once: it never took commands from both in turn.
+  const std::map<std::uint32_t, std::set<std::uint32_t>> takeovers = {{1, TakeoverTerms(restarted_log)},
+                                                                      {2, TakeoverTerms(standby_log)}};
+  const long kill_tick = std::lround(faults[0].injected_s / kPeriod);
+  std::optional<wire::Lead> last_followed;
   for (const char* robot : {"robot-0", "robot-1", "robot-2"}) {
+    const std::string log = Read(run.out / "logs" / (std::string(robot) + ".log"));
     const std::string figures = Read(run.out / "logs" / (std::string(robot) + ".json"));
-    EXPECT_EQ(Figure(figures, "coordinator_switches"), 1.0) << robot << ": " << figures;
+    const std::string context = std::string(robot) + ":\n" + log + standby_log + restarted_log;
+    const std::vector<Switch> switches = Switches(log);
+    EXPECT_EQ(Figure(figures, "coordinator_switches"), static_cast<double>(switches.size())) << context;
+    ASSERT_FALSE(switches.empty()) << context;
+    bool followed_the_standby_after_the_kill = false;
+    wire::Lead followed{1, 1};  // the first leader's
+    for (const Switch& s : switches) {
+      // From the one it followed, to one that took over from it under a higher term: never back.
+      EXPECT_EQ(s.from.member, followed.member) << context;
+      EXPECT_EQ(s.from.term, followed.term) << context;
+      EXPECT_GT(s.to.term, s.from.term) << context;
+      EXPECT_TRUE(takeovers.count(s.to.member) && takeovers.at(s.to.member).count(s.to.term))
+          << "coordinator " << s.to.member << " never took over under term " << s.to.term << "\n" << context;
+      followed_the_standby_after_the_kill |= s.to.member == 2 && s.tick >= kill_tick && s.tick <= kill_tick + 10;
+      followed = s.to;
+    }
+    EXPECT_TRUE(followed_the_standby_after_the_kill) << context;
+    // Every robot ends with the same coordinator.
+    if (last_followed) {
+      EXPECT_EQ(followed.member, last_followed->member) << context;
+      EXPECT_EQ(followed.term, last_followed->term) << context;
+    }
+    last_followed = followed;
   }
   ExpectEveryPeriodLogged(run.steps);
 }
