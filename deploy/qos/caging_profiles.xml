@@ -183,7 +183,7 @@
       </qos>
     </data_reader>
 
-    <!-- Who is on the bus: kept for late joiners. -->
+    <!-- What is kept for late joiners: who is on the bus (Announce), the end of the mission (MissionEnd). -->
     <data_writer profile_name="announce">
       <!-- A late joiner gets the announcement at the next heartbeat: keep it short. -->
       <times>

@@ -65,6 +65,7 @@ class Coordinator {
         announce_(bus_, wire::kAnnounceTopic, "announce"),
         command_out_(bus_, wire::kCommandTopic, wire::ControlProfile(options.mode)),
         status_out_(bus_, wire::kStatusTopic, "status"),
+        mission_end_out_(bus_, wire::kMissionEndTopic, "announce"),
         measurements_(bus_, wire::kEnvironmentTopic, wire::ControlProfile(options.mode)),
         status_in_(bus_, wire::kStatusTopic, "control"),
         announcements_(bus_, wire::kAnnounceTopic, "announce"),
@@ -110,11 +111,12 @@ class Coordinator {
         std::cerr << name_ << ": " << mismatch << "\n";
         return 2;
       }
-      // The status is read by the environment, the recorder and this coordinator itself (status_in_, for a
-      // standby's sake): without the recorder's reader matched its first periods would go unrecorded.
-      const bool status_read = participants_.SomeMatchedBy(status_out_, "environment") &&
+      // The status is read by the recorder and this coordinator itself (status_in_, for a standby's sake):
+      // without the recorder's reader matched its first periods would go unrecorded. The environment reads the
+      // mission's end only.
+      const bool end_and_status_read = participants_.SomeMatchedBy(mission_end_out_, "environment") &&
                                participants_.SomeMatchedBy(status_out_, "recorder") && wire::MatchedHere(status_out_);
-      if (announced && participants_.EveryRobotMatchedBy(command_out_, n_) && status_read) {
+      if (announced && participants_.EveryRobotMatchedBy(command_out_, n_) && end_and_status_read) {
         std::cerr << name_ << ": all " << n_ + 2 << " participants matched after "
                   << std::chrono::duration<double>(Clock::now() - wait_start).count() << " s\n";
         return 0;
@@ -122,8 +124,8 @@ class Coordinator {
       if (wire::StopRequested() || Clock::now() - wait_start > wire::kStartTimeout) {
         std::cerr << name_ << ": the robots, environment and recorder did not appear (commands "
                   << (participants_.EveryRobotMatchedBy(command_out_, n_) ? "matched by every robot" : "not matched by every robot")
-                  << ", status " << (status_read ? "matched" : "not matched") << " by the environment, the recorder and "
-                  << "this process, " << digests.size() << " participants announced)\n";
+                  << ", mission end and status " << (end_and_status_read ? "matched" : "not matched")
+                  << " by the environment, the recorder and this process, " << digests.size() << " participants announced)\n";
         return 3;
       }
       std::this_thread::sleep_for(std::chrono::milliseconds(5));
@@ -495,9 +497,15 @@ class Coordinator {
     end.phase(static_cast<uint8_t>(control_.phase()));
     status_out_.Write(end);
     SendCommand(Eigen::VectorXd::Zero(3 * n_), true, true);  // the robots learn of the end from the commands
+    msg::MissionEnd mission_end;
+    mission_end.tick(tick_);
+    mission_end.coordinator_id(lead_.member);
+    mission_end.coordinator_term(lead_.term);
+    mission_end_out_.Write(mission_end);
     // Let the reliable end-of-mission samples reach every reader before the participant goes.
     status_out_.AwaitAcknowledged();
     command_out_.AwaitAcknowledged();
+    mission_end_out_.AwaitAcknowledged();
     return 0;
   }
 
@@ -510,6 +518,7 @@ class Coordinator {
   caging::dds::Writer<msg::AnnouncePubSubType> announce_;
   caging::dds::Writer<msg::TeamCommandPubSubType> command_out_;
   caging::dds::Writer<msg::StepStatusPubSubType> status_out_;
+  caging::dds::Writer<msg::MissionEndPubSubType> mission_end_out_;
   caging::dds::Reader<msg::TeamMeasurementPubSubType> measurements_;
   caging::dds::Reader<msg::StepStatusPubSubType> status_in_;
   caging::dds::Reader<msg::AnnouncePubSubType> announcements_;

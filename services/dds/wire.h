@@ -30,6 +30,7 @@ inline const char* kRobotStateTopic = "caging/robot_state";
 inline const char* kEnvironmentTopic = "caging/environment";
 inline const char* kCommandTopic = "caging/command";
 inline const char* kStatusTopic = "caging/status";
+inline const char* kMissionEndTopic = "caging/mission_end";
 inline const char* kFaultTopic = "caging/fault";
 
 // SIGINT and SIGTERM ask a service to stop: its loops look at StopRequested() and end cleanly, so that its

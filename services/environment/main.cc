@@ -78,7 +78,7 @@ class Environment {
         announce_(bus_, wire::kAnnounceTopic, "announce"),
         measurement_out_(bus_, wire::kEnvironmentTopic, wire::ControlProfile(mode_)),
         states_(bus_, wire::kRobotStateTopic, wire::ControlProfile(mode_)),
-        status_(bus_, wire::kStatusTopic, "control"),
+        mission_end_(bus_, wire::kMissionEndTopic, "announce"),
         announcements_(bus_, wire::kAnnounceTopic, "announce"),
         replicas_(mode_ == wire::Mode::kRealtime
                       ? std::make_unique<caging::dds::Reader<msg::TeamMeasurementPubSubType>>(
@@ -154,8 +154,8 @@ class Environment {
     if (replicas_) {
       for (auto& q = replicas_->queue(); !q.empty(); q.pop_front()) HearReplica(q.front());
     }
-    for (auto& q = status_.queue(); !q.empty(); q.pop_front()) {
-      if (q.front().finished() && !finished_) {
+    for (auto& q = mission_end_.queue(); !q.empty(); q.pop_front()) {
+      if (!finished_) {
         finished_ = true;
         deadline_misses_ = states_.deadline_misses();  // what follows is the robots shutting down
       }
@@ -316,7 +316,7 @@ class Environment {
   caging::dds::Writer<msg::AnnouncePubSubType> announce_;
   caging::dds::Writer<msg::TeamMeasurementPubSubType> measurement_out_;
   caging::dds::Reader<msg::RobotStatePubSubType> states_;
-  caging::dds::Reader<msg::StepStatusPubSubType> status_;
+  caging::dds::Reader<msg::MissionEndPubSubType> mission_end_;
   caging::dds::Reader<msg::AnnouncePubSubType> announcements_;
   std::unique_ptr<caging::dds::Reader<msg::TeamMeasurementPubSubType>> replicas_;  // realtime: the other replicas
   wire::FaultHook faults_;

@@ -163,13 +163,13 @@ TEST(Realtime, AStateThatMissedItsPeriodIsNotTakenAsTheNextOnes) {
   wire::Announce(announce, "coordinator", "coordinator", -1, scene.digest);
   wire::Announce(announce, "recorder", "recorder", -1, scene.digest);
   dds::Writer<msg::RobotStatePubSubType> states(bus, wire::kRobotStateTopic, wire::ControlProfile(wire::Mode::kRealtime));
-  dds::Writer<msg::StepStatusPubSubType> status(bus, wire::kStatusTopic, "status");
+  dds::Writer<msg::MissionEndPubSubType> mission_end(bus, wire::kMissionEndTopic, "announce");
   dds::Reader<msg::TeamMeasurementPubSubType> measurements(bus, wire::kEnvironmentTopic, "control");
   Process environment = Start({Bin("caging-environment"), "--config", Config("paper_scene.textproto"), "--mode",
                                "realtime", "--domain", std::to_string(domain)},
                               dir / "environment.out");
   const auto wait_start = std::chrono::steady_clock::now();
-  while ((states.matched() < 1 || status.matched() < 1) &&
+  while ((states.matched() < 1 || mission_end.matched() < 1) &&
          std::chrono::steady_clock::now() - wait_start < std::chrono::seconds(30)) {
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
   }
@@ -229,9 +229,8 @@ TEST(Realtime, AStateThatMissedItsPeriodIsNotTakenAsTheNextOnes) {
         << "the environment measured the period after robot 2's late state with that state";
   }
   EXPECT_EQ(tries_that_count, 1) << "no try was on time";
-  msg::StepStatus end;
-  end.finished(true);
-  status.Write(end);
+  msg::MissionEnd end;
+  mission_end.Write(end);
   EXPECT_EQ(environment.WaitFor(std::chrono::seconds(15)), 0) << Read(dir / "environment.out");
 }
 
