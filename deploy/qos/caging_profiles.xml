@@ -201,6 +201,9 @@
       <qos>
         <reliability><kind>RELIABLE</kind></reliability>
         <durability><kind>TRANSIENT_LOCAL</kind></durability>
+        <!-- Data-sharing (automatic for bounded unkeyed types such as MissionEnd) keeps a segment in /dev/shm per
+             endpoint, which a killed process leaves behind; these samples are too few to gain from it. -->
+        <data_sharing><kind>OFF</kind></data_sharing>
       </qos>
     </data_writer>
     <data_reader profile_name="announce">
@@ -215,6 +218,9 @@
       <qos>
         <reliability><kind>RELIABLE</kind></reliability>
         <durability><kind>TRANSIENT_LOCAL</kind></durability>
+        <!-- Data-sharing (automatic for bounded unkeyed types such as MissionEnd) keeps a segment in /dev/shm per
+             endpoint, which a killed process leaves behind; these samples are too few to gain from it. -->
+        <data_sharing><kind>OFF</kind></data_sharing>
       </qos>
     </data_reader>
   </profiles>
