@@ -9,11 +9,12 @@
 // A command for another tick, from a coordinator not in --coordinator-id, or carrying a NaN or infinity is
 // rejected, counted and never applied. Of several coordinators (a hot standby) the robot follows the one of the
 // highest leadership term it has heard (wire::Lead): a standby that took over, from its first command on, and
-// never again one it replaced, so it never applies commands of two in turn. Lockstep: period `tick` runs when the command for `tick` is in. Realtime: a period every dt of
-// wall-clock time with the newest command; with no valid command for three periods, or told to by the
-// coordinator (a participant missing), the robot holds a safe stop (it brakes itself to rest), and counts those
-// periods. When no command answering the state just published came (the environment or the coordinator silent,
-// or late), it works out its contact with the object as last reported itself.
+// never again one it replaced, so it never applies commands of two in turn. Lockstep: period `tick` runs when the
+// command for `tick` is in. Realtime: a period every dt of wall-clock time with the newest command; with no valid
+// command for three periods, or told to by the coordinator (a participant missing), the robot holds a safe stop
+// (it brakes itself to rest), and counts those periods. When no command answering the state just published came
+// (the environment or the coordinator silent, or late), it works out its contact with the object as last reported
+// itself.
 //
 // --state-file keeps the robot's physical state across processes: a robot restarted after a crash resumes from
 // it (the hardware does not move back to the scene's start); --replaces PID is the dead process it replaces.
@@ -270,11 +271,12 @@ class Robot {
         finished_ = true;
         continue;
       }
-      const char* reason = wrong                                       ? wrong
-                           : !known                                    ? "from an unexpected coordinator"
-                           : replaced                                  ? "from a coordinator of an earlier term"
-                           : !right_tick && !takeover                  ? "for another tick"
-                                                                       : nullptr;
+      // A takeover's clock may be behind the replaced one's last command: its ticks count from there.
+      const char* reason = wrong                     ? wrong
+                           : !known                  ? "from an unexpected coordinator"
+                           : replaced                ? "from a coordinator of an earlier term"
+                           : !right_tick && !takeover ? "for another tick"
+                                                     : nullptr;
       if (reason) {
         ++figures_.rejected;
         std::cerr << name_ << ": rejected a command for tick " << c.tick() << " from coordinator " << c.coordinator_id()

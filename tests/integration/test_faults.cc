@@ -352,8 +352,8 @@ std::vector<Switch> Switches(const std::string& robot_log) {
   std::istringstream lines(robot_log);
   for (std::string line; std::getline(lines, line);) {
     Switch s;
-    if (std::sscanf(line.c_str(), "%*s following coordinator %u (term %u) from tick %ld, after coordinator %u (term %u)",
-                    &s.to.member, &s.to.term, &s.tick, &s.from.member, &s.from.term) == 5) {
+    const char* format = "%*s following coordinator %u (term %u) from tick %ld, after coordinator %u (term %u)";
+    if (std::sscanf(line.c_str(), format, &s.to.member, &s.to.term, &s.tick, &s.from.member, &s.from.term) == 5) {
       switches.push_back(s);
     }
   }
@@ -384,7 +384,8 @@ TEST(Faults, HotStandbyTakesOverFromAKilledCoordinatorInTheSamePhase) {
   ExpectDetectedAndRecovered(run, faults[0], kDetectionBound);
   EXPECT_LE(*faults[0].recovered_s - faults[0].injected_s, 10 * kPeriod) << "takeover took too long";
   const std::string standby_log = Read(run.out / "logs" / "coordinator-2.log");
-  const std::string restarted_log = Read(run.out / "logs" / "coordinator.log");  // the killed one's, and its successor's
+  // The killed coordinator's log, and its successor's (the same name).
+  const std::string restarted_log = Read(run.out / "logs" / "coordinator.log");
   EXPECT_NE(standby_log.find("taking over at tick"), std::string::npos) << standby_log;
   EXPECT_NE(standby_log.find("in phase manipulation"), std::string::npos) << standby_log;
   const std::map<std::uint32_t, std::set<std::uint32_t>> takeovers = {{1, TakeoverTerms(restarted_log)},
