@@ -154,6 +154,7 @@ struct Lead {
 inline bool Ahead(const Lead& a, const Lead& b) { return a.term > b.term || (a.term == b.term && a.member < b.member); }
 inline Lead LeadOf(const msg::TeamCommand& c) { return {c.coordinator_term(), c.coordinator_id()}; }
 inline Lead LeadOf(const msg::StepStatus& s) { return {s.coordinator_term(), s.coordinator_id()}; }
+inline Lead LeadOf(const msg::TeamMeasurement& m) { return {m.term(), m.replica()}; }
 
 // Of the samples of one role's replicas, those of the one that leads: none behind the most advanced lead seen. A
 // replica that was stopped and comes back still publishing under its old term is not listened to.
@@ -168,7 +169,6 @@ class LeadFilter {
  private:
   Lead highest_{0, std::numeric_limits<std::uint32_t>::max()};  // behind every lead
 };
-inline Lead LeadOf(const msg::TeamMeasurement& m) { return {m.term(), m.replica()}; }
 
 // The control part of a record, the parking slots and entry times.
 msg::StepStatus ToStatus(std::uint64_t tick, const Lead& coordinator, const StepRecord& record, PhaseId next,
