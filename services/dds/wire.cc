@@ -317,6 +317,17 @@ std::chrono::steady_clock::time_point Period::NextAt(double fraction) const {
   return std::chrono::steady_clock::time_point(point > now ? point : point + dt_);
 }
 
+bool OfThisPeriod(const msg::TeamMeasurement& m, const std::vector<msg::RobotState>& newest,
+                  const std::vector<bool>& reported) {
+  bool any_reported = false;
+  for (size_t i = 0; i < reported.size() && i < m.states().size(); ++i) {
+    if (!reported[i]) continue;
+    if (m.states()[i].stamp_ns() >= newest[i].stamp_ns()) return true;
+    any_reported = true;
+  }
+  return !any_reported;
+}
+
 std::pair<double, double> MedianAndP99(std::vector<double>* v) {
   if (v->empty()) return {0.0, 0.0};
   std::sort(v->begin(), v->end());

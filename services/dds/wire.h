@@ -170,6 +170,16 @@ class LeadFilter {
   Lead highest_{0, std::numeric_limits<std::uint32_t>::max()};  // behind every lead
 };
 
+// Whether measurement `m`, a leading environment replica's, is of the period a standby is in: made from this
+// period's state of some robot that has reported in it (`reported[i]`), a state as new as the one the standby holds
+// (`newest[i]`). The leader's measurement of the period before, come late, is not. A standby that took its object
+// for this period's would hold the object a period behind from then on (in every next period the leader's
+// measurement of the one before is in when it looks), and on taking over set the object back by a period's motion,
+// 6 mm at 0.6 m/s, into the robots pushing it. With no robot reported in the period there is nothing to tell them
+// apart by: any is.
+bool OfThisPeriod(const msg::TeamMeasurement& m, const std::vector<msg::RobotState>& newest,
+                  const std::vector<bool>& reported);
+
 // The control part of a record, the parking slots and entry times.
 msg::StepStatus ToStatus(std::uint64_t tick, const Lead& coordinator, const StepRecord& record, PhaseId next,
                          const MissionOutcome& outcome);

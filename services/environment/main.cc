@@ -15,9 +15,9 @@
 //
 // Replicas (realtime): the object's physics runs where the environment runs, so without one the object stands
 // still. --standby starts replica R (--replica, 1 by default) as a hot standby: every period it takes the leading
-// replica's object as that one published it, computes the same contacts from the same robot states and advances
-// the object as the leader does, publishing nothing. When the leader's object of a period has not come 0.3 periods
-// after the standby's own measurement was due, the standby leads from that period on, under a term one
+// replica's object of that period as that one published it, computes the same contacts from the same robot states
+// and advances the object as the leader does, publishing nothing. When the leader's object of a period has not come
+// 0.3 periods after the standby's own measurement was due, the standby leads from that period on, under a term one
 // higher: no period goes without a measurement, and the object moves on as it would have. A replica that hears a
 // leader of a higher term (or of the same term and a lower replica number) follows it, and every reader of the
 // environment takes the samples of the highest term it has seen only (wire::LeadFilter), so that a leader that was
@@ -92,7 +92,8 @@ class Environment {
         contact_(Eigen::VectorXd::Zero(3 * n_)),
         have_(n_),
         states_used_(n_),
-        heard_(n_) {
+        heard_(n_),
+        reported_(n_) {
     proximity_.Resize(n_, obstacles_.size());
     object_.position = scene.object_start;
     wire::Announce(announce_, name_, "environment", -1, scene.digest);
@@ -233,7 +234,7 @@ class Environment {
       // A standby that was stopped holds an old object: it is in step again only after taking the leader's anew.
       if (was_away) in_step_ = 0;
       // Until every robot has been heard from once there is no world to measure.
-      if (std::all_of(have_.begin(), have_.end(), [](bool b) { return b; })) RunPeriod(leader_wait);
+      if (std::all_of(have_.begin(), have_.end(), [](bool b) { return b; })) RunPeriod(leader_wait, period.start());
       if (tick_ == 1) misses_at_start_ = states_.deadline_misses();  // the first measurement: the mission runs
       if (states_.deadline_misses() != reported_misses) {
         reported_misses = states_.deadline_misses();
@@ -259,9 +260,15 @@ class Environment {
     return true;
   }
 
+  // Which robots' states came after `period_start`.
+  const std::vector<bool>& ReportedSince(Clock::time_point period_start) {
+    for (int i = 0; i < n_; ++i) reported_[i] = heard_[i] >= period_start;
+    return reported_;
+  }
+
   // One realtime period's measurement: the leader's own; a standby's from the leader's object of the period,
   // unless that does not come in time, and then it leads.
-  void RunPeriod(std::chrono::nanoseconds leader_wait) {
+  void RunPeriod(std::chrono::nanoseconds leader_wait, Clock::time_point period_start) {
     if (leading_) {
       if (term_ == 0) term_ = 1;
       MeasureAndAdvance(true);
@@ -271,7 +278,8 @@ class Environment {
         [&] {
           Drain(std::nullopt, nullptr);
           return wire::StopRequested() ||
-                 (leader_measurement_ && (!adopted_ || leader_measurement_->stamp_ns() != adopted_->stamp_ns()));
+                 (leader_measurement_ && (!adopted_ || leader_measurement_->stamp_ns() != adopted_->stamp_ns()) &&
+                  wire::OfThisPeriod(*leader_measurement_, states_used_, ReportedSince(period_start)));
         },
         leader_wait);
     if (heard && leader_measurement_) {
@@ -338,6 +346,7 @@ class Environment {
   std::vector<bool> have_;  // heard from at all
   std::vector<msg::RobotState> states_used_;  // each robot's newest, in team_: the measurement carries them
   std::vector<Clock::time_point> heard_;   // when each robot's state last came
+  std::vector<bool> reported_;             // whether in this period (ReportedSince)
   long received_ = 0, sent_ = 0, deadline_misses_ = 0, misses_at_start_ = 0;
   std::uint64_t tick_ = 0;
   bool finished_ = false;

@@ -175,6 +175,33 @@ TEST(LeadFilter, TakesTheFirstSampleOfAnyLeader) {
   EXPECT_TRUE(filter.Accept({0, 7}));  // a sample of a participant that never led (replay: term 0)
 }
 
+// A standby environment replica takes the leader's object from the leader's measurement of the period it is in
+// only: one made from some robot's state of this period.
+TEST(OfThisPeriod, IsAMeasurementMadeFromAStateOfThePeriodOfSomeRobotThatReportedInIt) {
+  std::vector<msg::RobotState> before = SomeStates(10), now = SomeStates(11);
+  for (int i = 0; i < 3; ++i) {
+    before[i].stamp_ns(1000 + i);
+    now[i].stamp_ns(2000 + i);
+  }
+  const auto measured_from = [](const std::vector<msg::RobotState>& states) {
+    return wire::ToMessage(7, states, kSomeObject, SomeProximities(), SomeContactForces(), 1, 1);
+  };
+  const std::vector<bool> all = {true, true, true};
+  EXPECT_TRUE(wire::OfThisPeriod(measured_from(now), now, all));
+  EXPECT_FALSE(wire::OfThisPeriod(measured_from(before), now, all));  // the period before's, come late
+  // The leader measured before robot 2's state came to it: the others' make it this period's.
+  std::vector<msg::RobotState> one_late = now;
+  one_late[2] = before[2];
+  EXPECT_TRUE(wire::OfThisPeriod(measured_from(one_late), now, all));
+  // Robot 0 silent (killed): its state is the same in both, and tells nothing.
+  std::vector<msg::RobotState> silent_before = before, silent_now = now;
+  silent_before[0] = silent_now[0] = before[0];
+  EXPECT_FALSE(wire::OfThisPeriod(measured_from(silent_before), silent_now, {false, true, true}));
+  EXPECT_TRUE(wire::OfThisPeriod(measured_from(silent_now), silent_now, {false, true, true}));
+  // Nobody reported in this period: nothing to tell the periods apart by.
+  EXPECT_TRUE(wire::OfThisPeriod(measured_from(before), now, {false, false, false}));
+}
+
 TEST(StepStatus, CarriesTheCoordinatorsIdAndTerm) {
   StepRecord record;
   const msg::StepStatus s = wire::ToStatus(12, {3, 2}, record, PhaseId::kGrip, MissionOutcome{});
