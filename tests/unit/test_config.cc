@@ -10,15 +10,14 @@
 #include <string>
 
 #include "caging/config.h"
+#include "test_files.h"
 
 namespace caging {
 namespace {
 
-const char kName[] = "my_scene.textproto";
+using testing::ConfigPath;
 
-std::string ConfigPath(const std::string& file) {
-  return (std::filesystem::path(__FILE__).parent_path().parent_path().parent_path() / "config" / file).string();
-}
+const char kName[] = "my_scene.textproto";
 
 std::string PaperText() {
   std::ifstream in(ConfigPath("paper_scene.textproto"));

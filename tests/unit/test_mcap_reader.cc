@@ -2,7 +2,6 @@
 // What the writer wrote must come back, and the tests' own reader (mcap_test_reader.h, written apart from both)
 // is the referee: on every file, whole or cut at any byte, both readers must yield the same messages.
 #include <gtest/gtest.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <filesystem>
@@ -15,30 +14,14 @@
 #include "caging/run_playback.h"
 #include "caging/run_recording.h"
 #include "mcap_test_reader.h"
+#include "test_files.h"
 
 namespace caging::testing {
 namespace {
 
 namespace fs = std::filesystem;
 
-std::string Slurp(const fs::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
 void Spit(const fs::path& path, const std::string& bytes) { std::ofstream(path, std::ios::binary) << bytes; }
-
-fs::path Scratch(const std::string& name) {
-  const auto dir = fs::temp_directory_path() / ("caging_mcap_reader_" + std::to_string(getpid()));
-  fs::create_directories(dir);
-  return dir / name;
-}
-
-std::string ConfigPath(const std::string& file) {
-  return (fs::path(__FILE__).parent_path().parent_path().parent_path() / "config" / file).string();
-}
 
 struct Read {
   std::vector<McapReader::Message> messages;

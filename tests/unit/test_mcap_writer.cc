@@ -3,8 +3,6 @@
 #include <google/protobuf/descriptor.pb.h>
 #include <google/protobuf/dynamic_message.h>
 #include <gtest/gtest.h>
-#include <sys/wait.h>
-#include <unistd.h>
 
 #include <filesystem>
 #include <fstream>
@@ -14,26 +12,10 @@
 #include "caging/mission.h"
 #include "caging/run_recording.h"
 #include "mcap_test_reader.h"
+#include "test_files.h"
 
 namespace caging::testing {
 namespace {
-
-std::string Slurp(const std::filesystem::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
-std::filesystem::path Scratch(const std::string& name) {
-  const auto dir = std::filesystem::temp_directory_path() / ("caging_mcap_" + std::to_string(getpid()));
-  std::filesystem::create_directories(dir);
-  return dir / name;
-}
-
-std::string ConfigPath(const std::string& file) {
-  return (std::filesystem::path(__FILE__).parent_path().parent_path().parent_path() / "config" / file).string();
-}
 
 constexpr std::uint64_t kSecond = 1000000000ULL;
 

@@ -13,6 +13,7 @@
 #include "caging/measurement_faults.h"
 #include "caging/phases.h"
 #include "caging/physics.h"
+#include "test_files.h"
 
 extern "C" {
 void* __libc_malloc(size_t size);
@@ -43,6 +44,8 @@ void* realloc(void* ptr, size_t size) {
 namespace caging {
 namespace {
 
+using testing::ConfigPath;
+
 // Counts the heap allocations made while it lives.
 class AllocationCounter {
  public:
@@ -53,10 +56,6 @@ class AllocationCounter {
   ~AllocationCounter() { counting = false; }
   long count() const { return allocations.load(); }
 };
-
-std::string ConfigPath(const std::string& name) {
-  return (std::filesystem::path(__FILE__).parent_path().parent_path().parent_path() / "config" / name).string();
-}
 
 TEST(AllocationCounterTest, SeesAnAllocation) {
   // The counter itself must work, or the tests below prove nothing.

@@ -16,15 +16,14 @@
 #include "caging/obstacles.h"
 #include "caging/phases.h"
 #include "caging/tasks.h"
+#include "test_files.h"
 
 namespace caging {
 namespace {
 
-// tests/unit/this_file.cc -> the repository root -> config/.
-std::string ConfigPath(const std::string& file) {
-  return (std::filesystem::path(__FILE__).parent_path().parent_path().parent_path() / "config" / file).string();
-}
+using testing::ConfigPath;
 
+// tests/unit/this_file.cc -> the repository root -> config/.
 const Scene& PaperScene() {
   static const Scene scene = LoadScene(ConfigPath("paper_scene.textproto"));
   return scene;
