@@ -1,5 +1,7 @@
 find_package(GTest 1.12 REQUIRED)
 include(GoogleTest)
+# What the tests of every kind share (test_files.h).
+include_directories(${CMAKE_CURRENT_SOURCE_DIR})
 
 # Unit tests of the core: each derivative against finite differences, the invariants of the model, the cascade
 # and the agents, the caging oracle, the config loader, the MCAP writer and reader and a run's recording.
@@ -19,11 +21,13 @@ add_executable(caging_unit_tests
   unit/test_statistics.cc
   unit/test_tasks.cc)
 target_link_libraries(caging_unit_tests PRIVATE caging_io GTest::gtest_main)
+target_compile_definitions(caging_unit_tests PRIVATE CAGING_CONFIG_DIR="${PROJECT_SOURCE_DIR}/config")
 gtest_discover_tests(caging_unit_tests PROPERTIES LABELS unit)
 
 # The control step and the plant step must not touch the heap: malloc and operator new are counted.
 add_executable(caging_allocation_tests unit/test_no_allocation.cc)
 target_link_libraries(caging_allocation_tests PRIVATE caging_io GTest::gtest)
+target_compile_definitions(caging_allocation_tests PRIVATE CAGING_CONFIG_DIR="${PROJECT_SOURCE_DIR}/config")
 gtest_discover_tests(caging_allocation_tests PROPERTIES LABELS unit)
 
 # End to end: caging-sim run as a user runs it, on every shipped scene, with both agents; bad input refused; its

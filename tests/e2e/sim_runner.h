@@ -15,6 +15,8 @@
 #include <string>
 #include <unistd.h>
 
+#include "test_files.h"
+
 namespace caging::testing {
 
 struct SimRun {
@@ -25,13 +27,6 @@ struct SimRun {
   std::string steps;    // steps.csv, empty if not written
 };
 
-inline std::string ReadFile(const std::filesystem::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
 // A directory of its own for each call, removed and made anew.
 inline std::filesystem::path ScratchDir(const std::string& name) {
   const auto dir = std::filesystem::temp_directory_path() / ("caging_e2e_" + std::to_string(getpid())) / name;
@@ -39,8 +34,6 @@ inline std::filesystem::path ScratchDir(const std::string& name) {
   std::filesystem::create_directories(dir.parent_path());
   return dir;
 }
-
-inline std::string ConfigPath(const std::string& file) { return std::string(CAGING_CONFIG_DIR) + "/" + file; }
 
 // args are appended after the binary; "--out" is not added: pass it in args when wanted.
 inline SimRun RunSim(const std::string& args, const std::filesystem::path& out_dir) {

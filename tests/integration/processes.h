@@ -23,17 +23,11 @@
 #include <vector>
 
 #include "bus.h"
+#include "test_files.h"
 
 namespace caging::testing {
 
 namespace fs = std::filesystem;
-
-inline std::string Read(const fs::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
 
 // How many times `needle` occurs in `text` (lines of a log).
 inline size_t Occurrences(const std::string& text, const std::string& needle) {
@@ -43,7 +37,6 @@ inline size_t Occurrences(const std::string& text, const std::string& needle) {
 }
 
 inline std::string Bin(const std::string& name) { return std::string(CAGING_BIN_DIR) + "/" + name; }
-inline std::string Config(const std::string& name) { return std::string(CAGING_CONFIG_DIR) + "/" + name; }
 
 // A participant of the test's own on `domain`, with the project's profiles.
 inline dds::BusOptions TestBusOptions(int domain) {
@@ -68,7 +61,7 @@ inline const ::testing::Environment* const kRemoveScratch = ::testing::AddGlobal
 
 // The paper scene with one piece of text replaced, written into dir.
 inline fs::path EditedScene(const fs::path& dir, const std::string& find, const std::string& replace) {
-  std::string text = Read(Config("paper_scene.textproto"));
+  std::string text = ReadFile(ConfigPath("paper_scene.textproto"));
   const size_t at = text.find(find);
   EXPECT_NE(at, std::string::npos) << "the test's anchor text is gone from paper_scene.textproto: " << find;
   if (at != std::string::npos) text.replace(at, find.size(), replace);
@@ -149,7 +142,7 @@ inline std::vector<pid_t> ProcessesOnDomain(int domain) {
   for (const auto& entry : fs::directory_iterator("/proc")) {
     const std::string name = entry.path().filename();
     if (name.find_first_not_of("0123456789") != std::string::npos) continue;
-    std::string cmdline = Read(entry.path() / "cmdline");
+    std::string cmdline = ReadFile(entry.path() / "cmdline");
     std::replace(cmdline.begin(), cmdline.end(), '\0', ' ');
     if (cmdline.find("caging-") != std::string::npos &&
         cmdline.find("--domain " + std::to_string(domain) + " ") != std::string::npos) {

@@ -46,20 +46,20 @@ TEST(Lockstep, MissionSucceedsAndEqualsTheOneProcessSimulatorByteForByte) {
   const int domain = 71;
   const std::set<std::string> shm_before = SharedMemoryFiles();
   const fs::path dir = Scratch("lockstep");
-  Process sim = Start({Bin("caging-sim"), "--config", Config("paper_scene.textproto"), "--out", (dir / "sim").string(),
+  Process sim = Start({Bin("caging-sim"), "--config", ConfigPath("paper_scene.textproto"), "--out", (dir / "sim").string(),
                        "--quiet"},
                       dir / "sim.out");
-  ASSERT_EQ(sim.WaitFor(std::chrono::seconds(60)), 0) << Read(dir / "sim.out");
-  Process launch = Start({Bin("caging-launch"), "--config", Config("paper_scene.textproto"), "--out",
+  ASSERT_EQ(sim.WaitFor(std::chrono::seconds(60)), 0) << ReadFile(dir / "sim.out");
+  Process launch = Start({Bin("caging-launch"), "--config", ConfigPath("paper_scene.textproto"), "--out",
                           (dir / "launch").string(), "--domain", std::to_string(domain), "--mode", "lockstep"},
                          dir / "launch.out");
-  ASSERT_EQ(launch.WaitFor(std::chrono::seconds(120)), 0) << Read(dir / "launch.out");
+  ASSERT_EQ(launch.WaitFor(std::chrono::seconds(120)), 0) << ReadFile(dir / "launch.out");
 
-  const std::string sim_log = Read(dir / "sim" / "steps.csv"), launch_log = Read(dir / "launch" / "steps.csv");
+  const std::string sim_log = ReadFile(dir / "sim" / "steps.csv"), launch_log = ReadFile(dir / "launch" / "steps.csv");
   ASSERT_GT(sim_log.size(), 1000u);
   EXPECT_TRUE(sim_log == launch_log) << "the distributed log differs from caging-sim's";
-  EXPECT_EQ(WithoutWallTime(Read(dir / "sim" / "summary.json")), WithoutWallTime(Read(dir / "launch" / "summary.json")));
-  EXPECT_NE(Read(dir / "launch" / "summary.json").find("\"success\": true"), std::string::npos);
+  EXPECT_EQ(WithoutWallTime(ReadFile(dir / "sim" / "summary.json")), WithoutWallTime(ReadFile(dir / "launch" / "summary.json")));
+  EXPECT_NE(ReadFile(dir / "launch" / "summary.json").find("\"success\": true"), std::string::npos);
   // The recording made from the wire carries what caging-sim's carries from memory, period by period (only
   // /config differs: it names the program that wrote it).
   const std::vector<std::string> sim_messages = RecordedMessages(dir / "sim" / "run.mcap");
@@ -72,13 +72,13 @@ TEST(Lockstep, MissionSucceedsAndEqualsTheOneProcessSimulatorByteForByte) {
     break;
   }
   // Progress while it ran, and every process's figures.
-  EXPECT_NE(Read(dir / "launch.out").find("phase=manipulation"), std::string::npos);
+  EXPECT_NE(ReadFile(dir / "launch.out").find("phase=manipulation"), std::string::npos);
   for (const char* who : {"coordinator", "environment", "robot-0", "robot-1", "robot-2"}) {
-    const std::string figures = Read(dir / "launch" / "logs" / (std::string(who) + ".json"));
+    const std::string figures = ReadFile(dir / "launch" / "logs" / (std::string(who) + ".json"));
     EXPECT_NE(figures.find("\"ticks\": "), std::string::npos) << who << ": " << figures;
   }
   for (const char* robot : {"robot-0", "robot-1", "robot-2"}) {
-    const std::string figures = Read(dir / "launch" / "logs" / (std::string(robot) + ".json"));
+    const std::string figures = ReadFile(dir / "launch" / "logs" / (std::string(robot) + ".json"));
     EXPECT_EQ(Figure(figures, "commands_rejected"), 0.0) << robot << ": " << figures;
   }
   // Pinned over the CPUs the launcher may use (this test's): the environment and the coordinator on the first,
@@ -89,7 +89,7 @@ TEST(Lockstep, MissionSucceedsAndEqualsTheOneProcessSimulatorByteForByte) {
   const std::vector<std::pair<std::string, size_t>> cpu_index = {
       {"environment", 0}, {"coordinator", 0}, {"robot-0", 1}, {"robot-1", 2}, {"robot-2", 3}, {"recorder", 1}};
   for (const auto& [who, index] : cpu_index) {
-    const std::string figures = Read(dir / "launch" / "logs" / (who + ".json"));
+    const std::string figures = ReadFile(dir / "launch" / "logs" / (who + ".json"));
     const double expected = allowed.size() < 2 ? -1.0 : allowed[index % allowed.size()];
     EXPECT_EQ(Figure(figures, "cpu"), expected) << who << ": " << figures;
   }
@@ -105,15 +105,15 @@ TEST(Lockstep, MissionSucceedsAndEqualsTheOneProcessSimulatorByteForByte) {
 TEST(Realtime, RunsAtTheScenesRateAndCountsMissedDeadlines) {
   const int domain = 78;
   const fs::path dir = Scratch("realtime");
-  Process launch = Start({Bin("caging-launch"), "--config", Config("paper_scene.textproto"), "--out",
+  Process launch = Start({Bin("caging-launch"), "--config", ConfigPath("paper_scene.textproto"), "--out",
                           (dir / "out").string(), "--domain", std::to_string(domain), "--mode", "realtime", "--quiet"},
                          dir / "launch.out");
   const auto start = std::chrono::steady_clock::now();
   const int code = launch.WaitFor(std::chrono::seconds(180));
   EXPECT_TRUE(code == 0 || code == 1) << "0 or 1 is the mission's verdict; anything else a process failure\n"
-                                      << Read(dir / "launch.out");
+                                      << ReadFile(dir / "launch.out");
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  const std::string summary = Read(dir / "out" / "summary.json");
+  const std::string summary = ReadFile(dir / "out" / "summary.json");
   EXPECT_NE(summary.find("\"steps\": "), std::string::npos) << summary;
   // Wall-clock paced: the simulated time took at least as long to run.
   std::smatch m;
@@ -123,7 +123,7 @@ TEST(Realtime, RunsAtTheScenesRateAndCountsMissedDeadlines) {
   // happen (0 of about 6250 periods in every run seen); on a busy shared 2-core machine a few stalls do, each
   // counted. The bound allows those few and still fails a process that falls silent for longer or often.
   for (const char* who : {"coordinator", "environment", "robot-0", "robot-1", "robot-2"}) {
-    const std::string figures = Read(dir / "out" / "logs" / (std::string(who) + ".json"));
+    const std::string figures = ReadFile(dir / "out" / "logs" / (std::string(who) + ".json"));
     const double misses = Figure(figures, "deadline_misses");
     EXPECT_GE(misses, 0.0) << who << ": " << figures;
     EXPECT_LE(misses, 12.0) << who << " missed deadlines in more than 0.2 % of the periods: " << figures;
@@ -133,7 +133,7 @@ TEST(Realtime, RunsAtTheScenesRateAndCountsMissedDeadlines) {
     EXPECT_EQ(Figure(figures, "cpu"), -1.0) << "a realtime mission is not pinned unless asked: " << figures;
   }
   for (const char* robot : {"robot-0", "robot-1", "robot-2"}) {
-    const std::string figures = Read(dir / "out" / "logs" / (std::string(robot) + ".json"));
+    const std::string figures = ReadFile(dir / "out" / "logs" / (std::string(robot) + ".json"));
     EXPECT_EQ(Figure(figures, "commands_rejected"), 0.0) << figures;
     const double p50 = Figure(figures, "latency_state_to_command_us_p50");
     EXPECT_GT(p50, 0.0) << figures;
@@ -156,7 +156,7 @@ TEST(Realtime, RunsAtTheScenesRateAndCountsMissedDeadlines) {
 TEST(Realtime, AStateThatMissedItsPeriodIsNotTakenAsTheNextOnes) {
   const int domain = 87;
   const fs::path dir = Scratch("late_state");
-  const Scene scene = LoadScene(Config("paper_scene.textproto"));
+  const Scene scene = LoadScene(ConfigPath("paper_scene.textproto"));
   dds::Bus bus("test-team", TestBusOptions(domain));
   dds::Writer<msg::AnnouncePubSubType> announce(bus, wire::kAnnounceTopic, "announce");
   for (int i = 0; i < 3; ++i) wire::Announce(announce, "robot-" + std::to_string(i), "robot", i, scene.digest);
@@ -165,7 +165,7 @@ TEST(Realtime, AStateThatMissedItsPeriodIsNotTakenAsTheNextOnes) {
   dds::Writer<msg::RobotStatePubSubType> states(bus, wire::kRobotStateTopic, wire::ControlProfile(wire::Mode::kRealtime));
   dds::Writer<msg::MissionEndPubSubType> mission_end(bus, wire::kMissionEndTopic, "announce");
   dds::Reader<msg::TeamMeasurementPubSubType> measurements(bus, wire::kEnvironmentTopic, "control");
-  Process environment = Start({Bin("caging-environment"), "--config", Config("paper_scene.textproto"), "--mode",
+  Process environment = Start({Bin("caging-environment"), "--config", ConfigPath("paper_scene.textproto"), "--mode",
                                "realtime", "--domain", std::to_string(domain)},
                               dir / "environment.out");
   const auto wait_start = std::chrono::steady_clock::now();
@@ -173,7 +173,7 @@ TEST(Realtime, AStateThatMissedItsPeriodIsNotTakenAsTheNextOnes) {
          std::chrono::steady_clock::now() - wait_start < std::chrono::seconds(30)) {
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
   }
-  ASSERT_GE(states.matched(), 1) << Read(dir / "environment.out");
+  ASSERT_GE(states.matched(), 1) << ReadFile(dir / "environment.out");
 
   // The environment's periods begin on multiples of dt of the steady clock, as this test's do.
   using Clock = std::chrono::steady_clock;
@@ -222,7 +222,7 @@ TEST(Realtime, AStateThatMissedItsPeriodIsNotTakenAsTheNextOnes) {
     for (int k = 0; k < 3; ++k) on_time_period();
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
     take_measurements();
-    ASSERT_TRUE(robot_2_tick_with.count(missed) && robot_2_tick_with.count(missed + 1)) << Read(dir / "environment.out");
+    ASSERT_TRUE(robot_2_tick_with.count(missed) && robot_2_tick_with.count(missed + 1)) << ReadFile(dir / "environment.out");
     if (!sent_on_time || robot_2_tick_with[missed] != missed - 1) continue;
     ++tries_that_count;
     EXPECT_EQ(robot_2_tick_with[missed + 1], missed + 1)
@@ -231,20 +231,20 @@ TEST(Realtime, AStateThatMissedItsPeriodIsNotTakenAsTheNextOnes) {
   EXPECT_EQ(tries_that_count, 1) << "no try was on time";
   msg::MissionEnd end;
   mission_end.Write(end);
-  EXPECT_EQ(environment.WaitFor(std::chrono::seconds(15)), 0) << Read(dir / "environment.out");
+  EXPECT_EQ(environment.WaitFor(std::chrono::seconds(15)), 0) << ReadFile(dir / "environment.out");
 }
 
 TEST(Shutdown, InterruptStopsEveryProcessAndLeavesNoSharedMemory) {
   const int domain = 72;
   const std::set<std::string> shm_before = SharedMemoryFiles();
   const fs::path dir = Scratch("interrupt");
-  Process launch = Start({Bin("caging-launch"), "--config", Config("paper_scene.textproto"), "--out",
+  Process launch = Start({Bin("caging-launch"), "--config", ConfigPath("paper_scene.textproto"), "--out",
                           (dir / "out").string(), "--domain", std::to_string(domain)},
                          dir / "launch.out");
   // Wait until the mission is under way (the first progress line: the recorder has the first periods; the whole
   // lockstep mission takes about 2 s), then Ctrl-C at once.
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
-  while (Read(dir / "launch.out").find("phase=") == std::string::npos && std::chrono::steady_clock::now() < deadline) {
+  while (ReadFile(dir / "launch.out").find("phase=") == std::string::npos && std::chrono::steady_clock::now() < deadline) {
     std::this_thread::sleep_for(std::chrono::milliseconds(2));
   }
   ASSERT_EQ(ProcessesOnDomain(domain).size(), 6u) << "launcher, coordinator, environment and three robots";
@@ -252,41 +252,41 @@ TEST(Shutdown, InterruptStopsEveryProcessAndLeavesNoSharedMemory) {
   EXPECT_EQ(launch.WaitFor(std::chrono::seconds(15)), 3);
   EXPECT_TRUE(ProcessesOnDomain(domain).empty());
   EXPECT_EQ(SharedMemoryFilesAddedSince(shm_before), std::set<std::string>{});
-  const std::string summary = Read(dir / "out" / "summary.json");
+  const std::string summary = ReadFile(dir / "out" / "summary.json");
   EXPECT_NE(summary.find("interrupted"), std::string::npos) << summary;
   EXPECT_NE(summary.find("\"success\": false"), std::string::npos);
 }
 
 TEST(BadInput, RobotWithAnIdNotInTheSceneIsRefused) {
   const fs::path dir = Scratch("bad_id");
-  Process robot = Start({Bin("caging-robot"), "--id", "7", "--config", Config("paper_scene.textproto"), "--domain",
+  Process robot = Start({Bin("caging-robot"), "--id", "7", "--config", ConfigPath("paper_scene.textproto"), "--domain",
                          "73"},
                         dir / "robot.out");
   EXPECT_EQ(robot.WaitFor(std::chrono::seconds(10)), 2);
-  EXPECT_NE(Read(dir / "robot.out").find("--id 7: the scene has robots 0..2"), std::string::npos)
-      << Read(dir / "robot.out");
+  EXPECT_NE(ReadFile(dir / "robot.out").find("--id 7: the scene has robots 0..2"), std::string::npos)
+      << ReadFile(dir / "robot.out");
 }
 
 TEST(BadInput, ACpuTheProcessMayNotRunOnIsRefused) {
   const fs::path dir = Scratch("bad_cpu");
-  Process robot = Start({Bin("caging-robot"), "--id", "0", "--config", Config("paper_scene.textproto"), "--domain",
+  Process robot = Start({Bin("caging-robot"), "--id", "0", "--config", ConfigPath("paper_scene.textproto"), "--domain",
                          "70", "--cpu", "1000"},
                         dir / "robot.out");
   EXPECT_EQ(robot.WaitFor(std::chrono::seconds(10)), 2);
-  EXPECT_NE(Read(dir / "robot.out").find("--cpu 1000: this process may not run on that CPU"), std::string::npos)
-      << Read(dir / "robot.out");
-  Process beyond = Start({Bin("caging-environment"), "--config", Config("paper_scene.textproto"), "--domain", "70",
+  EXPECT_NE(ReadFile(dir / "robot.out").find("--cpu 1000: this process may not run on that CPU"), std::string::npos)
+      << ReadFile(dir / "robot.out");
+  Process beyond = Start({Bin("caging-environment"), "--config", ConfigPath("paper_scene.textproto"), "--domain", "70",
                           "--cpu", "5000"},
                          dir / "environment.out");
   EXPECT_EQ(beyond.WaitFor(std::chrono::seconds(10)), 2);
-  EXPECT_NE(Read(dir / "environment.out").find("--cpu must lie in [0, 1023], got 5000"), std::string::npos)
-      << Read(dir / "environment.out");
-  Process launch = Start({Bin("caging-launch"), "--config", Config("paper_scene.textproto"), "--out",
+  EXPECT_NE(ReadFile(dir / "environment.out").find("--cpu must lie in [0, 1023], got 5000"), std::string::npos)
+      << ReadFile(dir / "environment.out");
+  Process launch = Start({Bin("caging-launch"), "--config", ConfigPath("paper_scene.textproto"), "--out",
                           (dir / "out").string(), "--domain", "70", "--pin-cpus", "sometimes"},
                          dir / "launch.out");
   EXPECT_EQ(launch.WaitFor(std::chrono::seconds(10)), 2);
-  EXPECT_NE(Read(dir / "launch.out").find("--pin-cpus must be 'on' or 'off', got 'sometimes'"), std::string::npos)
-      << Read(dir / "launch.out");
+  EXPECT_NE(ReadFile(dir / "launch.out").find("--pin-cpus must be 'on' or 'off', got 'sometimes'"), std::string::npos)
+      << ReadFile(dir / "launch.out");
   EXPECT_FALSE(fs::exists(dir / "out")) << "a refused launch writes nothing";
   EXPECT_TRUE(ProcessesOnDomain(70).empty());
 }
@@ -294,17 +294,17 @@ TEST(BadInput, ACpuTheProcessMayNotRunOnIsRefused) {
 TEST(BadInput, SecondProcessForTheSameRobotIsRefused) {
   const int domain = 74;
   const fs::path dir = Scratch("duplicate");
-  Process first = Start({Bin("caging-robot"), "--id", "1", "--config", Config("paper_scene.textproto"), "--domain",
+  Process first = Start({Bin("caging-robot"), "--id", "1", "--config", ConfigPath("paper_scene.textproto"), "--domain",
                          std::to_string(domain)},
                         dir / "first.out");
   std::this_thread::sleep_for(std::chrono::seconds(1));
-  Process second = Start({Bin("caging-robot"), "--id", "1", "--config", Config("paper_scene.textproto"), "--domain",
+  Process second = Start({Bin("caging-robot"), "--id", "1", "--config", ConfigPath("paper_scene.textproto"), "--domain",
                           std::to_string(domain)},
                          dir / "second.out");
   EXPECT_EQ(second.WaitFor(std::chrono::seconds(15)), 2);
-  EXPECT_NE(Read(dir / "second.out").find("robot 1 is already running (pid " + std::to_string(first.pid) + ")"),
+  EXPECT_NE(ReadFile(dir / "second.out").find("robot 1 is already running (pid " + std::to_string(first.pid) + ")"),
             std::string::npos)
-      << Read(dir / "second.out");
+      << ReadFile(dir / "second.out");
   kill(first.pid, SIGTERM);
   first.WaitFor(std::chrono::seconds(10));
   EXPECT_TRUE(ProcessesOnDomain(domain).empty());
@@ -317,10 +317,10 @@ TEST(BadInput, CoordinatorRefusesAParticipantWithAnotherConfig) {
   const fs::path other = EditedScene(dir, "mass_kg: 2.0", "mass_kg: 2.5");
   const std::string d = std::to_string(domain);
   Process coordinator =
-      Start({Bin("caging-coordinator"), "--config", Config("paper_scene.textproto"), "--domain", d}, dir / "c.out");
+      Start({Bin("caging-coordinator"), "--config", ConfigPath("paper_scene.textproto"), "--domain", d}, dir / "c.out");
   Process environment = Start({Bin("caging-environment"), "--config", other.string(), "--domain", d}, dir / "e.out");
-  EXPECT_EQ(coordinator.WaitFor(std::chrono::seconds(20)), 2) << Read(dir / "c.out");
-  EXPECT_NE(Read(dir / "c.out").find("environment loaded another scene"), std::string::npos) << Read(dir / "c.out");
+  EXPECT_EQ(coordinator.WaitFor(std::chrono::seconds(20)), 2) << ReadFile(dir / "c.out");
+  EXPECT_NE(ReadFile(dir / "c.out").find("environment loaded another scene"), std::string::npos) << ReadFile(dir / "c.out");
   kill(environment.pid, SIGTERM);
   environment.WaitFor(std::chrono::seconds(10));
 }
@@ -332,7 +332,7 @@ TEST(BadInput, CoordinatorRefusesAParticipantWithAnotherConfig) {
 TEST(BadInput, RobotRejectsBadCommandsAndAppliesOnlyTheValidOne) {
   const int domain = 76;
   const fs::path dir = Scratch("bad_commands");
-  const Scene scene = LoadScene(Config("paper_scene.textproto"));
+  const Scene scene = LoadScene(ConfigPath("paper_scene.textproto"));
   const dds::BusOptions options = TestBusOptions(domain);
   dds::Bus bus("test-driver", options);
   // This participant stands for the environment and the recorder, the readers of the robot's state.
@@ -344,7 +344,7 @@ TEST(BadInput, RobotRejectsBadCommandsAndAppliesOnlyTheValidOne) {
   dds::Bus monitor("test-monitor", options);
   dds::Reader<msg::RobotStatePubSubType> monitor_states(monitor, wire::kRobotStateTopic, "control");
   dds::Writer<msg::TeamCommandPubSubType> commands(bus, wire::kCommandTopic, "control");
-  Process robot = Start({Bin("caging-robot"), "--id", "0", "--config", Config("paper_scene.textproto"), "--domain",
+  Process robot = Start({Bin("caging-robot"), "--id", "0", "--config", ConfigPath("paper_scene.textproto"), "--domain",
                          std::to_string(domain), "--stats", (dir / "robot.json").string()},
                         dir / "robot.out");
   auto next_state = [&](std::uint64_t tick) {
@@ -366,7 +366,7 @@ TEST(BadInput, RobotRejectsBadCommandsAndAppliesOnlyTheValidOne) {
   }
   wire::Announce(announce, "environment", "environment", -1, scene.digest);
   const auto first = next_state(0);
-  ASSERT_TRUE(first) << Read(dir / "robot.out");
+  ASSERT_TRUE(first) << ReadFile(dir / "robot.out");
   while (commands.matched() < 1) {
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
   }
@@ -395,7 +395,7 @@ TEST(BadInput, RobotRejectsBadCommandsAndAppliesOnlyTheValidOne) {
   command(5, 1, 0.5, 0.0, robots);                          // another tick
   command(0, 1, 0.25, 0.0, robots);                         // the valid one
   const auto second = next_state(1);
-  ASSERT_TRUE(second) << Read(dir / "robot.out");
+  ASSERT_TRUE(second) << ReadFile(dir / "robot.out");
   EXPECT_EQ(second->applied_wheel_torques()[0], 0.25);
   EXPECT_EQ(second->applied_wheel_torques()[2], -0.25);
   // Exactly the valid command's torques and contact force over the period, from where the robot started.
@@ -412,10 +412,10 @@ TEST(BadInput, RobotRejectsBadCommandsAndAppliesOnlyTheValidOne) {
   int status = 0;
   EXPECT_EQ(waitpid(robot.pid, &status, WNOHANG), 0) << "ended by an unexpected coordinator";
   command(7, 1, 0.0, 0.0, robots, true);  // the end, for whatever tick: the robot stops
-  EXPECT_EQ(robot.WaitFor(std::chrono::seconds(15)), 0) << Read(dir / "robot.out");
-  const std::string figures = Read(dir / "robot.json");
+  EXPECT_EQ(robot.WaitFor(std::chrono::seconds(15)), 0) << ReadFile(dir / "robot.out");
+  const std::string figures = ReadFile(dir / "robot.json");
   EXPECT_EQ(Figure(figures, "commands_rejected"), 7.0) << figures;
-  const std::string log = Read(dir / "robot.out");
+  const std::string log = ReadFile(dir / "robot.out");
   EXPECT_NE(log.find("from coordinator 1: not finite"), std::string::npos) << log;
   EXPECT_NE(log.find("for a team of another size"), std::string::npos) << log;
   EXPECT_NE(log.find("from an unexpected coordinator"), std::string::npos) << log;
@@ -436,9 +436,9 @@ std::string MonitorReportOfARunningMission(int domain, const fs::path& dir, cons
   Process monitor = Start({Bin("caging-monitor"), "--domain", std::to_string(domain), "--json", "--duration", "3"},
                           dir / "monitor.out");
   EXPECT_EQ(monitor.WaitFor(std::chrono::seconds(20)), 0);
-  EXPECT_EQ(launch.WaitFor(std::chrono::seconds(60)), 1) << Read(dir / "launch.out");
+  EXPECT_EQ(launch.WaitFor(std::chrono::seconds(60)), 1) << ReadFile(dir / "launch.out");
   EXPECT_TRUE(ProcessesOnDomain(domain).empty());
-  return Read(dir / "monitor.out");
+  return ReadFile(dir / "monitor.out");
 }
 
 TEST(Monitor, JsonReportsEveryParticipantAndThePhase) {
@@ -458,7 +458,7 @@ TEST(Monitor, JsonReportsEveryParticipantAndThePhase) {
 // monitor lists them with their writers.
 TEST(Monitor, ListsTheStatisticsTopicsTheProfileFileSwitchesOn) {
   const fs::path dir = Scratch("monitor_statistics");
-  std::string profiles = Read(dds::DefaultProfilesFile());
+  std::string profiles = ReadFile(dds::DefaultProfilesFile());
   const std::string anchor = "<participant profile_name=\"caging_shm\">\n      <rtps>\n";
   const size_t at = profiles.find(anchor);
   ASSERT_NE(at, std::string::npos) << "the caging_shm profile's <rtps> is not where the test looks for it";
@@ -485,14 +485,14 @@ TEST(DiscoveryServer, LockstepMissionDiscoversThroughTheServer) {
   Process server = Start({"/usr/bin/fast-discovery-server", "-i", "0", "-l", "127.0.0.1", "-p", "11911"},
                          dir / "server.out");
   std::this_thread::sleep_for(std::chrono::milliseconds(500));
-  Process launch = Start({Bin("caging-launch"), "--config", Config("paper_scene.textproto"), "--out",
+  Process launch = Start({Bin("caging-launch"), "--config", ConfigPath("paper_scene.textproto"), "--out",
                           (dir / "out").string(), "--domain", std::to_string(domain), "--discovery-server",
                           "127.0.0.1:11911", "--quiet"},
                          dir / "launch.out");
-  EXPECT_EQ(launch.WaitFor(std::chrono::seconds(120)), 0) << Read(dir / "launch.out");
-  EXPECT_NE(Read(dir / "out" / "summary.json").find("\"success\": true"), std::string::npos);
+  EXPECT_EQ(launch.WaitFor(std::chrono::seconds(120)), 0) << ReadFile(dir / "launch.out");
+  EXPECT_NE(ReadFile(dir / "out" / "summary.json").find("\"success\": true"), std::string::npos);
   kill(server.pid, SIGINT);  // the 2.9.1 server stops on SIGINT only
-  EXPECT_EQ(server.WaitFor(std::chrono::seconds(10)), 0) << Read(dir / "server.out");
+  EXPECT_EQ(server.WaitFor(std::chrono::seconds(10)), 0) << ReadFile(dir / "server.out");
   EXPECT_TRUE(ProcessesOnDomain(domain).empty());
   EXPECT_EQ(SharedMemoryFilesAddedSince(shm_before), std::set<std::string>{});
 }

@@ -82,7 +82,7 @@ MissionRun Launch(int domain, const std::string& name, const std::vector<std::st
                   const std::string& agent = "fsm") {
   const std::set<std::string> shm_before = SharedMemoryFiles();
   const fs::path dir = Scratch(name);
-  std::vector<std::string> args = {Bin("caging-launch"), "--config", Config("paper_scene.textproto"), "--out",
+  std::vector<std::string> args = {Bin("caging-launch"), "--config", ConfigPath("paper_scene.textproto"), "--out",
                                    (dir / "out").string(), "--domain", std::to_string(domain), "--mode", "realtime",
                                    "--seed", "1", "--agent", agent, "--quiet"};
   args.insert(args.end(), extra.begin(), extra.end());
@@ -90,9 +90,9 @@ MissionRun Launch(int domain, const std::string& name, const std::vector<std::st
   MissionRun run;
   run.code = launch.WaitFor(std::chrono::seconds(200));
   run.out = dir / "out";
-  run.summary = Read(run.out / "summary.json");
-  run.steps = Read(run.out / "steps.csv");
-  run.output = Read(dir / "launch.out");
+  run.summary = ReadFile(run.out / "summary.json");
+  run.steps = ReadFile(run.out / "steps.csv");
+  run.output = ReadFile(dir / "launch.out");
   EXPECT_TRUE(ProcessesOnDomain(domain).empty()) << "a process of the mission is still running";
   EXPECT_EQ(SharedMemoryFilesAddedSince(shm_before), std::set<std::string>{}) << "shared-memory files left behind";
   return run;
@@ -117,7 +117,7 @@ std::vector<long> HoldsFor(const std::string& coordinator_log, const std::string
 
 // What the caging checks read of steps.csv: the default scene's bodies, row by row.
 struct BodiesLog {
-  Scene scene = LoadScene(Config("paper_scene.textproto"));
+  Scene scene = LoadScene(ConfigPath("paper_scene.textproto"));
   std::vector<double> t, ox, oy, ovx, ovy, held;
   std::vector<std::vector<double>> rx, ry;  // by robot
   std::vector<bool> manipulation;           // the row is of the manipulation phase
@@ -210,7 +210,7 @@ std::string Describe(const std::vector<Overlap>& overlaps) {
 std::string ProcessFigures(const fs::path& out) {
   std::string figures;
   for (const auto& entry : fs::directory_iterator(out / "logs")) {
-    if (entry.path().extension() == ".json") figures += entry.path().stem().string() + ": " + Read(entry.path());
+    if (entry.path().extension() == ".json") figures += entry.path().stem().string() + ": " + ReadFile(entry.path());
   }
   return figures;
 }
@@ -245,7 +245,7 @@ void ExpectMissionAccomplished(const MissionRun& run) {
 // The fault was seen by the system within the bound and got over. On failure the message has what the launcher and
 // the coordinator said (when it injected, restarted; which periods were held, for whom) and every process's figures.
 void ExpectDetectedAndRecovered(const MissionRun& run, const Fault& fault, double detection_bound) {
-  const std::string context = run.output + Read(run.out / "logs" / "coordinator.log") + ProcessFigures(run.out);
+  const std::string context = run.output + ReadFile(run.out / "logs" / "coordinator.log") + ProcessFigures(run.out);
   ASSERT_TRUE(fault.detected_s) << fault.kind << " " << fault.participant << " was not detected\n" << context;
   EXPECT_GE(*fault.detected_s, fault.injected_s);
   EXPECT_LE(*fault.detected_s - fault.injected_s, detection_bound) << fault.kind << " " << fault.participant << "\n"
@@ -286,7 +286,7 @@ TEST(Faults, KilledRobotIsRestartedWhereItWasAndTheMissionSucceeds) {
   ExpectDetectedAndRecovered(run, faults[0], kDetectionBound);
   // While it was missing the periods were held (the others in a safe stop), and the log shows them.
   EXPECT_GT(HeldRows(run.steps), 5);
-  EXPECT_NE(Read(run.out / "logs" / "robot-1.log").find("resumed from"), std::string::npos);
+  EXPECT_NE(ReadFile(run.out / "logs" / "robot-1.log").find("resumed from"), std::string::npos);
   ExpectNoJump(run.steps, "r1");
   ExpectEveryPeriodLogged(run.steps);
 }
@@ -298,7 +298,7 @@ TEST(Faults, KilledEnvironmentIsRestartedWithTheObjectWhereItWas) {
   ASSERT_EQ(faults.size(), 1u) << run.summary;
   EXPECT_EQ(faults[0].participant, "environment");
   ExpectDetectedAndRecovered(run, faults[0], kDetectionBound);
-  EXPECT_NE(Read(run.out / "logs" / "environment.log").find("resumed the object"), std::string::npos);
+  EXPECT_NE(ReadFile(run.out / "logs" / "environment.log").find("resumed the object"), std::string::npos);
   ExpectNoJump(run.steps, "object");
   ExpectEveryPeriodLogged(run.steps);
 }
@@ -322,9 +322,9 @@ TEST(Faults, HotStandbyEnvironmentTakesOverWithinThePeriodAndTheObjectMovesOn) {
   // No period was held for the environment in the second after the kill. (A stall of the host may hold one, for
   // a robot or an environment, at any time of any realtime run: on a host busy compiling, one held robot-0 for 8
   // periods 41 s after the kill.)
-  const std::string coordinator_log = Read(run.out / "logs" / "coordinator.log");
-  const std::string standby_log = Read(run.out / "logs" / "environment-2.log");
-  const std::string restarted_log = Read(run.out / "logs" / "environment.log");
+  const std::string coordinator_log = ReadFile(run.out / "logs" / "coordinator.log");
+  const std::string standby_log = ReadFile(run.out / "logs" / "environment-2.log");
+  const std::string restarted_log = ReadFile(run.out / "logs" / "environment.log");
   for (long tick : HoldsFor(coordinator_log, "environment")) {
     const double t = tick * kPeriod;
     EXPECT_FALSE(t >= faults[0].injected_s && t <= faults[0].injected_s + 1.0)
@@ -348,7 +348,7 @@ TEST(Faults, HotStandbyEnvironmentTakesOverWithinThePeriodAndTheObjectMovesOn) {
   // period's measurement in all but a few periods (0 to 4 in realtime runs without the delay; the late leader
   // followed would give a hundred).
   EXPECT_GE(Occurrences(standby_log + restarted_log, "taking over at tick"), 2u) << standby_log << restarted_log;
-  EXPECT_LE(Figure(Read(run.out / "logs" / "coordinator.json"), "stale_measurement_periods"), 20)
+  EXPECT_LE(Figure(ReadFile(run.out / "logs" / "coordinator.json"), "stale_measurement_periods"), 20)
       << coordinator_log << standby_log << restarted_log;
   ExpectNoJump(run.steps, "object");
   ExpectEveryPeriodLogged(run.steps);
@@ -396,9 +396,9 @@ TEST(Faults, HotStandbyTakesOverFromAKilledCoordinatorInTheSamePhase) {
   EXPECT_EQ(faults[0].participant, "coordinator");
   ExpectDetectedAndRecovered(run, faults[0], kDetectionBound);
   EXPECT_LE(*faults[0].recovered_s - faults[0].injected_s, 10 * kPeriod) << "takeover took too long";
-  const std::string standby_log = Read(run.out / "logs" / "coordinator-2.log");
+  const std::string standby_log = ReadFile(run.out / "logs" / "coordinator-2.log");
   // The killed coordinator's log, and its successor's (the same name).
-  const std::string restarted_log = Read(run.out / "logs" / "coordinator.log");
+  const std::string restarted_log = ReadFile(run.out / "logs" / "coordinator.log");
   EXPECT_NE(standby_log.find("taking over at tick"), std::string::npos) << standby_log;
   EXPECT_NE(standby_log.find("in phase manipulation"), std::string::npos) << standby_log;
   const std::map<std::uint32_t, std::set<std::uint32_t>> takeovers = {{1, TakeoverTerms(restarted_log)},
@@ -406,8 +406,8 @@ TEST(Faults, HotStandbyTakesOverFromAKilledCoordinatorInTheSamePhase) {
   const long kill_tick = std::lround(faults[0].injected_s / kPeriod);
   std::optional<wire::Lead> last_followed;
   for (const char* robot : {"robot-0", "robot-1", "robot-2"}) {
-    const std::string log = Read(run.out / "logs" / (std::string(robot) + ".log"));
-    const std::string figures = Read(run.out / "logs" / (std::string(robot) + ".json"));
+    const std::string log = ReadFile(run.out / "logs" / (std::string(robot) + ".log"));
+    const std::string figures = ReadFile(run.out / "logs" / (std::string(robot) + ".json"));
     const std::string context = std::string(robot) + ":\n" + log + standby_log + restarted_log;
     const std::vector<Switch> switches = Switches(log);
     EXPECT_EQ(Figure(figures, "coordinator_switches"), static_cast<double>(switches.size())) << context;
@@ -453,18 +453,18 @@ TEST(Faults, FrozenRobotIsDetectedWithinFivePeriodsAndTheMissionSucceeds) {
 TEST(Faults, DelayedParticipantAndLostOrStuckMeasurementsAreNoticedByTheCoordinator) {
   const int domain = 85;
   const fs::path dir = Scratch("delay_tool");
-  Process injector = Start({Bin("caging-fault"), "--config", Config("paper_scene.textproto"), "--domain",
+  Process injector = Start({Bin("caging-fault"), "--config", ConfigPath("paper_scene.textproto"), "--domain",
                             std::to_string(domain), "--transport", "udp", "--fault", "delay:robot-0@30+2=0.03"},
                            dir / "fault.out");
   const MissionRun run = Launch(domain, "delay", {"--transport", "udp", "--fault", "drop:robot-1@40+3=0.5", "--fault",
                                                   "stale:robot-2@48+2"},
                                 "dtmc");
-  EXPECT_EQ(injector.WaitFor(std::chrono::seconds(30)), 0) << Read(dir / "fault.out");
+  EXPECT_EQ(injector.WaitFor(std::chrono::seconds(30)), 0) << ReadFile(dir / "fault.out");
   EXPECT_TRUE(run.code == 0 || run.code == 1) << run.output;
-  const std::string robot_log = Read(run.out / "logs" / "robot-0.log");
+  const std::string robot_log = ReadFile(run.out / "logs" / "robot-0.log");
   EXPECT_NE(robot_log.find("every sample delayed by 0.030 s"), std::string::npos) << robot_log;
   // The coordinator reported robot-0 late while the delay lasted: it is in the status, hence held or logged.
-  const std::string coordinator_figures = Read(run.out / "logs" / "coordinator.json");
+  const std::string coordinator_figures = ReadFile(run.out / "logs" / "coordinator.json");
   EXPECT_GT(Figure(coordinator_figures, "late_robot_periods"), 100.0) << coordinator_figures;
   const std::vector<Fault> faults = Faults(run.summary);
   ASSERT_EQ(faults.size(), 2u) << run.summary;  // the launcher's own; the tool's delay is not the launcher's
@@ -474,7 +474,7 @@ TEST(Faults, DelayedParticipantAndLostOrStuckMeasurementsAreNoticedByTheCoordina
   EXPECT_EQ(faults[1].kind, "stale");
   ExpectDetectedAndRecovered(run, faults[1], kDetectionBound);
   EXPECT_GE(*faults[1].recovered_s, faults[1].injected_s + 2.0) << "a stuck state is over when its window is";
-  EXPECT_NE(Read(run.out / "logs" / "coordinator.log").find("robot 1's states dropped"), std::string::npos);
+  EXPECT_NE(ReadFile(run.out / "logs" / "coordinator.log").find("robot 1's states dropped"), std::string::npos);
 }
 
 // The state files a mission leaves in its --out directory are that mission's: a new mission in the same
@@ -489,14 +489,14 @@ TEST(Faults, AnEarlierMissionsStateFilesAreNotResumed) {
   Process launch = Start({Bin("caging-launch"), "--config", scene.string(), "--out", (dir / "out").string(),
                           "--domain", std::to_string(domain), "--mode", "realtime", "--transport", "udp", "--quiet"},
                          dir / "launch.out");
-  EXPECT_EQ(launch.WaitFor(std::chrono::seconds(60)), 1) << "too short a mission to succeed\n" << Read(dir / "launch.out");
-  const std::string steps = Read(dir / "out" / "steps.csv");
+  EXPECT_EQ(launch.WaitFor(std::chrono::seconds(60)), 1) << "too short a mission to succeed\n" << ReadFile(dir / "launch.out");
+  const std::string steps = ReadFile(dir / "out" / "steps.csv");
   const Scene start = LoadScene(scene.string());
   ASSERT_GT(Column(steps, "r0_x").size(), 50u);
   EXPECT_NEAR(Column(steps, "r0_x")[0], start.robot_start[0].x(), 0.01);
   EXPECT_NEAR(Column(steps, "object_x")[0], start.object_start.x(), 0.01);
-  EXPECT_EQ(Read(dir / "out" / "logs" / "robot-0.log").find("resumed"), std::string::npos);
-  EXPECT_EQ(Read(dir / "out" / "logs" / "environment.log").find("resumed"), std::string::npos);
+  EXPECT_EQ(ReadFile(dir / "out" / "logs" / "robot-0.log").find("resumed"), std::string::npos);
+  EXPECT_EQ(ReadFile(dir / "out" / "logs" / "environment.log").find("resumed"), std::string::npos);
   EXPECT_TRUE(ProcessesOnDomain(domain).empty());
 }
 
@@ -512,18 +512,18 @@ TEST(Faults, BadFaultSpecsAreRefusedBeforeAnythingStarts) {
            {"kill:coordinator-2@3", "there is no coordinator-2 without --standby"},
            {"freeze:environment-2@3+1", "there is no environment-2 without --standby"},
            {"kill:robot-1@-3", "the time must be a non-negative number"}}) {
-    Process launch = Start({Bin("caging-launch"), "--config", Config("paper_scene.textproto"), "--out",
+    Process launch = Start({Bin("caging-launch"), "--config", ConfigPath("paper_scene.textproto"), "--out",
                             (dir / "out").string(), "--mode", "realtime", "--fault", spec},
                            dir / "launch.out");
     EXPECT_EQ(launch.WaitFor(std::chrono::seconds(10)), 2) << spec;
-    EXPECT_NE(Read(dir / "launch.out").find(message), std::string::npos) << spec << ": " << Read(dir / "launch.out");
+    EXPECT_NE(ReadFile(dir / "launch.out").find(message), std::string::npos) << spec << ": " << ReadFile(dir / "launch.out");
     EXPECT_FALSE(fs::exists(dir / "out" / "summary.json")) << spec;
   }
-  Process lockstep = Start({Bin("caging-launch"), "--config", Config("paper_scene.textproto"), "--out",
+  Process lockstep = Start({Bin("caging-launch"), "--config", ConfigPath("paper_scene.textproto"), "--out",
                             (dir / "out").string(), "--fault", "kill:robot-1@3"},
                            dir / "launch.out");
   EXPECT_EQ(lockstep.WaitFor(std::chrono::seconds(10)), 2);
-  EXPECT_NE(Read(dir / "launch.out").find("need --mode realtime"), std::string::npos) << Read(dir / "launch.out");
+  EXPECT_NE(ReadFile(dir / "launch.out").find("need --mode realtime"), std::string::npos) << ReadFile(dir / "launch.out");
 }
 
 }  // namespace

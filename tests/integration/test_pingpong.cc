@@ -45,10 +45,10 @@ TEST(PingPong, OneToOneAndFanOutTimeEveryRoundTripAndEnd) {
   {
     Process echo = Start(PingPong({"--role", "echo"}), dir / "echo.out");
     Process ping = Start(PingPong({"--role", "ping", "--count", "300"}), dir / "ping.out");
-    ASSERT_EQ(ping.WaitFor(std::chrono::seconds(60)), 0) << Read(dir / "ping.out");
+    ASSERT_EQ(ping.WaitFor(std::chrono::seconds(60)), 0) << ReadFile(dir / "ping.out");
     EXPECT_EQ(echo.WaitFor(std::chrono::seconds(20)), 0) << "the echo ends with the pinger's last sample";
-    const RoundTrips r = ParseRoundTrips(Read(dir / "ping.out"));
-    EXPECT_EQ(r.count, 300) << Read(dir / "ping.out");
+    const RoundTrips r = ParseRoundTrips(ReadFile(dir / "ping.out"));
+    EXPECT_EQ(r.count, 300) << ReadFile(dir / "ping.out");
     EXPECT_GT(r.p50, 0);
     EXPECT_GE(r.p99, r.p50);
   }
@@ -61,10 +61,10 @@ TEST(PingPong, OneToOneAndFanOutTimeEveryRoundTripAndEnd) {
     }
     Process hub = Start(PingPong({"--role", "fan-hub", "--robots", std::to_string(robots), "--count", "300"}),
                         dir / "hub.out");
-    ASSERT_EQ(hub.WaitFor(std::chrono::seconds(60)), 0) << Read(dir / "hub.out");
+    ASSERT_EQ(hub.WaitFor(std::chrono::seconds(60)), 0) << ReadFile(dir / "hub.out");
     for (int i = 0; i < robots; ++i) EXPECT_EQ(team[i].WaitFor(std::chrono::seconds(20)), 0) << "robot " << i;
-    const RoundTrips r = ParseRoundTrips(Read(dir / "hub.out"));
-    EXPECT_EQ(r.count, 300) << Read(dir / "hub.out");
+    const RoundTrips r = ParseRoundTrips(ReadFile(dir / "hub.out"));
+    EXPECT_EQ(r.count, 300) << ReadFile(dir / "hub.out");
     EXPECT_GT(r.p50, 0);
     EXPECT_GE(r.p99, r.p50);
   }
@@ -89,8 +89,8 @@ TEST(PingPong, BadInputIsRefusedWithItsName) {
   };
   for (const Case& c : cases) {
     Process p = Start(c.command, dir / "bad.out");
-    EXPECT_EQ(p.WaitFor(std::chrono::seconds(20)), c.exit_code) << Read(dir / "bad.out");
-    EXPECT_NE(Read(dir / "bad.out").find(c.message), std::string::npos) << Read(dir / "bad.out");
+    EXPECT_EQ(p.WaitFor(std::chrono::seconds(20)), c.exit_code) << ReadFile(dir / "bad.out");
+    EXPECT_NE(ReadFile(dir / "bad.out").find(c.message), std::string::npos) << ReadFile(dir / "bad.out");
   }
   EXPECT_TRUE(ProcessesOnDomain(kDomain).empty());
 }

@@ -147,13 +147,13 @@ class Replay : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     run_dir_ = new fs::path(Scratch("replay_sim"));
-    Process sim = Start({Bin("caging-sim"), "--config", Config("paper_scene.textproto"), "--out", run_dir_->string(),
+    Process sim = Start({Bin("caging-sim"), "--config", ConfigPath("paper_scene.textproto"), "--out", run_dir_->string(),
                          "--quiet"},
                         *run_dir_ / "sim.out");
     sim_exit_ = sim.WaitFor(std::chrono::seconds(60));
   }
   static void TearDownTestSuite() { delete run_dir_; }
-  void SetUp() override { ASSERT_EQ(sim_exit_, 0) << Read(*run_dir_ / "sim.out"); }
+  void SetUp() override { ASSERT_EQ(sim_exit_, 0) << ReadFile(*run_dir_ / "sim.out"); }
 
   static fs::path* run_dir_;
   static int sim_exit_;
@@ -164,8 +164,8 @@ int Replay::sim_exit_ = -1;
 TEST_F(Replay, TheMonitorWatchesARunPlayedBackAsItsLogHasIt) {
   const std::set<std::string> shm_before = SharedMemoryFiles();
   const fs::path dir = Scratch("replay_watched");
-  const Scene scene = LoadScene(Config("paper_scene.textproto"));
-  const StepsCsv steps(Read(*run_dir_ / "steps.csv"));
+  const Scene scene = LoadScene(ConfigPath("paper_scene.textproto"));
+  const StepsCsv steps(ReadFile(*run_dir_ / "steps.csv"));
   ASSERT_GT(steps.rows(), 1000u);
   const double rate = 20;
   Received got;
@@ -181,15 +181,15 @@ TEST_F(Replay, TheMonitorWatchesARunPlayedBackAsItsLogHasIt) {
                            dir / "replay.out");
     got = ReceiveUntilExit(bus, replay, &replay_exit);
     kill(monitor.pid, SIGINT);
-    EXPECT_EQ(monitor.WaitFor(std::chrono::seconds(20)), 0) << Read(dir / "monitor.out");
+    EXPECT_EQ(monitor.WaitFor(std::chrono::seconds(20)), 0) << ReadFile(dir / "monitor.out");
   }
-  const std::string replay_out = Read(dir / "replay.out");
+  const std::string replay_out = ReadFile(dir / "replay.out");
   ASSERT_EQ(replay_exit, 0) << replay_out;
   EXPECT_NE(replay_out.find("played " + std::to_string(steps.rows()) + " periods"), std::string::npos) << replay_out;
 
   // The monitor: the replay announced itself with the run's config digest, every robot reached the last tick,
   // and the phase it saw last is the end of the mission.
-  const std::string monitor_out = Read(dir / "monitor.out");
+  const std::string monitor_out = ReadFile(dir / "monitor.out");
   std::smatch json;
   ASSERT_TRUE(std::regex_search(monitor_out, json, std::regex("\\{\"domain\": 86.*\\}"))) << monitor_out;
   const std::string report = json.str();
@@ -286,7 +286,7 @@ TEST_F(Replay, TheMonitorWatchesARunPlayedBackAsItsLogHasIt) {
 TEST_F(Replay, AKilledRunsRecordingIsPlayedUpToItsTornEnd) {
   const std::set<std::string> shm_before = SharedMemoryFiles();
   const fs::path dir = Scratch("replay_killed");
-  const std::string whole = Read(*run_dir_ / "run.mcap");
+  const std::string whole = ReadFile(*run_dir_ / "run.mcap");
   // Half the file, as a writer killed halfway would leave it: no summary, a torn chunk at the end.
   std::ofstream(dir / "run.mcap", std::ios::binary) << whole.substr(0, whole.size() / 2);
   Received got;
@@ -298,7 +298,7 @@ TEST_F(Replay, AKilledRunsRecordingIsPlayedUpToItsTornEnd) {
                            dir / "replay.out");
     got = ReceiveUntilExit(bus, replay, &replay_exit);
   }
-  const std::string out = Read(dir / "replay.out");
+  const std::string out = ReadFile(dir / "replay.out");
   ASSERT_EQ(replay_exit, 0) << out;
   EXPECT_NE(out.find("has no /summary"), std::string::npos) << out;
   ASSERT_GT(got.statuses.size(), 1000u);
@@ -359,8 +359,8 @@ TEST_F(Replay, BadInputIsRefusedNamingIt) {
     argv.insert(argv.end(), args.begin(), args.end());
     const fs::path out = dir / ("case" + std::to_string(k++) + ".out");
     Process replay = Start(argv, out);
-    EXPECT_EQ(replay.WaitFor(std::chrono::seconds(20)), 2) << Read(out);
-    EXPECT_NE(Read(out).find(message), std::string::npos) << "expected '" << message << "' in: " << Read(out);
+    EXPECT_EQ(replay.WaitFor(std::chrono::seconds(20)), 2) << ReadFile(out);
+    EXPECT_NE(ReadFile(out).find(message), std::string::npos) << "expected '" << message << "' in: " << ReadFile(out);
   }
   EXPECT_TRUE(ProcessesOnDomain(kDomain).empty());
 }

@@ -14,6 +14,7 @@
 #include "caging/run_playback.h"
 #include "caging/run_recording.h"
 #include "mcap_test_reader.h"
+#include "scratch.h"
 #include "test_files.h"
 
 namespace caging::testing {
@@ -95,7 +96,7 @@ TEST(McapReader, ReadsBackWhatTheWriterWrote) {
 TEST(McapReader, ReadsEveryPrefixOfAFileAsTheIndependentReaderDoes) {
   const auto path = Scratch("whole.mcap");
   WriteSample(path);
-  const std::string whole = Slurp(path);
+  const std::string whole = ReadFile(path);
   const auto cut_path = Scratch("cut.mcap");
   std::size_t previous = 0;
   bool shrank = false;
@@ -146,7 +147,7 @@ TEST(McapReader, AKilledWritersFileIsReadUpToItsLastWholeChunk) {
   EXPECT_GT(got.messages.size(), 90u);
   EXPECT_LT(got.messages.size(), 100u);
   for (std::size_t i = 0; i < got.messages.size(); ++i) EXPECT_EQ(got.messages[i].sequence, i);
-  EXPECT_EQ(got.messages.size(), ReadMcap(Slurp(path)).messages.size());
+  EXPECT_EQ(got.messages.size(), ReadMcap(ReadFile(path)).messages.size());
 }
 
 // A torn record in the middle of a chunk's bytes is the end of the file; a chunk that is whole but wrong is not.
@@ -172,7 +173,7 @@ TEST(McapReader, ADamagedDataSectionFailsItsCrcAtDataEnd) {
     McapWriter writer(path.string(), {"", "lib"});
     writer.AddChannel(writer.AddSchema("x", "protobuf", "schema-bytes"), "/x", "protobuf");
   }
-  std::string bytes = Slurp(path);
+  std::string bytes = ReadFile(path);
   const std::size_t at = bytes.find("schema-bytes");  // outside any chunk: only the data CRC covers it
   ASSERT_NE(at, std::string::npos);
   bytes[at] = 'S';
@@ -249,7 +250,7 @@ TEST_F(RunPlayback, EveryPeriodComesBackWithItsConfigTransitionsAndSummary) {
 }
 
 TEST_F(RunPlayback, AKilledRunIsReadUpToItsLastWholeSecond) {
-  const std::string whole = Slurp(path_);
+  const std::string whole = ReadFile(path_);
   const auto cut = dir_ / "cut.mcap";
   Spit(cut, whole.substr(0, whole.size() * 2 / 3));
   const RecordedRun run = ReadRunRecording(cut.string());

@@ -12,6 +12,7 @@
 #include "caging/mission.h"
 #include "caging/run_recording.h"
 #include "mcap_test_reader.h"
+#include "scratch.h"
 #include "test_files.h"
 
 namespace caging::testing {
@@ -33,7 +34,7 @@ TEST(McapWriter, AnEmptyFileIsMagicHeaderDataEndSummaryFooterMagic) {
     McapWriter writer(path.string(), {"", "test-lib"});
     writer.Close();
   }
-  const std::string bytes = Slurp(path);
+  const std::string bytes = ReadFile(path);
   ASSERT_GE(bytes.size(), 16u);
   EXPECT_EQ(bytes.substr(0, 8), McapMagic());
   EXPECT_EQ(bytes.substr(bytes.size() - 8), McapMagic());
@@ -63,7 +64,7 @@ TEST(McapWriter, MessagesComeBackInChunksWithIndexesCountsAndCrcs) {
     EXPECT_EQ(writer.message_count(), 75u);
     writer.Close();
   }
-  const McapContents c = ReadMcap(Slurp(path));
+  const McapContents c = ReadMcap(ReadFile(path));
   for (const std::string& p : c.problems) ADD_FAILURE() << p;
   ASSERT_TRUE(c.complete);
   ASSERT_EQ(c.schemas.size(), 1u);
@@ -111,18 +112,18 @@ TEST(McapWriter, AChunkGoesToDiskOncePerSecondOfLogTime) {
   writer.Write(ch, kSecond, kSecond, "m");  // a second after the chunk's first message: that chunk is written
   EXPECT_EQ(writer.chunk_count(), 1u);
   EXPECT_GT(std::filesystem::file_size(path), before);  // flushed, not held in a stdio buffer
-  const McapContents prefix = ReadMcap(Slurp(path));
+  const McapContents prefix = ReadMcap(ReadFile(path));
   EXPECT_TRUE(prefix.problems.empty());
   EXPECT_FALSE(prefix.complete);
   EXPECT_EQ(prefix.CountOn("/x"), 10u);
   writer.Close();
-  EXPECT_EQ(ReadMcap(Slurp(path)).CountOn("/x"), 11u);
+  EXPECT_EQ(ReadMcap(ReadFile(path)).CountOn("/x"), 11u);
 }
 
 TEST(McapWriter, AKilledWriterLeavesItsFlushedChunks) {
   const auto path = Scratch("killed.mcap");
   ASSERT_TRUE(WriteAsAKilledWriter(path.string()));
-  const McapContents c = ReadMcap(Slurp(path));
+  const McapContents c = ReadMcap(ReadFile(path));
   for (const std::string& p : c.problems) ADD_FAILURE() << p;
   EXPECT_FALSE(c.complete);
   EXPECT_GT(c.chunks, 10);
@@ -142,7 +143,7 @@ TEST(McapWriter, ATornLastRecordIsIgnored) {
     writer.Flush();
     writer.Write(ch, 1, 1, "second");
   }
-  const std::string whole = Slurp(path);
+  const std::string whole = ReadFile(path);
   // Cut inside the second chunk.
   const std::size_t cut = whole.find("second");
   ASSERT_NE(cut, std::string::npos);
@@ -202,7 +203,7 @@ TEST(RunRecording, ARunIsOnItsTopicsAsTheLogHasIt) {
     rec.AddFault(fault);
     rec.Finish(mission.Summarize(0));
   }
-  const McapContents c = ReadMcap(Slurp(dir / RunRecording::kFileName));
+  const McapContents c = ReadMcap(ReadFile(dir / RunRecording::kFileName));
   for (const std::string& p : c.problems) ADD_FAILURE() << p;
   ASSERT_TRUE(c.complete);
   EXPECT_EQ(c.library, "unit-test");
@@ -226,7 +227,7 @@ TEST(RunRecording, ARunIsOnItsTopicsAsTheLogHasIt) {
   EXPECT_EQ(config.agent(), "fsm");
   EXPECT_EQ(config.seed(), 3u);
   EXPECT_EQ(config.config_digest(), scene.digest);
-  EXPECT_EQ(config.config_text(), Slurp(ConfigPath("paper_scene.textproto")));
+  EXPECT_EQ(config.config_text(), ReadFile(ConfigPath("paper_scene.textproto")));
   recording::Obstacles obstacles;
   ASSERT_TRUE(obstacles.ParseFromString(c.On("/obstacles").front()->data));
   ASSERT_EQ(obstacles.obstacles_size(), static_cast<int>(scene.obstacles.size()));

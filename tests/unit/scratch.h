@@ -1,26 +1,14 @@
-// What the unit tests read and write: the project's configs, and a scratch directory of this test process's own,
-// removed when the process ends, so that no run of the tests leaves anything behind.
+// A scratch directory of this test process's own, removed when the process ends, so that no run of the unit
+// tests leaves anything behind.
 #pragma once
 
 #include <unistd.h>
 
 #include <filesystem>
-#include <fstream>
-#include <sstream>
 #include <string>
+#include <system_error>
 
 namespace caging::testing {
-
-inline std::string ConfigPath(const std::string& file) {
-  return (std::filesystem::path(__FILE__).parent_path().parent_path().parent_path() / "config" / file).string();
-}
-
-inline std::string Slurp(const std::filesystem::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
 
 // `name` in the process's scratch directory (made on first use).
 inline std::filesystem::path Scratch(const std::string& name) {
