@@ -317,15 +317,16 @@ std::chrono::steady_clock::time_point Period::NextAt(double fraction) const {
   return std::chrono::steady_clock::time_point(point > now ? point : point + dt_);
 }
 
-bool OfThisPeriod(const msg::TeamMeasurement& m, const std::vector<msg::RobotState>& newest,
-                  const std::vector<bool>& reported) {
-  bool any_reported = false;
+std::optional<int> PeriodsBefore(const msg::TeamMeasurement& m, const std::vector<msg::RobotState>& newest,
+                                 const std::vector<bool>& reported, double dt_s) {
+  std::optional<int> fewest;
   for (size_t i = 0; i < reported.size() && i < m.states().size(); ++i) {
     if (!reported[i]) continue;
-    if (m.states()[i].stamp_ns() >= newest[i].stamp_ns()) return true;
-    any_reported = true;
+    const auto apart_ns = static_cast<std::int64_t>(newest[i].stamp_ns() - m.states()[i].stamp_ns());  // signed
+    const int periods = static_cast<int>(std::lround(static_cast<double>(apart_ns) / (dt_s * 1e9)));
+    if (!fewest || periods < *fewest) fewest = periods;
   }
-  return !any_reported;
+  return fewest;
 }
 
 std::pair<double, double> MedianAndP99(std::vector<double>* v) {

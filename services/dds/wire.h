@@ -170,15 +170,19 @@ class LeadFilter {
   Lead highest_{0, std::numeric_limits<std::uint32_t>::max()};  // behind every lead
 };
 
-// Whether measurement `m`, a leading environment replica's, is of the period a standby is in: made from this
-// period's state of some robot that has reported in it (`reported[i]`), a state as new as the one the standby holds
-// (`newest[i]`). The leader's measurement of the period before, come late, is not. A standby that took its object
-// for this period's would hold the object a period behind from then on (in every next period the leader's
-// measurement of the one before is in when it looks), and on taking over set the object back by a period's motion,
-// 6 mm at 0.6 m/s, into the robots pushing it. With no robot reported in the period there is nothing to tell them
-// apart by: any is.
-bool OfThisPeriod(const msg::TeamMeasurement& m, const std::vector<msg::RobotState>& newest,
-                  const std::vector<bool>& reported);
+// How many periods before the one a standby environment replica is in the leader's measurement `m` is of, told by
+// the robot states it was made from: the fewest, over the robots that have reported in this period (`reported[i]`),
+// of robot i's periods from its state in `m` to the one the standby holds (`newest[i]`), by the robot's own stamps
+// (one clock, whichever host the replicas run on). 0: of this period. None when no robot has reported in it:
+// nothing tells the periods apart then.
+//
+// The standby takes the leader's object from its measurement of this period only. One of the period before, come
+// late, taken for this period's would hold the object a period behind from then on (in every next period the
+// leader's measurement of the one before is in when it looks), and on taking over it would set the object back by
+// a period's motion, 6 mm at 0.6 m/s, into the robots pushing it. A standby held up past a period's boundary takes
+// in the next period's states and measurement before it turns to that period: it took this period's already.
+std::optional<int> PeriodsBefore(const msg::TeamMeasurement& m, const std::vector<msg::RobotState>& newest,
+                                 const std::vector<bool>& reported, double dt_s);
 
 // The control part of a record, the parking slots and entry times.
 msg::StepStatus ToStatus(std::uint64_t tick, const Lead& coordinator, const StepRecord& record, PhaseId next,

@@ -21,7 +21,8 @@
 // higher: no period goes without a measurement, and the object moves on as it would have. A replica that hears a
 // leader of a higher term (or of the same term and a lower replica number) follows it, and every reader of the
 // environment takes the samples of the highest term it has seen only (wire::LeadFilter), so that a leader that was
-// frozen and comes back is not listened to. A standby leads only once it has been in step for ten periods in a row.
+// frozen and comes back is not listened to. A standby leads only once it has been in step for ten periods in a row,
+// with the leader's object of the period or, from a leader late by up to a period, of the period before.
 // Exit code: 0 when the coordinator ends the mission, 2 bad input, 3 a runtime error.
 #include <algorithm>
 #include <iostream>
@@ -104,6 +105,7 @@ class Environment {
     // A restart: the object is where it was, at rest. While this process was down the world stood still for the
     // robots too (each worked out its contact with the object as last seen), and they braked to a stop: an
     // object resumed at its old speed would run into the robots ahead of it. A standby takes the leader's instead.
+    if (!leading_) std::cerr << name_ << ": standing by as replica " << replica_ << "\n";
     if (const auto saved = state_file_.Load(2); saved && leading_) {
       object_.position = Eigen::Vector2d((*saved)[0], (*saved)[1]);
       std::cerr << name_ << ": resumed the object from the state file at (" << (*saved)[0] << ", " << (*saved)[1]
@@ -187,6 +189,7 @@ class Environment {
       ++sent_;
     }
     physics_.AdvanceObject(scene_.dt_s, push_, &object_);
+    ++periods_since_adopted_;
     saved_object_.assign({object_.position.x(), object_.position.y()});
     state_file_.Save(saved_object_);
     ++tick_;
@@ -260,6 +263,20 @@ class Environment {
     return true;
   }
 
+  // Brings the object to the start of the period `periods` after that of the leader's measurement `m`: on from
+  // where it is if it was taken from `m` and is not past that period yet, else from `m`'s.
+  void AdvanceFromLeader(const msg::TeamMeasurement& m, int periods) {
+    if (!adopted_ || adopted_->stamp_ns() != m.stamp_ns() || periods_since_adopted_ > periods) {
+      object_ = wire::ObjectOf(m);
+      adopted_ = m;
+      periods_since_adopted_ = 0;
+    }
+    for (; periods_since_adopted_ < periods; ++periods_since_adopted_) {
+      physics_.ComputeContacts(team_, object_, &contact_, &push_);
+      physics_.AdvanceObject(scene_.dt_s, push_, &object_);
+    }
+  }
+
   // Which robots' states came after `period_start`.
   const std::vector<bool>& ReportedSince(Clock::time_point period_start) {
     for (int i = 0; i < n_; ++i) reported_[i] = heard_[i] >= period_start;
@@ -274,30 +291,47 @@ class Environment {
       MeasureAndAdvance(true);
       return;
     }
+    const auto periods_before = [&] {
+      return wire::PeriodsBefore(*leader_measurement_, states_used_, ReportedSince(period_start), scene_.dt_s);
+    };
+    const auto taken = [&] { return adopted_ && adopted_->stamp_ns() == leader_measurement_->stamp_ns(); };
     const bool heard = bus_.WaitUntil(
         [&] {
           Drain(std::nullopt, nullptr);
-          return wire::StopRequested() ||
-                 (leader_measurement_ && (!adopted_ || leader_measurement_->stamp_ns() != adopted_->stamp_ns()) &&
-                  wire::OfThisPeriod(*leader_measurement_, states_used_, ReportedSince(period_start)));
+          if (wire::StopRequested()) return true;
+          if (!leader_measurement_) return false;
+          const std::optional<int> before = periods_before();
+          return before ? *before <= 0 : !taken();  // with no robot reported, a new one is this period's
         },
         leader_wait);
     if (heard && leader_measurement_) {
-      object_ = wire::ObjectOf(*leader_measurement_);
-      adopted_ = leader_measurement_;
       ++in_step_;
+      if (taken()) return;  // in the period before, held up past its boundary (wire::PeriodsBefore)
+      AdvanceFromLeader(*leader_measurement_, 0);
       MeasureAndAdvance(false);
       return;
     }
-    if (in_step_ < kInStepPeriods) {  // its object may not be the mission's: it waits for the next
-      in_step_ = 0;
+    if (!leader_measurement_) return;
+    // Not this period's in time: the object of this period from the leader's newest, advanced over the periods
+    // since it was made.
+    const int before = periods_before().value_or(taken() ? periods_since_adopted_ : 1);
+    AdvanceFromLeader(*leader_measurement_, before);
+    if (in_step_ < kInStepPeriods) {
+      // Not in step yet. The period before's (a leader late by up to a period, or this process) brings it on, so
+      // that a standby can come in step with a late leader and then replace it; an older one starts it over.
+      if (before <= 1) {
+        ++in_step_;
+        MeasureAndAdvance(false);
+      } else {
+        in_step_ = 0;
+      }
       return;
     }
     leading_ = true;
     ++term_;
     ++takeovers_;
     std::cerr << name_ << ": taking over at tick " << tick_ << " (term " << term_ << "): the leader's object of this "
-              << "period did not come\n";
+              << "period did not come; the object from its newest, of " << before << " period(s) before\n";
     MeasureAndAdvance(true);
   }
 
@@ -336,6 +370,7 @@ class Environment {
   std::uint32_t term_ = 0;                        // of the leadership it follows or holds; 0 before any
   std::optional<msg::TeamMeasurement> leader_measurement_;  // the leader's newest
   std::optional<msg::TeamMeasurement> adopted_;             // the last of them whose object was taken
+  int periods_since_adopted_ = 0;                           // that the object was advanced over since
 
   TeamState team_;
   ObjectState object_;

@@ -306,14 +306,14 @@ TEST(Faults, KilledEnvironmentIsRestartedWithTheObjectWhereItWas) {
 // The object's physics runs in the environment: without a standby it stands still while the environment is down
 // (the test above). With --standby, environment-2 computes every period what the leader computes, and takes over
 // in the period the leader goes silent: no period is held, and the object moves on.
-// The standby takes over from the killed leader. The killed one, restarted, comes back as a standby and takes over
-// in its turn when the new leader's measurements come a period late (every sample it publishes held back 11 ms
-// for a second from 40 s): the coordinator, which waits for the period's measurement to the middle of the period,
-// would otherwise control with the period before's all that second.
+// The standby takes over from the killed leader, whose samples are then held back 11 ms for two seconds (a
+// period late: the robots' states of the period are in before its measurement is). The killed one, restarted,
+// comes back as a standby, comes in step with the late leader from its measurements of the period before, and
+// replaces it.
 TEST(Faults, HotStandbyEnvironmentTakesOverWithinThePeriodAndTheObjectMovesOn) {
   const MissionRun run = Launch(88, "standby_environment",
                                 {"--standby", "--fault", "kill:environment@30", "--fault",
-                                 "delay:environment-2@40+1=0.011"});
+                                 "delay:environment-2@30.05+2=0.011"});
   ExpectMissionAccomplished(run);
   const std::vector<Fault> faults = Faults(run.summary);
   ASSERT_EQ(faults.size(), 2u) << run.summary;
@@ -343,13 +343,14 @@ TEST(Faults, HotStandbyEnvironmentTakesOverWithinThePeriodAndTheObjectMovesOn) {
     moved += x[k] != x[k - 1];
   }
   EXPECT_GE(moved, periods - 3) << "the object stood still after the kill";
-  // The delay made a standby lead again: the restarted one, or, if that one led already (a standby takes over from
-  // a leader the host stalls for 3 ms), none, as the delay was the standby's. Either way the coordinator had this
-  // period's measurement in all but a few periods (0 to 4 in realtime runs without the delay; the late leader
-  // followed would give a hundred).
-  EXPECT_GE(Occurrences(standby_log + restarted_log, "taking over at tick"), 2u) << standby_log << restarted_log;
-  EXPECT_LE(Figure(ReadFile(run.out / "logs" / "coordinator.json"), "stale_measurement_periods"), 20)
-      << coordinator_log << standby_log << restarted_log;
+  // The restarted replica replaced the late leader within half a second of its start (ten periods to come in step).
+  // (Whether a standby or the leader was killed, the other one leads after 30 s: only a standby in step takes over.)
+  const size_t restart = restarted_log.rfind("standing by as replica");
+  ASSERT_NE(restart, std::string::npos) << restarted_log;
+  const std::string after_restart = restarted_log.substr(restart);
+  std::smatch takeover;
+  ASSERT_TRUE(std::regex_search(after_restart, takeover, std::regex("taking over at tick ([0-9]+)"))) << restarted_log;
+  EXPECT_LE(std::stol(takeover[1].str()), 50) << restarted_log;
   ExpectNoJump(run.steps, "object");
   ExpectEveryPeriodLogged(run.steps);
 }

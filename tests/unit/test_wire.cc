@@ -176,30 +176,34 @@ TEST(LeadFilter, TakesTheFirstSampleOfAnyLeader) {
 }
 
 // A standby environment replica takes the leader's object from the leader's measurement of the period it is in
-// only: one made from some robot's state of this period.
-TEST(OfThisPeriod, IsAMeasurementMadeFromAStateOfThePeriodOfSomeRobotThatReportedInIt) {
-  std::vector<msg::RobotState> before = SomeStates(10), now = SomeStates(11);
-  for (int i = 0; i < 3; ++i) {
-    before[i].stamp_ns(1000 + i);
-    now[i].stamp_ns(2000 + i);
-  }
+// only, told by the robots' states it was made from, and on taking over advances the leader's newest over the
+// periods since.
+TEST(PeriodsBefore, CountsThePeriodsFromTheStatesAMeasurementWasMadeFromToTheNewest) {
+  constexpr double kDt = 0.01;
+  const auto states_of_period = [](int period) {
+    std::vector<msg::RobotState> states = SomeStates(10 + period);
+    for (int i = 0; i < 3; ++i) states[i].stamp_ns(5'000'000'000ULL + period * 10'000'000ULL + 20'000 * i);  // jitter
+    return states;
+  };
   const auto measured_from = [](const std::vector<msg::RobotState>& states) {
     return wire::ToMessage(7, states, kSomeObject, SomeProximities(), SomeContactForces(), 1, 1);
   };
+  const std::vector<msg::RobotState> now = states_of_period(5);
   const std::vector<bool> all = {true, true, true};
-  EXPECT_TRUE(wire::OfThisPeriod(measured_from(now), now, all));
-  EXPECT_FALSE(wire::OfThisPeriod(measured_from(before), now, all));  // the period before's, come late
+  EXPECT_EQ(wire::PeriodsBefore(measured_from(now), now, all, kDt), 0);
+  EXPECT_EQ(wire::PeriodsBefore(measured_from(states_of_period(4)), now, all, kDt), 1);  // the period before's
+  EXPECT_EQ(wire::PeriodsBefore(measured_from(states_of_period(2)), now, all, kDt), 3);
   // The leader measured before robot 2's state came to it: the others' make it this period's.
   std::vector<msg::RobotState> one_late = now;
-  one_late[2] = before[2];
-  EXPECT_TRUE(wire::OfThisPeriod(measured_from(one_late), now, all));
+  one_late[2] = states_of_period(4)[2];
+  EXPECT_EQ(wire::PeriodsBefore(measured_from(one_late), now, all, kDt), 0);
   // Robot 0 silent (killed): its state is the same in both, and tells nothing.
-  std::vector<msg::RobotState> silent_before = before, silent_now = now;
-  silent_before[0] = silent_now[0] = before[0];
-  EXPECT_FALSE(wire::OfThisPeriod(measured_from(silent_before), silent_now, {false, true, true}));
-  EXPECT_TRUE(wire::OfThisPeriod(measured_from(silent_now), silent_now, {false, true, true}));
+  std::vector<msg::RobotState> silent_before = states_of_period(4), silent_now = now;
+  silent_before[0] = silent_now[0] = states_of_period(1)[0];
+  EXPECT_EQ(wire::PeriodsBefore(measured_from(silent_before), silent_now, {false, true, true}, kDt), 1);
+  EXPECT_EQ(wire::PeriodsBefore(measured_from(silent_now), silent_now, {false, true, true}, kDt), 0);
   // Nobody reported in this period: nothing to tell the periods apart by.
-  EXPECT_TRUE(wire::OfThisPeriod(measured_from(before), now, {false, false, false}));
+  EXPECT_EQ(wire::PeriodsBefore(measured_from(states_of_period(4)), now, {false, false, false}, kDt), std::nullopt);
 }
 
 TEST(StepStatus, CarriesTheCoordinatorsIdAndTerm) {
