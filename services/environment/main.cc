@@ -102,10 +102,10 @@ class Environment {
 
   int Run() {
     if (!AwaitReaders()) return 3;
+    if (!leading_) std::cerr << name_ << ": standing by as replica " << replica_ << "\n";
     // A restart: the object is where it was, at rest. While this process was down the world stood still for the
     // robots too (each worked out its contact with the object as last seen), and they braked to a stop: an
     // object resumed at its old speed would run into the robots ahead of it. A standby takes the leader's instead.
-    if (!leading_) std::cerr << name_ << ": standing by as replica " << replica_ << "\n";
     if (const auto saved = state_file_.Load(2); saved && leading_) {
       object_.position = Eigen::Vector2d((*saved)[0], (*saved)[1]);
       std::cerr << name_ << ": resumed the object from the state file at (" << (*saved)[0] << ", " << (*saved)[1]
