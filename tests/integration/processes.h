@@ -29,13 +29,6 @@ namespace caging::testing {
 
 namespace fs = std::filesystem;
 
-// How many times `needle` occurs in `text` (lines of a log).
-inline size_t Occurrences(const std::string& text, const std::string& needle) {
-  size_t n = 0;
-  for (size_t at = text.find(needle); at != std::string::npos; at = text.find(needle, at + 1)) ++n;
-  return n;
-}
-
 inline std::string Bin(const std::string& name) { return std::string(CAGING_BIN_DIR) + "/" + name; }
 
 // A participant of the test's own on `domain`, with the project's profiles.
