@@ -266,7 +266,7 @@ class Environment {
   // Brings the object to the start of the period `periods` after that of the leader's measurement `m`: on from
   // where it is if it was taken from `m` and is not past that period yet, else from `m`'s.
   void AdvanceFromLeader(const msg::TeamMeasurement& m, int periods) {
-    if (!adopted_ || adopted_->stamp_ns() != m.stamp_ns() || periods_since_adopted_ > periods) {
+    if (!Taken(m) || periods_since_adopted_ > periods) {
       object_ = wire::ObjectOf(m);
       adopted_ = m;
       periods_since_adopted_ = 0;
@@ -276,6 +276,9 @@ class Environment {
       physics_.AdvanceObject(scene_.dt_s, push_, &object_);
     }
   }
+
+  // Whether the object was taken from `m` (and advanced from there since).
+  bool Taken(const msg::TeamMeasurement& m) const { return adopted_ && adopted_->stamp_ns() == m.stamp_ns(); }
 
   // Which robots' states came after `period_start`.
   const std::vector<bool>& ReportedSince(Clock::time_point period_start) {
@@ -294,7 +297,7 @@ class Environment {
     const auto periods_before = [&] {
       return wire::PeriodsBefore(*leader_measurement_, states_used_, ReportedSince(period_start), scene_.dt_s);
     };
-    const auto taken = [&] { return adopted_ && adopted_->stamp_ns() == leader_measurement_->stamp_ns(); };
+    const auto taken = [&] { return Taken(*leader_measurement_); };
     const bool heard = bus_.WaitUntil(
         [&] {
           Drain(std::nullopt, nullptr);
