@@ -24,9 +24,11 @@ PriorityCascade::PriorityCascade(int dof, int max_inequality_rows, HierarchyPara
       step_(Eigen::VectorXd::Zero(std::max(dof, 1))),
       gram_(Eigen::MatrixXd::Zero(std::max(max_inequality_rows, 1), std::max(max_inequality_rows, 1))),
       chol_(Eigen::MatrixXd::Zero(std::max(max_inequality_rows, 1), std::max(max_inequality_rows, 1))),
+      gradient_(Eigen::VectorXd::Zero(std::max(max_inequality_rows, 1))),
       candidate_(Eigen::VectorXd::Zero(std::max(max_inequality_rows, 1))),
       active_(Eigen::VectorXi::Zero(std::max(max_inequality_rows, 1))),
-      in_active_(Eigen::VectorXi::Zero(std::max(max_inequality_rows, 1))) {
+      in_active_(Eigen::VectorXi::Zero(std::max(max_inequality_rows, 1))),
+      has_column_(Eigen::VectorXi::Zero(std::max(max_inequality_rows, 1))) {
   if (dof <= 0) throw std::invalid_argument("PriorityCascade: dof must be positive, got " + std::to_string(dof));
   if (max_inequality_rows < 0) throw std::invalid_argument("PriorityCascade: max_inequality_rows must be >= 0");
   if (!(params.rank_tolerance > 0) || !(params.damping >= 0)) {
@@ -102,10 +104,7 @@ int PriorityCascade::AddInequalityLevel(const Eigen::Ref<const Eigen::MatrixXd>&
     multiplier_(j) = 0;
     scale = std::max(scale, std::abs(residual_(j)));
   }
-  // The dual H = P^T P + reg diag(|a_j|^2), P the projected rows.
-  gram_.topLeftCorner(m, m).noalias() = projected_.leftCols(m).transpose() * projected_.leftCols(m);
-  for (int j = 0; j < m; ++j) gram_(j, j) += reg * row_norm_sq_(j);
-  SolveDual(m, tol_sq, 1e-12 * (1.0 + scale));
+  SolveDual(m, tol_sq, reg, 1e-12 * (1.0 + scale));
   step_.noalias() = projected_.leftCols(m) * multiplier_.head(m);
   z_ += step_;
   int at_bound = 0;
@@ -120,29 +119,44 @@ int PriorityCascade::AddInequalityLevel(const Eigen::Ref<const Eigen::MatrixXd>&
   return at_bound;
 }
 
-// Minimises 1/2 l^T H l - l^T r over l >= 0 (H = gram_, r = residual_), exactly, by the active-set method of
-// Lawson and Hanson: add the row whose bound is most violated to the active set, solve the active rows as
-// equalities (Cholesky of H restricted to them), and step back to the feasible boundary whenever a multiplier would
-// turn negative. H is positive definite, so it ends after finitely many changes of the set; the cap only guards
-// against round-off cycling.
-void PriorityCascade::SolveDual(int m, double tol_sq, double tolerance) {
+// Minimises 1/2 l^T H l - l^T r over l >= 0 (H = P^T P + reg diag(|a_j|^2), P the projected rows, r = residual_),
+// exactly, by the active-set method of Lawson and Hanson: add the row whose bound is most violated to the active
+// set, solve the active rows as equalities (Cholesky of H restricted to them), and step back to the feasible
+// boundary whenever a multiplier would turn negative. H is positive definite, so it ends after finitely many
+// changes of the set; the cap only guards against round-off cycling.
+//
+// Only rows in the set have non-zero multipliers, so only their columns of H are ever needed: each is computed
+// (into gram_) when its row first enters. In the benchmark's twelve-robot manipulation step a level has 39 rows on
+// average, and 6 of them end in the set after 8.5 changes. The whole of H cost O(m^2 dof), and the gradient over
+// every row O(m^2) a change; this costs O(m dof) a row that enters and O(m k) a change with k rows in the set.
+void PriorityCascade::SolveDual(int m, double tol_sq, double reg, double tolerance) {
   const int max_changes = 3 * m + 10;
   active_count_ = 0;
   factored_count_ = 0;
   for (int j = 0; j < m; ++j) in_active_(j) = 0;
+  for (int j = 0; j < m; ++j) has_column_(j) = 0;
   for (int change = 0; change < max_changes; ++change) {
-    // Negative gradient w = r - H l; the most violated row outside the set enters it.
+    // Negative gradient w = r - H l, from the set's columns; the most violated row outside the set enters it.
+    gradient_.head(m) = residual_.head(m);
+    for (int k = 0; k < active_count_; ++k) {
+      const int j = active_(k);
+      gradient_.head(m).noalias() -= gram_.col(j).head(m) * multiplier_(j);
+    }
     int entering = -1;
     double most = tolerance;
     for (int j = 0; j < m; ++j) {
       if (in_active_(j) || norm_sq_(j) <= tol_sq * row_norm_sq_(j)) continue;
-      const double w = residual_(j) - gram_.row(j).head(m).dot(multiplier_.head(m));
-      if (w > most) {
-        most = w;
+      if (gradient_(j) > most) {
+        most = gradient_(j);
         entering = j;
       }
     }
     if (entering < 0) return;
+    if (!has_column_(entering)) {
+      gram_.col(entering).head(m).noalias() = projected_.leftCols(m).transpose() * projected_.col(entering);
+      gram_(entering, entering) += reg * row_norm_sq_(entering);
+      has_column_(entering) = 1;
+    }
     in_active_(entering) = 1;
     active_(active_count_++) = entering;
     for (;;) {
@@ -186,7 +200,7 @@ void PriorityCascade::SolveDual(int m, double tol_sq, double tolerance) {
 
 // candidate_ = H_AA^{-1} r_A by Cholesky of the active block into chol_ (in place, no allocation). Row a of the
 // factor depends only on rows before it, so only the rows after the last change are computed: appending a row to
-// the set costs O(k^2), not O(k^3).
+// the set costs O(k^2), not O(k^3). H_AA is read from the set's columns of gram_ (b <= a: column active_(b)).
 void PriorityCascade::SolveActive() {
   const int k = active_count_;
   for (int a = factored_count_; a < k; ++a) {

@@ -83,15 +83,16 @@ class PriorityCascade {
   // Workspace.
   bool ProjectOffBasis();  // a_ -= B B^T a_ (twice); returns false if nothing of it is left
   void TakeDirection();    // appends a_ (projected) to B
-  void SolveDual(int m, double tol_sq, double tolerance);
+  void SolveDual(int m, double tol_sq, double reg, double tolerance);
   void SolveActive();
   Eigen::VectorXd a_;
   Eigen::VectorXd coefficients_;
   Eigen::MatrixXd projected_;  // dof x max_inequality_rows: the level's rows in the free directions
   Eigen::VectorXd multiplier_, residual_, norm_sq_, row_norm_sq_, step_;
-  Eigen::MatrixXd gram_, chol_;  // the dual's matrix and the Cholesky factor of its active block
+  Eigen::MatrixXd gram_, chol_;  // the dual's matrix (the columns of rows that entered) and its active block's factor
+  Eigen::VectorXd gradient_;     // the dual's negative gradient r - H l
   Eigen::VectorXd candidate_;
-  Eigen::VectorXi active_, in_active_;
+  Eigen::VectorXi active_, in_active_, has_column_;
   int active_count_ = 0;
   int factored_count_ = 0;  // leading active rows whose Cholesky rows are current
 };
