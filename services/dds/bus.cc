@@ -215,18 +215,23 @@ void DelayLine::Stop() {
 }
 
 void Bus::Notify() {
-  std::lock_guard<std::mutex> lock(mutex_);
-  // The waiting loop's condition is checked here, on the thread the sample came in on, and the loop is woken once,
-  // when it holds: not for every sample. Waking a thread on the other core is the dearest part of a delivery on
-  // this machine (a lockstep tick wakes some forty).
-  if (!waiting_for_ || satisfied_) return;
-  try {
-    satisfied_ = (*waiting_for_)();
-  } catch (...) {  // not into Fast DDS's thread: the loop rethrows it
-    failed_ = std::current_exception();
-    satisfied_ = true;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    // The waiting loop's condition is checked here, on the thread the sample came in on, and the loop is woken
+    // once, when it holds: not for every sample. Waking a thread on the other core is the dearest part of a
+    // delivery on this machine (a lockstep tick wakes some forty).
+    if (!waiting_for_ || satisfied_) return;
+    try {
+      satisfied_ = (*waiting_for_)();
+    } catch (...) {  // not into Fast DDS's thread: the loop rethrows it
+      failed_ = std::current_exception();
+      satisfied_ = true;
+    }
+    if (!satisfied_) return;
   }
-  if (satisfied_) arrived_.notify_one();
+  // Woken with the lock held, the loop (pinned to this core in lockstep) would run at once, find the lock taken,
+  // and sleep again until this thread let go: two more switches a delivery.
+  arrived_.notify_one();
 }
 
 bool Bus::WaitUntil(const std::function<bool()>& pred, std::chrono::steady_clock::duration timeout) {

@@ -225,7 +225,7 @@ class Reader : public eprosima::fastdds::dds::DataReaderListener {
     while (reader->take_next_sample(&sample, &info) == ReturnCode_t::RETCODE_OK) {
       if (!info.valid_data) continue;
       std::lock_guard<std::mutex> lock(bus_.mutex());
-      queue_.push_back(sample);
+      queue_.push_back(std::move(sample));  // the next take fills it again
     }
     bus_.Notify();
   }
