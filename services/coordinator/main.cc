@@ -27,6 +27,7 @@
 #include <algorithm>
 #include <iostream>
 #include <map>
+#include <memory>
 #include <optional>
 #include <sstream>
 
@@ -67,7 +68,10 @@ class Coordinator {
         status_out_(bus_, wire::kStatusTopic, "status"),
         mission_end_out_(bus_, wire::kMissionEndTopic, "announce"),
         measurements_(bus_, wire::kEnvironmentTopic, wire::ControlProfile(options.mode)),
-        status_in_(bus_, wire::kStatusTopic, "control"),
+        status_in_(options.mode == wire::Mode::kRealtime
+                       ? std::make_unique<caging::dds::Reader<msg::StepStatusPubSubType>>(bus_, wire::kStatusTopic,
+                                                                                          "control")
+                       : nullptr),
         announcements_(bus_, wire::kAnnounceTopic, "announce"),
         faults_(bus_, name_),
         state_file_(options.state_file),
@@ -111,11 +115,12 @@ class Coordinator {
         std::cerr << name_ << ": " << mismatch << "\n";
         return 2;
       }
-      // The status is read by the recorder and this coordinator itself (status_in_, for a standby's sake):
-      // without the recorder's reader matched its first periods would go unrecorded. The environment reads the
-      // mission's end only.
+      // The status is read by the recorder and, in realtime, this coordinator itself (status_in_, for a
+      // standby's sake): without the recorder's reader matched its first periods would go unrecorded. The
+      // environment reads the mission's end only.
       const bool end_and_status_read = participants_.SomeMatchedBy(mission_end_out_, "environment") &&
-                               participants_.SomeMatchedBy(status_out_, "recorder") && wire::MatchedHere(status_out_);
+                                       participants_.SomeMatchedBy(status_out_, "recorder") &&
+                                       (!status_in_ || wire::MatchedHere(status_out_));
       if (announced && participants_.EveryRobotMatchedBy(command_out_, n_) && end_and_status_read) {
         std::cerr << name_ << ": all " << n_ + 2 << " participants matched after "
                   << std::chrono::duration<double>(Clock::now() - wait_start).count() << " s\n";
@@ -257,7 +262,8 @@ class Coordinator {
       have_measurement_ = true;
       fresh_measurement_ = true;
     }
-    for (auto& q = status_in_.queue(); !q.empty(); q.pop_front()) {
+    if (!status_in_) return;
+    for (auto& q = status_in_->queue(); !q.empty(); q.pop_front()) {
       const msg::StepStatus& s = q.front();
       if (s.coordinator_id() == options_.id) continue;
       if (s.finished()) {
@@ -520,7 +526,10 @@ class Coordinator {
   caging::dds::Writer<msg::StepStatusPubSubType> status_out_;
   caging::dds::Writer<msg::MissionEndPubSubType> mission_end_out_;
   caging::dds::Reader<msg::TeamMeasurementPubSubType> measurements_;
-  caging::dds::Reader<msg::StepStatusPubSubType> status_in_;
+  // Realtime only: other coordinators' statuses (a standby follows the leader by them; a leader steps back for
+  // one under a higher term). A lockstep mission has one coordinator, and delivering its status to itself cost
+  // every tick a write and a wake-up on the first CPU.
+  std::unique_ptr<caging::dds::Reader<msg::StepStatusPubSubType>> status_in_;
   caging::dds::Reader<msg::AnnouncePubSubType> announcements_;
   wire::Participants participants_;  // announced: whose readers the commands and the status wait for
   wire::FaultHook faults_;
