@@ -49,6 +49,11 @@ constexpr double kAwayPeriods = 2.5;
 // A standby leads only after this many periods in a row in step with the leader: a process just started (its
 // first periods are slow) would otherwise take a late object for a dead leader.
 constexpr int kInStepPeriods = 10;
+// A standby not in step leads when no measurement of the leader has come for this many of its periods in a row:
+// the leader died or froze while this one was coming in step (after its start, a stall, or a hand-back), and
+// without it nobody would measure again. A live leader publishes every period, and a process that was itself
+// away counts afresh.
+constexpr int kLeaderGonePeriods = 2 * kInStepPeriods;
 // A robot whose state has not come for this many periods is not waited for: it publishes on every boundary.
 constexpr double kSilentRobotPeriods = 2.0;
 // How far into the period the environment waits for a robot's late state before it measures with the one before.
@@ -235,7 +240,7 @@ class Environment {
           period.NextAt(kGiveUpOnLateRobots) - Clock::now());
       if (finished_ || wire::StopRequested()) break;
       // A standby that was stopped holds an old object: it is in step again only after taking the leader's anew.
-      if (was_away) in_step_ = 0;
+      if (was_away) in_step_ = leader_silent_periods_ = 0;
       // Until every robot has been heard from once there is no world to measure.
       if (std::all_of(have_.begin(), have_.end(), [](bool b) { return b; })) RunPeriod(leader_wait, period.start());
       if (tick_ == 1) misses_at_start_ = states_.deadline_misses();  // the first measurement: the mission runs
@@ -307,6 +312,9 @@ class Environment {
           return before ? *before <= 0 : !taken();  // with no robot reported, a new one is this period's
         },
         leader_wait);
+    const bool news = leader_measurement_ && (!last_leader_stamp_ns_ || leader_measurement_->stamp_ns() != *last_leader_stamp_ns_);
+    leader_silent_periods_ = news ? 0 : leader_silent_periods_ + 1;
+    if (leader_measurement_) last_leader_stamp_ns_ = leader_measurement_->stamp_ns();
     if (heard && leader_measurement_) {
       ++in_step_;
       if (taken()) return;  // in the period before, held up past its boundary (wire::PeriodsBefore)
@@ -316,10 +324,14 @@ class Environment {
     }
     if (!leader_measurement_) return;
     // Not this period's in time: the object of this period from the leader's newest, advanced over the periods
-    // since it was made.
+    // since it was made. Unless the leader has been silent for long and this replica is not in step: then nobody
+    // has measured since that newest, and while nobody measures the object stands still, as while an environment
+    // without a standby is down (advanced, it would jump on in the log by all of those periods' motion at once).
     const int before = periods_before().value_or(taken() ? periods_since_adopted_ : 1);
-    AdvanceFromLeader(*leader_measurement_, before);
-    if (in_step_ < kInStepPeriods) {
+    const bool in_step = in_step_ >= kInStepPeriods;
+    const bool leader_gone = !in_step && leader_silent_periods_ >= kLeaderGonePeriods;
+    AdvanceFromLeader(*leader_measurement_, leader_gone ? 0 : before);
+    if (!in_step && !leader_gone) {
       // Not in step yet. The period before's (a leader late by up to a period, or this process) brings it on, so
       // that a standby can come in step with a late leader and then replace it; an older one starts it over.
       if (before <= 1) {
@@ -334,7 +346,13 @@ class Environment {
     ++term_;
     ++takeovers_;
     std::cerr << name_ << ": taking over at tick " << tick_ << " (term " << term_ << "): the leader's object of this "
-              << "period did not come; the object from its newest, of " << before << " period(s) before\n";
+              << "period did not come";
+    if (leader_gone) {
+      std::cerr << ", nor any of the leader's for " << leader_silent_periods_ << " periods, and this replica was not "
+                << "in step; the object of its newest, of " << before << " period(s) before, where it stood since\n";
+    } else {
+      std::cerr << "; the object from its newest, of " << before << " period(s) before\n";
+    }
     MeasureAndAdvance(true);
   }
 
@@ -370,6 +388,8 @@ class Environment {
 
   bool leading_;
   int in_step_ = 0;                               // a standby's periods in a row with the leader's object
+  int leader_silent_periods_ = 0;                 // a standby's periods in a row without a new leader measurement
+  std::optional<std::uint64_t> last_leader_stamp_ns_;  // of the leader measurement it had at its last period
   std::uint32_t term_ = 0;                        // of the leadership it follows or holds; 0 before any
   std::optional<msg::TeamMeasurement> leader_measurement_;  // the leader's newest
   std::optional<msg::TeamMeasurement> adopted_;             // the last of them whose object was taken

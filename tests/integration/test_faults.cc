@@ -355,6 +355,29 @@ TEST(Faults, HotStandbyEnvironmentTakesOverWithinThePeriodAndTheObjectMovesOn) {
   ExpectEveryPeriodLogged(run.steps);
 }
 
+// Two faults a twentieth of a second apart leave no replica in step: the standby frozen for half a second (back, it
+// needs ten periods of the leader's objects to come in step), and the leader killed five periods after its return.
+// Before, neither replica ever measured again and the coordinator held to the end of the mission's time. The
+// standby now leads once no measurement of the leader has come for twenty of its periods, from the leader's newest
+// object: nobody measured meanwhile, and the object stood still (it does not jump on in the log).
+TEST(Faults, StandbyEnvironmentNotInStepTakesOverFromALeaderSilentForTwentyPeriods) {
+  const MissionRun run = Launch(69, "standby_not_in_step",
+                                {"--standby", "--fault", "freeze:environment-2@30+0.5", "--fault",
+                                 "kill:environment@30.55"});
+  ExpectMissionAccomplished(run);
+  const std::vector<Fault> faults = Faults(run.summary);
+  ASSERT_EQ(faults.size(), 2u) << run.summary;
+  EXPECT_EQ(faults[1].participant, "environment");
+  ExpectDetectedAndRecovered(run, faults[1], kDetectionBound);
+  const std::string standby_log = ReadFile(run.out / "logs" / "environment-2.log");
+  EXPECT_NE(standby_log.find("was not in step"), std::string::npos) << standby_log;
+  // The environment was missing for at most the twenty periods and the few the coordinator takes to notice.
+  EXPECT_LE(*faults[1].recovered_s - faults[1].injected_s, 0.5) << run.summary;
+  EXPECT_LE(HeldRows(run.steps), 40) << run.summary;
+  ExpectNoJump(run.steps, "object");
+  ExpectEveryPeriodLogged(run.steps);
+}
+
 // A change of the coordinator a robot follows, as its log has it: "following coordinator 2 (term 2) from tick 3002,
 // after coordinator 1 (term 1)".
 struct Switch {
