@@ -342,6 +342,10 @@ class Coordinator {
       if ((*saved)[2 + p] >= 0) outcome.entry_times_s[p] = (*saved)[2 + p];
     }
     for (int i = 0; i < n_; ++i) outcome.parking_slots.push_back(static_cast<int>((*saved)[3 + kPhaseCount + i]));
+    // Saved as the period `steps` began (Conclude): the process that saved it went on to command that period, as a
+    // leader's status closes its period for a takeover. Run again here, its command would be refused by the robots
+    // ("for another tick") and the mission's clock would end a period behind the wall clock.
+    outcome.steps += 1;
     lead_.term = static_cast<std::uint32_t>((*saved)[size - 2]);  // the robots follow it still
     const double saved_unix_s = (*saved)[size - 1];
     const double now_unix_s = std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();

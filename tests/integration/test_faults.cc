@@ -303,6 +303,28 @@ TEST(Faults, KilledEnvironmentIsRestartedWithTheObjectWhereItWas) {
   ExpectEveryPeriodLogged(run.steps);
 }
 
+// Without a standby a killed coordinator is restarted, and resumes from its state file. That was saved as the period
+// of its last control began, and the period was commanded before the kill: the resumed one goes on with the next.
+// (It ran that period again before: every robot refused its command, "for another tick", and the mission's clock
+// ran a period behind the wall clock from then on.)
+TEST(Faults, KilledCoordinatorIsRestartedAndResumesWithThePeriodAfterItsLast) {
+  const MissionRun run = Launch(68, "kill_coordinator", {"--fault", "kill:coordinator@30"});
+  ExpectMissionAccomplished(run);
+  const std::vector<Fault> faults = Faults(run.summary);
+  ASSERT_EQ(faults.size(), 1u) << run.summary;
+  EXPECT_EQ(faults[0].participant, "coordinator");
+  ExpectDetectedAndRecovered(run, faults[0], kDetectionBound);
+  const std::string coordinator_log = ReadFile(run.out / "logs" / "coordinator.log");
+  EXPECT_NE(coordinator_log.find("resumed the mission from"), std::string::npos) << coordinator_log;
+  for (int i = 0; i < 3; ++i) {
+    const std::string robot_log = ReadFile(run.out / "logs" / ("robot-" + std::to_string(i) + ".log"));
+    EXPECT_EQ(robot_log.find("for another tick"), std::string::npos) << robot_log << coordinator_log;
+  }
+  // (No ExpectNoJump: the periods nobody controlled are reported by the resumed coordinator all at once, each with
+  // the newest measurement it has, so in the log the object stands where it slid to over them from the first on.)
+  ExpectEveryPeriodLogged(run.steps);
+}
+
 // The object's physics runs in the environment: without a standby it stands still while the environment is down
 // (the test above). With --standby, environment-2 computes every period what the leader computes, and takes over
 // in the period the leader goes silent: no period is held, and the object moves on.
