@@ -412,7 +412,8 @@ class Coordinator {
   int PeriodOfControl() {
     while (gap_periods_ > 0) {  // a resumed mission first logs the periods nobody controlled
       --gap_periods_;
-      const int result = HeldPeriod({});  // nobody is missing now: nobody controlled these periods
+      // Nobody is missing now: nobody controlled these periods. The one reported is gap_periods_ + 1 before now.
+      const int result = HeldPeriod({}, gap_periods_ + 1);
       if (result != 1) return result;
     }
     if (!Conclude()) return 0;
@@ -428,8 +429,9 @@ class Coordinator {
     return 1;
   }
 
-  // A period without control (someone is missing): every robot is told to hold a safe stop.
-  int HeldPeriod(const std::vector<int>& missing) {
+  // A period without control (someone is missing, or, reported late, nobody controlled it): every robot is told to
+  // hold a safe stop.
+  int HeldPeriod(const std::vector<int>& missing, std::uint64_t periods_ago = 0) {
     if (!Conclude()) return 0;
     if (held_periods_ == 0 || missing != last_missing_) {
       std::cerr << name_ << ": holding at tick " << tick_
@@ -441,7 +443,7 @@ class Coordinator {
     control_.Hold(&record_);
     stuck_.Forget();
     SendCommand(Eigen::VectorXd::Zero(3 * n_), true);
-    PublishStatus(missing);
+    PublishStatus(missing, periods_ago);
     ++held_periods_;
     return 1;
   }
@@ -461,7 +463,9 @@ class Coordinator {
     command_out_.Write(command_);
   }
 
-  void PublishStatus(const std::vector<int>& missing) {
+  // periods_ago: the period reported is that many before the one the newest samples are of (a period nobody
+  // controlled, reported after a restart or a takeover).
+  void PublishStatus(const std::vector<int>& missing, std::uint64_t periods_ago = 0) {
     msg::StepStatus s = wire::ToStatus(tick_, lead_, record_, control_.phase(), control_.Outcome());
     for (int who : missing) {
       if (who < 0) {
@@ -482,9 +486,14 @@ class Coordinator {
       if (old || lost || stuck_.stuck(i)) s.late_robots().push_back(i);
     }
     if (!s.late_robots().empty()) ++late_periods_;
+    // The samples the record of the period is made of (PeriodMatcher). For a period reported late, those of its own
+    // period, as every process ticks once a period: with the newest, the record of every period nobody controlled
+    // would show the bodies where they came to over all of them.
+    const auto back = [periods_ago](std::uint64_t tick) { return tick > periods_ago ? tick - periods_ago : 0; };
     s.state_ticks(state_tick_);
+    for (std::uint64_t& t : s.state_ticks()) t = back(t);
     s.environment_term(environment_round_.first);
-    s.environment_tick(environment_round_.second);
+    s.environment_tick(back(environment_round_.second));
     s.stamp_ns(caging::dds::NowNs());
     status_out_.Write(s);
     sent_ += 2;

@@ -320,8 +320,9 @@ TEST(Faults, KilledCoordinatorIsRestartedAndResumesWithThePeriodAfterItsLast) {
     const std::string robot_log = ReadFile(run.out / "logs" / ("robot-" + std::to_string(i) + ".log"));
     EXPECT_EQ(robot_log.find("for another tick"), std::string::npos) << robot_log << coordinator_log;
   }
-  // (No ExpectNoJump: the periods nobody controlled are reported by the resumed coordinator all at once, each with
-  // the newest measurement it has, so in the log the object stands where it slid to over them from the first on.)
+  // The periods nobody controlled are reported by the resumed coordinator all at once, each with the samples of its
+  // own period: the object slides on in the log as it did, where it stood still from the first of them, 8.8 cm on.
+  ExpectNoJump(run.steps, "object");
   ExpectEveryPeriodLogged(run.steps);
 }
 
