@@ -52,7 +52,7 @@ std::vector<std::string> BusValueFlags() { return {"--domain", "--transport", "-
 
 std::vector<std::string> ServiceValueFlags() {
   std::vector<std::string> flags = BusValueFlags();
-  flags.insert(flags.end(), {"--config", "--stats", "--realtime-priority", "--cpu"});
+  flags.insert(flags.end(), {"--config", "--stats", "--realtime-priority", "--cpu", "--scheduler"});
   return flags;
 }
 
@@ -84,6 +84,14 @@ ServiceOptions ReadServiceOptions(const CommandLine& flags) {
       throw UsageError("--cpu must lie in [0, " + std::to_string(CPU_SETSIZE - 1) + "], got " + std::to_string(cpu));
     }
     options.cpu = static_cast<int>(cpu);
+  }
+  const std::string scheduler = flags.Get("--scheduler", "normal");
+  if (scheduler != "normal" && scheduler != "batch") {
+    throw UsageError("--scheduler must be 'normal' or 'batch', got '" + scheduler + "'");
+  }
+  options.batch = scheduler == "batch";
+  if (options.batch && options.realtime_priority > 0) {
+    throw UsageError("--scheduler batch and --realtime-priority exclude each other");
   }
   return options;
 }
@@ -462,6 +470,13 @@ void PinToCpu(int cpu) {
 
 void EnterScheduling(Mode mode, const ServiceOptions& options, const std::string& who) {
   if (options.cpu >= 0) PinToCpu(options.cpu);
+  if (options.batch) {
+    // Before the participant: every thread Fast DDS starts inherits it.
+    const sched_param param{};
+    if (sched_setscheduler(0, SCHED_BATCH, &param) != 0) {
+      throw UsageError(std::string("--scheduler batch: cannot run on SCHED_BATCH (") + std::strerror(errno) + ")");
+    }
+  }
   const int priority = options.realtime_priority;
   if (priority == 0) return;
   if (mode != Mode::kRealtime) throw UsageError("--realtime-priority needs --mode realtime");

@@ -56,6 +56,9 @@ struct ServiceOptions {
   std::string stats_file;  // where the process writes its figures at exit (JSON), empty: nowhere
   int realtime_priority = 0;  // SCHED_RR priority in [1, 99] for a realtime mission, 0: the normal scheduler
   int cpu = -1;               // the one CPU every thread of the process runs on, -1: wherever the kernel puts them
+  // --scheduler batch: SCHED_BATCH, whose threads, woken, do not preempt the one running on their CPU (a lockstep
+  // robot woken by the command lets the coordinator finish delivering it to the other robots first).
+  bool batch = false;
 };
 std::vector<std::string> ServiceValueFlags();
 ServiceOptions ReadServiceOptions(const CommandLine& flags);

@@ -10,7 +10,8 @@
 // 0 for the normal scheduler), where the system allows it.
 // --pin-cpus on (the default in lockstep) pins every process to one CPU of those the launcher may run on (CpuPlan;
 // wire::EnterScheduling says why). Realtime missions are not pinned unless asked: their processes wake together at
-// every period, and a core that has work is better taken by whichever is free.
+// every period, and a core that has work is better taken by whichever is free. Pinned lockstep robots also run on
+// SCHED_BATCH (--scheduler batch): woken by the command, they wait for the process delivering it.
 // --record-only starts no process: it records a mission whose processes were started by hand (across hosts).
 // --agent and --seed then only label the summary: they must match the coordinator's.
 //
@@ -328,6 +329,9 @@ int main(int argc, char** argv) {
       for (int i = 0; i < n; ++i) {
         std::vector<std::string> args = {"--id", std::to_string(i)};
         if (standby) args.insert(args.end(), {"--coordinator-id", "1,2"});
+        // Pinned lockstep: the coordinator's command wakes the robots on its own CPU one by one, and each, on the
+        // normal scheduler, preempted it before it had delivered the command to the robots on the other CPUs.
+        if (mode == wire::Mode::kLockstep && cpu_plan.For(0)) args.insert(args.end(), {"--scheduler", "batch"});
         spawn("robot-" + std::to_string(i), "caging-robot", args, 1 + i);
       }
     }

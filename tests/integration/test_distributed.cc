@@ -291,6 +291,24 @@ TEST(BadInput, ACpuTheProcessMayNotRunOnIsRefused) {
   EXPECT_TRUE(ProcessesOnDomain(70).empty());
 }
 
+TEST(BadInput, AnUnknownSchedulerOrBatchAtARealtimePriorityIsRefused) {
+  const fs::path dir = Scratch("bad_scheduler");
+  Process robot = Start({Bin("caging-robot"), "--id", "0", "--config", ConfigPath("paper_scene.textproto"), "--domain",
+                         "70", "--scheduler", "fifo"},
+                        dir / "robot.out");
+  EXPECT_EQ(robot.WaitFor(std::chrono::seconds(10)), 2);
+  EXPECT_NE(ReadFile(dir / "robot.out").find("--scheduler must be 'normal' or 'batch', got 'fifo'"), std::string::npos)
+      << ReadFile(dir / "robot.out");
+  Process both = Start({Bin("caging-coordinator"), "--config", ConfigPath("paper_scene.textproto"), "--domain", "70",
+                        "--mode", "realtime", "--scheduler", "batch", "--realtime-priority", "10"},
+                       dir / "coordinator.out");
+  EXPECT_EQ(both.WaitFor(std::chrono::seconds(10)), 2);
+  EXPECT_NE(ReadFile(dir / "coordinator.out").find("--scheduler batch and --realtime-priority exclude each other"),
+            std::string::npos)
+      << ReadFile(dir / "coordinator.out");
+  EXPECT_TRUE(ProcessesOnDomain(70).empty());
+}
+
 TEST(BadInput, SecondProcessForTheSameRobotIsRefused) {
   const int domain = 74;
   const fs::path dir = Scratch("duplicate");
