@@ -6,8 +6,8 @@
 # applied, for 3, 6 and 12 robots. Prints a Markdown table. The missions run as caging-launch places them (lockstep
 # pinned, realtime not); the floor is also measured with both ends pinned to one core, for comparison. A tick's
 # own floor is measured per team size: a TeamCommand to N robot processes and their N RobotStates back (the two
-# hops of a tick that fan out and in, pinned as caging-launch pins the coordinator and the robots), plus the
-# one-to-one floor's one way (the measurement).
+# hops of a tick that fan out and in, pinned and scheduled as caging-launch runs the coordinator and the robots,
+# the robots on SCHED_BATCH), plus the one-to-one floor's one way (the measurement).
 #
 #   deploy/bench-distributed.sh [BUILD_DIR]        (default: build; domains 90-99 are used)
 set -euo pipefail
@@ -30,7 +30,7 @@ one_way=$(echo "$floor" | grep -o 'one_way_us_p50 [0-9.]*' | grep -o '[0-9.]*$')
 fan_floor() {
   local n=$1 i
   for ((i = 0; i < n; i++)); do
-    taskset -c "${cpus[$(((1 + i) % ${#cpus[@]}))]}" "$bin/caging-pingpong" --role fan-robot --id $i --robots "$n" \
+    taskset -c "${cpus[$(((1 + i) % ${#cpus[@]}))]}" chrt --batch 0 "$bin/caging-pingpong" --role fan-robot --id $i --robots "$n" \
       --domain 90 > /dev/null &
   done
   taskset -c "${cpus[0]}" "$bin/caging-pingpong" --role fan-hub --robots "$n" --domain 90 --count 3000 |
