@@ -471,10 +471,12 @@ void PinToCpu(int cpu) {
 void EnterScheduling(Mode mode, const ServiceOptions& options, const std::string& who) {
   if (options.cpu >= 0) PinToCpu(options.cpu);
   if (options.batch) {
-    // Before the participant: every thread Fast DDS starts inherits it.
+    // Before the participant: every thread Fast DDS starts inherits it. Like a realtime priority, a speed-up the
+    // system may refuse: the process then runs as it would have.
     const sched_param param{};
     if (sched_setscheduler(0, SCHED_BATCH, &param) != 0) {
-      throw UsageError(std::string("--scheduler batch: cannot run on SCHED_BATCH (") + std::strerror(errno) + ")");
+      std::cerr << who << ": cannot run on SCHED_BATCH (" << std::strerror(errno) << "): running on the normal "
+                << "scheduler\n";
     }
   }
   const int priority = options.realtime_priority;

@@ -312,7 +312,8 @@ class Environment {
           return before ? *before <= 0 : !taken();  // with no robot reported, a new one is this period's
         },
         leader_wait);
-    const bool news = leader_measurement_ && (!last_leader_stamp_ns_ || leader_measurement_->stamp_ns() != *last_leader_stamp_ns_);
+    const bool news =
+        leader_measurement_ && (!last_leader_stamp_ns_ || leader_measurement_->stamp_ns() != *last_leader_stamp_ns_);
     leader_silent_periods_ = news ? 0 : leader_silent_periods_ + 1;
     if (leader_measurement_) last_leader_stamp_ns_ = leader_measurement_->stamp_ns();
     if (heard && leader_measurement_) {
