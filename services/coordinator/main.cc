@@ -266,14 +266,14 @@ class Coordinator {
     for (auto& q = status_in_->queue(); !q.empty(); q.pop_front()) {
       const msg::StepStatus& s = q.front();
       if (s.coordinator_id() == options_.id) continue;
+      const wire::Lead theirs = wire::LeadOf(s);
+      // One behind the coordinator followed (a leader replaced, reporting on until it hears of it) says nothing of
+      // whether the one followed is alive, and does not end the mission.
+      if (leader_ && wire::Ahead(wire::LeadOf(*leader_), theirs)) continue;
       if (s.finished()) {
         leader_finished_ = true;
         continue;
       }
-      const wire::Lead theirs = wire::LeadOf(s);
-      // One behind the coordinator followed (a leader replaced, reporting on until it hears of it) says nothing of
-      // whether the one followed is alive.
-      if (leader_ && wire::Ahead(wire::LeadOf(*leader_), theirs)) continue;
       if (!leader_ || wire::Ahead(theirs, wire::LeadOf(*leader_)) || s.tick() >= leader_->tick()) leader_ = s;
       leader_heard_ = now;
       // Another coordinator leads under a higher term: it took over while this one was away (frozen, stalled, cut

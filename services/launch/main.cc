@@ -536,10 +536,11 @@ int main(int argc, char** argv) {
               faults.ObserveMeasurement(q.front(), sent_at(q.front().stamp_ns()));
             }
             for (auto& q = status.queue(); !q.empty(); q.pop_front(), reported = true) {
+              // A replaced coordinator reports on until it hears of its successor: its statuses, and an end of
+              // the mission from it, are not the mission's.
+              if (!coordinator_lead.Accept(wire::LeadOf(q.front()))) continue;
               if (q.front().finished()) {
                 finished = q.front();
-              } else if (!coordinator_lead.Accept(wire::LeadOf(q.front()))) {
-                continue;  // a replaced coordinator reporting on until it hears of its successor
               } else if (by_tick) {
                 ticks[q.front().tick()].status = q.front();
               } else {

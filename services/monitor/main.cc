@@ -145,8 +145,9 @@ int main(int argc, char** argv) {
       for (auto& q = commands.queue(); !q.empty(); q.pop_front()) topics[wire::kCommandTopic].Add(q.front().stamp_ns());
       for (auto& q = status.queue(); !q.empty(); q.pop_front()) {
         topics[wire::kStatusTopic].Add(0);
-        // The leading coordinator's (a replaced one may report on until it hears of its successor).
-        if (q.front().finished() || coordinator_lead.Accept(wire::LeadOf(q.front()))) last_status = q.front();
+        // The leading coordinator's (a replaced one may report on until it hears of its successor, and end a
+        // mission it no longer leads).
+        if (coordinator_lead.Accept(wire::LeadOf(q.front()))) last_status = q.front();
       }
     };
     // Wake as soon as anything arrives, so that latencies are measured at arrival, not at the next poll.

@@ -264,9 +264,9 @@ class Robot {
       const bool takeover = following_ && wire::Ahead(lead, *following_);
       const bool replaced = following_ && wire::Ahead(*following_, lead);
       const char* wrong = wire::WhatIsWrong(c, scene_.robots());
-      // The end of the mission, from whichever known coordinator ends it (one that took over in the last periods
-      // too), for whatever tick.
-      if (c.finished() && !wrong && known) {
+      // The end of the mission, for whatever tick, from a known coordinator not replaced (the one followed, or one
+      // that took over in the last periods).
+      if (c.finished() && !wrong && known && !replaced) {
         if (!finished_) misses_at_end_ = commands_.deadline_misses();  // then the others stop
         finished_ = true;
         continue;

@@ -426,13 +426,14 @@ TEST(BadInput, RobotRejectsBadCommandsAndAppliesOnlyTheValidOne) {
   }
   command(1, 1, 0.0, 0.0, robots, false, 0.0, 1);  // of a term before the one followed: rejected
   command(1, 9, 0.0, 0.0, robots, true);  // the end, from another coordinator: rejected
+  command(1, 1, 0.0, 0.0, robots, true, 0.0, 1);  // the end, from a term before the one followed: rejected
   std::this_thread::sleep_for(std::chrono::milliseconds(200));
   int status = 0;
   EXPECT_EQ(waitpid(robot.pid, &status, WNOHANG), 0) << "ended by an unexpected coordinator";
   command(7, 1, 0.0, 0.0, robots, true);  // the end, for whatever tick: the robot stops
   EXPECT_EQ(robot.WaitFor(std::chrono::seconds(15)), 0) << ReadFile(dir / "robot.out");
   const std::string figures = ReadFile(dir / "robot.json");
-  EXPECT_EQ(Figure(figures, "commands_rejected"), 7.0) << figures;
+  EXPECT_EQ(Figure(figures, "commands_rejected"), 8.0) << figures;
   const std::string log = ReadFile(dir / "robot.out");
   EXPECT_NE(log.find("from coordinator 1: not finite"), std::string::npos) << log;
   EXPECT_NE(log.find("for a team of another size"), std::string::npos) << log;
