@@ -25,6 +25,7 @@
 // with the leader's object of the period or, from a leader late by up to a period, of the period before.
 // Exit code: 0 when the coordinator ends the mission, 2 bad input, 3 a runtime error.
 #include <algorithm>
+#include <cmath>
 #include <iostream>
 #include <memory>
 #include <optional>
@@ -49,7 +50,7 @@ constexpr double kAwayPeriods = 2.5;
 // A standby leads only after this many periods in a row in step with the leader: a process just started (its
 // first periods are slow) would otherwise take a late object for a dead leader.
 constexpr int kInStepPeriods = 10;
-// A standby not in step leads when no measurement of the leader has come for this many of its periods in a row:
+// A standby not in step leads when no measurement of the leader has come for this many periods while it ran:
 // the leader died or froze while this one was coming in step (after its start, a stall, or a hand-back), and
 // without it nobody would measure again. A live leader publishes every period, and a process that was itself
 // away counts afresh.
@@ -181,6 +182,7 @@ class Environment {
     if (!leading_ && m.term() >= term_) {
       term_ = m.term();
       leader_measurement_ = m;
+      leader_heard_ = Clock::now();
     }
   }
 
@@ -240,7 +242,10 @@ class Environment {
           period.NextAt(kGiveUpOnLateRobots) - Clock::now());
       if (finished_ || wire::StopRequested()) break;
       // A standby that was stopped holds an old object: it is in step again only after taking the leader's anew.
-      if (was_away) in_step_ = leader_silent_periods_ = 0;
+      if (was_away) {
+        in_step_ = 0;
+        leader_heard_ = Clock::now();  // what looked silent may only not have been taken in yet
+      }
       // Until every robot has been heard from once there is no world to measure.
       if (std::all_of(have_.begin(), have_.end(), [](bool b) { return b; })) RunPeriod(leader_wait, period.start());
       if (tick_ == 1) misses_at_start_ = states_.deadline_misses();  // the first measurement: the mission runs
@@ -312,10 +317,6 @@ class Environment {
           return before ? *before <= 0 : !taken();  // with no robot reported, a new one is this period's
         },
         leader_wait);
-    const bool news =
-        leader_measurement_ && (!last_leader_stamp_ns_ || leader_measurement_->stamp_ns() != *last_leader_stamp_ns_);
-    leader_silent_periods_ = news ? 0 : leader_silent_periods_ + 1;
-    if (leader_measurement_) last_leader_stamp_ns_ = leader_measurement_->stamp_ns();
     if (heard && leader_measurement_) {
       ++in_step_;
       if (taken()) return;  // in the period before, held up past its boundary (wire::PeriodsBefore)
@@ -330,7 +331,8 @@ class Environment {
     // without a standby is down (advanced, it would jump on in the log by all of those periods' motion at once).
     const int before = periods_before().value_or(taken() ? periods_since_adopted_ : 1);
     const bool in_step = in_step_ >= kInStepPeriods;
-    const bool leader_gone = !in_step && leader_silent_periods_ >= kLeaderGonePeriods;
+    const double silent_periods = std::chrono::duration<double>(Clock::now() - leader_heard_).count() / scene_.dt_s;
+    const bool leader_gone = !in_step && silent_periods >= kLeaderGonePeriods;
     AdvanceFromLeader(*leader_measurement_, leader_gone ? 0 : before);
     if (!in_step && !leader_gone) {
       // Not in step yet. The period before's (a leader late by up to a period, or this process) brings it on, so
@@ -349,8 +351,9 @@ class Environment {
     std::cerr << name_ << ": taking over at tick " << tick_ << " (term " << term_ << "): the leader's object of this "
               << "period did not come";
     if (leader_gone) {
-      std::cerr << ", nor any of the leader's for " << leader_silent_periods_ << " periods, and this replica was not "
-                << "in step; the object of its newest, of " << before << " period(s) before, where it stood since\n";
+      std::cerr << ", nor any of the leader's for " << std::lround(silent_periods) << " periods, and this replica "
+                << "was not in step; the object of its newest, of " << before << " period(s) before, where it stood "
+                << "since\n";
     } else {
       std::cerr << "; the object from its newest, of " << before << " period(s) before\n";
     }
@@ -389,8 +392,7 @@ class Environment {
 
   bool leading_;
   int in_step_ = 0;                               // a standby's periods in a row with the leader's object
-  int leader_silent_periods_ = 0;                 // a standby's periods in a row without a new leader measurement
-  std::optional<std::uint64_t> last_leader_stamp_ns_;  // of the leader measurement it had at its last period
+  Clock::time_point leader_heard_ = Clock::now();  // a standby's last new leader measurement (or its own return)
   std::uint32_t term_ = 0;                        // of the leadership it follows or holds; 0 before any
   std::optional<msg::TeamMeasurement> leader_measurement_;  // the leader's newest
   std::optional<msg::TeamMeasurement> adopted_;             // the last of them whose object was taken
