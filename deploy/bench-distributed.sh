@@ -7,7 +7,9 @@
 # pinned, realtime not); the floor is also measured with both ends pinned to one core, for comparison. A tick's
 # own floor is measured per team size: a TeamCommand to N robot processes and their N RobotStates back (the two
 # hops of a tick that fan out and in, pinned and scheduled as caging-launch runs the coordinator and the robots,
-# the robots on SCHED_BATCH), plus the one-to-one floor's one way (the measurement).
+# the robots on SCHED_BATCH), plus the one-to-one floor's one way (the measurement). The floors are measured as
+# the missions run, with the host's idle CPUs polling (caging-launch's default --cpu-idle poll); the one-to-one
+# floor is also measured with them halting, for comparison.
 #
 #   deploy/bench-distributed.sh [BUILD_DIR]        (default: build; domains 90-99 are used)
 set -euo pipefail
@@ -17,12 +19,16 @@ work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 
 "$bin/caging-pingpong" --role echo --domain 90 > /dev/null &
-floor=$("$bin/caging-pingpong" --role ping --domain 90 --count 5000)
+floor=$("$bin/caging-pingpong" --role ping --domain 90 --count 5000 --cpu-idle poll)
 wait
 echo "Transport floor (ping-pong, 5000 round trips): $floor"
+"$bin/caging-pingpong" --role echo --domain 90 > /dev/null &
+halting=$("$bin/caging-pingpong" --role ping --domain 90 --count 5000)
+wait
+echo "The same with the idle CPUs halting: $halting"
 cpus=($(python3 -c 'import os; print(*sorted(os.sched_getaffinity(0)))'))
 taskset -c "${cpus[0]}" "$bin/caging-pingpong" --role echo --domain 90 > /dev/null &
-same_core=$(taskset -c "${cpus[0]}" "$bin/caging-pingpong" --role ping --domain 90 --count 5000)
+same_core=$(taskset -c "${cpus[0]}" "$bin/caging-pingpong" --role ping --domain 90 --count 5000 --cpu-idle poll)
 wait
 echo "The same with both ends on CPU ${cpus[0]}: $same_core"
 one_way=$(echo "$floor" | grep -o 'one_way_us_p50 [0-9.]*' | grep -o '[0-9.]*$')
@@ -33,7 +39,7 @@ fan_floor() {
     taskset -c "${cpus[$(((1 + i) % ${#cpus[@]}))]}" chrt --batch 0 "$bin/caging-pingpong" --role fan-robot --id $i --robots "$n" \
       --domain 90 > /dev/null &
   done
-  taskset -c "${cpus[0]}" "$bin/caging-pingpong" --role fan-hub --robots "$n" --domain 90 --count 3000 |
+  taskset -c "${cpus[0]}" "$bin/caging-pingpong" --role fan-hub --robots "$n" --domain 90 --count 3000 --cpu-idle poll |
     grep -o 'rtt_us_p50 [0-9.]*' | grep -o '[0-9.]*$'
   wait
 }

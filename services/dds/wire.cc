@@ -52,7 +52,7 @@ std::vector<std::string> BusValueFlags() { return {"--domain", "--transport", "-
 
 std::vector<std::string> ServiceValueFlags() {
   std::vector<std::string> flags = BusValueFlags();
-  flags.insert(flags.end(), {"--config", "--stats", "--realtime-priority", "--cpu", "--scheduler"});
+  flags.insert(flags.end(), {"--config", "--stats", "--realtime-priority", "--cpu", "--scheduler", "--cpu-idle"});
   return flags;
 }
 
@@ -93,7 +93,14 @@ ServiceOptions ReadServiceOptions(const CommandLine& flags) {
   if (options.batch && options.realtime_priority > 0) {
     throw UsageError("--scheduler batch and --realtime-priority exclude each other");
   }
+  options.idle_cpu_polling = ReadCpuIdle(flags, false);
   return options;
+}
+
+bool ReadCpuIdle(const CommandLine& flags, bool default_poll) {
+  const std::string idle = flags.Get("--cpu-idle", default_poll ? "poll" : "halt");
+  if (idle != "poll" && idle != "halt") throw UsageError("--cpu-idle must be 'poll' or 'halt', got '" + idle + "'");
+  return idle == "poll";
 }
 
 std::set<std::uint32_t> ParseIdList(const std::string& flag, const std::string& text) {
@@ -468,8 +475,24 @@ void PinToCpu(int cpu) {
   }
 }
 
+IdleCpuPolling::IdleCpuPolling(const std::string& who) {
+  fd_ = open("/dev/cpu_dma_latency", O_WRONLY | O_CLOEXEC);
+  const std::int32_t latency_us = 0;
+  if (fd_ >= 0 && write(fd_, &latency_us, sizeof latency_us) == static_cast<ssize_t>(sizeof latency_us)) return;
+  const int error = errno;
+  if (fd_ >= 0) close(fd_);
+  fd_ = -1;
+  std::cerr << who << ": cannot keep the idle CPUs polling (/dev/cpu_dma_latency: " << std::strerror(error)
+            << "): they halt as before\n";
+}
+
+IdleCpuPolling::~IdleCpuPolling() {
+  if (fd_ >= 0) close(fd_);
+}
+
 void EnterScheduling(Mode mode, const ServiceOptions& options, const std::string& who) {
   if (options.cpu >= 0) PinToCpu(options.cpu);
+  if (options.idle_cpu_polling) static const IdleCpuPolling polling(who);
   if (options.batch) {
     // Before the participant: every thread Fast DDS starts inherits it. Like a realtime priority, a speed-up the
     // system may refuse: the process then runs as it would have.

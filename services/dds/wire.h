@@ -59,9 +59,13 @@ struct ServiceOptions {
   // --scheduler batch: SCHED_BATCH, whose threads, woken, do not preempt the one running on their CPU (a lockstep
   // robot woken by the command lets the coordinator finish delivering it to the other robots first).
   bool batch = false;
+  // --cpu-idle poll: this process keeps the host's idle CPUs polling while it runs (IdleCpuPolling).
+  bool idle_cpu_polling = false;
 };
 std::vector<std::string> ServiceValueFlags();
 ServiceOptions ReadServiceOptions(const CommandLine& flags);
+// --cpu-idle poll|halt, absent: default_poll; anything else is a UsageError naming the flag.
+bool ReadCpuIdle(const CommandLine& flags, bool default_poll);
 // Only the bus flags (--domain, --transport, --discovery-server, --profiles): for the tools that load no scene.
 std::vector<std::string> BusValueFlags();
 dds::BusOptions ReadBusOptions(const CommandLine& flags);
@@ -219,9 +223,32 @@ const char* ControlProfile(Mode mode);
 // Realtime missions only: a lockstep process computes all the time and would starve the host, so a priority with
 // lockstep is a UsageError. Where the system refuses (no CAP_SYS_NICE, no rtprio limit), it says so on stderr and
 // the process runs on the normal scheduler. The figures report what the process ran at.
+//
+// --cpu-idle poll holds an IdleCpuPolling for the rest of the process's life (caging-launch holds one itself for a
+// mission on its host; a process started by hand on another host takes the flag).
 void EnterScheduling(Mode mode, const ServiceOptions& options, const std::string& who);
 // --cpu's part of it alone (the launcher pins its recorder so); throws UsageError naming --cpu.
 void PinToCpu(int cpu);
+
+// While it lives, the host's idle CPUs poll for work instead of halting: a CPU latency request of 0 us to the
+// kernel's PM QoS (/dev/cpu_dma_latency, as cyclictest makes one). On a virtual machine a halted CPU is woken by
+// the hypervisor, and every delivery that wakes an idle CPU paid for it: a one-to-one Fast DDS round trip took
+// 110-143 us with the CPUs halting and 62-65 us with them polling, a 3-robot lockstep tick 245-292 us against
+// 146-163 (docs/benchmarks.md). The cost: an idle CPU spins, on a shared host at the expense of others' time.
+// The kernel drops the request when the file is closed, at the process's end too, however it ends, so a killed
+// holder leaves nothing behind. Where the system refuses (not root), it says so on stderr and the host's idle
+// states stay as they were.
+class IdleCpuPolling {
+ public:
+  explicit IdleCpuPolling(const std::string& who);
+  ~IdleCpuPolling();
+  IdleCpuPolling(const IdleCpuPolling&) = delete;
+  IdleCpuPolling& operator=(const IdleCpuPolling&) = delete;
+  bool held() const { return fd_ >= 0; }
+
+ private:
+  int fd_ = -1;
+};
 // The CPUs a thread (0: the calling one) may run on, in order; empty if it is gone.
 std::vector<int> AllowedCpus(pid_t thread = 0);
 // The CPU every thread of this process is pinned to, or -1 (the figures report it).

@@ -5,6 +5,7 @@
 //   caging-launch --config FILE --out DIR [--mode lockstep|realtime] [--agent dtmc|fsm] [--seed N] [--domain D]
 //                 [--transport shm|udp] [--discovery-server IP:PORT] [--profiles FILE] [--quiet] [--record-only]
 //                 [--standby] [--fault SPEC]... [--max-restarts N] [--realtime-priority P] [--pin-cpus on|off]
+//                 [--cpu-idle poll|halt]
 //
 // Realtime missions run the coordinator, the environment and the robots on SCHED_RR at priority P (default 20;
 // 0 for the normal scheduler), where the system allows it.
@@ -12,6 +13,8 @@
 // wire::EnterScheduling says why). Realtime missions are not pinned unless asked: their processes wake together at
 // every period, and a core that has work is better taken by whichever is free. Pinned lockstep robots also run on
 // SCHED_BATCH (--scheduler batch): woken by the command, they wait for the process delivering it.
+// --cpu-idle poll (the default when it starts the processes) keeps the host's idle CPUs polling while it runs
+// (wire::IdleCpuPolling): waking a halted CPU is the dearest part of a delivery on a virtual machine.
 // --record-only starts no process: it records a mission whose processes were started by hand (across hosts).
 // --agent and --seed then only label the summary: they must match the coordinator's.
 //
@@ -60,7 +63,7 @@ constexpr const char* kUsage =
     "                     [--domain D]\n"
     "                     [--transport shm|udp] [--discovery-server IP:PORT] [--profiles FILE] [--quiet]\n"
     "                     [--record-only] [--standby] [--fault SPEC]... [--max-restarts N]\n"
-    "                     [--realtime-priority P] [--pin-cpus on|off]\n";
+    "                     [--realtime-priority P] [--pin-cpus on|off] [--cpu-idle poll|halt]\n";
 
 struct Child {
   std::string name;
@@ -241,6 +244,8 @@ int main(int argc, char** argv) {
     const std::string pin = flags.Get("--pin-cpus", mode == wire::Mode::kLockstep ? "on" : "off");
     if (pin != "on" && pin != "off") throw UsageError("--pin-cpus must be 'on' or 'off', got '" + pin + "'");
     if (pin == "on" && !record_only) cpu_plan.allowed = wire::AllowedCpus();
+    // The launcher holds the host's request itself (below); the processes it starts need not.
+    options.idle_cpu_polling = wire::ReadCpuIdle(flags, !record_only);
     for (const std::string& spec : flags.GetAll("--fault")) {
       planned_faults.push_back(wire::ParseFaultSpec(spec, scene.robots(), standby));
       if (!planned_faults.back().at_s) throw UsageError("--fault " + spec + ": caging-launch needs the time @T");
@@ -286,6 +291,8 @@ int main(int argc, char** argv) {
   std::vector<Child> children;
   int exit_code = 0;
   try {
+    std::optional<wire::IdleCpuPolling> idle_cpus_polling;
+    if (options.idle_cpu_polling) idle_cpus_polling.emplace("caging-launch");
     // Before the recorder's bus: its Fast DDS threads run where the launcher does.
     if (const std::optional<int> cpu = cpu_plan.For(1)) wire::PinToCpu(*cpu);
     caging::dds::Bus bus("recorder", options.bus);
@@ -645,7 +652,8 @@ int main(int argc, char** argv) {
     // The recorder's own figures: periods recorded with the newest seen for a sample that never came.
     wire::WriteFigures((out / "logs" / "recorder.json").string(),
                        {{"periods", static_cast<double>(next)},
-                        {"incomplete_periods", static_cast<double>(incomplete_periods)}});
+                        {"incomplete_periods", static_cast<double>(incomplete_periods)},
+                        {"idle_cpu_polling", idle_cpus_polling && idle_cpus_polling->held() ? 1.0 : 0.0}});
     if (finished && last_phase && static_cast<PhaseId>(finished->phase()) != *last_phase) {
       recording.AddPhaseTransition(static_cast<double>(finished->tick()) * scene.dt_s, *last_phase,
                                    static_cast<PhaseId>(finished->phase()));

@@ -12,6 +12,9 @@
 //   caging-pingpong --role fan-robot --id K --robots N --domain D           (runs until the hub is done)
 //   caging-pingpong --role fan-hub --robots N --domain D [--count C]
 //
+// --cpu-idle poll (any role; default halt) keeps the host's idle CPUs polling while it runs, as caging-launch does
+// for a mission (wire::IdleCpuPolling): the floor is then measured as the missions run.
+//
 // Exit code: 0 done, 2 bad input, 3 a runtime error (a profile file that cannot be loaded, the
 // answering processes not there, no answer for 5 s).
 //
@@ -20,6 +23,7 @@
 #include <cstdio>
 #include <iostream>
 #include <limits>
+#include <optional>
 
 #include "wire.h"
 
@@ -161,9 +165,10 @@ int main(int argc, char** argv) {
   std::string role;
   long count = 5000;
   int robots = 3, id = 0;
+  bool idle_cpu_polling = false;
   try {
     std::vector<std::string> value_flags = wire::BusValueFlags();
-    value_flags.insert(value_flags.end(), {"--role", "--count", "--robots", "--id"});
+    value_flags.insert(value_flags.end(), {"--role", "--count", "--robots", "--id", "--cpu-idle"});
     const CommandLine flags(argc, argv, value_flags, {});
     role = flags.Required("--role");
     if (role != "ping" && role != "echo" && role != "fan-hub" && role != "fan-robot") {
@@ -180,11 +185,14 @@ int main(int argc, char** argv) {
     const std::uint64_t robot = flags.GetUint("--id", 0);
     if (robot >= team) throw UsageError("--id must be below --robots, got " + std::to_string(robot));
     id = static_cast<int>(robot);
+    idle_cpu_polling = wire::ReadCpuIdle(flags, false);
   } catch (const std::exception& e) {
     std::cerr << "caging-pingpong: " << e.what() << "\n";
     return 2;
   }
   try {
+    std::optional<wire::IdleCpuPolling> polling;
+    if (idle_cpu_polling) polling.emplace("caging-pingpong");
     Bus bus("pingpong-" + role, options);
     if (role == "ping") return Ping(bus, count);
     if (role == "fan-hub") return FanHub(bus, robots, count);

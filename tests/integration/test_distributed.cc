@@ -93,6 +93,10 @@ TEST(Lockstep, MissionSucceedsAndEqualsTheOneProcessSimulatorByteForByte) {
     const double expected = allowed.size() < 2 ? -1.0 : allowed[index % allowed.size()];
     EXPECT_EQ(Figure(figures, "cpu"), expected) << who << ": " << figures;
   }
+  // The host's idle CPUs were kept polling while it ran (--cpu-idle poll, the default), where the system lets a
+  // process ask for it.
+  const bool may_ask = access("/dev/cpu_dma_latency", W_OK) == 0;
+  EXPECT_EQ(Figure(ReadFile(dir / "launch" / "logs" / "recorder.json"), "idle_cpu_polling"), may_ask ? 1.0 : 0.0);
   // Nothing left behind.
   EXPECT_TRUE(ProcessesOnDomain(domain).empty());
   EXPECT_EQ(SharedMemoryFilesAddedSince(shm_before), std::set<std::string>{});
@@ -291,7 +295,7 @@ TEST(BadInput, ACpuTheProcessMayNotRunOnIsRefused) {
   EXPECT_TRUE(ProcessesOnDomain(70).empty());
 }
 
-TEST(BadInput, AnUnknownSchedulerOrBatchAtARealtimePriorityIsRefused) {
+TEST(BadInput, AnUnknownSchedulerOrCpuIdleOrBatchAtARealtimePriorityIsRefused) {
   const fs::path dir = Scratch("bad_scheduler");
   Process robot = Start({Bin("caging-robot"), "--id", "0", "--config", ConfigPath("paper_scene.textproto"), "--domain",
                          "70", "--scheduler", "fifo"},
@@ -306,6 +310,14 @@ TEST(BadInput, AnUnknownSchedulerOrBatchAtARealtimePriorityIsRefused) {
   EXPECT_NE(ReadFile(dir / "coordinator.out").find("--scheduler batch and --realtime-priority exclude each other"),
             std::string::npos)
       << ReadFile(dir / "coordinator.out");
+  Process launch = Start({Bin("caging-launch"), "--config", ConfigPath("paper_scene.textproto"), "--out",
+                          (dir / "run").string(), "--domain", "70", "--cpu-idle", "sometimes"},
+                         dir / "launch.out");
+  EXPECT_EQ(launch.WaitFor(std::chrono::seconds(10)), 2);
+  EXPECT_NE(ReadFile(dir / "launch.out").find("--cpu-idle must be 'poll' or 'halt', got 'sometimes'"),
+            std::string::npos)
+      << ReadFile(dir / "launch.out");
+  EXPECT_FALSE(fs::exists(dir / "run")) << "nothing is written on bad input";
   EXPECT_TRUE(ProcessesOnDomain(70).empty());
 }
 

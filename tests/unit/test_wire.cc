@@ -1,10 +1,13 @@
 // The team samples on the wire (services/dds/wire.h): what the environment measures comes out of the message as
 // it went in (the robots' states, the object, every robot's part where that robot takes it), and a sample that
-// cannot be used says why.
+// cannot be used says why. And the process's hold on the host's idle CPUs.
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdint>
+#include <fstream>
 #include <limits>
+#include <optional>
 
 #include "wire.h"
 
@@ -214,6 +217,27 @@ TEST(StepStatus, CarriesTheCoordinatorsIdAndTerm) {
   EXPECT_EQ(s.coordinator_term(), 3u);
   EXPECT_EQ(wire::LeadOf(s).term, 3u);
   EXPECT_EQ(wire::LeadOf(s).member, 2u);
+}
+
+// The host's CPU latency target in microseconds, as the kernel's PM QoS reports it (a native int32), or nothing
+// where this process may not read it.
+std::optional<std::int32_t> CpuLatencyTargetUs() {
+  std::ifstream in("/dev/cpu_dma_latency", std::ios::binary);
+  std::int32_t target = 0;
+  if (!in.read(reinterpret_cast<char*>(&target), sizeof target)) return std::nullopt;
+  return target;
+}
+
+TEST(IdleCpuPolling, HoldsTheHostsCpuLatencyTargetAtZeroWhileItLivesAndDropsItAfter) {
+  const std::optional<std::int32_t> before = CpuLatencyTargetUs();
+  if (!before) GTEST_SKIP() << "/dev/cpu_dma_latency cannot be read by this process (not root)";
+  if (*before == 0) GTEST_SKIP() << "another process holds the idle CPUs polling: its release could not be told";
+  {
+    const wire::IdleCpuPolling polling("test");
+    ASSERT_TRUE(polling.held());
+    EXPECT_EQ(CpuLatencyTargetUs(), 0);
+  }
+  EXPECT_EQ(CpuLatencyTargetUs(), before);
 }
 
 }  // namespace
