@@ -9,7 +9,9 @@
 # hops of a tick that fan out and in, pinned and scheduled as caging-launch runs the coordinator and the robots,
 # the robots on SCHED_BATCH), plus the one-to-one floor's one way (the measurement). The floors are measured as
 # the missions run, with the host's idle CPUs polling (caging-launch's default --cpu-idle poll); the one-to-one
-# floor is also measured with them halting, for comparison.
+# floor is also measured with them halting, for comparison. And the CPU a lockstep tick takes, every process's
+# (its figures' mission_cpu_s, all threads), over the CPUs: the least a tick could take if the work of a tick
+# packed those CPUs full.
 #
 #   deploy/bench-distributed.sh [BUILD_DIR]        (default: build; domains 90-99 are used)
 set -euo pipefail
@@ -44,8 +46,8 @@ fan_floor() {
   wait
 }
 echo
-echo "| robots | lockstep ticks/s | lockstep us/tick | tick / 3 one-way hops | tick's floor (us) | tick / tick's floor | lockstep ticks/s with start-up | realtime latency p50 (us) | realtime latency p99 (us) | realtime deadline misses |"
-echo "|---|---|---|---|---|---|---|---|---|---|"
+echo "| robots | lockstep ticks/s | lockstep us/tick | tick / 3 one-way hops | tick's floor (us) | tick / tick's floor | CPU a tick (us) | CPU bound of a tick (us) | CPU bound / tick's floor | lockstep ticks/s with start-up | realtime latency p50 (us) | realtime latency p99 (us) | realtime deadline misses |"
+echo "|---|---|---|---|---|---|---|---|---|---|---|---|---|"
 domain=91
 for scene in paper_scene paper_scene_6_robots paper_scene_12_robots; do
   config=config/$scene.textproto
@@ -61,10 +63,12 @@ for scene in paper_scene paper_scene_6_robots paper_scene_12_robots; do
     --mode realtime --quiet || true
   domain=$((domain + 1))
   python3 - "$work/$scene-realtime/logs" "$steps" "$wall" "$robots" "$work/$scene-lockstep/logs/coordinator.json" \
-    "$one_way" "$fan" <<'PY'
-import glob, json, statistics, sys
+    "$one_way" "$fan" "${#cpus[@]}" <<'PY'
+import glob, json, os, statistics, sys
 logs, steps, wall, robots = sys.argv[1], int(sys.argv[2]), float(sys.argv[3]), sys.argv[4]
-one_way, fan = float(sys.argv[6]), float(sys.argv[7])
+one_way, fan, cpus = float(sys.argv[6]), float(sys.argv[7]), int(sys.argv[8])
+lockstep_logs = os.path.dirname(sys.argv[5])
+cpu_us = 1e6 * sum(json.load(open(f)).get("mission_cpu_s", 0) for f in glob.glob(lockstep_logs + "/*.json")) / steps
 # The mission's own ticks: from the first period's control to the end, as the coordinator timed them.
 mission = json.load(open(sys.argv[5]))["mission_wall_time_s"]
 figures = [json.load(open(f)) for f in glob.glob(logs + "/robot-*.json")]
@@ -74,7 +78,8 @@ misses = sum(json.load(open(f)).get("deadline_misses", 0) for f in glob.glob(log
 tick_us = 1e6 * mission / steps
 tick_floor = fan + one_way
 print(f"| {robots} | {steps / mission:.0f} | {tick_us:.0f} | {tick_us / (3 * one_way):.2f} | {tick_floor:.0f} | "
-      f"{tick_us / tick_floor:.2f} | {steps / wall:.0f} | {p50:.0f} | "
+      f"{tick_us / tick_floor:.2f} | {cpu_us:.0f} | {cpu_us / cpus:.0f} | {cpu_us / cpus / tick_floor:.2f} | "
+      f"{steps / wall:.0f} | {p50:.0f} | "
       f"{p99:.0f} | {misses:.0f} |")
 PY
 done

@@ -222,6 +222,7 @@ class Coordinator {
                         // From this process's first period of control to the end: the mission without start-up
                         // and shut-down (the launcher's wall_time_s has both).
                         {"mission_wall_time_s", mission_wall_s_},
+                        {"mission_cpu_s", mission_cpu_.seconds()},
                         {"deadline_misses_total", static_cast<double>(Misses())}});
   }
 
@@ -402,6 +403,7 @@ class Coordinator {
   bool Conclude() {
     if (tick_ == 0) misses_at_start_ = Misses();  // the first control period: the mission runs
     if (!first_period_) first_period_ = Clock::now();  // this process's first (a standby's, at its takeover)
+    mission_cpu_.Start();
     if (tick_ > 0 && !concluded_) control_.Conclude(team_, object_);
     concluded_ = false;
     SaveState();
@@ -510,6 +512,7 @@ class Coordinator {
 
   int Finish() {
     if (first_period_) mission_wall_s_ = std::chrono::duration<double>(Clock::now() - *first_period_).count();
+    mission_cpu_.Stop();
     misses_during_mission_ = Misses() - misses_at_start_;  // before the others stop on the end below
     msg::StepStatus end = wire::ToStatus(tick_, lead_, record_, control_.phase(), control_.Outcome());
     end.finished(true);
@@ -588,6 +591,7 @@ class Coordinator {
   long misses_at_start_ = 0, misses_during_mission_ = 0;
   std::optional<Clock::time_point> first_period_;
   double mission_wall_s_ = 0;
+  wire::MissionCpuTime mission_cpu_;
 };
 
 }  // namespace

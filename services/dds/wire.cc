@@ -2,6 +2,7 @@
 
 #include <fcntl.h>
 #include <sched.h>
+#include <sys/resource.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -534,6 +535,28 @@ int PinnedCpu() {
     pinned = cpus[0];
   }
   return pinned;
+}
+
+namespace {
+double ProcessCpuSeconds() {
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  auto seconds = [](const timeval& t) { return static_cast<double>(t.tv_sec) + 1e-6 * static_cast<double>(t.tv_usec); };
+  return seconds(usage.ru_utime) + seconds(usage.ru_stime);
+}
+}  // namespace
+
+void MissionCpuTime::Start() {
+  if (!start_s_) start_s_ = ProcessCpuSeconds();
+}
+
+void MissionCpuTime::Stop() {
+  if (start_s_ && !stop_s_) stop_s_ = ProcessCpuSeconds();
+}
+
+double MissionCpuTime::seconds() const {
+  if (!start_s_) return 0;
+  return (stop_s_ ? *stop_s_ : ProcessCpuSeconds()) - *start_s_;
 }
 
 void WriteFigures(const std::string& path, const std::vector<std::pair<std::string, double>>& figures) {

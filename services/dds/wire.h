@@ -254,6 +254,19 @@ std::vector<int> AllowedCpus(pid_t thread = 0);
 // The CPU every thread of this process is pinned to, or -1 (the figures report it).
 int PinnedCpu();
 
+// The CPU time a process spends on the mission, every thread of it (Fast DDS's too), user and system: from Start()
+// (its first period; later calls do nothing) to Stop() (its end; until then, to now). The figures report it as
+// mission_cpu_s: summed over the processes and divided by the ticks and the CPUs, the least a tick can take.
+class MissionCpuTime {
+ public:
+  void Start();
+  void Stop();
+  double seconds() const;
+
+ private:
+  std::optional<double> start_s_, stop_s_;
+};
+
 // A wall-clock period: Wait() sleeps until the next period boundary (multiples of dt of the steady clock, so that
 // the processes of one host tick together), counting the periods it was called more than half a period late for.
 class Period {

@@ -166,6 +166,7 @@ class Environment {
     for (auto& q = mission_end_.queue(); !q.empty(); q.pop_front()) {
       if (!finished_) {
         finished_ = true;
+        mission_cpu_.Stop();
         deadline_misses_ = states_.deadline_misses();  // what follows is the robots shutting down
       }
     }
@@ -200,6 +201,7 @@ class Environment {
     saved_object_.assign({object_.position.x(), object_.position.y()});
     state_file_.Save(saved_object_);
     ++tick_;
+    mission_cpu_.Start();  // the first measurement: the mission runs
   }
 
   int RunLockstep() {
@@ -368,7 +370,8 @@ class Environment {
                                      {"takeovers", static_cast<double>(takeovers_)},
                                      // While the mission ran: from the first measurement to its end.
                                      {"deadline_misses", misses},
-                                     {"deadline_misses_total", static_cast<double>(states_.deadline_misses())}});
+                                     {"deadline_misses_total", static_cast<double>(states_.deadline_misses())},
+                                     {"mission_cpu_s", mission_cpu_.seconds()}});
   }
 
   Scene scene_;
@@ -411,6 +414,7 @@ class Environment {
   long received_ = 0, sent_ = 0, deadline_misses_ = 0, misses_at_start_ = 0;
   std::uint64_t tick_ = 0;
   bool finished_ = false;
+  wire::MissionCpuTime mission_cpu_;  // from the first measurement to the end
   long takeovers_ = 0;
 };
 

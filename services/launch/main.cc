@@ -512,6 +512,7 @@ int main(int argc, char** argv) {
     };
     // Realtime: a period waits up to five periods after its status for the samples it names.
     PeriodMatcher periods(n, std::chrono::nanoseconds(static_cast<long long>(5 * scene.dt_s * 1e9)));
+    wire::MissionCpuTime mission_cpu;            // from the first status to the end
     long incomplete_periods = 0;               // recorded with the newest seen for a sample that never came
 
     bool observed_initial = false;
@@ -546,6 +547,7 @@ int main(int argc, char** argv) {
               // A replaced coordinator reports on until it hears of its successor: its statuses, and an end of
               // the mission from it, are not the mission's.
               if (!coordinator_lead.Accept(wire::LeadOf(q.front()))) continue;
+              mission_cpu.Start();
               if (q.front().finished()) {
                 finished = q.front();
               } else if (by_tick) {
@@ -592,7 +594,10 @@ int main(int argc, char** argv) {
           next = s.tick() + 1;
         }
       }
-      if (finished && next >= finished->tick()) break;
+      if (finished && next >= finished->tick()) {
+        mission_cpu.Stop();
+        break;
+      }
       tick_clock();
       inject_due_faults();
       restart_due();
@@ -653,7 +658,8 @@ int main(int argc, char** argv) {
     wire::WriteFigures((out / "logs" / "recorder.json").string(),
                        {{"periods", static_cast<double>(next)},
                         {"incomplete_periods", static_cast<double>(incomplete_periods)},
-                        {"idle_cpu_polling", idle_cpus_polling && idle_cpus_polling->held() ? 1.0 : 0.0}});
+                        {"idle_cpu_polling", idle_cpus_polling && idle_cpus_polling->held() ? 1.0 : 0.0},
+                        {"mission_cpu_s", mission_cpu.seconds()}});
     if (finished && last_phase && static_cast<PhaseId>(finished->phase()) != *last_phase) {
       recording.AddPhaseTransition(static_cast<double>(finished->tick()) * scene.dt_s, *last_phase,
                                    static_cast<PhaseId>(finished->phase()));

@@ -147,6 +147,7 @@ class Robot {
         return 3;
       }
       RecordLatency(*command);
+      mission_cpu_.Start();
       contact_ = command->contact_force;
       Apply(command->wheel_torques);
       command_age_ = 0;
@@ -176,6 +177,7 @@ class Robot {
           half_period);
       if (fresh) {
         if (!command) misses_at_start_ = commands_.deadline_misses();
+        mission_cpu_.Start();
         command = fresh;
         command_age_ = 0;
         RecordLatency(*fresh);
@@ -223,7 +225,8 @@ class Robot {
         {"coordinator_switches", static_cast<double>(figures_.coordinator_switches)},
         {"own_contact_periods", static_cast<double>(figures_.own_contact_periods)},
         {"deadline_misses", static_cast<double>(deadline_misses)},
-        {"period_overruns", static_cast<double>(overruns_)}};
+        {"period_overruns", static_cast<double>(overruns_)},
+        {"mission_cpu_s", mission_cpu_.seconds()}};
     for (auto [name, values] : {std::pair{"state_to_command", &figures_.latency_us},
                                 {"state_to_measurement", &figures_.to_measurement_us},
                                 {"measurement_to_command", &figures_.to_command_us},
@@ -268,6 +271,7 @@ class Robot {
       // that took over in the last periods).
       if (c.finished() && !wrong && known && !replaced) {
         if (!finished_) misses_at_end_ = commands_.deadline_misses();  // then the others stop
+        mission_cpu_.Stop();
         finished_ = true;
         continue;
       }
@@ -351,6 +355,7 @@ class Robot {
   std::uint64_t state_stamp_ns_ = 0;
   std::uint64_t published_tick_ = 0;  // of the state last published
   bool finished_ = false;
+  wire::MissionCpuTime mission_cpu_;  // from the first command to the end
   bool holding_ = false;  // the period just run was a safe stop
   long misses_at_end_ = 0;
   long misses_at_start_ = 0;

@@ -93,6 +93,13 @@ TEST(Lockstep, MissionSucceedsAndEqualsTheOneProcessSimulatorByteForByte) {
     const double expected = allowed.size() < 2 ? -1.0 : allowed[index % allowed.size()];
     EXPECT_EQ(Figure(figures, "cpu"), expected) << who << ": " << figures;
   }
+  // Every process's CPU over the mission: some, and no more than the CPUs it may use could give in its time.
+  const double wall_s = Figure(ReadFile(dir / "launch" / "summary.json"), "wall_time_s");
+  for (const char* who : {"coordinator", "environment", "robot-0", "robot-1", "robot-2", "recorder"}) {
+    const std::string figures = ReadFile(dir / "launch" / "logs" / (std::string(who) + ".json"));
+    EXPECT_GT(Figure(figures, "mission_cpu_s"), 0.0) << who << ": " << figures;
+    EXPECT_LE(Figure(figures, "mission_cpu_s"), static_cast<double>(allowed.size()) * wall_s) << who << ": " << figures;
+  }
   // The host's idle CPUs were kept polling while it ran (--cpu-idle poll, the default), where the system lets a
   // process ask for it.
   const bool may_ask = access("/dev/cpu_dma_latency", W_OK) == 0;

@@ -3,6 +3,7 @@
 // cannot be used says why. And the process's hold on the host's idle CPUs.
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <fstream>
@@ -217,6 +218,27 @@ TEST(StepStatus, CarriesTheCoordinatorsIdAndTerm) {
   EXPECT_EQ(s.coordinator_term(), 3u);
   EXPECT_EQ(wire::LeadOf(s).term, 3u);
   EXPECT_EQ(wire::LeadOf(s).member, 2u);
+}
+
+TEST(MissionCpuTime, CountsTheCpuUsedFromStartToStopAndNothingAfter) {
+  wire::MissionCpuTime cpu;
+  EXPECT_EQ(cpu.seconds(), 0.0) << "not started";
+  auto spin = [](double seconds) {
+    const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+    volatile double sink = 0;
+    while (std::chrono::steady_clock::now() < until) sink = sink + 1;
+  };
+  spin(0.02);  // before the start: not counted
+  cpu.Start();
+  spin(0.05);
+  cpu.Stop();
+  const double counted = cpu.seconds();
+  EXPECT_GT(counted, 0.03);
+  EXPECT_LT(counted, 0.1);  // the spinner is this process's only thread at work
+  spin(0.03);
+  EXPECT_EQ(cpu.seconds(), counted) << "stopped";
+  cpu.Start();
+  EXPECT_EQ(cpu.seconds(), counted) << "a second start does nothing";
 }
 
 // The host's CPU latency target in microseconds, as the kernel's PM QoS reports it (a native int32), or nothing
