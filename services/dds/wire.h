@@ -230,14 +230,19 @@ void EnterScheduling(Mode mode, const ServiceOptions& options, const std::string
 // --cpu's part of it alone (the launcher pins its recorder so); throws UsageError naming --cpu.
 void PinToCpu(int cpu);
 
+// The CPUs a thread (0: the calling one) may run on, in order; empty if it is gone.
+std::vector<int> AllowedCpus(pid_t thread = 0);
+// The CPU every thread of this process is pinned to, or -1 (the figures report it).
+int PinnedCpu();
+
 // While it lives, the host's idle CPUs poll for work instead of halting: a CPU latency request of 0 us to the
 // kernel's PM QoS (/dev/cpu_dma_latency, as cyclictest makes one). On a virtual machine a halted CPU is woken by
 // the hypervisor, and every delivery that wakes an idle CPU paid for it: a one-to-one Fast DDS round trip took
-// 110-143 us with the CPUs halting and 62-65 us with them polling, a 3-robot lockstep tick 245-292 us against
-// 146-163 (docs/benchmarks.md). The cost: an idle CPU spins, on a shared host at the expense of others' time.
-// The kernel drops the request when the file is closed, at the process's end too, however it ends, so a killed
-// holder leaves nothing behind. Where the system refuses (not root), it says so on stderr and the host's idle
-// states stay as they were.
+// 101-108 us with the CPUs halting and 37-51 us with them polling, a 3-robot lockstep tick 185-202 us against
+// 117-133 (docs/distributed.md, Idle CPUs). The cost: an idle CPU spins, on a shared host at the expense of
+// others' time. The kernel drops the request when the file is closed, at the process's end too, however it ends,
+// so a killed holder leaves nothing behind. Where the system refuses (not root), it says so on stderr and the
+// host's idle states stay as they were.
 class IdleCpuPolling {
  public:
   explicit IdleCpuPolling(const std::string& who);
@@ -249,10 +254,6 @@ class IdleCpuPolling {
  private:
   int fd_ = -1;
 };
-// The CPUs a thread (0: the calling one) may run on, in order; empty if it is gone.
-std::vector<int> AllowedCpus(pid_t thread = 0);
-// The CPU every thread of this process is pinned to, or -1 (the figures report it).
-int PinnedCpu();
 
 // The CPU time a process spends on the mission, every thread of it (Fast DDS's too), user and system: from Start()
 // (its first period; later calls do nothing) to Stop() (its end; until then, to now). The figures report it as
