@@ -484,7 +484,7 @@ IdleCpuPolling::IdleCpuPolling(const std::string& who) {
   if (fd_ >= 0) close(fd_);
   fd_ = -1;
   std::cerr << who << ": cannot keep the idle CPUs polling (/dev/cpu_dma_latency: " << std::strerror(error)
-            << "): they halt as before\n";
+            << "): they halt as before (--cpu-idle halt does not ask)\n";
 }
 
 IdleCpuPolling::~IdleCpuPolling() {
