@@ -162,6 +162,9 @@ inline bool Ahead(const Lead& a, const Lead& b) { return a.term > b.term || (a.t
 inline Lead LeadOf(const msg::TeamCommand& c) { return {c.coordinator_term(), c.coordinator_id()}; }
 inline Lead LeadOf(const msg::StepStatus& s) { return {s.coordinator_term(), s.coordinator_id()}; }
 inline Lead LeadOf(const msg::TeamMeasurement& m) { return {m.term(), m.replica()}; }
+inline Lead LeadOf(const msg::MissionEnd& e) { return {e.coordinator_term(), e.coordinator_id()}; }
+// The coordinator a robot follows, as its state says (term 0: none yet).
+inline Lead LeadOf(const msg::RobotState& s) { return {s.coordinator_term(), s.coordinator_id()}; }
 
 // Of the samples of one role's replicas, those of the one that leads: none behind the most advanced lead seen. A
 // replica that was stopped and comes back still publishing under its old term is not listened to.

@@ -247,6 +247,10 @@ class Robot {
   void Publish(std::uint64_t tick) {
     msg::RobotState out = wire::ToMessage(id_, tick, team_, applied_);
     out.holding(holding_);
+    if (following_) {
+      out.coordinator_id(following_->member);
+      out.coordinator_term(following_->term);
+    }
     state_stamp_ns_ = out.stamp_ns();
     published_tick_ = tick;
     state_out_.Write(out);

@@ -461,6 +461,68 @@ TEST(BadInput, RobotRejectsBadCommandsAndAppliesOnlyTheValidOne) {
   EXPECT_NE(log.find("from a coordinator of an earlier term"), std::string::npos) << log;
 }
 
+// An environment on its own, driven by this test as the robots, the coordinator and the recorder: the robots'
+// states say they follow coordinator 2 of term 2, which took over from coordinator 1. The end of the mission from
+// coordinator 1 (term 1), replaced while it was away, is ignored and the environment measures on; the end from
+// coordinator 2 ends it.
+TEST(BadInput, EnvironmentTakesTheEndOnlyFromACoordinatorNotBehindTheOneTheRobotsFollow) {
+  const int domain = 67;
+  const fs::path dir = Scratch("stale_end");
+  const Scene scene = LoadScene(ConfigPath("paper_scene.textproto"));
+  dds::Bus bus("test-driver", TestBusOptions(domain));
+  dds::Writer<msg::AnnouncePubSubType> announce(bus, wire::kAnnounceTopic, "announce");
+  dds::Reader<msg::TeamMeasurementPubSubType> measurements(bus, wire::kEnvironmentTopic, "control");
+  dds::Writer<msg::RobotStatePubSubType> states(bus, wire::kRobotStateTopic, "control");
+  dds::Writer<msg::MissionEndPubSubType> mission_end(bus, wire::kMissionEndTopic, "announce");
+  wire::Announce(announce, "coordinator", "coordinator", -1, scene.digest);
+  wire::Announce(announce, "recorder", "recorder", -1, scene.digest);
+  Process environment = Start({Bin("caging-environment"), "--config", ConfigPath("paper_scene.textproto"), "--domain",
+                               std::to_string(domain)},
+                              dir / "environment.out");
+  while (states.matched() < 1) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  TeamState team(scene.robots());
+  for (int i = 0; i < scene.robots(); ++i) team.q.segment<3>(3 * i) = scene.robot_start[static_cast<size_t>(i)];
+  auto send_states = [&](std::uint64_t tick) {
+    for (int i = 0; i < scene.robots(); ++i) {
+      msg::RobotState state = wire::ToMessage(i, tick, team, Eigen::Vector3d::Zero());
+      state.coordinator_id(2);
+      state.coordinator_term(2);
+      states.Write(state);
+    }
+  };
+  auto measurement_of = [&](std::uint64_t tick) {
+    bool got = false;
+    bus.WaitUntil(
+        [&] {
+          for (auto& q = measurements.queue(); !q.empty(); q.pop_front()) got = got || q.front().tick() == tick;
+          return got;
+        },
+        std::chrono::seconds(20));
+    return got;
+  };
+  auto end_from = [&](std::uint32_t coordinator, std::uint32_t term) {
+    msg::MissionEnd end;
+    end.tick(1);
+    end.coordinator_id(coordinator);
+    end.coordinator_term(term);
+    mission_end.Write(end);
+  };
+  send_states(0);
+  ASSERT_TRUE(measurement_of(0)) << ReadFile(dir / "environment.out");
+  end_from(1, 1);
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  send_states(1);
+  EXPECT_TRUE(measurement_of(1)) << "ended by a replaced coordinator: " << ReadFile(dir / "environment.out");
+  end_from(2, 2);
+  EXPECT_EQ(environment.WaitFor(std::chrono::seconds(15)), 0) << ReadFile(dir / "environment.out");
+  EXPECT_NE(ReadFile(dir / "environment.out")
+                .find("ignored the end of the mission from coordinator 1 (term 1): the robots follow coordinator 2 "
+                      "(term 2)"),
+            std::string::npos)
+      << ReadFile(dir / "environment.out");
+  EXPECT_TRUE(ProcessesOnDomain(domain).empty());
+}
+
 // caging-monitor --json watching a realtime mission of 15 simulated seconds (still running while the monitor
 // watches, then out of time: the verdict "not finished", the processes ending cleanly); the monitor's report.
 std::string MonitorReportOfARunningMission(int domain, const fs::path& dir, const std::vector<std::string>& extra) {
