@@ -8,8 +8,8 @@
 # own floor is measured per team size: a TeamCommand to N robot processes and their N RobotStates back (the two
 # hops of a tick that fan out and in, pinned and scheduled as caging-launch runs the coordinator and the robots,
 # the robots on SCHED_BATCH), plus the one-to-one floor's one way (the measurement). The floors are measured as
-# the missions run, with the host's idle CPUs polling (caging-launch's default --cpu-idle poll); the one-to-one
-# floor is also measured with them halting, for comparison. And the CPU a lockstep tick takes, every process's
+# the missions run, with the host's idle CPUs polling (caging-launch --cpu-idle poll: its default in lockstep,
+# asked for here in realtime); the one-to-one floor is also measured with them halting, for comparison. And the CPU a lockstep tick takes, every process's
 # (its figures' mission_cpu_s, all threads), over the CPUs: the least a tick could take if the work of a tick
 # packed those CPUs full.
 #
@@ -60,7 +60,7 @@ for scene in paper_scene paper_scene_6_robots paper_scene_12_robots; do
   # Realtime for 20 simulated seconds (formation and grip): enough periods for the latency figures.
   sed 's/^  max_sim_time_s: .*/  max_sim_time_s: 20/' "$config" > "$work/$scene-20s.textproto"
   "$bin/caging-launch" --config "$work/$scene-20s.textproto" --out "$work/$scene-realtime" --domain $domain \
-    --mode realtime --quiet || true
+    --mode realtime --cpu-idle poll --quiet || true
   domain=$((domain + 1))
   python3 - "$work/$scene-realtime/logs" "$steps" "$wall" "$robots" "$work/$scene-lockstep/logs/coordinator.json" \
     "$one_way" "$fan" "${#cpus[@]}" <<'PY'
