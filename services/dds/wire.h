@@ -175,6 +175,8 @@ class LeadFilter {
     highest_ = lead;
     return true;
   }
+  // The most advanced lead seen (before any: one behind every lead).
+  const Lead& highest() const { return highest_; }
 
  private:
   Lead highest_{0, std::numeric_limits<std::uint32_t>::max()};  // behind every lead

@@ -154,7 +154,7 @@ class Environment {
       ++received_;
       const int i = static_cast<int>(s.robot_id());
       if (i < 0 || i >= n_ || !wire::IsFinite(s) || (wanted && (s.tick() != *wanted || have_[i]))) continue;
-      if (s.coordinator_term() > 0 && !wire::Ahead(followed_, wire::LeadOf(s))) followed_ = wire::LeadOf(s);
+      if (s.coordinator_term() > 0) followed_.Accept(wire::LeadOf(s));
       wire::FromMessage(s, &team_);
       states_used_[i] = s;
       heard_[i] = Clock::now();
@@ -168,10 +168,11 @@ class Environment {
       // A coordinator replaced while it was away may end the mission it no longer leads: not when the robots
       // follow one ahead of it. (One the robots have not reported following yet is not behind.)
       const wire::Lead ending = wire::LeadOf(q.front());
-      if (wire::Ahead(followed_, ending)) {
+      const wire::Lead& followed = followed_.highest();
+      if (wire::Ahead(followed, ending)) {
         std::cerr << name_ << ": ignored the end of the mission from coordinator " << ending.member << " (term "
-                  << ending.term << "): the robots follow coordinator " << followed_.member << " (term "
-                  << followed_.term << ")\n";
+                  << ending.term << "): the robots follow coordinator " << followed.member << " (term "
+                  << followed.term << ")\n";
         continue;
       }
       if (!finished_) {
@@ -424,7 +425,7 @@ class Environment {
   long received_ = 0, sent_ = 0, deadline_misses_ = 0, misses_at_start_ = 0;
   std::uint64_t tick_ = 0;
   bool finished_ = false;
-  wire::Lead followed_;  // the most advanced coordinator the robots' states say they follow (term 0: none yet)
+  wire::LeadFilter followed_;  // of the coordinators the robots' states say they follow, the most advanced
   wire::MissionCpuTime mission_cpu_;  // from the first measurement to the end
   long takeovers_ = 0;
 };
