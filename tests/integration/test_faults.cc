@@ -333,7 +333,7 @@ TEST(Faults, KilledCoordinatorIsRestartedAndResumesWithThePeriodAfterItsLast) {
 // period late: the robots' states of the period are in before its measurement is). The killed one, restarted,
 // comes back as a standby, comes in step with the late leader from its measurements of the period before, and
 // replaces it.
-TEST(Faults, HotStandbyEnvironmentTakesOverWithinThePeriodAndTheObjectMovesOn) {
+TEST(Faults, HotStandbyEnvironmentTakesOverWithinThePeriodAndMeasuresOn) {
   const MissionRun run = Launch(88, "standby_environment",
                                 {"--standby", "--fault", "kill:environment@30", "--fault",
                                  "delay:environment-2@30.05+2=0.011"});
@@ -356,16 +356,24 @@ TEST(Faults, HotStandbyEnvironmentTakesOverWithinThePeriodAndTheObjectMovesOn) {
   EXPECT_NE(standby_log.find("taking over at tick"), std::string::npos) << standby_log;
   // The restarted replica came back as a standby: it took the object from the leader, not from its state file.
   EXPECT_EQ(restarted_log.find("resumed the object"), std::string::npos) << restarted_log;
-  // In the half second after the kill the object was pushed on in every period the log shows it in (a period
-  // recorded before its measurement came repeats the one before, as anywhere in a realtime log).
-  const std::vector<double> t = Column(run.steps, "t_s"), x = Column(run.steps, "object_x");
-  int moved = 0, periods = 0;
+  // In the half second after the kill a new measurement came in every period but a few: the period the delay
+  // begins in (its measurement comes in the next one) and one or two of the late leader's, later still while the
+  // restarted replica starts and joins (seen 5 ms later than the delay, 0.1 s before the replica's first period). A period computed from the measurement before repeats it in the log: the object and
+  // every robot where they were. (Whether the object moved says little: pushed through its cage, it stops under
+  // friction between pushes, in about 200 of the 500 periods before the kill.)
+  const std::vector<double> t = Column(run.steps, "t_s");
+  const std::vector<std::vector<double>> measured = {
+      Column(run.steps, "object_x"), Column(run.steps, "object_y"), Column(run.steps, "object_vx"),
+      Column(run.steps, "r0_x"),     Column(run.steps, "r1_x"),     Column(run.steps, "r2_x")};
+  std::vector<double> repeated;
   for (size_t k = 1; k < t.size(); ++k) {
     if (t[k] < faults[0].injected_s || t[k] > faults[0].injected_s + 0.5) continue;
-    ++periods;
-    moved += x[k] != x[k - 1];
+    if (std::all_of(measured.begin(), measured.end(), [&](const auto& c) { return c[k] == c[k - 1]; })) {
+      repeated.push_back(t[k]);
+    }
   }
-  EXPECT_GE(moved, periods - 3) << "the object stood still after the kill";
+  EXPECT_LE(repeated.size(), 3u) << "periods without a new measurement after the kill, at t = "
+                                 << ::testing::PrintToString(repeated);
   // The restarted replica replaced the late leader within half a second of its start (ten periods to come in step).
   // (Whether a standby or the leader was killed, the other one leads after 30 s: only a standby in step takes over.)
   const size_t restart = restarted_log.rfind("standing by as replica");
