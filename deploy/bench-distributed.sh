@@ -8,8 +8,9 @@
 # own floor is measured per team size: a TeamCommand to N robot processes and their N RobotStates back (the two
 # hops of a tick that fan out and in, pinned and scheduled as caging-launch runs the coordinator and the robots,
 # the robots on SCHED_BATCH), plus the one-to-one floor's one way (the measurement). The floors are measured as
-# the missions run, with the host's idle CPUs polling (caging-launch --cpu-idle poll: its default in lockstep,
-# asked for here in realtime); the one-to-one floor is also measured with them halting, for comparison. And the CPU a lockstep tick takes, every process's
+# the missions run, with the host's idle CPUs polling (caging-launch --cpu-idle poll, its default, asked for
+# here all the same); the one-to-one floor is also measured with them halting, for comparison. And the CPU a
+# lockstep tick takes, every process's
 # (its figures' mission_cpu_s, all threads), over the CPUs: the least a tick could take if the work of a tick
 # packed those CPUs full.
 #

@@ -13,8 +13,8 @@
 // wire::EnterScheduling says why). Realtime missions are not pinned unless asked: their processes wake together at
 // every period, and a core that has work is better taken by whichever is free. Pinned lockstep robots also run on
 // SCHED_BATCH (--scheduler batch): woken by the command, they wait for the process delivering it.
-// --cpu-idle poll (the default when it starts a lockstep mission's processes) keeps the host's idle CPUs polling
-// while it runs (wire::IdleCpuPolling): waking a halted CPU is the dearest part of a delivery on a virtual machine.
+// --cpu-idle poll (the default when it starts the processes) keeps the host's idle CPUs polling while it runs
+// (wire::IdleCpuPolling): waking a halted CPU is the dearest part of a delivery on a virtual machine.
 // --record-only starts no process: it records a mission whose processes were started by hand (across hosts).
 // --agent and --seed then only label the summary: they must match the coordinator's.
 //
@@ -244,10 +244,8 @@ int main(int argc, char** argv) {
     const std::string pin = flags.Get("--pin-cpus", mode == wire::Mode::kLockstep ? "on" : "off");
     if (pin != "on" && pin != "off") throw UsageError("--pin-cpus must be 'on' or 'off', got '" + pin + "'");
     if (pin == "on" && !record_only) cpu_plan.allowed = wire::AllowedCpus();
-    // The launcher holds the host's request itself (below); the processes it starts need not. Not by default in
-    // realtime: with the idle CPUs polling, the hot-standby environment's takeover left the object unmoved in more
-    // of the periods after it (docs/distributed.md, Idle CPUs).
-    options.idle_cpu_polling = wire::ReadCpuIdle(flags, mode == wire::Mode::kLockstep && !record_only);
+    // The launcher holds the host's request itself (below); the processes it starts need not.
+    options.idle_cpu_polling = wire::ReadCpuIdle(flags, !record_only);
     for (const std::string& spec : flags.GetAll("--fault")) {
       planned_faults.push_back(wire::ParseFaultSpec(spec, scene.robots(), standby));
       if (!planned_faults.back().at_s) throw UsageError("--fault " + spec + ": caging-launch needs the time @T");
