@@ -26,8 +26,9 @@ FaultSpec ParseFaultSpec(const std::string& text, int robots, bool standby) {
   const size_t colon = text.find(':');
   if (colon == std::string::npos) throw UsageError("--fault " + text + ": expected KIND:PARTICIPANT[@T][+DURATION][=VALUE]");
   f.kind = text.substr(0, colon);
-  if (f.kind != "kill" && f.kind != "freeze" && f.kind != "delay" && f.kind != "drop" && f.kind != "stale") {
-    throw UsageError("--fault " + text + ": unknown kind '" + f.kind + "' (kill, freeze, delay, drop, stale)");
+  if (f.kind != "kill" && f.kind != "freeze" && f.kind != "delay" && f.kind != "drop" && f.kind != "stale" &&
+      f.kind != "spin") {
+    throw UsageError("--fault " + text + ": unknown kind '" + f.kind + "' (kill, freeze, delay, drop, stale, spin)");
   }
   std::string rest = text.substr(colon + 1);
   auto take = [&](char mark) -> std::optional<std::string> {
@@ -69,13 +70,18 @@ FaultSpec ParseFaultSpec(const std::string& text, int robots, bool standby) {
   if (f.kind == "drop" && !(f.value > 0 && f.value <= 1)) {
     throw UsageError("--fault " + text + ": drop needs =PROBABILITY in (0, 1]");
   }
-  if ((f.kind == "kill" || f.kind == "freeze" || f.kind == "stale") && value) {
+  if ((f.kind == "kill" || f.kind == "freeze" || f.kind == "stale" || f.kind == "spin") && value) {
     throw UsageError("--fault " + text + ": " + f.kind + " takes no =VALUE");
   }
   return f;
 }
 
 bool IsSignalFault(const FaultSpec& fault) { return fault.kind == "kill" || fault.kind == "freeze"; }
+
+std::vector<std::string> CommandAddressees(const FaultSpec& fault) {
+  if (fault.kind == "drop" || fault.kind == "stale") return {"coordinator", "coordinator-2"};
+  return {fault.participant};
+}
 
 msg::FaultCommand ToCommand(const FaultSpec& fault, const std::string& to, unsigned long long seed) {
   msg::FaultCommand c;

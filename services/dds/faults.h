@@ -7,6 +7,8 @@
 //   delay:robot-2@20+5=0.03    for 5 s from 20 s, every sample robot-2 publishes is held back 0.03 s
 //   drop:robot-0@20+10=0.5     for 10 s, the coordinator loses each of robot-0's states with probability 0.5
 //   stale:robot-0@20+3         for 3 s, the coordinator sees robot-0's state frozen at its value at 20 s
+//   spin:robot-1@30+5          from 30 s, robot-1's loop runs on for 5 s without blocking (a runaway; at a realtime
+//                              priority the kernel ends the process first: wire::EnterScheduling)
 //
 // Participants: robot-K, environment, coordinator, and with --standby the hot standbys coordinator-2 and
 // environment-2. Drop and stale name the robot
@@ -15,6 +17,7 @@
 
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "caging/messagesPubSubTypes.h"
 
@@ -34,6 +37,9 @@ struct FaultSpec {
 FaultSpec ParseFaultSpec(const std::string& text, int robots, bool standby);
 // Whether the fault is done with signals (kill, freeze) rather than by the participant itself.
 bool IsSignalFault(const FaultSpec& fault);
+// Whom the fault command of a fault that is not a signal goes to: the participant itself (delay, spin), or the
+// coordinators, which apply drop and stale to what they see.
+std::vector<std::string> CommandAddressees(const FaultSpec& fault);
 // The command the participant applies (delay), or the coordinators (drop, stale; `to` names which).
 msg::FaultCommand ToCommand(const FaultSpec& fault, const std::string& to, unsigned long long seed);
 

@@ -26,6 +26,41 @@ namespace {
 volatile std::sig_atomic_t stop_requested = 0;
 void OnStopSignal(int) { stop_requested = 1; }
 
+// What a process at a realtime priority may run without blocking (RLIMIT_RTTIME): 20 periods of the default
+// scene, twice a SCHED_RR time slice. The control loops block every period, and Fast DDS's threads on every
+// sample; its flow controller, which may spin on a writer's lock (docs/distributed.md), within a slice.
+constexpr rlim_t kRunawayUs = 200'000;
+// The kernel's SIGXCPU at that limit: said, then taken as it comes by default (the process ends; the supervisor
+// sees a death). The message is made before, as a handler may only write.
+char runaway_message[256];
+size_t runaway_message_size = 0;
+void OnRunaway(int signal) {
+  if (write(STDERR_FILENO, runaway_message, runaway_message_size) < 0) {
+    // nothing more a handler could do to say it
+  }
+  std::raise(signal);  // SA_RESETHAND | SA_NODEFER: the default action, now
+}
+
+// A loop at a realtime priority that never blocks (a runaway) keeps every process of the normal scheduler off its
+// CPU, and the others of its priority but for a time slice in two: the kernel ends it.
+void LimitRunaway(const std::string& who) {
+  runaway_message_size = static_cast<size_t>(std::max(
+      0, std::snprintf(runaway_message, sizeof runaway_message,
+                       "%s: ran %.1f s at a realtime priority without blocking (RLIMIT_RTTIME): a runaway, ended\n",
+                       who.c_str(), static_cast<double>(kRunawayUs) / 1e6)));
+  runaway_message_size = std::min(runaway_message_size, sizeof runaway_message - 1);
+  struct sigaction action {};
+  action.sa_handler = OnRunaway;
+  action.sa_flags = SA_RESETHAND | SA_NODEFER;
+  sigaction(SIGXCPU, &action, nullptr);
+  // The hard limit kills (SIGKILL) a process that went on past the soft one's signal.
+  const rlimit limit{kRunawayUs, kRunawayUs + 1'000'000};
+  if (setrlimit(RLIMIT_RTTIME, &limit) != 0) {
+    std::cerr << who << ": cannot limit the time it may run without blocking (" << std::strerror(errno)
+              << "): a runaway at its realtime priority would not be ended\n";
+  }
+}
+
 std::vector<double> ToVector(const Eigen::VectorXd& v) { return std::vector<double>(v.data(), v.data() + v.size()); }
 
 Eigen::VectorXd FromVector(const std::vector<double>& v) {
@@ -453,6 +488,12 @@ void FaultHook::Poll(std::vector<msg::FaultCommand>* measurement_faults) {
                    f.value(), f.duration_s());
       bus_.delay_line().SetDelay(std::chrono::nanoseconds(static_cast<long long>(f.value() * 1e9)));
       delay_ends_ = now + std::chrono::nanoseconds(static_cast<long long>(f.duration_s() * 1e9));
+    } else if (kind == "spin" && std::isfinite(f.duration_s()) && f.duration_s() > 0) {
+      std::fprintf(stderr, "%s: fault injected: the loop runs on for %.3f s without blocking\n", participant_.c_str(),
+                   f.duration_s());
+      const auto until = now + std::chrono::nanoseconds(static_cast<long long>(f.duration_s() * 1e9));
+      while (std::chrono::steady_clock::now() < until) {
+      }
     } else if ((kind == "drop" || kind == "stale") && measurement_faults) {
       measurement_faults->push_back(f);
     } else {
@@ -511,7 +552,9 @@ void EnterScheduling(Mode mode, const ServiceOptions& options, const std::string
   if (sched_setscheduler(0, SCHED_RR, &param) != 0) {
     std::cerr << who << ": cannot run at SCHED_RR priority " << priority << " (" << std::strerror(errno)
               << "): running on the normal scheduler\n";
+    return;
   }
+  LimitRunaway(who);
 }
 
 std::vector<int> AllowedCpus(pid_t thread) {

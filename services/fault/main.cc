@@ -5,8 +5,8 @@
 //
 // SPEC is KIND:PARTICIPANT[@T][+DURATION][=VALUE] (services/dds/faults.h). With @T it waits until the mission's
 // clock (the coordinator's status) reaches T; else it acts at once. Kill and freeze signal the participant's
-// process, found from its announcement: it must run on this host. Delay, drop and stale are sent to the
-// participant's fault hook. A freeze keeps this tool running until the participant is continued.
+// process, found from its announcement: it must run on this host. Delay and spin are sent to the participant's
+// fault hook, drop and stale to the coordinators'. A freeze keeps this tool running until the participant is continued.
 // Exit code: 0 done, 2 bad input, 3 the participant was not found or the mission ended first.
 #include <signal.h>
 #include <unistd.h>
@@ -103,7 +103,6 @@ int main(int argc, char** argv) {
       }
       return 0;
     }
-    const bool to_coordinators = fault.kind == "drop" || fault.kind == "stale";
     const auto wait_start = std::chrono::steady_clock::now();
     while (commands.matched() == 0 && std::chrono::steady_clock::now() - wait_start < kFindTimeout) {
       std::this_thread::sleep_for(std::chrono::milliseconds(10));
@@ -112,8 +111,7 @@ int main(int argc, char** argv) {
       std::cerr << "caging-fault: no participant reads fault commands on domain " << bus_options.domain << "\n";
       return 3;
     }
-    for (const std::string& to : to_coordinators ? std::vector<std::string>{"coordinator", "coordinator-2"}
-                                                 : std::vector<std::string>{fault.participant}) {
+    for (const std::string& to : wire::CommandAddressees(fault)) {
       msg::FaultCommand command = wire::ToCommand(fault, to, 1);
       commands.Write(command);
     }

@@ -46,9 +46,11 @@ void FaultTracker::Injected(size_t k, double t) {
   report.injected_s = t;
   reports_.push_back(report);
   // A fault with a duration is over no sooner than it ends (lost samples come and go; a frozen process cannot be
-  // back before it is continued).
+  // back before it is continued), but for a delay and a runaway (spin): the kernel may end a runaway's process
+  // first, and the restarted one is back before the window ends (wire::EnterScheduling).
   const bool late_counts = spec.kind == "delay" || spec.kind == "drop" || spec.kind == "stale";
-  open_.push_back(Opened(reports_.size() - 1, spec.participant, spec.robot, spec.kind == "delay" ? t : t + spec.duration_s,
+  const bool may_end_early = spec.kind == "delay" || spec.kind == "spin";
+  open_.push_back(Opened(reports_.size() - 1, spec.participant, spec.robot, may_end_early ? t : t + spec.duration_s,
                          spec.kind == "kill" ? kForever : t + spec.duration_s + 5 * dt_s_, late_counts));
 }
 
@@ -62,9 +64,10 @@ FaultTracker::Open FaultTracker::Opened(size_t report, const std::string& partic
 }
 
 void FaultTracker::Died(const std::string& participant, double t) {
-  // A planned kill of it explains the death; otherwise it is a fault nobody injected.
+  // A planned kill of it explains the death, as does a runaway (spin) the kernel ended; otherwise it is a fault
+  // nobody injected.
   for (const Open& open : open_) {
-    if (open.participant == participant && reports_[open.report].kind == "kill") {
+    if (open.participant == participant && (reports_[open.report].kind == "kill" || reports_[open.report].kind == "spin")) {
       if (open.standby && !reports_[open.report].detected_s) reports_[open.report].detected_s = t;
       return;
     }

@@ -383,11 +383,8 @@ int main(int argc, char** argv) {
                                          std::chrono::nanoseconds(static_cast<long long>(f.duration_s * 1e9)),
                                      target->pid);
           }
-        } else if (f.kind == "delay") {
-          msg::FaultCommand command = wire::ToCommand(f, f.participant, seed);
-          fault_out.Write(command);
-        } else {  // drop, stale: what the coordinators see
-          for (const char* who : {"coordinator", "coordinator-2"}) {
+        } else {
+          for (const std::string& who : wire::CommandAddressees(f)) {
             msg::FaultCommand command = wire::ToCommand(f, who, seed + k);
             fault_out.Write(command);
           }

@@ -504,6 +504,30 @@ TEST(Faults, FrozenRobotIsDetectedWithinFivePeriodsAndTheMissionSucceeds) {
   ExpectNoJump(run.steps, "r2");
 }
 
+// A robot's loop that runs on without blocking (a runaway) at its realtime priority is ended by the kernel once it
+// has run 0.2 s so (RLIMIT_RTTIME), and restarted where the robot was: the mission goes on. Without the limit
+// it would spin through the fault's 5 s, and an endless loop for good, holding a CPU from every process of the
+// normal scheduler.
+TEST(Faults, RunawayRobotIsEndedByTheKernelAndRestartedWhereItWas) {
+  const MissionRun run = Launch(66, "runaway_robot", {"--fault", "spin:robot-1@30+5"});
+  ExpectMissionAccomplished(run);
+  const std::vector<Fault> faults = Faults(run.summary);
+  ASSERT_EQ(faults.size(), 1u) << run.summary;
+  EXPECT_EQ(faults[0].kind, "spin");
+  ExpectDetectedAndRecovered(run, faults[0], kDetectionBound);
+  // Ended at 0.2 s, restarted 0.2 s after, in step again within a few periods: well before the 5 s were over.
+  EXPECT_LE(*faults[0].recovered_s - faults[0].injected_s, 1.0) << run.summary << run.output;
+  const std::string robot_log = ReadFile(run.out / "logs" / "robot-1.log");
+  EXPECT_NE(robot_log.find("robot-1: ran 0.2 s at a realtime priority without blocking (RLIMIT_RTTIME): a runaway, "
+                           "ended"),
+            std::string::npos)
+      << robot_log;
+  // The restarted process ran at the priority too (its figures are written at the end).
+  EXPECT_EQ(Figure(ReadFile(run.out / "logs" / "robot-1.json"), "realtime_priority"), 20.0);
+  ExpectNoJump(run.steps, "r1");
+  ExpectEveryPeriodLogged(run.steps);
+}
+
 // The deploy tool against a running mission: caging-fault delays every sample robot-0 publishes; and, from the
 // launcher, the coordinator loses half of robot-1's states for 3 s (the paper's loss of partial state information)
 // and then sees robot-2's state stuck for 2 s (a sensor that keeps sending an old value). Its verdict is not read,
@@ -567,6 +591,8 @@ TEST(Faults, BadFaultSpecsAreRefusedBeforeAnythingStarts) {
            {"freeze:robot-1@3", "freeze needs +DURATION > 0"},
            {"delay:robot-1@3+1", "delay needs =SECONDS > 0"},
            {"drop:robot-1@3+1=1.5", "drop needs =PROBABILITY in (0, 1]"},
+           {"spin:robot-1@3", "spin needs +DURATION > 0"},
+           {"spin:robot-1@3+1=2", "spin takes no =VALUE"},
            {"kill:coordinator-2@3", "there is no coordinator-2 without --standby"},
            {"freeze:environment-2@3+1", "there is no environment-2 without --standby"},
            {"kill:robot-1@-3", "the time must be a non-negative number"}}) {

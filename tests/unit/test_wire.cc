@@ -2,6 +2,11 @@
 // it went in (the robots' states, the object, every robot's part where that robot takes it), and a sample that
 // cannot be used says why. And the process's hold on the host's idle CPUs.
 #include <gtest/gtest.h>
+#include <sched.h>
+#include <signal.h>
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include <chrono>
 #include <cmath>
@@ -9,6 +14,7 @@
 #include <fstream>
 #include <limits>
 #include <optional>
+#include <string>
 
 #include "wire.h"
 
@@ -260,6 +266,47 @@ TEST(IdleCpuPolling, HoldsTheHostsCpuLatencyTargetAtZeroWhileItLivesAndDropsItAf
     EXPECT_EQ(CpuLatencyTargetUs(), 0);
   }
   EXPECT_EQ(CpuLatencyTargetUs(), before);
+}
+
+// A process that runs at a realtime priority (as wire::EnterScheduling puts it) and never blocks is ended by the
+// kernel after 0.2 s of it (RLIMIT_RTTIME), saying so: here a child that would spin for 3 s.
+TEST(RunawayLimit, AProcessAtARealtimePriorityThatNeverBlocksIsEndedSayingWhy) {
+  constexpr int kRefused = 77;
+  int err[2];
+  ASSERT_EQ(pipe(err), 0);
+  const auto start = std::chrono::steady_clock::now();
+  const pid_t child = fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) {
+    dup2(err[1], STDERR_FILENO);
+    close(err[0]);
+    const rlimit no_core{0, 0};
+    setrlimit(RLIMIT_CORE, &no_core);
+    wire::ServiceOptions options;
+    options.realtime_priority = 1;
+    wire::EnterScheduling(wire::Mode::kRealtime, options, "spinner");
+    if (sched_getscheduler(0) != SCHED_RR) _exit(kRefused);
+    const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(3);
+    while (std::chrono::steady_clock::now() < until) {
+    }
+    _exit(0);
+  }
+  close(err[1]);
+  std::string said;
+  char buffer[512];
+  for (ssize_t n; (n = read(err[0], buffer, sizeof buffer)) > 0;) said.append(buffer, static_cast<size_t>(n));
+  close(err[0]);
+  int status = 0;
+  ASSERT_EQ(waitpid(child, &status, 0), child);
+  const double lived_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  if (WIFEXITED(status) && WEXITSTATUS(status) == kRefused) GTEST_SKIP() << "SCHED_RR refused: " << said;
+  ASSERT_TRUE(WIFSIGNALED(status)) << "the spinner was not ended: " << said;
+  EXPECT_EQ(WTERMSIG(status), SIGXCPU);
+  EXPECT_GE(lived_s, 0.19);
+  EXPECT_LT(lived_s, 1.0);
+  EXPECT_NE(said.find("spinner: ran 0.2 s at a realtime priority without blocking (RLIMIT_RTTIME): a runaway, ended"),
+            std::string::npos)
+      << said;
 }
 
 }  // namespace
