@@ -254,6 +254,23 @@ void ExpectDetectedAndRecovered(const MissionRun& run, const Fault& fault, doubl
   EXPECT_GE(*fault.recovered_s, *fault.detected_s);
 }
 
+// The one fault of a mission that must have succeeded: of that kind, injected into that participant, detected
+// within detection_bound and recovered from. Nothing (and the test has failed) when it is not so.
+std::optional<Fault> TheOneFaultHandled(const MissionRun& run, const std::string& kind, const std::string& participant,
+                                        double detection_bound) {
+  ExpectMissionAccomplished(run);
+  const std::vector<Fault> faults = Faults(run.summary);
+  if (faults.size() != 1) {
+    ADD_FAILURE() << faults.size() << " faults in the summary, not 1\n" << run.summary;
+    return std::nullopt;
+  }
+  EXPECT_EQ(faults[0].kind, kind) << run.summary;
+  EXPECT_EQ(faults[0].participant, participant) << run.summary;
+  ExpectDetectedAndRecovered(run, faults[0], detection_bound);
+  if (!faults[0].detected_s || !faults[0].recovered_s) return std::nullopt;
+  return faults[0];
+}
+
 // A body (columns PREFIX_x, PREFIX_y: "r1", "object") moves continuously through the whole log: no step longer than
 // its fastest motion allows. A participant restarted from the scene's start, not from its state, would jump.
 void ExpectNoJump(const std::string& steps, const std::string& prefix) {
@@ -277,13 +294,9 @@ long HeldRows(const std::string& steps) {
 
 TEST(Faults, KilledRobotIsRestartedWhereItWasAndTheMissionSucceeds) {
   const MissionRun run = Launch(81, "kill_robot", {"--fault", "kill:robot-1@30"});
-  ExpectMissionAccomplished(run);
-  const std::vector<Fault> faults = Faults(run.summary);
-  ASSERT_EQ(faults.size(), 1u) << run.summary;
-  EXPECT_EQ(faults[0].kind, "kill");
-  EXPECT_EQ(faults[0].participant, "robot-1");
-  EXPECT_NEAR(faults[0].injected_s, 30.0, 0.05);
-  ExpectDetectedAndRecovered(run, faults[0], kDetectionBound);
+  const std::optional<Fault> fault = TheOneFaultHandled(run, "kill", "robot-1", kDetectionBound);
+  ASSERT_TRUE(fault);
+  EXPECT_NEAR(fault->injected_s, 30.0, 0.05);
   // While it was missing the periods were held (the others in a safe stop), and the log shows them.
   EXPECT_GT(HeldRows(run.steps), 5);
   EXPECT_NE(ReadFile(run.out / "logs" / "robot-1.log").find("resumed from"), std::string::npos);
@@ -293,11 +306,8 @@ TEST(Faults, KilledRobotIsRestartedWhereItWasAndTheMissionSucceeds) {
 
 TEST(Faults, KilledEnvironmentIsRestartedWithTheObjectWhereItWas) {
   const MissionRun run = Launch(82, "kill_environment", {"--fault", "kill:environment@30"});
-  ExpectMissionAccomplished(run);
-  const std::vector<Fault> faults = Faults(run.summary);
-  ASSERT_EQ(faults.size(), 1u) << run.summary;
-  EXPECT_EQ(faults[0].participant, "environment");
-  ExpectDetectedAndRecovered(run, faults[0], kDetectionBound);
+  const std::optional<Fault> fault = TheOneFaultHandled(run, "kill", "environment", kDetectionBound);
+  ASSERT_TRUE(fault);
   EXPECT_NE(ReadFile(run.out / "logs" / "environment.log").find("resumed the object"), std::string::npos);
   ExpectNoJump(run.steps, "object");
   ExpectEveryPeriodLogged(run.steps);
@@ -309,11 +319,8 @@ TEST(Faults, KilledEnvironmentIsRestartedWithTheObjectWhereItWas) {
 // ran a period behind the wall clock from then on.)
 TEST(Faults, KilledCoordinatorIsRestartedAndResumesWithThePeriodAfterItsLast) {
   const MissionRun run = Launch(68, "kill_coordinator", {"--fault", "kill:coordinator@30"});
-  ExpectMissionAccomplished(run);
-  const std::vector<Fault> faults = Faults(run.summary);
-  ASSERT_EQ(faults.size(), 1u) << run.summary;
-  EXPECT_EQ(faults[0].participant, "coordinator");
-  ExpectDetectedAndRecovered(run, faults[0], kDetectionBound);
+  const std::optional<Fault> fault = TheOneFaultHandled(run, "kill", "coordinator", kDetectionBound);
+  ASSERT_TRUE(fault);
   const std::string coordinator_log = ReadFile(run.out / "logs" / "coordinator.log");
   EXPECT_NE(coordinator_log.find("resumed the mission from"), std::string::npos) << coordinator_log;
   for (int i = 0; i < 3; ++i) {
@@ -445,12 +452,9 @@ std::set<std::uint32_t> TakeoverTerms(const std::string& coordinator_log) {
 // replaced one does, so no robot ever goes back to a coordinator it left.
 TEST(Faults, HotStandbyTakesOverFromAKilledCoordinatorInTheSamePhase) {
   const MissionRun run = Launch(83, "kill_coordinator", {"--standby", "--fault", "kill:coordinator@30"});
-  ExpectMissionAccomplished(run);
-  const std::vector<Fault> faults = Faults(run.summary);
-  ASSERT_EQ(faults.size(), 1u) << run.summary;
-  EXPECT_EQ(faults[0].participant, "coordinator");
-  ExpectDetectedAndRecovered(run, faults[0], kDetectionBound);
-  EXPECT_LE(*faults[0].recovered_s - faults[0].injected_s, 10 * kPeriod) << "takeover took too long";
+  const std::optional<Fault> fault = TheOneFaultHandled(run, "kill", "coordinator", kDetectionBound);
+  ASSERT_TRUE(fault);
+  EXPECT_LE(*fault->recovered_s - fault->injected_s, 10 * kPeriod) << "takeover took too long";
   const std::string standby_log = ReadFile(run.out / "logs" / "coordinator-2.log");
   // The killed coordinator's log, and its successor's (the same name).
   const std::string restarted_log = ReadFile(run.out / "logs" / "coordinator.log");
@@ -461,7 +465,7 @@ TEST(Faults, HotStandbyTakesOverFromAKilledCoordinatorInTheSamePhase) {
   // The launcher times the kill from its own start of the mission, and the mission's ticks may run a period or two
   // behind that: after a kill at 30.010 s (tick 3001 by the launcher's clock) the standby's first command was of
   // tick 3000. Within ten periods of the kill, either way.
-  const long kill_tick = std::lround(faults[0].injected_s / kPeriod);
+  const long kill_tick = std::lround(fault->injected_s / kPeriod);
   std::optional<wire::Lead> last_followed;
   for (const char* robot : {"robot-0", "robot-1", "robot-2"}) {
     const std::string log = ReadFile(run.out / "logs" / (std::string(robot) + ".log"));
@@ -495,12 +499,9 @@ TEST(Faults, HotStandbyTakesOverFromAKilledCoordinatorInTheSamePhase) {
 
 TEST(Faults, FrozenRobotIsDetectedWithinFivePeriodsAndTheMissionSucceeds) {
   const MissionRun run = Launch(84, "freeze_robot", {"--fault", "freeze:robot-2@30+1.5"});
-  ExpectMissionAccomplished(run);
-  const std::vector<Fault> faults = Faults(run.summary);
-  ASSERT_EQ(faults.size(), 1u) << run.summary;
-  EXPECT_EQ(faults[0].kind, "freeze");
-  ExpectDetectedAndRecovered(run, faults[0], kDetectionBound);
-  EXPECT_GE(*faults[0].recovered_s - faults[0].injected_s, 1.4) << "recovered before it was continued";
+  const std::optional<Fault> fault = TheOneFaultHandled(run, "freeze", "robot-2", kDetectionBound);
+  ASSERT_TRUE(fault);
+  EXPECT_GE(*fault->recovered_s - fault->injected_s, 1.4) << "recovered before it was continued";
   ExpectNoJump(run.steps, "r2");
 }
 
@@ -510,13 +511,10 @@ TEST(Faults, FrozenRobotIsDetectedWithinFivePeriodsAndTheMissionSucceeds) {
 // normal scheduler.
 TEST(Faults, RunawayRobotIsEndedByTheKernelAndRestartedWhereItWas) {
   const MissionRun run = Launch(66, "runaway_robot", {"--fault", "spin:robot-1@30+5"});
-  ExpectMissionAccomplished(run);
-  const std::vector<Fault> faults = Faults(run.summary);
-  ASSERT_EQ(faults.size(), 1u) << run.summary;
-  EXPECT_EQ(faults[0].kind, "spin");
-  ExpectDetectedAndRecovered(run, faults[0], kDetectionBound);
+  const std::optional<Fault> fault = TheOneFaultHandled(run, "spin", "robot-1", kDetectionBound);
+  ASSERT_TRUE(fault);
   // Ended at 0.2 s, restarted 0.2 s after, in step again within a few periods: well before the 5 s were over.
-  EXPECT_LE(*faults[0].recovered_s - faults[0].injected_s, 1.0) << run.summary << run.output;
+  EXPECT_LE(*fault->recovered_s - fault->injected_s, 1.0) << run.summary << run.output;
   const std::string robot_log = ReadFile(run.out / "logs" / "robot-1.log");
   EXPECT_NE(robot_log.find("robot-1: ran 0.2 s at a realtime priority without blocking (RLIMIT_RTTIME): a runaway, "
                            "ended"),
