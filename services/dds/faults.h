@@ -40,7 +40,7 @@ bool IsSignalFault(const FaultSpec& fault);
 // Whom the fault command of a fault that is not a signal goes to: the participant itself (delay, spin), or the
 // coordinators, which apply drop and stale to what they see.
 std::vector<std::string> CommandAddressees(const FaultSpec& fault);
-// The command the participant applies (delay), or the coordinators (drop, stale; `to` names which).
+// The command the participant applies (delay, spin), or the coordinators (drop, stale; `to` names which).
 msg::FaultCommand ToCommand(const FaultSpec& fault, const std::string& to, unsigned long long seed);
 
 }  // namespace caging::wire

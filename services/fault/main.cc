@@ -6,7 +6,8 @@
 // SPEC is KIND:PARTICIPANT[@T][+DURATION][=VALUE] (services/dds/faults.h). With @T it waits until the mission's
 // clock (the coordinator's status) reaches T; else it acts at once. Kill and freeze signal the participant's
 // process, found from its announcement: it must run on this host. Delay and spin are sent to the participant's
-// fault hook, drop and stale to the coordinators'. A freeze keeps this tool running until the participant is continued.
+// fault hook, drop and stale to the coordinators'. A freeze keeps this tool running until the participant is
+// continued.
 // Exit code: 0 done, 2 bad input, 3 the participant was not found or the mission ended first.
 #include <signal.h>
 #include <unistd.h>

@@ -67,7 +67,8 @@ void FaultTracker::Died(const std::string& participant, double t) {
   // A planned kill of it explains the death, as does a runaway (spin) the kernel ended; otherwise it is a fault
   // nobody injected.
   for (const Open& open : open_) {
-    if (open.participant == participant && (reports_[open.report].kind == "kill" || reports_[open.report].kind == "spin")) {
+    const std::string& kind = reports_[open.report].kind;
+    if (open.participant == participant && (kind == "kill" || kind == "spin")) {
       if (open.standby && !reports_[open.report].detected_s) reports_[open.report].detected_s = t;
       return;
     }
