@@ -27,14 +27,6 @@ struct SimRun {
   std::string steps;    // steps.csv, empty if not written
 };
 
-// A directory of its own for each call, removed and made anew.
-inline std::filesystem::path ScratchDir(const std::string& name) {
-  const auto dir = std::filesystem::temp_directory_path() / ("caging_e2e_" + std::to_string(getpid())) / name;
-  std::filesystem::remove_all(dir);
-  std::filesystem::create_directories(dir.parent_path());
-  return dir;
-}
-
 // args are appended after the binary; "--out" is not added: pass it in args when wanted.
 inline SimRun RunSim(const std::string& args, const std::filesystem::path& out_dir) {
   SimRun run;

@@ -53,7 +53,7 @@ size_t ArrayLength(const std::string& json, const std::string& key, size_t from 
 }
 
 TEST(Experiment, OutputHasItsShapeAndIsConsistent) {
-  const auto out = ScratchDir("experiment_a");
+  const auto out = ScratchPath("experiment_a");
   const ExperimentRun run = RunExperiment(Args(out, 2), out);
   ASSERT_EQ(run.exit_code, 0) << run.stderr_text;
   // One cell per agent and failure model.
@@ -94,7 +94,7 @@ TEST(Experiment, OutputHasItsShapeAndIsConsistent) {
 }
 
 TEST(Experiment, SameSeedsSameBytesWhateverTheThreads) {
-  const auto a = ScratchDir("experiment_b1"), b = ScratchDir("experiment_b2");
+  const auto a = ScratchPath("experiment_b1"), b = ScratchPath("experiment_b2");
   const ExperimentRun one = RunExperiment(Args(a, 1), a);
   const ExperimentRun two = RunExperiment(Args(b, 2), b);
   ASSERT_EQ(one.exit_code, 0) << one.stderr_text;
@@ -116,7 +116,7 @@ TEST(Experiment, BadFlagsAreRefusedWithExitCodeTwo) {
                         Case{"--grid-dt -1" + config, "--grid-dt"}, Case{"--threads 0" + config, "--threads"},
                         Case{"--bogus 1" + config, "--bogus"}, Case{"--config /nonexistent.textproto", "nonexistent"},
                         Case{"", "--config"}}) {
-    const auto out = ScratchDir("experiment_bad");
+    const auto out = ScratchPath("experiment_bad");
     const ExperimentRun run = RunExperiment(c.args + " --out " + out.string(), out);
     EXPECT_EQ(run.exit_code, 2) << c.args << ": " << run.stderr_text;
     EXPECT_NE(run.stderr_text.find(c.expected), std::string::npos) << c.args << ": " << run.stderr_text;

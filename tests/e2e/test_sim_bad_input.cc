@@ -32,7 +32,7 @@ TEST_P(BadConfigTest, IsRefusedWithFileLineAndReason) {
   const size_t at = original.find(c.find);
   ASSERT_NE(at, std::string::npos) << "the test's anchor text is gone from paper_scene.textproto: " << c.find;
   const std::string text = original.substr(0, at) + c.replace + original.substr(at + c.find.size());
-  const auto dir = ScratchDir("bad_" + c.name);
+  const auto dir = ScratchPath("bad_" + c.name);
   std::filesystem::create_directories(dir);
   const std::string path = (dir / "scene.textproto").string();
   std::ofstream(path) << text;
@@ -70,7 +70,7 @@ INSTANTIATE_TEST_SUITE_P(
 
 TEST(BadFlags, AreRefusedWithUsage) {
   const std::string config = ConfigPath("paper_scene.textproto");
-  const auto out = ScratchDir("bad_flags");
+  const auto out = ScratchPath("bad_flags");
   struct FlagCase {
     std::string args, expected;
   };
@@ -102,7 +102,7 @@ TEST(NumericalFault, StopsTheRunAndNamesStepAndQuantity) {
     ASSERT_NE(at, std::string::npos) << find;
     text.replace(at, find.size(), replace);
   }
-  const auto dir = ScratchDir("numerical_fault");
+  const auto dir = ScratchPath("numerical_fault");
   std::filesystem::create_directories(dir);
   const std::string path = (dir / "scene.textproto").string();
   std::ofstream(path) << text;

@@ -76,18 +76,11 @@ struct Case {
 
 void PrintTo(const Case& c, std::ostream* os) { *os << c.config << " " << c.agent; }
 
-// The scratch directories of this run go when the tests are done.
-class RemoveScratch : public ::testing::Environment {
- public:
-  void TearDown() override { std::filesystem::remove_all(ScratchDir("x").parent_path()); }
-};
-const ::testing::Environment* const kRemoveScratch = ::testing::AddGlobalTestEnvironment(new RemoveScratch);
-
 class MissionTest : public ::testing::TestWithParam<Case> {};
 
 TEST_P(MissionTest, SucceedsAsTheIssueRequires) {
   const Case& c = GetParam();
-  const auto out = ScratchDir(c.config + "_" + c.agent);
+  const auto out = ScratchPath(c.config + "_" + c.agent);
   const SimRun run = RunSim("--config " + ConfigPath(c.config) + " --out " + out.string() + " --agent " + c.agent, out);
   ASSERT_EQ(run.exit_code, 0) << run.stderr_text;
   ASSERT_FALSE(run.summary.empty());
@@ -154,7 +147,7 @@ std::string WithoutWallTime(const std::string& summary) {
 
 TEST(Determinism, SameSeedGivesTheSameBytes) {
   const std::string config = ConfigPath("paper_scene.textproto");
-  const auto a = ScratchDir("determinism_a"), b = ScratchDir("determinism_b");
+  const auto a = ScratchPath("determinism_a"), b = ScratchPath("determinism_b");
   const SimRun first = RunSim("--config " + config + " --out " + a.string() + " --seed 7 --quiet", a);
   const SimRun second = RunSim("--config " + config + " --out " + b.string() + " --seed 7 --quiet", b);
   ASSERT_FALSE(first.steps.empty());
@@ -166,14 +159,14 @@ TEST(Determinism, SameSeedGivesTheSameBytes) {
 TEST(Determinism, AnotherSeedGivesAnotherRun) {
   // The DTMC samples its transitions: a different seed changes when phases change.
   const std::string config = ConfigPath("paper_scene.textproto");
-  const auto a = ScratchDir("seed_a"), b = ScratchDir("seed_b");
+  const auto a = ScratchPath("seed_a"), b = ScratchPath("seed_b");
   const SimRun first = RunSim("--config " + config + " --out " + a.string() + " --seed 7 --quiet", a);
   const SimRun second = RunSim("--config " + config + " --out " + b.string() + " --seed 8 --quiet", b);
   EXPECT_NE(first.steps, second.steps);
 }
 
 TEST(Progress, ShowsTimePhaseAlphaAndDistanceWhileRunning) {
-  const auto out = ScratchDir("progress");
+  const auto out = ScratchPath("progress");
   const SimRun run = RunSim("--config " + ConfigPath("paper_scene.textproto") + " --out " + out.string(), out);
   ASSERT_EQ(run.exit_code, 0);
   EXPECT_TRUE(std::regex_search(run.stderr_text, std::regex("t= *[0-9.]+ s +phase=grip +alpha=[0-9.]+ +object->goal= *[0-9.]+ m")))

@@ -56,7 +56,7 @@ void ExpectMatchesLog(const McapContents& c, const std::string& csv, std::size_t
 }
 
 TEST(Recording, ACompleteRunIsOnEveryTopicAsTheLogHasIt) {
-  const auto out = ScratchDir("recording_full");
+  const auto out = ScratchPath("recording_full");
   const SimRun run = RunSim("--config " + ConfigPath("paper_scene.textproto") + " --out " + out.string() + " --quiet",
                             out);
   ASSERT_EQ(run.exit_code, 0) << run.stderr_text;
@@ -83,7 +83,7 @@ TEST(Recording, ACompleteRunIsOnEveryTopicAsTheLogHasIt) {
 }
 
 TEST(Recording, TheSameSeedGivesTheSameBytes) {
-  const auto a = ScratchDir("recording_same_a"), b = ScratchDir("recording_same_b");
+  const auto a = ScratchPath("recording_same_a"), b = ScratchPath("recording_same_b");
   const std::string args = "--config " + ConfigPath("paper_scene.textproto") + " --seed 5 --quiet --out ";
   ASSERT_EQ(RunSim(args + a.string(), a).exit_code, RunSim(args + b.string(), b).exit_code);
   const std::string first = ReadFile(a / "run.mcap");
@@ -116,13 +116,13 @@ bool RunAndKill(const std::filesystem::path& out, std::uintmax_t bytes) {
 }
 
 TEST(Recording, AKilledRunLeavesEveryFlushedChunkReadable) {
-  const auto reference = ScratchDir("recording_reference");
+  const auto reference = ScratchPath("recording_reference");
   const SimRun whole = RunSim("--config " + ConfigPath("paper_scene.textproto") + " --out " + reference.string() +
                                   " --quiet", reference);
   ASSERT_EQ(whole.exit_code, 0);
   const std::uintmax_t whole_size = std::filesystem::file_size(reference / "run.mcap");
 
-  const auto out = ScratchDir("recording_killed");
+  const auto out = ScratchPath("recording_killed");
   bool killed = false;
   for (int attempt = 0; attempt < 5 && !killed; ++attempt) {
     std::filesystem::remove_all(out);
@@ -148,7 +148,7 @@ TEST(Recording, AKilledRunLeavesEveryFlushedChunkReadable) {
 }
 
 TEST(Recording, ARecordingThatCannotBeWrittenIsAnErrorNamingIt) {
-  const auto out = ScratchDir("recording_blocked");
+  const auto out = ScratchPath("recording_blocked");
   std::filesystem::create_directories(out / "run.mcap");  // a directory where the file should go
   const SimRun run = RunSim("--config " + ConfigPath("paper_scene.textproto") + " --out " + out.string() +
                                 " --quiet", out);

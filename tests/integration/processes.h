@@ -39,18 +39,6 @@ inline dds::BusOptions TestBusOptions(int domain) {
   return options;
 }
 
-inline fs::path Scratch(const std::string& name) {
-  const fs::path dir = fs::temp_directory_path() / ("caging_it_" + std::to_string(getpid())) / name;
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir;
-}
-
-class RemoveScratch : public ::testing::Environment {
- public:
-  void TearDown() override { fs::remove_all(fs::temp_directory_path() / ("caging_it_" + std::to_string(getpid()))); }
-};
-inline const ::testing::Environment* const kRemoveScratch = ::testing::AddGlobalTestEnvironment(new RemoveScratch);
 
 // The paper scene with one piece of text replaced, written into dir.
 inline fs::path EditedScene(const fs::path& dir, const std::string& find, const std::string& replace) {

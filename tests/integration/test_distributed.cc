@@ -45,7 +45,7 @@ std::vector<std::string> RecordedMessages(const fs::path& path) {
 TEST(Lockstep, MissionSucceedsAndEqualsTheOneProcessSimulatorByteForByte) {
   const int domain = 71;
   const std::set<std::string> shm_before = SharedMemoryFiles();
-  const fs::path dir = Scratch("lockstep");
+  const fs::path dir = ScratchDirectory("lockstep");
   Process sim = Start({Bin("caging-sim"), "--config", ConfigPath("paper_scene.textproto"), "--out", (dir / "sim").string(),
                        "--quiet"},
                       dir / "sim.out");
@@ -115,7 +115,7 @@ TEST(Lockstep, MissionSucceedsAndEqualsTheOneProcessSimulatorByteForByte) {
 // of the state it answers, a clean end), and the mission to run to its end.
 TEST(Realtime, RunsAtTheScenesRateAndCountsMissedDeadlines) {
   const int domain = 78;
-  const fs::path dir = Scratch("realtime");
+  const fs::path dir = ScratchDirectory("realtime");
   Process launch = Start({Bin("caging-launch"), "--config", ConfigPath("paper_scene.textproto"), "--out",
                           (dir / "out").string(), "--domain", std::to_string(domain), "--mode", "realtime", "--quiet"},
                          dir / "launch.out");
@@ -166,7 +166,7 @@ TEST(Realtime, RunsAtTheScenesRateAndCountsMissedDeadlines) {
 // measuring as soon as the others' are in, which would keep robot 2 a period behind from then on.
 TEST(Realtime, AStateThatMissedItsPeriodIsNotTakenAsTheNextOnes) {
   const int domain = 87;
-  const fs::path dir = Scratch("late_state");
+  const fs::path dir = ScratchDirectory("late_state");
   const Scene scene = LoadScene(ConfigPath("paper_scene.textproto"));
   dds::Bus bus("test-team", TestBusOptions(domain));
   dds::Writer<msg::AnnouncePubSubType> announce(bus, wire::kAnnounceTopic, "announce");
@@ -248,7 +248,7 @@ TEST(Realtime, AStateThatMissedItsPeriodIsNotTakenAsTheNextOnes) {
 TEST(Shutdown, InterruptStopsEveryProcessAndLeavesNoSharedMemory) {
   const int domain = 72;
   const std::set<std::string> shm_before = SharedMemoryFiles();
-  const fs::path dir = Scratch("interrupt");
+  const fs::path dir = ScratchDirectory("interrupt");
   Process launch = Start({Bin("caging-launch"), "--config", ConfigPath("paper_scene.textproto"), "--out",
                           (dir / "out").string(), "--domain", std::to_string(domain)},
                          dir / "launch.out");
@@ -269,7 +269,7 @@ TEST(Shutdown, InterruptStopsEveryProcessAndLeavesNoSharedMemory) {
 }
 
 TEST(BadInput, RobotWithAnIdNotInTheSceneIsRefused) {
-  const fs::path dir = Scratch("bad_id");
+  const fs::path dir = ScratchDirectory("bad_id");
   Process robot = Start({Bin("caging-robot"), "--id", "7", "--config", ConfigPath("paper_scene.textproto"), "--domain",
                          "73"},
                         dir / "robot.out");
@@ -279,7 +279,7 @@ TEST(BadInput, RobotWithAnIdNotInTheSceneIsRefused) {
 }
 
 TEST(BadInput, ACpuTheProcessMayNotRunOnIsRefused) {
-  const fs::path dir = Scratch("bad_cpu");
+  const fs::path dir = ScratchDirectory("bad_cpu");
   Process robot = Start({Bin("caging-robot"), "--id", "0", "--config", ConfigPath("paper_scene.textproto"), "--domain",
                          "70", "--cpu", "1000"},
                         dir / "robot.out");
@@ -303,7 +303,7 @@ TEST(BadInput, ACpuTheProcessMayNotRunOnIsRefused) {
 }
 
 TEST(BadInput, AnUnknownSchedulerOrCpuIdleOrBatchAtARealtimePriorityIsRefused) {
-  const fs::path dir = Scratch("bad_scheduler");
+  const fs::path dir = ScratchDirectory("bad_scheduler");
   Process robot = Start({Bin("caging-robot"), "--id", "0", "--config", ConfigPath("paper_scene.textproto"), "--domain",
                          "70", "--scheduler", "fifo"},
                         dir / "robot.out");
@@ -330,7 +330,7 @@ TEST(BadInput, AnUnknownSchedulerOrCpuIdleOrBatchAtARealtimePriorityIsRefused) {
 
 TEST(BadInput, SecondProcessForTheSameRobotIsRefused) {
   const int domain = 74;
-  const fs::path dir = Scratch("duplicate");
+  const fs::path dir = ScratchDirectory("duplicate");
   Process first = Start({Bin("caging-robot"), "--id", "1", "--config", ConfigPath("paper_scene.textproto"), "--domain",
                          std::to_string(domain)},
                         dir / "first.out");
@@ -349,7 +349,7 @@ TEST(BadInput, SecondProcessForTheSameRobotIsRefused) {
 
 TEST(BadInput, CoordinatorRefusesAParticipantWithAnotherConfig) {
   const int domain = 75;
-  const fs::path dir = Scratch("digest");
+  const fs::path dir = ScratchDirectory("digest");
   // The same scene with one number changed: the environment's digest differs.
   const fs::path other = EditedScene(dir, "mass_kg: 2.0", "mass_kg: 2.5");
   const std::string d = std::to_string(domain);
@@ -368,7 +368,7 @@ TEST(BadInput, CoordinatorRefusesAParticipantWithAnotherConfig) {
 // force it carries.
 TEST(BadInput, RobotRejectsBadCommandsAndAppliesOnlyTheValidOne) {
   const int domain = 76;
-  const fs::path dir = Scratch("bad_commands");
+  const fs::path dir = ScratchDirectory("bad_commands");
   const Scene scene = LoadScene(ConfigPath("paper_scene.textproto"));
   const dds::BusOptions options = TestBusOptions(domain);
   dds::Bus bus("test-driver", options);
@@ -467,7 +467,7 @@ TEST(BadInput, RobotRejectsBadCommandsAndAppliesOnlyTheValidOne) {
 // coordinator 2 ends it.
 TEST(BadInput, EnvironmentTakesTheEndOnlyFromACoordinatorNotBehindTheOneTheRobotsFollow) {
   const int domain = 67;
-  const fs::path dir = Scratch("stale_end");
+  const fs::path dir = ScratchDirectory("stale_end");
   const Scene scene = LoadScene(ConfigPath("paper_scene.textproto"));
   dds::Bus bus("test-driver", TestBusOptions(domain));
   dds::Writer<msg::AnnouncePubSubType> announce(bus, wire::kAnnounceTopic, "announce");
@@ -542,7 +542,7 @@ std::string MonitorReportOfARunningMission(int domain, const fs::path& dir, cons
 }
 
 TEST(Monitor, JsonReportsEveryParticipantAndThePhase) {
-  const std::string report = MonitorReportOfARunningMission(77, Scratch("monitor"), {});
+  const std::string report = MonitorReportOfARunningMission(77, ScratchDirectory("monitor"), {});
   for (const char* who : {"coordinator", "environment", "recorder", "robot-0", "robot-1", "robot-2"}) {
     EXPECT_TRUE(std::regex_search(report, std::regex(std::string("\\{\"name\": \"") + who + "\", \"alive\": true")))
         << who << " in " << report;
@@ -557,7 +557,7 @@ TEST(Monitor, JsonReportsEveryParticipantAndThePhase) {
 // comment gives, in a copy passed with --profiles): every participant of the mission publishes them, and the
 // monitor lists them with their writers.
 TEST(Monitor, ListsTheStatisticsTopicsTheProfileFileSwitchesOn) {
-  const fs::path dir = Scratch("monitor_statistics");
+  const fs::path dir = ScratchDirectory("monitor_statistics");
   std::string profiles = ReadFile(dds::DefaultProfilesFile());
   const std::string anchor = "<participant profile_name=\"caging_shm\">\n      <rtps>\n";
   const size_t at = profiles.find(anchor);
@@ -581,7 +581,7 @@ TEST(Monitor, ListsTheStatisticsTopicsTheProfileFileSwitchesOn) {
 TEST(DiscoveryServer, LockstepMissionDiscoversThroughTheServer) {
   const int domain = 79;
   const std::set<std::string> shm_before = SharedMemoryFiles();
-  const fs::path dir = Scratch("discovery_server");
+  const fs::path dir = ScratchDirectory("discovery_server");
   Process server = Start({"/usr/bin/fast-discovery-server", "-i", "0", "-l", "127.0.0.1", "-p", "11911"},
                          dir / "server.out");
   std::this_thread::sleep_for(std::chrono::milliseconds(500));

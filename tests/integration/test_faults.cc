@@ -81,7 +81,7 @@ struct MissionRun {
 MissionRun Launch(int domain, const std::string& name, const std::vector<std::string>& extra,
                   const std::string& agent = "fsm") {
   const std::set<std::string> shm_before = SharedMemoryFiles();
-  const fs::path dir = Scratch(name);
+  const fs::path dir = ScratchDirectory(name);
   std::vector<std::string> args = {Bin("caging-launch"), "--config", ConfigPath("paper_scene.textproto"), "--out",
                                    (dir / "out").string(), "--domain", std::to_string(domain), "--mode", "realtime",
                                    "--seed", "1", "--agent", agent, "--quiet"};
@@ -532,7 +532,7 @@ TEST(Faults, RunawayRobotIsEndedByTheKernelAndRestartedWhereItWas) {
 // so it runs the published DTMC, the default agent (manipulation from 18.7 s to 56.5 s with seed 1).
 TEST(Faults, DelayedParticipantAndLostOrStuckMeasurementsAreNoticedByTheCoordinator) {
   const int domain = 85;
-  const fs::path dir = Scratch("delay_tool");
+  const fs::path dir = ScratchDirectory("delay_tool");
   Process injector = Start({Bin("caging-fault"), "--config", ConfigPath("paper_scene.textproto"), "--domain",
                             std::to_string(domain), "--transport", "udp", "--fault", "delay:robot-0@30+2=0.03"},
                            dir / "fault.out");
@@ -561,7 +561,7 @@ TEST(Faults, DelayedParticipantAndLostOrStuckMeasurementsAreNoticedByTheCoordina
 // directory starts from the scene, not where the last one ended.
 TEST(Faults, AnEarlierMissionsStateFilesAreNotResumed) {
   const int domain = 80;
-  const fs::path dir = Scratch("stale_state");
+  const fs::path dir = ScratchDirectory("stale_state");
   fs::create_directories(dir / "out" / "state");
   wire::StateFile(dir / "out" / "state" / "robot-0.state").Save({40, 40, 0, 0, 0, 0, 0, 0, 0});
   wire::StateFile(dir / "out" / "state" / "environment.state").Save({40, 40});
@@ -581,7 +581,7 @@ TEST(Faults, AnEarlierMissionsStateFilesAreNotResumed) {
 }
 
 TEST(Faults, BadFaultSpecsAreRefusedBeforeAnythingStarts) {
-  const fs::path dir = Scratch("bad_faults");
+  const fs::path dir = ScratchDirectory("bad_faults");
   for (const auto& [spec, message] : std::vector<std::pair<std::string, std::string>>{
            {"explode:robot-1@3", "unknown kind 'explode'"},
            {"kill:robot-9@3", "the scene has robots robot-0..robot-2"},

@@ -40,7 +40,7 @@ std::vector<std::string> PingPong(const std::vector<std::string>& args) {
 }
 
 TEST(PingPong, OneToOneAndFanOutTimeEveryRoundTripAndEnd) {
-  const fs::path dir = Scratch("pingpong");
+  const fs::path dir = ScratchDirectory("pingpong");
   const std::set<std::string> files_before = SharedMemoryFiles();
   {
     Process echo = Start(PingPong({"--role", "echo"}), dir / "echo.out");
@@ -74,7 +74,7 @@ TEST(PingPong, OneToOneAndFanOutTimeEveryRoundTripAndEnd) {
 
 // Usage errors exit 2, a profile file that cannot be loaded 3 (as the services do), each with a message naming it.
 TEST(PingPong, BadInputIsRefusedWithItsName) {
-  const fs::path dir = Scratch("pingpong-bad");
+  const fs::path dir = ScratchDirectory("pingpong-bad");
   struct Case {
     std::vector<std::string> command;
     int exit_code;

@@ -146,7 +146,7 @@ dds::BusOptions TestBus() { return TestBusOptions(kDomain); }
 class Replay : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    run_dir_ = new fs::path(Scratch("replay_sim"));
+    run_dir_ = new fs::path(ScratchDirectory("replay_sim"));
     Process sim = Start({Bin("caging-sim"), "--config", ConfigPath("paper_scene.textproto"), "--out", run_dir_->string(),
                          "--quiet"},
                         *run_dir_ / "sim.out");
@@ -163,7 +163,7 @@ int Replay::sim_exit_ = -1;
 
 TEST_F(Replay, TheMonitorWatchesARunPlayedBackAsItsLogHasIt) {
   const std::set<std::string> shm_before = SharedMemoryFiles();
-  const fs::path dir = Scratch("replay_watched");
+  const fs::path dir = ScratchDirectory("replay_watched");
   const Scene scene = LoadScene(ConfigPath("paper_scene.textproto"));
   const StepsCsv steps(ReadFile(*run_dir_ / "steps.csv"));
   ASSERT_GT(steps.rows(), 1000u);
@@ -285,7 +285,7 @@ TEST_F(Replay, TheMonitorWatchesARunPlayedBackAsItsLogHasIt) {
 
 TEST_F(Replay, AKilledRunsRecordingIsPlayedUpToItsTornEnd) {
   const std::set<std::string> shm_before = SharedMemoryFiles();
-  const fs::path dir = Scratch("replay_killed");
+  const fs::path dir = ScratchDirectory("replay_killed");
   const std::string whole = ReadFile(*run_dir_ / "run.mcap");
   // Half the file, as a writer killed halfway would leave it: no summary, a torn chunk at the end.
   std::ofstream(dir / "run.mcap", std::ios::binary) << whole.substr(0, whole.size() / 2);
@@ -316,7 +316,7 @@ TEST_F(Replay, AKilledRunsRecordingIsPlayedUpToItsTornEnd) {
 
 // Bad input: exit code 2, a message naming what is wrong, and nothing published (it fails before the bus exists).
 TEST_F(Replay, BadInputIsRefusedNamingIt) {
-  const fs::path dir = Scratch("replay_bad");
+  const fs::path dir = ScratchDirectory("replay_bad");
   fs::create_directories(dir / "empty");
   fs::create_directories(dir / "text");
   std::ofstream(dir / "text" / "run.mcap") << "step,t_s\n0,0\n";

@@ -14,7 +14,6 @@
 #include "caging/run_playback.h"
 #include "caging/run_recording.h"
 #include "mcap_test_reader.h"
-#include "scratch.h"
 #include "test_files.h"
 
 namespace caging::testing {
@@ -60,7 +59,7 @@ void WriteSample(const fs::path& path) {
 }
 
 TEST(McapReader, ReadsBackWhatTheWriterWrote) {
-  const auto path = Scratch("sample.mcap");
+  const auto path = ScratchPath("sample.mcap");
   WriteSample(path);
   McapReader reader(path.string());
   EXPECT_EQ(reader.profile(), "test-profile");
@@ -94,10 +93,10 @@ TEST(McapReader, ReadsBackWhatTheWriterWrote) {
 // A killed writer's file ends anywhere. Cut at every byte: the reader never fails, yields exactly the messages the
 // independent reader finds in the whole chunks of that prefix, and reports the rest as torn.
 TEST(McapReader, ReadsEveryPrefixOfAFileAsTheIndependentReaderDoes) {
-  const auto path = Scratch("whole.mcap");
+  const auto path = ScratchPath("whole.mcap");
   WriteSample(path);
   const std::string whole = ReadFile(path);
-  const auto cut_path = Scratch("cut.mcap");
+  const auto cut_path = ScratchPath("cut.mcap");
   std::size_t previous = 0;
   bool shrank = false;
   // From the end of the Header on (a file cut inside its Header holds nothing and is refused: see below).
@@ -140,7 +139,7 @@ TEST(McapReader, ReadsEveryPrefixOfAFileAsTheIndependentReaderDoes) {
 }
 
 TEST(McapReader, AKilledWritersFileIsReadUpToItsLastWholeChunk) {
-  const auto path = Scratch("killed.mcap");
+  const auto path = ScratchPath("killed.mcap");
   ASSERT_TRUE(WriteAsAKilledWriter(path.string()));
   const Read got = ReadAll(path);
   EXPECT_FALSE(got.complete);
@@ -152,7 +151,7 @@ TEST(McapReader, AKilledWritersFileIsReadUpToItsLastWholeChunk) {
 
 // A torn record in the middle of a chunk's bytes is the end of the file; a chunk that is whole but wrong is not.
 TEST(McapReader, ACorruptedChunkIsAnErrorNamingTheFileAndTheOffset) {
-  const auto path = Scratch("corrupt.mcap");
+  const auto path = ScratchPath("corrupt.mcap");
   const std::string bytes = WriteWithACorruptedChunk(path.string());
   ASSERT_EQ(bytes.find("payload-5"), std::string::npos) << "the damage was not done";
   Spit(path, bytes);
@@ -168,7 +167,7 @@ TEST(McapReader, ACorruptedChunkIsAnErrorNamingTheFileAndTheOffset) {
 }
 
 TEST(McapReader, ADamagedDataSectionFailsItsCrcAtDataEnd) {
-  const auto path = Scratch("data_crc.mcap");
+  const auto path = ScratchPath("data_crc.mcap");
   {
     McapWriter writer(path.string(), {"", "lib"});
     writer.AddChannel(writer.AddSchema("x", "protobuf", "schema-bytes"), "/x", "protobuf");
@@ -187,9 +186,9 @@ TEST(McapReader, ADamagedDataSectionFailsItsCrcAtDataEnd) {
 }
 
 TEST(McapReader, AFileThatIsNotMcapIsRefusedNamingIt) {
-  const auto text = Scratch("text.mcap");
+  const auto text = ScratchPath("text.mcap");
   Spit(text, "step,t_s,phase\n0,0,formation\n");
-  for (const fs::path& path : {text, Scratch("missing.mcap"), fs::temp_directory_path()}) {
+  for (const fs::path& path : {text, ScratchPath("missing.mcap"), fs::temp_directory_path()}) {
     try {
       McapReader reader(path.string());
       FAIL() << path << " opened";
@@ -197,7 +196,7 @@ TEST(McapReader, AFileThatIsNotMcapIsRefusedNamingIt) {
       EXPECT_NE(std::string(e.what()).find(path.string()), std::string::npos) << e.what();
     }
   }
-  const auto magic_only = Scratch("magic_only.mcap");
+  const auto magic_only = ScratchPath("magic_only.mcap");
   Spit(magic_only, McapMagic());
   EXPECT_THROW(McapReader{magic_only.string()}, McapError);
 }
@@ -207,7 +206,7 @@ class RunPlayback : public ::testing::Test {
  protected:
   void SetUp() override {
     scene_ = LoadScene(ConfigPath("paper_scene.textproto"));
-    dir_ = Scratch("run");
+    dir_ = ScratchPath("run");
     fs::create_directories(dir_);
     Mission mission(scene_, AgentKind::kDtmc, 2);
     RunRecording rec(dir_.string(), scene_, {ConfigPath("paper_scene.textproto"), AgentKind::kDtmc, 2, "unit-test"});
@@ -282,7 +281,7 @@ void WriteForeign(const fs::path& path, const std::string& topic, const std::str
 }
 
 TEST(RunPlaybackInput, AnUnknownSchemaIsRefusedNamingTheTopicAndTheSchema) {
-  const auto path = Scratch("foreign.mcap");
+  const auto path = ScratchPath("foreign.mcap");
   WriteForeign(path, "/robots/state", "geometry_msgs.Pose");
   try {
     ReadRunRecording(path.string());
@@ -310,7 +309,7 @@ TEST(RunPlaybackInput, AnUnknownSchemaIsRefusedNamingTheTopicAndTheSchema) {
 }
 
 TEST(RunPlaybackInput, ARecordingWithoutConfigOrWithAPartialPeriodIsRefused) {
-  const auto path = Scratch("no_config.mcap");
+  const auto path = ScratchPath("no_config.mcap");
   WriteForeign(path, "/object", "caging.recording.ObjectState", false);
   try {
     ReadRunRecording(path.string());

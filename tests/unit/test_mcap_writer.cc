@@ -12,7 +12,6 @@
 #include "caging/mission.h"
 #include "caging/run_recording.h"
 #include "mcap_test_reader.h"
-#include "scratch.h"
 #include "test_files.h"
 
 namespace caging::testing {
@@ -29,7 +28,7 @@ TEST(Crc32, MatchesTheCheckValueOfTheStandard) {
 }
 
 TEST(McapWriter, AnEmptyFileIsMagicHeaderDataEndSummaryFooterMagic) {
-  const auto path = Scratch("empty.mcap");
+  const auto path = ScratchPath("empty.mcap");
   {
     McapWriter writer(path.string(), {"", "test-lib"});
     writer.Close();
@@ -49,7 +48,7 @@ TEST(McapWriter, AnEmptyFileIsMagicHeaderDataEndSummaryFooterMagic) {
 }
 
 TEST(McapWriter, MessagesComeBackInChunksWithIndexesCountsAndCrcs) {
-  const auto path = Scratch("two_channels.mcap");
+  const auto path = ScratchPath("two_channels.mcap");
   McapWriter::Options options;
   options.chunk_size_bytes = 200;  // a chunk every few messages
   {
@@ -94,7 +93,7 @@ TEST(McapWriter, MessagesComeBackInChunksWithIndexesCountsAndCrcs) {
 
 TEST(McapWriter, ReaderNoticesACorruptedChunk) {
   // The reader above is only worth its checks if it fails on a bad file.
-  const auto path = Scratch("corrupt.mcap");
+  const auto path = ScratchPath("corrupt.mcap");
   const std::string bytes = WriteWithACorruptedChunk(path.string());
   ASSERT_EQ(bytes.find("payload-5"), std::string::npos) << "the damage was not done";
   const McapContents c = ReadMcap(bytes);
@@ -103,7 +102,7 @@ TEST(McapWriter, ReaderNoticesACorruptedChunk) {
 }
 
 TEST(McapWriter, AChunkGoesToDiskOncePerSecondOfLogTime) {
-  const auto path = Scratch("per_second.mcap");
+  const auto path = ScratchPath("per_second.mcap");
   McapWriter writer(path.string(), {});  // 1 MiB chunks: only the time rule closes them here
   const std::uint16_t ch = writer.AddChannel(writer.AddSchema("x", "protobuf", ""), "/x", "protobuf");
   for (int i = 0; i < 10; ++i) writer.Write(ch, i * kSecond / 10, i * kSecond / 10, "m");
@@ -121,7 +120,7 @@ TEST(McapWriter, AChunkGoesToDiskOncePerSecondOfLogTime) {
 }
 
 TEST(McapWriter, AKilledWriterLeavesItsFlushedChunks) {
-  const auto path = Scratch("killed.mcap");
+  const auto path = ScratchPath("killed.mcap");
   ASSERT_TRUE(WriteAsAKilledWriter(path.string()));
   const McapContents c = ReadMcap(ReadFile(path));
   for (const std::string& p : c.problems) ADD_FAILURE() << p;
@@ -135,7 +134,7 @@ TEST(McapWriter, AKilledWriterLeavesItsFlushedChunks) {
 }
 
 TEST(McapWriter, ATornLastRecordIsIgnored) {
-  const auto path = Scratch("torn.mcap");
+  const auto path = ScratchPath("torn.mcap");
   {
     McapWriter writer(path.string(), {});
     const std::uint16_t ch = writer.AddChannel(writer.AddSchema("x", "protobuf", ""), "/x", "protobuf");
@@ -160,7 +159,7 @@ TEST(McapWriter, BadUseIsAnErrorNamingTheFile) {
   } catch (const McapError& e) {
     EXPECT_NE(std::string(e.what()).find("/nonexistent-dir/x.mcap"), std::string::npos) << e.what();
   }
-  const auto path = Scratch("misuse.mcap");
+  const auto path = ScratchPath("misuse.mcap");
   McapWriter writer(path.string(), {});
   EXPECT_THROW(writer.AddChannel(3, "/x", "protobuf"), McapError);  // no schema 3
   const std::uint16_t ch = writer.AddChannel(writer.AddSchema("x", "protobuf", ""), "/x", "protobuf");
@@ -184,7 +183,7 @@ TEST(RunRecording, SchemasAreSelfContainedFileDescriptorSets) {
 
 TEST(RunRecording, ARunIsOnItsTopicsAsTheLogHasIt) {
   const Scene scene = LoadScene(ConfigPath("paper_scene.textproto"));
-  const auto dir = Scratch("run");
+  const auto dir = ScratchPath("run");
   std::filesystem::create_directories(dir);
   Mission mission(scene, AgentKind::kFsm, 3);
   std::vector<StepRecord> records;
@@ -263,7 +262,7 @@ TEST(RunRecording, ARunIsOnItsTopicsAsTheLogHasIt) {
 
 TEST(RunRecording, AnUnreadableConfigIsAnErrorNamingIt) {
   const Scene scene = LoadScene(ConfigPath("paper_scene.textproto"));
-  const auto dir = Scratch("no_config");
+  const auto dir = ScratchPath("no_config");
   std::filesystem::create_directories(dir);
   try {
     RunRecording rec(dir.string(), scene, {"/nonexistent/scene.textproto", AgentKind::kDtmc, 1, "unit-test"});
