@@ -517,7 +517,22 @@ void PinToCpu(int cpu) {
   }
 }
 
+std::string CpuIdleDriver() {
+  std::ifstream in("/sys/devices/system/cpu/cpuidle/current_driver");
+  std::string driver;
+  in >> driver;
+  return driver;
+}
+
 IdleCpuPolling::IdleCpuPolling(const std::string& who) {
+  // Only a cpuidle driver's governor reads the latency request; without one every idle CPU takes the
+  // architecture's default idle (a halt), whatever is asked.
+  if (CpuIdleDriver() == "none") {
+    std::cerr << who << ": cannot keep the idle CPUs polling: this kernel has no cpuidle driver "
+              << "(/sys/devices/system/cpu/cpuidle/current_driver: none), and without one an idle CPU halts whatever "
+              << "latency is asked (--cpu-idle halt does not ask)\n";
+    return;
+  }
   fd_ = open("/dev/cpu_dma_latency", O_WRONLY | O_CLOEXEC);
   const std::int32_t latency_us = 0;
   if (fd_ >= 0 && write(fd_, &latency_us, sizeof latency_us) == static_cast<ssize_t>(sizeof latency_us)) return;

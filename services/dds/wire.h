@@ -240,13 +240,18 @@ std::vector<int> AllowedCpus(pid_t thread = 0);
 // The CPU every thread of this process is pinned to, or -1 (the figures report it).
 int PinnedCpu();
 
+// The kernel's cpuidle driver (as /sys/devices/system/cpu/cpuidle/current_driver names it: "haltpoll", "none"),
+// or "" where it cannot be read.
+std::string CpuIdleDriver();
+
 // While it lives, the host's idle CPUs poll for work instead of halting: a CPU latency request of 0 us to the
 // kernel's PM QoS (/dev/cpu_dma_latency, as cyclictest makes one). On a virtual machine a halted CPU is woken by
 // the hypervisor, and every delivery that wakes an idle CPU paid for it: a one-to-one Fast DDS round trip took
 // 101-108 us with the CPUs halting and 37-51 us with them polling, a 3-robot lockstep tick 185-202 us against
 // 117-133 (docs/distributed.md, Idle CPUs). The cost: an idle CPU spins, on a shared host at the expense of
 // others' time. The kernel drops the request when the file is closed, at the process's end too, however it ends,
-// so a killed holder leaves nothing behind. Where the system refuses (not root), it says so on stderr and the
+// so a killed holder leaves nothing behind. Where the system refuses (not root), or where the request would change
+// nothing (a kernel without a cpuidle driver: CpuIdleDriver() "none"), it says so on stderr, holds nothing, and the
 // host's idle states stay as they were.
 class IdleCpuPolling {
  public:

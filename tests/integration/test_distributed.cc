@@ -101,8 +101,8 @@ TEST(Lockstep, MissionSucceedsAndEqualsTheOneProcessSimulatorByteForByte) {
     EXPECT_LE(Figure(figures, "mission_cpu_s"), static_cast<double>(allowed.size()) * wall_s) << who << ": " << figures;
   }
   // The host's idle CPUs were kept polling while it ran (--cpu-idle poll, the default), where the system lets a
-  // process ask for it.
-  const bool may_ask = access("/dev/cpu_dma_latency", W_OK) == 0;
+  // process ask for it and the kernel idles its CPUs by the request (it has a cpuidle driver).
+  const bool may_ask = access("/dev/cpu_dma_latency", W_OK) == 0 && wire::CpuIdleDriver() != "none";
   EXPECT_EQ(Figure(ReadFile(dir / "launch" / "logs" / "recorder.json"), "idle_cpu_polling"), may_ask ? 1.0 : 0.0);
   // Nothing left behind.
   EXPECT_TRUE(ProcessesOnDomain(domain).empty());

@@ -256,16 +256,26 @@ std::optional<std::int32_t> CpuLatencyTargetUs() {
   return target;
 }
 
+// Where the kernel idles its CPUs by the latency request (it has a cpuidle driver), the request is held at 0 us
+// while the holder lives and dropped after; where it has none, nothing is asked, as the request would change nothing.
 TEST(IdleCpuPolling, HoldsTheHostsCpuLatencyTargetAtZeroWhileItLivesAndDropsItAfter) {
   const std::optional<std::int32_t> before = CpuLatencyTargetUs();
   if (!before) GTEST_SKIP() << "/dev/cpu_dma_latency cannot be read by this process (not root)";
   if (*before == 0) GTEST_SKIP() << "another process holds the idle CPUs polling: its release could not be told";
+  const bool idles_by_request = wire::CpuIdleDriver() != "none";
   {
     const wire::IdleCpuPolling polling("test");
-    ASSERT_TRUE(polling.held());
-    EXPECT_EQ(CpuLatencyTargetUs(), 0);
+    EXPECT_EQ(polling.held(), idles_by_request);
+    EXPECT_EQ(CpuLatencyTargetUs(), idles_by_request ? 0 : *before);
   }
   EXPECT_EQ(CpuLatencyTargetUs(), before);
+}
+
+TEST(CpuIdleDriver, NamesWhatTheKernelSays) {
+  std::ifstream in("/sys/devices/system/cpu/cpuidle/current_driver");
+  std::string said;
+  std::getline(in, said);
+  EXPECT_EQ(wire::CpuIdleDriver(), said);
 }
 
 // A process that runs at a realtime priority (as wire::EnterScheduling puts it) and never blocks is ended by the
