@@ -347,6 +347,7 @@ class Coordinator {
     // leader's status closes its period for a takeover. Run again here, its command would be refused by the robots
     // ("for another tick") and the mission's clock would end a period behind the wall clock.
     outcome.steps += 1;
+    resumed_from_state_file_ = true;
     lead_.term = static_cast<std::uint32_t>((*saved)[size - 2]);  // the robots follow it still
     const double saved_unix_s = (*saved)[size - 1];
     const double now_unix_s = std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
@@ -412,11 +413,17 @@ class Coordinator {
 
   // One period from the inputs at hand: 1 it ran, 0 the mission is over, 3 a numerical fault.
   int PeriodOfControl() {
-    while (gap_periods_ > 0) {  // a resumed mission first logs the periods nobody controlled
+    for (bool first = true; gap_periods_ > 0; first = false) {  // a resumed mission first logs the periods nobody controlled
       --gap_periods_;
       // Nobody is missing now: nobody controlled these periods. The one reported is gap_periods_ + 1 before now.
       const int result = HeldPeriod({}, gap_periods_ + 1);
       if (result != 1) return result;
+      // A restarted process's writer can match the recorder's reader before that reader has matched it: what is
+      // sent in between reaches it only by a repair, from the last 8 samples of the history, and the periods of
+      // a longer gap would go unrecorded. The rest of the gap waits until the first is acknowledged (up to 2 s).
+      // (Not at a takeover: the standby's writer was matched long before, and the killed leader's reader, which
+      // stays matched until its lease ends, would never acknowledge.)
+      if (first && resumed_from_state_file_) status_out_.AwaitAcknowledged();
     }
     if (!Conclude()) return 0;
     const TeamState& measured = Measured();
@@ -576,6 +583,7 @@ class Coordinator {
   std::uint64_t tick_ = 0;
   bool concluded_ = false;
   long gap_periods_ = 0;
+  bool resumed_from_state_file_ = false;  // this process was restarted mid-mission
 
   wire::Lead lead_;                         // this coordinator's term (0 for a standby that never led) and id
   bool following_;                          // standby: another coordinator leads
