@@ -176,13 +176,7 @@
         </resourceLimitsQos>
       </topic>
       <qos>
-        <!-- The control loop's readers in realtime take each period's newest sample: one lost is superseded by the
-             next period's, and the loop counts it late. A best-effort reader of a reliable writer is sent
-             no heartbeats and sends no acknowledgements, and keeps no per-writer state (which Debian's Fast DDS
-             2.9 build checks with some eight system calls a sample received). Realtime 3- and 12-robot missions: 11-31 %
-             less CPU and a 7-23 % lower latency p50, in 6 of 6 interleaved pairs (docs/benchmarks.md). The
-             recorder's and the monitor's readers (profile control) stay reliable: the writers are, for them. -->
-        <reliability><kind>BEST_EFFORT</kind></reliability>
+        <reliability><kind>RELIABLE</kind></reliability>
         <durability><kind>VOLATILE</kind></durability>
         <data_sharing><kind>OFF</kind></data_sharing>
         <deadline><period><sec>0</sec><nanosec>50000000</nanosec></period></deadline>

@@ -413,7 +413,8 @@ class Coordinator {
 
   // One period from the inputs at hand: 1 it ran, 0 the mission is over, 3 a numerical fault.
   int PeriodOfControl() {
-    for (bool first = true; gap_periods_ > 0; first = false) {  // a resumed mission first logs the periods nobody controlled
+    // A resumed mission first logs the periods nobody controlled.
+    for (bool first = true; gap_periods_ > 0; first = false) {
       --gap_periods_;
       // Nobody is missing now: nobody controlled these periods. The one reported is gap_periods_ + 1 before now.
       const int result = HeldPeriod({}, gap_periods_ + 1);
