@@ -152,6 +152,11 @@ void MissionControl::Resume(const MissionOutcome& outcome) {
   decided_ = phase_;
 }
 
+void MissionControl::ResumeWithinPeriod(const MissionOutcome& outcome, PhaseId decided) {
+  Resume(outcome);
+  decided_ = decided;
+}
+
 void MissionControl::EnterPhase(PhaseId next, const TeamState& team, const ObjectState& object) {
   if (next == PhaseId::kWaiting) {
     std::vector<Eigen::Vector2d> positions;

@@ -67,6 +67,10 @@ class MissionControl {
   // Takes over a mission another coordinator ran up to outcome.steps: its clock, phase, entry times and parking
   // slots (a hot standby taking over). The agent keeps its own generator.
   void Resume(const MissionOutcome& outcome);
+  // As Resume, within period outcome.steps: another coordinator ran its control there, in outcome.phase, and its
+  // agent decided `decided`. The next Conclude() closes that period as the other would have: it enters the decided
+  // phase (assigning the parking slots from the state it is given, on entering waiting) or ends the waiting phase.
+  void ResumeWithinPeriod(const MissionOutcome& outcome, PhaseId decided);
   // |e_S|_2 of `phase`'s tasks (eq. 32) on a state, with that state's proximities, as Control() measures the
   // active phase. Does not change the mission; does not allocate.
   double PhaseErrorNorm(PhaseId phase, const TeamState& team, const ObjectState& object,

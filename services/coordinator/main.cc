@@ -308,12 +308,12 @@ class Coordinator {
     return Clock::now() - std::max(heard, awake_since_) > Periods(kSilentPeriods);
   }
 
-  // The mission as it was left (the leader's last status, or this process's state file) resumes here: the periods
-  // that passed since are held, so that the clock stays the wall's and the log shows the gap.
-  void Resume(const MissionOutcome& outcome, Clock::duration since) {
-    control_.Resume(outcome);
-    tick_ = static_cast<std::uint64_t>(outcome.steps);
-    concluded_ = true;  // the period before was closed by whoever ran it
+  // The mission as it was left (the leader's last status, or this process's state file) resumes here: the period
+  // it was left in is closed here, with the decision drawn there, and the periods that passed since are held, so
+  // that the clock stays the wall's and the log shows the gap.
+  void Resume(const MissionOutcome& outcome, PhaseId decided, Clock::duration since) {
+    control_.ResumeWithinPeriod(outcome, decided);
+    tick_ = static_cast<std::uint64_t>(outcome.steps) + 1;  // whoever ran that period commanded it
     const long gap = std::max<long>(0, std::lround(std::chrono::duration<double>(since).count() / scene_.dt_s) - 1);
     gap_periods_ = gap;
   }
@@ -322,9 +322,8 @@ class Coordinator {
     following_ = false;
     ++takeovers_;
     lead_.term = leader_->coordinator_term() + 1;
-    MissionOutcome outcome = wire::OutcomeFromStatus(*leader_, options_.agent, options_.seed, scene_.dt_s);
-    outcome.steps += 1;  // the leader's status closed its period: the next one runs here
-    Resume(outcome, Clock::now() - leader_heard_);
+    const MissionOutcome outcome = wire::OutcomeFromStatus(*leader_, options_.agent, options_.seed, scene_.dt_s);
+    Resume(outcome, static_cast<PhaseId>(leader_->next_phase()), Clock::now() - leader_heard_);
     std::cerr << name_ << ": coordinator " << leader_->coordinator_id() << " silent; taking over at tick " << tick_
               << " in phase " << PhaseName(control_.phase()) << " under term " << lead_.term << " (" << gap_periods_
               << " periods held)\n";
@@ -332,34 +331,36 @@ class Coordinator {
 
   void ResumeFromStateFile() {
     if (following_) return;  // a standby resumes from the leader
-    // The layout SaveState writes: steps, phase, entry times, parking slots, term, wall-clock time of the save.
-    const size_t size = 2 + kPhaseCount + 1 + static_cast<size_t>(n_) + 2;
+    // The layout SaveState writes: steps, phase, decided phase, entry times, parking slots, term, wall-clock time
+    // of the save.
+    const size_t size = 3 + kPhaseCount + 1 + static_cast<size_t>(n_) + 2;
     const auto saved = state_file_.Load(size);
     if (!saved) return;
     MissionOutcome outcome;
     outcome.steps = static_cast<long>((*saved)[0]);
     outcome.phase = static_cast<PhaseId>(static_cast<int>((*saved)[1]));
+    const auto decided = static_cast<PhaseId>(static_cast<int>((*saved)[2]));
     for (int p = 0; p <= kPhaseCount; ++p) {
-      if ((*saved)[2 + p] >= 0) outcome.entry_times_s[p] = (*saved)[2 + p];
+      if ((*saved)[3 + p] >= 0) outcome.entry_times_s[p] = (*saved)[3 + p];
     }
-    for (int i = 0; i < n_; ++i) outcome.parking_slots.push_back(static_cast<int>((*saved)[3 + kPhaseCount + i]));
-    // Saved as the period `steps` began (Conclude): the process that saved it went on to command that period, as a
-    // leader's status closes its period for a takeover. Run again here, its command would be refused by the robots
-    // ("for another tick") and the mission's clock would end a period behind the wall clock.
-    outcome.steps += 1;
+    for (int i = 0; i < n_; ++i) outcome.parking_slots.push_back(static_cast<int>((*saved)[4 + kPhaseCount + i]));
     resumed_from_state_file_ = true;
     lead_.term = static_cast<std::uint32_t>((*saved)[size - 2]);  // the robots follow it still
     const double saved_unix_s = (*saved)[size - 1];
     const double now_unix_s = std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
-    Resume(outcome, std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(std::max(0.0, now_unix_s - saved_unix_s))));
+    Resume(outcome, decided, std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(std::max(0.0, now_unix_s - saved_unix_s))));
     std::cerr << name_ << ": resumed the mission from " << options_.state_file << " at tick " << tick_ << " in phase "
               << PhaseName(control_.phase()) << " (" << gap_periods_ << " periods held)\n";
   }
 
+  // Once the period is controlled (or held), just before its command goes out: the process that saved it is taken
+  // to have commanded it, as a leader's last status is at a takeover. Run again on a restart, its command would be
+  // refused by the robots ("for another tick") and the mission's clock would end a period behind the wall clock.
   void SaveState() {
     if (options_.state_file.empty()) return;
     const MissionOutcome outcome = control_.Outcome();
-    saved_.assign({static_cast<double>(outcome.steps), static_cast<double>(static_cast<int>(outcome.phase))});
+    saved_.assign({static_cast<double>(outcome.steps), static_cast<double>(static_cast<int>(outcome.phase)),
+                   static_cast<double>(static_cast<int>(control_.decided_phase()))});
     for (int p = 0; p <= kPhaseCount; ++p) saved_.push_back(outcome.entry_times_s[p] ? *outcome.entry_times_s[p] : -1.0);
     for (int slot : outcome.parking_slots) saved_.push_back(slot);
     saved_.push_back(lead_.term);
@@ -405,9 +406,7 @@ class Coordinator {
     if (tick_ == 0) misses_at_start_ = Misses();  // the first control period: the mission runs
     if (!first_period_) first_period_ = Clock::now();  // this process's first (a standby's, at its takeover)
     mission_cpu_.Start();
-    if (tick_ > 0 && !concluded_) control_.Conclude(team_, object_);
-    concluded_ = false;
-    SaveState();
+    if (tick_ > 0) control_.Conclude(team_, object_);
     return !control_.finished();
   }
 
@@ -434,6 +433,7 @@ class Coordinator {
       std::cerr << name_ << ": " << NumericalFault(record_.step, record_.time_s, "controller output").what() << "\n";
       return 3;
     }
+    SaveState();
     SendCommand(out.wheel_torques, false);
     PublishStatus({});
     return 1;
@@ -452,6 +452,7 @@ class Coordinator {
     last_missing_ = missing;
     control_.Hold(&record_);
     stuck_.Forget();
+    SaveState();
     SendCommand(Eigen::VectorXd::Zero(3 * n_), true);
     PublishStatus(missing, periods_ago);
     ++held_periods_;
@@ -476,7 +477,7 @@ class Coordinator {
   // periods_ago: the period reported is that many before the one the newest samples are of (a period nobody
   // controlled, reported after a restart or a takeover).
   void PublishStatus(const std::vector<int>& missing, std::uint64_t periods_ago = 0) {
-    msg::StepStatus s = wire::ToStatus(tick_, lead_, record_, control_.phase(), control_.Outcome());
+    msg::StepStatus s = wire::ToStatus(tick_, lead_, record_, control_.decided_phase(), control_.Outcome());
     for (int who : missing) {
       if (who < 0) {
         s.environment_missing(true);
@@ -582,7 +583,6 @@ class Coordinator {
   StepRecord record_;
   msg::TeamCommand command_;  // reused: its sequences keep their storage
   std::uint64_t tick_ = 0;
-  bool concluded_ = false;
   long gap_periods_ = 0;
   bool resumed_from_state_file_ = false;  // this process was restarted mid-mission
 

@@ -317,7 +317,7 @@ MissionOutcome OutcomeFromStatus(const msg::StepStatus& m, AgentKind agent, std:
   o.seed = seed;
   o.steps = static_cast<long>(m.tick());
   o.time_s = o.steps * dt_s;
-  o.phase = static_cast<PhaseId>(m.next_phase());
+  o.phase = static_cast<PhaseId>(m.phase());
   for (int p = 0; p <= kPhaseCount; ++p) {
     if (m.entry_times_s()[p] >= 0) o.entry_times_s[p] = m.entry_times_s()[p];
   }

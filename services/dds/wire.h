@@ -196,10 +196,13 @@ class LeadFilter {
 std::optional<int> PeriodsBefore(const msg::TeamMeasurement& m, const std::vector<msg::RobotState>& newest,
                                  const std::vector<bool>& reported, double dt_s);
 
-// The control part of a record, the parking slots and entry times.
+// The control part of a record, the phase the period's decision leads to (`next`), the parking slots and entry
+// times.
 msg::StepStatus ToStatus(std::uint64_t tick, const Lead& coordinator, const StepRecord& record, PhaseId next,
                          const MissionOutcome& outcome);
 void FromStatus(const msg::StepStatus& m, StepRecord* record);
+// The mission as the status's period left it, before that period is closed: its step, the phase it ran, the entry
+// times and parking slots. The period's decision is the status's next_phase (MissionControl::ResumeWithinPeriod).
 MissionOutcome OutcomeFromStatus(const msg::StepStatus& m, AgentKind agent, std::uint64_t seed, double dt_s);
 
 // How the processes keep time: lockstep (a period runs when its inputs are in: deterministic, as fast as the

@@ -483,8 +483,8 @@ int main(int argc, char** argv) {
       recorder.ObservePeriod(team, object, record.phase);
       CheckRecordFinite(record);
       log.Append(record);
-      // A phase change shows as a record in another phase than the one before (a status's next_phase is the
-      // phase when it was sent, before the period's decision took effect).
+      // A phase change shows as a record in another phase than the one before: a period's decision (its status's
+      // next_phase) takes effect as the next period begins, and the waiting phase ends only there.
       if (last_phase && *last_phase != record.phase) recording.AddPhaseTransition(record.time_s, *last_phase, record.phase);
       last_phase = record.phase;
       recording.AddStep(record);

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <limits>
 #include <numeric>
 #include <random>
 #include <string>
@@ -270,6 +271,67 @@ TEST(MissionControl, ResumeTakesTheClockPhaseEntryTimesAndParkingSlots) {
   EXPECT_LT(record.errors.regulation.norm(), 1e-12);
   control.Conclude(team, object);
   EXPECT_EQ(control.phase(), PhaseId::kDone);  // parked and at rest: done
+}
+
+// A standby that takes over within a period (the leader ran its control there and went before closing it)
+// closes the period as the leader would have: the phase decided there is entered, at the same time, and on entering
+// waiting the parking slots come from the state the period ended in. Both then run the same control.
+TEST(MissionControl, ResumeWithinAPeriodEntersThePhaseDecidedThere) {
+  Scene scene = PaperScene();
+  scene.agent.fsm_alpha_threshold = std::numeric_limits<double>::infinity();  // the FSM advances every period
+  const int n = scene.robots();
+  ASSERT_GE(n, 2);
+  ObjectState object;
+  object.position = scene.object_start;
+  TeamState team(n);
+  for (int i = 0; i < n; ++i) team.q.segment<3>(3 * i) = scene.robot_start[i];
+  // Where the period ends: every robot at the parking slot of the next robot, so that the assignment is no identity.
+  TeamState after(n);
+  std::vector<int> shifted(n);
+  for (int i = 0; i < n; ++i) {
+    shifted[i] = (i + 1) % n;
+    after.q.segment<3>(3 * i) = scene.parking[shifted[i]];
+  }
+  ProximityTable proximity;
+  proximity.Resize(n, static_cast<int>(scene.obstacles.size()));
+  ObstacleField(scene.obstacles, scene.obstacle_height_m).QueryAll(team, &proximity);
+  const Eigen::VectorXd no_contact = Eigen::VectorXd::Zero(3 * n);
+
+  for (const PhaseId from : {PhaseId::kFormation, PhaseId::kManipulation}) {
+    SCOPED_TRACE(PhaseName(from));
+    MissionOutcome at;
+    at.steps = 500;
+    at.phase = from;
+    at.entry_times_s = {0.0, 1.0, 2.0, std::nullopt, std::nullopt};
+    for (int i = 0; i < n; ++i) at.parking_slots.push_back(i);
+    MissionControl leader(scene, AgentKind::kFsm, 1);
+    leader.Resume(at);
+    StepRecord record;
+    leader.Control(team, object, proximity, no_contact, &record);
+    const PhaseId decided = leader.decided_phase();
+    ASSERT_EQ(static_cast<int>(decided), static_cast<int>(from) + 1);
+
+    MissionControl standby(scene, AgentKind::kFsm, 7);
+    standby.ResumeWithinPeriod(leader.Outcome(), decided);
+    EXPECT_EQ(standby.phase(), from) << "the decision takes effect when the period is closed";
+    leader.Conclude(after, object);
+    standby.Conclude(after, object);
+    EXPECT_EQ(standby.phase(), decided);
+    EXPECT_EQ(standby.steps(), 501);
+    EXPECT_EQ(standby.entry_times(), leader.entry_times());
+    ASSERT_TRUE(standby.entry_times()[static_cast<int>(decided)]);
+    EXPECT_DOUBLE_EQ(*standby.entry_times()[static_cast<int>(decided)], 5.01);
+    EXPECT_EQ(standby.parking_slots(), leader.parking_slots());
+    if (decided == PhaseId::kWaiting) {
+      EXPECT_EQ(standby.parking_slots(), shifted);
+    }
+
+    StepRecord next_leader, next_standby;
+    leader.Control(after, object, proximity, no_contact, &next_leader);
+    standby.Control(after, object, proximity, no_contact, &next_standby);
+    EXPECT_EQ(next_standby.phase, decided);
+    EXPECT_EQ(next_standby.wheel_torques, next_leader.wheel_torques);
+  }
 }
 
 }  // namespace

@@ -226,6 +226,26 @@ TEST(StepStatus, CarriesTheCoordinatorsIdAndTerm) {
   EXPECT_EQ(wire::LeadOf(s).member, 2u);
 }
 
+// What a standby takes over from: the period's step and phase, and apart from them the phase decided there, which
+// the standby enters when it closes the period.
+TEST(StepStatus, CarriesThePeriodsPhaseAndTheDecisionDrawnThere) {
+  StepRecord record;
+  record.phase = PhaseId::kManipulation;
+  MissionOutcome outcome;
+  outcome.steps = 12;
+  outcome.phase = PhaseId::kManipulation;
+  outcome.entry_times_s = {0.0, 0.03, 0.07, std::nullopt, std::nullopt};
+  outcome.parking_slots = {2, 0, 1};
+  const msg::StepStatus s = wire::ToStatus(12, {1, 1}, record, PhaseId::kWaiting, outcome);
+  EXPECT_EQ(static_cast<PhaseId>(s.next_phase()), PhaseId::kWaiting);
+  const MissionOutcome back = wire::OutcomeFromStatus(s, AgentKind::kFsm, 4, 0.01);
+  EXPECT_EQ(back.steps, 12);
+  EXPECT_DOUBLE_EQ(back.time_s, 0.12);
+  EXPECT_EQ(back.phase, PhaseId::kManipulation) << "the phase the period ran, not the one decided there";
+  EXPECT_EQ(back.entry_times_s, outcome.entry_times_s);
+  EXPECT_EQ(back.parking_slots, outcome.parking_slots);
+}
+
 TEST(MissionCpuTime, CountsTheCpuUsedFromStartToStopAndNothingAfter) {
   wire::MissionCpuTime cpu;
   EXPECT_EQ(cpu.seconds(), 0.0) << "not started";
