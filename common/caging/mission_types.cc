@@ -1,8 +1,32 @@
 #include "caging/mission_types.h"
 
 #include <cmath>
+#include <utility>
 
 namespace caging {
+
+namespace {
+
+constexpr std::pair<ParticipantFault, const char*> kParticipantFaultNames[] = {
+    {ParticipantFault::kKill, "kill"}, {ParticipantFault::kFreeze, "freeze"}, {ParticipantFault::kDelay, "delay"},
+    {ParticipantFault::kDrop, "drop"}, {ParticipantFault::kStale, "stale"},   {ParticipantFault::kSpin, "spin"},
+    {ParticipantFault::kCrash, "crash"}};
+
+}  // namespace
+
+const char* ParticipantFaultName(ParticipantFault kind) {
+  for (const auto& [k, name] : kParticipantFaultNames) {
+    if (k == kind) return name;
+  }
+  return "unknown";
+}
+
+std::optional<ParticipantFault> ParticipantFaultNamed(const std::string& name) {
+  for (const auto& [k, spelt] : kParticipantFaultNames) {
+    if (name == spelt) return k;
+  }
+  return std::nullopt;
+}
 
 NumericalFault::NumericalFault(long step, double time_s, const std::string& quantity)
     : std::runtime_error("non-finite " + quantity + " at step " + std::to_string(step) + " (t=" +

@@ -55,10 +55,18 @@ struct StepRecord {
   bool held = false;
 };
 
+// What a participant of a distributed run went through: a fault a user injected (caging-launch --fault KIND:...),
+// or a death nobody injected (crash).
+enum class ParticipantFault { kKill, kFreeze, kDelay, kDrop, kStale, kSpin, kCrash };
+// As --fault and summary.json spell it: "kill", "freeze", "delay", "drop", "stale", "spin", "crash".
+const char* ParticipantFaultName(ParticipantFault kind);
+// The kind so spelt, if any.
+std::optional<ParticipantFault> ParticipantFaultNamed(const std::string& name);
+
 // A fault a run went through: what was done to whom, and when the system noticed and got over it (mission time,
 // s). Detection and recovery are empty when they did not happen.
 struct FaultReport {
-  std::string kind;         // "kill", "freeze", "delay", "drop", "stale", or "outage" for one nobody injected
+  ParticipantFault kind = ParticipantFault::kCrash;
   std::string participant;  // "robot-1", "environment", "coordinator"
   std::string detail;       // the parameters, as given
   double injected_s = 0;

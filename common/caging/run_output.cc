@@ -92,7 +92,7 @@ std::string SummaryJson(const MissionSummary& s, bool include_wall_time) {
   for (size_t k = 0; k < s.faults.size(); ++k) {
     const FaultReport& f = s.faults[k];
     auto time = [](const std::optional<double>& t) { return t ? JsonNumber(*t) : std::string("null"); };
-    faults += std::string(k ? ",\n    " : "\n    ") + "{\"kind\": " + JsonString(f.kind) +
+    faults += std::string(k ? ",\n    " : "\n    ") + "{\"kind\": " + JsonString(ParticipantFaultName(f.kind)) +
               ", \"participant\": " + JsonString(f.participant) + ", \"detail\": " + JsonString(f.detail) +
               ", \"injected_s\": " + JsonNumber(f.injected_s) + ", \"detected_s\": " + time(f.detected_s) +
               ", \"recovered_s\": " + time(f.recovered_s) + "}";

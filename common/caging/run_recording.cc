@@ -62,14 +62,16 @@ std::uint16_t RunRecording::Channel(const std::string& topic) {
 
 recording::FaultEvent ToFaultEvent(const FaultReport& fault, std::uint32_t id) {
   using Kind = recording::FaultEvent;
-  static const std::pair<const char*, recording::FaultEvent::Kind> kKinds[] = {
-      {"kill", Kind::KIND_KILL},   {"freeze", Kind::KIND_FREEZE}, {"delay", Kind::KIND_DELAY},
-      {"drop", Kind::KIND_MEASUREMENT_DROP}, {"stale", Kind::KIND_MEASUREMENT_FREEZE}, {"crash", Kind::KIND_CRASH}};
   recording::FaultEvent event;
   event.set_id(id);
-  event.set_kind(Kind::KIND_UNSPECIFIED);
-  for (const auto& [name, kind] : kKinds) {
-    if (fault.kind == name) event.set_kind(kind);
+  switch (fault.kind) {
+    case ParticipantFault::kKill: event.set_kind(Kind::KIND_KILL); break;
+    case ParticipantFault::kFreeze: event.set_kind(Kind::KIND_FREEZE); break;
+    case ParticipantFault::kDelay: event.set_kind(Kind::KIND_DELAY); break;
+    case ParticipantFault::kDrop: event.set_kind(Kind::KIND_MEASUREMENT_DROP); break;
+    case ParticipantFault::kStale: event.set_kind(Kind::KIND_MEASUREMENT_FREEZE); break;
+    case ParticipantFault::kSpin: event.set_kind(Kind::KIND_RUNAWAY); break;
+    case ParticipantFault::kCrash: event.set_kind(Kind::KIND_CRASH); break;
   }
   event.set_participant(fault.participant);
   event.set_detail(fault.detail);

@@ -35,8 +35,7 @@ struct RunInfo {
 // what an MCAP protobuf schema carries.
 std::string FileDescriptorSetOf(const google::protobuf::Descriptor* descriptor);
 
-// A fault of a distributed run as the recording keeps it (FaultReport's kinds: kill, freeze, delay, drop, stale,
-// crash).
+// A fault of a distributed run as the recording keeps it (every ParticipantFault has a kind of its own).
 recording::FaultEvent ToFaultEvent(const FaultReport& fault, std::uint32_t id);
 
 class RunRecording {

@@ -376,7 +376,9 @@ class Coordinator {
     if (commands.empty()) return;
     for (const msg::FaultCommand& c : commands) {
       MeasurementFault f;
-      f.kind = c.kind().to_string() == "drop" ? FaultKind::kDrop : FaultKind::kFreeze;
+      // The fault hook hands on drop and stale only.
+      f.kind = ParticipantFaultNamed(c.kind().to_string()) == ParticipantFault::kDrop ? FaultKind::kDrop
+                                                                                       : FaultKind::kFreeze;
       f.robot = c.robot();
       f.t0_s = control_.time_s();
       f.t1_s = f.t0_s + c.duration_s();

@@ -25,11 +25,13 @@ FaultSpec ParseFaultSpec(const std::string& text, int robots, bool standby) {
   f.text = text;
   const size_t colon = text.find(':');
   if (colon == std::string::npos) throw UsageError("--fault " + text + ": expected KIND:PARTICIPANT[@T][+DURATION][=VALUE]");
-  f.kind = text.substr(0, colon);
-  if (f.kind != "kill" && f.kind != "freeze" && f.kind != "delay" && f.kind != "drop" && f.kind != "stale" &&
-      f.kind != "spin") {
-    throw UsageError("--fault " + text + ": unknown kind '" + f.kind + "' (kill, freeze, delay, drop, stale, spin)");
+  const std::string kind = text.substr(0, colon);
+  const std::optional<ParticipantFault> named = ParticipantFaultNamed(kind);
+  if (!named || *named == ParticipantFault::kCrash) {
+    throw UsageError("--fault " + text + ": unknown kind '" + kind + "' (kill, freeze, delay, drop, stale, spin)");
   }
+  f.kind = *named;
+  using K = ParticipantFault;
   std::string rest = text.substr(colon + 1);
   auto take = [&](char mark) -> std::optional<std::string> {
     const size_t at = rest.find(mark);
@@ -60,33 +62,39 @@ FaultSpec ParseFaultSpec(const std::string& text, int robots, bool standby) {
   if (at) f.at_s = Number(text, "the time", *at);
   if (duration) f.duration_s = Number(text, "the duration", *duration);
   if (value) f.value = Number(text, "the value", *value);
-  const bool timed = f.kind != "kill";
-  if (timed && !(f.duration_s > 0)) throw UsageError("--fault " + text + ": " + f.kind + " needs +DURATION > 0");
+  const bool timed = f.kind != K::kKill;
+  if (timed && !(f.duration_s > 0)) throw UsageError("--fault " + text + ": " + kind + " needs +DURATION > 0");
   if (!timed && duration) throw UsageError("--fault " + text + ": kill takes no duration");
-  if ((f.kind == "drop" || f.kind == "stale") && f.robot < 0) {
-    throw UsageError("--fault " + text + ": " + f.kind + " names the robot whose states are lost (robot-K)");
+  if (IsMeasurementFault(f) && f.robot < 0) {
+    throw UsageError("--fault " + text + ": " + kind + " names the robot whose states are lost (robot-K)");
   }
-  if (f.kind == "delay" && !(f.value > 0)) throw UsageError("--fault " + text + ": delay needs =SECONDS > 0");
-  if (f.kind == "drop" && !(f.value > 0 && f.value <= 1)) {
+  if (f.kind == K::kDelay && !(f.value > 0)) throw UsageError("--fault " + text + ": delay needs =SECONDS > 0");
+  if (f.kind == K::kDrop && !(f.value > 0 && f.value <= 1)) {
     throw UsageError("--fault " + text + ": drop needs =PROBABILITY in (0, 1]");
   }
-  if ((f.kind == "kill" || f.kind == "freeze" || f.kind == "stale" || f.kind == "spin") && value) {
-    throw UsageError("--fault " + text + ": " + f.kind + " takes no =VALUE");
+  if (f.kind != K::kDelay && f.kind != K::kDrop && value) {
+    throw UsageError("--fault " + text + ": " + kind + " takes no =VALUE");
   }
   return f;
 }
 
-bool IsSignalFault(const FaultSpec& fault) { return fault.kind == "kill" || fault.kind == "freeze"; }
+bool IsSignalFault(const FaultSpec& fault) {
+  return fault.kind == ParticipantFault::kKill || fault.kind == ParticipantFault::kFreeze;
+}
+
+bool IsMeasurementFault(const FaultSpec& fault) {
+  return fault.kind == ParticipantFault::kDrop || fault.kind == ParticipantFault::kStale;
+}
 
 std::vector<std::string> CommandAddressees(const FaultSpec& fault) {
-  if (fault.kind == "drop" || fault.kind == "stale") return {"coordinator", "coordinator-2"};
+  if (IsMeasurementFault(fault)) return {"coordinator", "coordinator-2"};
   return {fault.participant};
 }
 
 msg::FaultCommand ToCommand(const FaultSpec& fault, const std::string& to, unsigned long long seed) {
   msg::FaultCommand c;
   c.participant(to);
-  c.kind(fault.kind);
+  c.kind(ParticipantFaultName(fault.kind));
   c.robot(fault.robot);
   c.duration_s(fault.duration_s);
   c.value(fault.value);

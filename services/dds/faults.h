@@ -20,12 +20,13 @@
 #include <vector>
 
 #include "caging/messagesPubSubTypes.h"
+#include "caging/mission_types.h"
 
 namespace caging::wire {
 
 struct FaultSpec {
   std::string text;  // as given
-  std::string kind;
+  ParticipantFault kind = ParticipantFault::kKill;  // never kCrash: nobody injects that
   std::string participant;
   std::optional<double> at_s;
   double duration_s = 0;
@@ -37,6 +38,8 @@ struct FaultSpec {
 FaultSpec ParseFaultSpec(const std::string& text, int robots, bool standby);
 // Whether the fault is done with signals (kill, freeze) rather than by the participant itself.
 bool IsSignalFault(const FaultSpec& fault);
+// Whether it is done to a robot's measurements (drop, stale), by the coordinators that receive them.
+bool IsMeasurementFault(const FaultSpec& fault);
 // Whom the fault command of a fault that is not a signal goes to: the participant itself (delay, spin), or the
 // coordinators, which apply drop and stale to what they see.
 std::vector<std::string> CommandAddressees(const FaultSpec& fault);

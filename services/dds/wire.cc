@@ -482,22 +482,23 @@ void FaultHook::Poll(std::vector<msg::FaultCommand>* measurement_faults) {
   }
   const auto now = std::chrono::steady_clock::now();
   for (const msg::FaultCommand& f : mine) {
-    const std::string kind = f.kind().to_string();
-    if (kind == "delay" && std::isfinite(f.value()) && f.value() > 0 && std::isfinite(f.duration_s())) {
+    const std::optional<ParticipantFault> kind = ParticipantFaultNamed(f.kind().to_string());
+    if (kind == ParticipantFault::kDelay && std::isfinite(f.value()) && f.value() > 0 && std::isfinite(f.duration_s())) {
       std::fprintf(stderr, "%s: fault injected: every sample delayed by %.3f s for %.3f s\n", participant_.c_str(),
                    f.value(), f.duration_s());
       bus_.delay_line().SetDelay(std::chrono::nanoseconds(static_cast<long long>(f.value() * 1e9)));
       delay_ends_ = now + std::chrono::nanoseconds(static_cast<long long>(f.duration_s() * 1e9));
-    } else if (kind == "spin" && std::isfinite(f.duration_s()) && f.duration_s() > 0) {
+    } else if (kind == ParticipantFault::kSpin && std::isfinite(f.duration_s()) && f.duration_s() > 0) {
       std::fprintf(stderr, "%s: fault injected: the loop runs on for %.3f s without blocking\n", participant_.c_str(),
                    f.duration_s());
       const auto until = now + std::chrono::nanoseconds(static_cast<long long>(f.duration_s() * 1e9));
       while (std::chrono::steady_clock::now() < until) {
       }
-    } else if ((kind == "drop" || kind == "stale") && measurement_faults) {
+    } else if ((kind == ParticipantFault::kDrop || kind == ParticipantFault::kStale) && measurement_faults) {
       measurement_faults->push_back(f);
     } else {
-      std::fprintf(stderr, "%s: ignored a fault command of kind '%s'\n", participant_.c_str(), kind.c_str());
+      std::fprintf(stderr, "%s: ignored a fault command of kind '%s'\n", participant_.c_str(),
+                   f.kind().to_string().c_str());
     }
   }
   if (delay_ends_ && now >= *delay_ends_) {

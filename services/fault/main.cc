@@ -95,9 +95,11 @@ int main(int argc, char** argv) {
         std::cerr << "caging-fault: no process of " << fault.participant << " on this host\n";
         return 3;
       }
-      kill(pid, fault.kind == "kill" ? SIGKILL : SIGSTOP);
-      std::cerr << "caging-fault: " << fault.kind << " " << fault.participant << " (pid " << pid << ")\n";
-      if (fault.kind == "freeze") {
+      const bool freeze = fault.kind == caging::ParticipantFault::kFreeze;
+      kill(pid, freeze ? SIGSTOP : SIGKILL);
+      std::cerr << "caging-fault: " << caging::ParticipantFaultName(fault.kind) << " " << fault.participant << " (pid "
+                << pid << ")\n";
+      if (freeze) {
         std::this_thread::sleep_for(std::chrono::nanoseconds(static_cast<long long>(fault.duration_s * 1e9)));
         kill(pid, SIGCONT);
         std::cerr << "caging-fault: continued " << fault.participant << "\n";

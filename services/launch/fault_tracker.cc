@@ -48,10 +48,10 @@ void FaultTracker::Injected(size_t k, double t) {
   // A fault with a duration is over no sooner than it ends (lost samples come and go; a frozen process cannot be
   // back before it is continued), but for a delay and a runaway (spin): the kernel may end a runaway's process
   // first, and the restarted one is back before the window ends (wire::EnterScheduling).
-  const bool late_counts = spec.kind == "delay" || spec.kind == "drop" || spec.kind == "stale";
-  const bool may_end_early = spec.kind == "delay" || spec.kind == "spin";
+  const bool late_counts = spec.kind == ParticipantFault::kDelay || wire::IsMeasurementFault(spec);
+  const bool may_end_early = spec.kind == ParticipantFault::kDelay || spec.kind == ParticipantFault::kSpin;
   open_.push_back(Opened(reports_.size() - 1, spec.participant, spec.robot, may_end_early ? t : t + spec.duration_s,
-                         spec.kind == "kill" ? kForever : t + spec.duration_s + 5 * dt_s_, late_counts));
+                         spec.kind == ParticipantFault::kKill ? kForever : t + spec.duration_s + 5 * dt_s_, late_counts));
 }
 
 FaultTracker::Open FaultTracker::Opened(size_t report, const std::string& participant, int robot,
@@ -67,14 +67,14 @@ void FaultTracker::Died(const std::string& participant, double t) {
   // A planned kill of it explains the death, as does a runaway (spin) the kernel ended; otherwise it is a fault
   // nobody injected.
   for (const Open& open : open_) {
-    const std::string& kind = reports_[open.report].kind;
-    if (open.participant == participant && (kind == "kill" || kind == "spin")) {
+    const ParticipantFault kind = reports_[open.report].kind;
+    if (open.participant == participant && (kind == ParticipantFault::kKill || kind == ParticipantFault::kSpin)) {
       if (open.standby && !reports_[open.report].detected_s) reports_[open.report].detected_s = t;
       return;
     }
   }
   FaultReport report;
-  report.kind = "crash";
+  report.kind = ParticipantFault::kCrash;
   report.participant = participant;
   report.detail = participant + " died";
   report.injected_s = t;

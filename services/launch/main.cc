@@ -375,10 +375,11 @@ int main(int argc, char** argv) {
       for (size_t k : faults.Due(mission_running ? mission_time : -1.0)) {
         const wire::FaultSpec& f = faults.planned(k);
         Child* target = child_named(f.participant);
-        if (f.kind == "kill" || f.kind == "freeze") {
+        if (wire::IsSignalFault(f)) {
           if (!target || target->exited || target->restart_at) continue;  // not running now: when it is
-          kill(target->pid, f.kind == "kill" ? SIGKILL : SIGSTOP);
-          if (f.kind == "freeze") {
+          const bool freeze = f.kind == ParticipantFault::kFreeze;
+          kill(target->pid, freeze ? SIGSTOP : SIGKILL);
+          if (freeze) {
             to_continue.emplace_back(std::chrono::steady_clock::now() +
                                          std::chrono::nanoseconds(static_cast<long long>(f.duration_s * 1e9)),
                                      target->pid);

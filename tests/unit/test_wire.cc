@@ -1,6 +1,7 @@
 // The team samples on the wire (services/dds/wire.h): what the environment measures comes out of the message as
 // it went in (the robots' states, the object, every robot's part where that robot takes it), and a sample that
-// cannot be used says why. And the process's hold on the host's idle CPUs.
+// cannot be used says why. The faults a user injects, as they are spelt and recorded. And the process's hold on
+// the host's idle CPUs.
 #include <gtest/gtest.h>
 #include <sched.h>
 #include <signal.h>
@@ -14,8 +15,11 @@
 #include <fstream>
 #include <limits>
 #include <optional>
+#include <set>
 #include <string>
 
+#include "caging/run_recording.h"
+#include "faults.h"
 #include "wire.h"
 
 namespace caging {
@@ -244,6 +248,41 @@ TEST(StepStatus, CarriesThePeriodsPhaseAndTheDecisionDrawnThere) {
   EXPECT_EQ(back.phase, PhaseId::kManipulation) << "the phase the period ran, not the one decided there";
   EXPECT_EQ(back.entry_times_s, outcome.entry_times_s);
   EXPECT_EQ(back.parking_slots, outcome.parking_slots);
+}
+
+// Every kind of fault is spelt one way, read back as itself from --fault, and kept in a recording as a kind of its
+// own (a kind the recording has no name for would be kept as unspecified).
+TEST(ParticipantFault, EveryKindIsReadFromItsNameAndRecordedAsAKindOfItsOwn) {
+  const std::vector<ParticipantFault> kinds = {ParticipantFault::kKill,  ParticipantFault::kFreeze,
+                                               ParticipantFault::kDelay, ParticipantFault::kDrop,
+                                               ParticipantFault::kStale, ParticipantFault::kSpin,
+                                               ParticipantFault::kCrash};
+  std::set<std::string> names;
+  std::set<int> recorded;
+  for (const ParticipantFault kind : kinds) {
+    const std::string name = ParticipantFaultName(kind);
+    EXPECT_EQ(ParticipantFaultNamed(name), kind) << name;
+    names.insert(name);
+    FaultReport report;
+    report.kind = kind;
+    const int as_recorded = ToFaultEvent(report, 1).kind();
+    EXPECT_NE(as_recorded, recording::FaultEvent::KIND_UNSPECIFIED) << name;
+    recorded.insert(as_recorded);
+  }
+  EXPECT_EQ(names.size(), kinds.size());
+  EXPECT_EQ(recorded.size(), kinds.size());
+  EXPECT_FALSE(ParticipantFaultNamed("explode"));
+
+  const std::vector<std::pair<std::string, ParticipantFault>> specs = {
+      {"kill:robot-1@30", ParticipantFault::kKill},           {"freeze:environment@25+2", ParticipantFault::kFreeze},
+      {"delay:robot-2@20+5=0.03", ParticipantFault::kDelay},  {"drop:robot-0@20+10=0.5", ParticipantFault::kDrop},
+      {"stale:robot-0@20+3", ParticipantFault::kStale},       {"spin:coordinator@30+5", ParticipantFault::kSpin}};
+  for (const auto& [text, kind] : specs) {
+    const wire::FaultSpec spec = wire::ParseFaultSpec(text, 3, false);
+    EXPECT_EQ(spec.kind, kind) << text;
+    EXPECT_EQ(wire::ToCommand(spec, spec.participant, 1).kind().to_string(), ParticipantFaultName(kind)) << text;
+  }
+  EXPECT_THROW(wire::ParseFaultSpec("crash:robot-1@30", 3, false), UsageError) << "nobody injects a crash";
 }
 
 TEST(MissionCpuTime, CountsTheCpuUsedFromStartToStopAndNothingAfter) {
