@@ -270,60 +270,35 @@ TEST(Shutdown, InterruptStopsEveryProcessAndLeavesNoSharedMemory) {
 
 TEST(BadInput, RobotWithAnIdNotInTheSceneIsRefused) {
   const fs::path dir = ScratchDirectory("bad_id");
-  Process robot = Start({Bin("caging-robot"), "--id", "7", "--config", ConfigPath("paper_scene.textproto"), "--domain",
-                         "73"},
-                        dir / "robot.out");
-  EXPECT_EQ(robot.WaitFor(std::chrono::seconds(10)), 2);
-  EXPECT_NE(ReadFile(dir / "robot.out").find("--id 7: the scene has robots 0..2"), std::string::npos)
-      << ReadFile(dir / "robot.out");
+  ExpectRefused({Bin("caging-robot"), "--id", "7", "--config", ConfigPath("paper_scene.textproto"), "--domain", "73"},
+                dir / "robot.out", "--id 7: the scene has robots 0..2");
 }
 
 TEST(BadInput, ACpuTheProcessMayNotRunOnIsRefused) {
   const fs::path dir = ScratchDirectory("bad_cpu");
-  Process robot = Start({Bin("caging-robot"), "--id", "0", "--config", ConfigPath("paper_scene.textproto"), "--domain",
-                         "70", "--cpu", "1000"},
-                        dir / "robot.out");
-  EXPECT_EQ(robot.WaitFor(std::chrono::seconds(10)), 2);
-  EXPECT_NE(ReadFile(dir / "robot.out").find("--cpu 1000: this process may not run on that CPU"), std::string::npos)
-      << ReadFile(dir / "robot.out");
-  Process beyond = Start({Bin("caging-environment"), "--config", ConfigPath("paper_scene.textproto"), "--domain", "70",
-                          "--cpu", "5000"},
-                         dir / "environment.out");
-  EXPECT_EQ(beyond.WaitFor(std::chrono::seconds(10)), 2);
-  EXPECT_NE(ReadFile(dir / "environment.out").find("--cpu must lie in [0, 1023], got 5000"), std::string::npos)
-      << ReadFile(dir / "environment.out");
-  Process launch = Start({Bin("caging-launch"), "--config", ConfigPath("paper_scene.textproto"), "--out",
-                          (dir / "out").string(), "--domain", "70", "--pin-cpus", "sometimes"},
-                         dir / "launch.out");
-  EXPECT_EQ(launch.WaitFor(std::chrono::seconds(10)), 2);
-  EXPECT_NE(ReadFile(dir / "launch.out").find("--pin-cpus must be 'on' or 'off', got 'sometimes'"), std::string::npos)
-      << ReadFile(dir / "launch.out");
+  const std::string scene = ConfigPath("paper_scene.textproto");
+  ExpectRefused({Bin("caging-robot"), "--id", "0", "--config", scene, "--domain", "70", "--cpu", "1000"},
+                dir / "robot.out", "--cpu 1000: this process may not run on that CPU");
+  ExpectRefused({Bin("caging-environment"), "--config", scene, "--domain", "70", "--cpu", "5000"},
+                dir / "environment.out", "--cpu must lie in [0, 1023], got 5000");
+  ExpectRefused({Bin("caging-launch"), "--config", scene, "--out", (dir / "out").string(), "--domain", "70",
+                 "--pin-cpus", "sometimes"},
+                dir / "launch.out", "--pin-cpus must be 'on' or 'off', got 'sometimes'");
   EXPECT_FALSE(fs::exists(dir / "out")) << "a refused launch writes nothing";
   EXPECT_TRUE(ProcessesOnDomain(70).empty());
 }
 
 TEST(BadInput, AnUnknownSchedulerOrCpuIdleOrBatchAtARealtimePriorityIsRefused) {
   const fs::path dir = ScratchDirectory("bad_scheduler");
-  Process robot = Start({Bin("caging-robot"), "--id", "0", "--config", ConfigPath("paper_scene.textproto"), "--domain",
-                         "70", "--scheduler", "fifo"},
-                        dir / "robot.out");
-  EXPECT_EQ(robot.WaitFor(std::chrono::seconds(10)), 2);
-  EXPECT_NE(ReadFile(dir / "robot.out").find("--scheduler must be 'normal' or 'batch', got 'fifo'"), std::string::npos)
-      << ReadFile(dir / "robot.out");
-  Process both = Start({Bin("caging-coordinator"), "--config", ConfigPath("paper_scene.textproto"), "--domain", "70",
-                        "--mode", "realtime", "--scheduler", "batch", "--realtime-priority", "10"},
-                       dir / "coordinator.out");
-  EXPECT_EQ(both.WaitFor(std::chrono::seconds(10)), 2);
-  EXPECT_NE(ReadFile(dir / "coordinator.out").find("--scheduler batch and --realtime-priority exclude each other"),
-            std::string::npos)
-      << ReadFile(dir / "coordinator.out");
-  Process launch = Start({Bin("caging-launch"), "--config", ConfigPath("paper_scene.textproto"), "--out",
-                          (dir / "run").string(), "--domain", "70", "--cpu-idle", "sometimes"},
-                         dir / "launch.out");
-  EXPECT_EQ(launch.WaitFor(std::chrono::seconds(10)), 2);
-  EXPECT_NE(ReadFile(dir / "launch.out").find("--cpu-idle must be 'poll' or 'halt', got 'sometimes'"),
-            std::string::npos)
-      << ReadFile(dir / "launch.out");
+  const std::string scene = ConfigPath("paper_scene.textproto");
+  ExpectRefused({Bin("caging-robot"), "--id", "0", "--config", scene, "--domain", "70", "--scheduler", "fifo"},
+                dir / "robot.out", "--scheduler must be 'normal' or 'batch', got 'fifo'");
+  ExpectRefused({Bin("caging-coordinator"), "--config", scene, "--domain", "70", "--mode", "realtime", "--scheduler",
+                 "batch", "--realtime-priority", "10"},
+                dir / "coordinator.out", "--scheduler batch and --realtime-priority exclude each other");
+  ExpectRefused({Bin("caging-launch"), "--config", scene, "--out", (dir / "run").string(), "--domain", "70",
+                 "--cpu-idle", "sometimes"},
+                dir / "launch.out", "--cpu-idle must be 'poll' or 'halt', got 'sometimes'");
   EXPECT_FALSE(fs::exists(dir / "run")) << "nothing is written on bad input";
   EXPECT_TRUE(ProcessesOnDomain(70).empty());
 }

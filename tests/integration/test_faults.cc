@@ -594,18 +594,15 @@ TEST(Faults, BadFaultSpecsAreRefusedBeforeAnythingStarts) {
            {"kill:coordinator-2@3", "there is no coordinator-2 without --standby"},
            {"freeze:environment-2@3+1", "there is no environment-2 without --standby"},
            {"kill:robot-1@-3", "the time must be a non-negative number"}}) {
-    Process launch = Start({Bin("caging-launch"), "--config", ConfigPath("paper_scene.textproto"), "--out",
-                            (dir / "out").string(), "--mode", "realtime", "--fault", spec},
-                           dir / "launch.out");
-    EXPECT_EQ(launch.WaitFor(std::chrono::seconds(10)), 2) << spec;
-    EXPECT_NE(ReadFile(dir / "launch.out").find(message), std::string::npos) << spec << ": " << ReadFile(dir / "launch.out");
-    EXPECT_FALSE(fs::exists(dir / "out" / "summary.json")) << spec;
+    SCOPED_TRACE(spec);
+    ExpectRefused({Bin("caging-launch"), "--config", ConfigPath("paper_scene.textproto"), "--out",
+                   (dir / "out").string(), "--mode", "realtime", "--fault", spec},
+                  dir / "launch.out", message);
+    EXPECT_FALSE(fs::exists(dir / "out" / "summary.json"));
   }
-  Process lockstep = Start({Bin("caging-launch"), "--config", ConfigPath("paper_scene.textproto"), "--out",
-                            (dir / "out").string(), "--fault", "kill:robot-1@3"},
-                           dir / "launch.out");
-  EXPECT_EQ(lockstep.WaitFor(std::chrono::seconds(10)), 2);
-  EXPECT_NE(ReadFile(dir / "launch.out").find("need --mode realtime"), std::string::npos) << ReadFile(dir / "launch.out");
+  ExpectRefused({Bin("caging-launch"), "--config", ConfigPath("paper_scene.textproto"), "--out", (dir / "out").string(),
+                 "--fault", "kill:robot-1@3"},
+                dir / "launch.out", "need --mode realtime");
 }
 
 }  // namespace
