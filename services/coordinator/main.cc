@@ -420,12 +420,15 @@ class Coordinator {
       // Nobody is missing now: nobody controlled these periods. The one reported is gap_periods_ + 1 before now.
       const int result = HeldPeriod({}, gap_periods_ + 1);
       if (result != 1) return result;
-      // A restarted process's writer can match the recorder's reader before that reader has matched it: what is
-      // sent in between reaches it only by a repair, from the last 8 samples of the history, and the periods of
-      // a longer gap would go unrecorded. The rest of the gap waits until the first is acknowledged (up to 2 s).
-      // (Not at a takeover: the standby's writer was matched long before, and the killed leader's reader, which
-      // stays matched until its lease ends, would never acknowledge.)
-      if (first && resumed_from_state_file_) status_out_.AwaitAcknowledged();
+      // A restarted process's writer can match the recorder's reader before that reader has matched it. The
+      // recorder's reader is TRANSIENT_LOCAL and takes the writer's history once it has (the profile file), so
+      // a gap the history holds is recorded whole. A longer one waits here until its first period is
+      // acknowledged (up to 2 s: a reader of the killed process, matched until its lease ends, never
+      // acknowledges, as under a Discovery Server). Not at a takeover: the standby's writer was matched long
+      // before.
+      if (first && resumed_from_state_file_ && gap_periods_ + 1 > status_out_.history_depth()) {
+        status_out_.AwaitAcknowledged();
+      }
     }
     if (!Conclude()) return 0;
     const TeamState& measured = Measured();

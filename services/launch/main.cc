@@ -303,7 +303,9 @@ int main(int argc, char** argv) {
     std::optional<caging::dds::Reader<msg::RobotStatePubSubType>> states;
     if (mode == wire::Mode::kRealtime) states.emplace(bus, wire::kRobotStateTopic, "control");
     caging::dds::Reader<msg::TeamMeasurementPubSubType> measurements(bus, wire::kEnvironmentTopic, "control");
-    caging::dds::Reader<msg::StepStatusPubSubType> status(bus, wire::kStatusTopic, "control");
+    // TRANSIENT_LOCAL: it takes what a restarted coordinator sent before it had matched the new writer (the
+    // profile file says why).
+    caging::dds::Reader<msg::StepStatusPubSubType> status(bus, wire::kStatusTopic, "status");
     caging::dds::Writer<msg::FaultCommandPubSubType> fault_out(bus, wire::kFaultTopic, "control");
     wire::Announce(announce, "recorder", "recorder", -1, scene.digest);
 

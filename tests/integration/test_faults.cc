@@ -313,8 +313,9 @@ TEST(Faults, KilledEnvironmentIsRestartedWithTheObjectWhereItWas) {
   ExpectEveryPeriodLogged(run.steps);
 }
 
-// Without a standby a killed coordinator is restarted, and resumes from its state file. That was saved as the period
-// of its last control began, and the period was commanded before the kill: the resumed one goes on with the next.
+// Without a standby a killed coordinator is restarted, and resumes from its state file. That was saved once its last
+// period was controlled, just before the period's command went out: the resumed one closes that period and goes on
+// with the next.
 // (It ran that period again before: every robot refused its command, "for another tick", and the mission's clock
 // ran a period behind the wall clock from then on.)
 TEST(Faults, KilledCoordinatorIsRestartedAndResumesWithThePeriodAfterItsLast) {
