@@ -10,6 +10,8 @@
 #include <gtest/gtest.h>
 
 #include <cstdio>
+#include <fstream>
+#include <functional>
 #include <map>
 #include <optional>
 #include <set>
@@ -77,9 +79,10 @@ struct MissionRun {
   fs::path out;
 };
 
-// caging-launch in realtime mode with the given extra flags, as a user runs it; and what it left.
+// caging-launch in realtime mode with the given extra flags, as a user runs it; and what it left once it and
+// whatever `after_exit` stops (a Discovery Server, which holds the shared-memory ports of its clients) are gone.
 MissionRun Launch(int domain, const std::string& name, const std::vector<std::string>& extra,
-                  const std::string& agent = "fsm") {
+                  const std::string& agent = "fsm", const std::function<void()>& after_exit = nullptr) {
   const std::set<std::string> shm_before = SharedMemoryFiles();
   const fs::path dir = ScratchDirectory(name);
   std::vector<std::string> args = {Bin("caging-launch"), "--config", ConfigPath("paper_scene.textproto"), "--out",
@@ -93,6 +96,7 @@ MissionRun Launch(int domain, const std::string& name, const std::vector<std::st
   run.summary = ReadFile(run.out / "summary.json");
   run.steps = ReadFile(run.out / "steps.csv");
   run.output = ReadFile(dir / "launch.out");
+  if (after_exit) after_exit();
   EXPECT_TRUE(ProcessesOnDomain(domain).empty()) << "a process of the mission is still running";
   EXPECT_EQ(SharedMemoryFilesAddedSince(shm_before), std::set<std::string>{}) << "shared-memory files left behind";
   return run;
@@ -330,6 +334,47 @@ TEST(Faults, KilledCoordinatorIsRestartedAndResumesWithThePeriodAfterItsLast) {
   }
   // The periods nobody controlled are reported by the resumed coordinator all at once, each with the samples of its
   // own period: the object slides on in the log as it did, where it stood still from the first of them, 8.8 cm on.
+  ExpectNoJump(run.steps, "object");
+  ExpectEveryPeriodLogged(run.steps);
+}
+
+// The same through a Discovery Server, as across hosts. The server hands the restarted coordinator the killed one's
+// status reader too, matched until its lease (20 s) ends: a wait for every reader to acknowledge the periods it
+// missed ran its full 2 s (recovered 3.2 s after the kill, by hand). Now the recorder's reader takes them from the
+// writer's history (transient-local, the last 512 periods): no wait, and every period is logged. Discovery through
+// the server makes the gap some 120 periods, and the recorder keeps as many periods of samples for the statuses
+// to name (it kept 64, and the object jumped 9.5 cm in the log).
+TEST(Faults, KilledCoordinatorUnderADiscoveryServerResumesWithoutWaitingForTheKilledOnesReader) {
+  const fs::path dir = ScratchDirectory("discovery_server_of_kill_coordinator");
+  // The server on UDP only, as on another host of a LAN. On this host with shared memory it would map its clients'
+  // ports, and after a kill those (the killed process never let go of its references to them) stay in /dev/shm
+  // until it has gone, past the launcher's clean-up (docs/faults.md).
+  const fs::path profile = dir / "server.xml";
+  std::ofstream(profile) << R"(<?xml version="1.0" encoding="UTF-8" ?>
+<dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"><profiles>
+  <transport_descriptors><transport_descriptor><transport_id>udp</transport_id><type>UDPv4</type>
+  </transport_descriptor></transport_descriptors>
+  <participant profile_name="server" is_default_profile="true"><rtps>
+    <prefix>44.53.00.5f.45.50.52.4f.53.49.4d.41</prefix>
+    <userTransports><transport_id>udp</transport_id></userTransports>
+    <useBuiltinTransports>false</useBuiltinTransports>
+    <builtin><discovery_config><discoveryProtocol>SERVER</discoveryProtocol></discovery_config>
+      <metatrafficUnicastLocatorList><locator><udpv4><address>127.0.0.1</address><port>11912</port></udpv4>
+      </locator></metatrafficUnicastLocatorList></builtin>
+  </rtps></participant>
+</profiles></dds>
+)";
+  Process server = Start({"/usr/bin/fast-discovery-server", "-x", profile.string()}, dir / "server.out");
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  const MissionRun run = Launch(65, "kill_coordinator_discovery_server",
+                                {"--discovery-server", "127.0.0.1:11912", "--fault", "kill:coordinator@30"}, "fsm", [&] {
+                                  kill(server.pid, SIGINT);  // the 2.9.1 server stops on SIGINT only
+                                  EXPECT_EQ(server.WaitFor(std::chrono::seconds(10)), 0) << ReadFile(dir / "server.out");
+                                });
+  const std::optional<Fault> fault = TheOneFaultHandled(run, "kill", "coordinator", kDetectionBound);
+  ASSERT_TRUE(fault);
+  // The restart and discovery through the server take about 1.2 s here; the wait made it 2 s more.
+  EXPECT_LT(*fault->recovered_s - fault->injected_s, 2.5) << run.summary;
   ExpectNoJump(run.steps, "object");
   ExpectEveryPeriodLogged(run.steps);
 }

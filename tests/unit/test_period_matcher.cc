@@ -73,6 +73,21 @@ TEST(PeriodMatcher, ARecordIsMadeOfTheSamplesItsStatusNamesNotTheNewest) {
   EXPECT_FALSE(m.Next(8, t0));
 }
 
+// A coordinator restarted mid-mission reports the periods it missed at once, each naming the samples of its own
+// period: through a Discovery Server some 120 periods back. Those are still there to be named, where 64 were kept.
+TEST(PeriodMatcher, APeriodFarBackIsStillMadeOfItsOwnSamples) {
+  PeriodMatcher m(2, kWait);
+  const Clock::time_point t0 = Clock::now();
+  AddPeriodsOfTwoRobots(&m, 300);
+  m.Add(Status(5, {10 + 100, 20 + 100}, 1, 30 + 100), t0);  // period 100 of 300
+  const auto period = m.Next(0, t0);
+  ASSERT_TRUE(period);
+  EXPECT_TRUE(period->complete);
+  EXPECT_EQ(period->now.states.at(0).q()[0], 101.0);
+  EXPECT_EQ(period->now.measurement->object_position()[0], 103.0);
+  EXPECT_EQ(period->after.states.at(1).tick(), 121u);
+}
+
 // What has not come is waited for, up to the wait; then the newest seen stands for it, and the record says so.
 TEST(PeriodMatcher, AMissingSampleIsWaitedForThenTakenAsTheNewestSeen) {
   PeriodMatcher m(1, kWait);
