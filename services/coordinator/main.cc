@@ -65,7 +65,7 @@ class Coordinator {
         bus_(name_, options.service.bus),
         announce_(bus_, wire::kAnnounceTopic, "announce"),
         command_out_(bus_, wire::kCommandTopic, wire::ControlProfile(options.mode)),
-        status_out_(bus_, wire::kStatusTopic, "status"),
+        status_out_(bus_, wire::kStatusTopic, wire::StatusWriterProfile(options.mode)),
         mission_end_out_(bus_, wire::kMissionEndTopic, "announce"),
         measurements_(bus_, wire::kEnvironmentTopic, wire::ControlProfile(options.mode)),
         status_in_(options.mode == wire::Mode::kRealtime
@@ -348,7 +348,8 @@ class Coordinator {
     lead_.term = static_cast<std::uint32_t>((*saved)[size - 2]);  // the robots follow it still
     const double saved_unix_s = (*saved)[size - 1];
     const double now_unix_s = std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
-    Resume(outcome, decided, std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(std::max(0.0, now_unix_s - saved_unix_s))));
+    const std::chrono::duration<double> since(std::max(0.0, now_unix_s - saved_unix_s));
+    Resume(outcome, decided, std::chrono::duration_cast<Clock::duration>(since));
     std::cerr << name_ << ": resumed the mission from " << options_.state_file << " at tick " << tick_ << " in phase "
               << PhaseName(control_.phase()) << " (" << gap_periods_ << " periods held)\n";
   }

@@ -333,6 +333,10 @@ Mode ParseMode(const std::string& text) {
 
 const char* ControlProfile(Mode mode) { return mode == Mode::kLockstep ? "control" : "control_realtime"; }
 
+const char* StatusWriterProfile(Mode mode) { return mode == Mode::kLockstep ? "status" : "status_realtime"; }
+
+const char* StatusRecorderProfile(Mode mode) { return mode == Mode::kLockstep ? "control" : "status_realtime"; }
+
 Period::Period(double dt_s) : dt_(std::chrono::nanoseconds(static_cast<long long>(std::llround(dt_s * 1e9)))) {
   // Periods start at multiples of dt of the steady clock, so that the processes of one host tick together.
   const auto now = std::chrono::steady_clock::now().time_since_epoch();
@@ -483,12 +487,13 @@ void FaultHook::Poll(std::vector<msg::FaultCommand>* measurement_faults) {
   const auto now = std::chrono::steady_clock::now();
   for (const msg::FaultCommand& f : mine) {
     const std::optional<ParticipantFault> kind = ParticipantFaultNamed(f.kind().to_string());
-    if (kind == ParticipantFault::kDelay && std::isfinite(f.value()) && f.value() > 0 && std::isfinite(f.duration_s())) {
+    const bool finite_duration = std::isfinite(f.duration_s());
+    if (kind == ParticipantFault::kDelay && std::isfinite(f.value()) && f.value() > 0 && finite_duration) {
       std::fprintf(stderr, "%s: fault injected: every sample delayed by %.3f s for %.3f s\n", participant_.c_str(),
                    f.value(), f.duration_s());
       bus_.delay_line().SetDelay(std::chrono::nanoseconds(static_cast<long long>(f.value() * 1e9)));
       delay_ends_ = now + std::chrono::nanoseconds(static_cast<long long>(f.duration_s() * 1e9));
-    } else if (kind == ParticipantFault::kSpin && std::isfinite(f.duration_s()) && f.duration_s() > 0) {
+    } else if (kind == ParticipantFault::kSpin && finite_duration && f.duration_s() > 0) {
       std::fprintf(stderr, "%s: fault injected: the loop runs on for %.3f s without blocking\n", participant_.c_str(),
                    f.duration_s());
       const auto until = now + std::chrono::nanoseconds(static_cast<long long>(f.duration_s() * 1e9));

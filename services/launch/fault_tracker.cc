@@ -50,8 +50,9 @@ void FaultTracker::Injected(size_t k, double t) {
   // first, and the restarted one is back before the window ends (wire::EnterScheduling).
   const bool late_counts = spec.kind == ParticipantFault::kDelay || wire::IsMeasurementFault(spec);
   const bool may_end_early = spec.kind == ParticipantFault::kDelay || spec.kind == ParticipantFault::kSpin;
+  const double detect_before_s = spec.kind == ParticipantFault::kKill ? kForever : t + spec.duration_s + 5 * dt_s_;
   open_.push_back(Opened(reports_.size() - 1, spec.participant, spec.robot, may_end_early ? t : t + spec.duration_s,
-                         spec.kind == ParticipantFault::kKill ? kForever : t + spec.duration_s + 5 * dt_s_, late_counts));
+                         detect_before_s, late_counts));
 }
 
 FaultTracker::Open FaultTracker::Opened(size_t report, const std::string& participant, int robot,

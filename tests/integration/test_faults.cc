@@ -366,11 +366,13 @@ TEST(Faults, KilledCoordinatorUnderADiscoveryServerResumesWithoutWaitingForTheKi
 )";
   Process server = Start({"/usr/bin/fast-discovery-server", "-x", profile.string()}, dir / "server.out");
   std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  auto stop_server = [&] {
+    kill(server.pid, SIGINT);  // the 2.9.1 server stops on SIGINT only
+    EXPECT_EQ(server.WaitFor(std::chrono::seconds(10)), 0) << ReadFile(dir / "server.out");
+  };
   const MissionRun run = Launch(65, "kill_coordinator_discovery_server",
-                                {"--discovery-server", "127.0.0.1:11912", "--fault", "kill:coordinator@30"}, "fsm", [&] {
-                                  kill(server.pid, SIGINT);  // the 2.9.1 server stops on SIGINT only
-                                  EXPECT_EQ(server.WaitFor(std::chrono::seconds(10)), 0) << ReadFile(dir / "server.out");
-                                });
+                                {"--discovery-server", "127.0.0.1:11912", "--fault", "kill:coordinator@30"}, "fsm",
+                                stop_server);
   const std::optional<Fault> fault = TheOneFaultHandled(run, "kill", "coordinator", kDetectionBound);
   ASSERT_TRUE(fault);
   // The restart and discovery through the server take about 1.2 s here; the wait made it 2 s more.
