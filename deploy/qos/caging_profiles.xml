@@ -118,7 +118,10 @@
       </qos>
     </data_reader>
 
-    <!-- The coordinator's status in lockstep: the control writer with a heartbeat on every sample (see above). -->
+    <!-- The coordinator's status, in both modes: the control writer with a heartbeat on every sample (see
+         above); a standby coordinator takes three silent periods for a dead leader. VOLATILE: a TRANSIENT_LOCAL
+         writer and recorder's reader, keeping the last 512 periods for a restarted coordinator's gap, were tried
+         and cost the realtime coordinator 5-10 % more CPU in every mission (docs/faults.md). -->
     <data_writer profile_name="status">
       <times>
         <initialHeartbeatDelay><sec>0</sec><nanosec>1000000</nanosec></initialHeartbeatDelay>
@@ -139,51 +142,6 @@
         <data_sharing><kind>OFF</kind></data_sharing>
       </qos>
     </data_writer>
-
-    <!-- The coordinator's status in realtime: the same (a standby coordinator takes three silent periods for a dead
-         leader), TRANSIENT_LOCAL and keeping its last 512 periods (5 s at dt = 0.01 s), for the recorder's reader
-         (the reader profile below). A coordinator restarted mid-mission reports the periods it missed at once,
-         and its writer can match that reader before the reader has matched it. A VOLATILE reader drops what comes
-         from a writer it has not matched yet and then starts at the writer's newest sample: the log lost 31
-         periods so in 2 of 2 runs (docs/faults.md). A TRANSIENT_LOCAL reader asks for the writer's whole history
-         once it has matched. The other readers of the status follow the mission only and are VOLATILE
-         ("control"): they take none of the history. Lockstep restarts nothing, and keeps the shallow history: a
-         3-robot lockstep tick took 2 % longer with this one (docs/benchmarks.md). -->
-    <data_writer profile_name="status_realtime">
-      <times>
-        <initialHeartbeatDelay><sec>0</sec><nanosec>1000000</nanosec></initialHeartbeatDelay>
-        <heartbeatPeriod><sec>0</sec><nanosec>50000000</nanosec></heartbeatPeriod>
-      </times>
-      <topic>
-        <historyQos><kind>KEEP_LAST</kind><depth>512</depth></historyQos>
-        <resourceLimitsQos>
-          <max_samples>512</max_samples>
-          <max_instances>1</max_instances>
-          <max_samples_per_instance>512</max_samples_per_instance>
-        </resourceLimitsQos>
-      </topic>
-      <qos>
-        <reliability><kind>RELIABLE</kind></reliability>
-        <durability><kind>TRANSIENT_LOCAL</kind></durability>
-        <publishMode><kind>SYNCHRONOUS</kind></publishMode>
-        <data_sharing><kind>OFF</kind></data_sharing>
-      </qos>
-    </data_writer>
-    <data_reader profile_name="status_realtime">
-      <topic>
-        <historyQos><kind>KEEP_LAST</kind><depth>8</depth></historyQos>
-        <resourceLimitsQos>
-          <max_samples>8</max_samples>
-          <max_instances>1</max_instances>
-          <max_samples_per_instance>8</max_samples_per_instance>
-        </resourceLimitsQos>
-      </topic>
-      <qos>
-        <reliability><kind>RELIABLE</kind></reliability>
-        <durability><kind>TRANSIENT_LOCAL</kind></durability>
-        <data_sharing><kind>OFF</kind></data_sharing>
-      </qos>
-    </data_reader>
 
     <!-- Realtime mode: the same, plus a DEADLINE of five control periods (50 ms at dt = 0.01 s) per instance, so
          a robot, the environment or the coordinator that falls silent is noticed and counted. -->

@@ -65,7 +65,7 @@ class Coordinator {
         bus_(name_, options.service.bus),
         announce_(bus_, wire::kAnnounceTopic, "announce"),
         command_out_(bus_, wire::kCommandTopic, wire::ControlProfile(options.mode)),
-        status_out_(bus_, wire::kStatusTopic, wire::StatusWriterProfile(options.mode)),
+        status_out_(bus_, wire::kStatusTopic, "status"),
         mission_end_out_(bus_, wire::kMissionEndTopic, "announce"),
         measurements_(bus_, wire::kEnvironmentTopic, wire::ControlProfile(options.mode)),
         status_in_(options.mode == wire::Mode::kRealtime
@@ -421,15 +421,12 @@ class Coordinator {
       // Nobody is missing now: nobody controlled these periods. The one reported is gap_periods_ + 1 before now.
       const int result = HeldPeriod({}, gap_periods_ + 1);
       if (result != 1) return result;
-      // A restarted process's writer can match the recorder's reader before that reader has matched it. The
-      // recorder's reader is TRANSIENT_LOCAL and takes the writer's history once it has (the profile file), so
-      // a gap the history holds is recorded whole. A longer one waits here until its first period is
-      // acknowledged (up to 2 s: a reader of the killed process, matched until its lease ends, never
-      // acknowledges, as under a Discovery Server). Not at a takeover: the standby's writer was matched long
-      // before.
-      if (first && resumed_from_state_file_ && gap_periods_ + 1 > status_out_.history_depth()) {
-        status_out_.AwaitAcknowledged();
-      }
+      // A restarted process's writer can match the recorder's reader before that reader has matched it, and a
+      // volatile reader drops what comes in between: the periods of the gap would go unrecorded. The rest of
+      // the gap waits until the first is acknowledged (up to 2 s; under a Discovery Server the whole 2 s, as the
+      // killed process's reader stays matched until its lease ends and never acknowledges: docs/faults.md).
+      // Not at a takeover: the standby's writer was matched long before.
+      if (first && resumed_from_state_file_) status_out_.AwaitAcknowledged();
     }
     if (!Conclude()) return 0;
     const TeamState& measured = Measured();

@@ -169,8 +169,6 @@ class Writer : public eprosima::fastdds::dds::DataWriterListener {
   // Waits up to 2 s until every matched reader has acknowledged what was written: the last samples of a
   // participant about to go (the end of a mission) reach its readers only so.
   void AwaitAcknowledged() const { writer_->wait_for_acknowledgments(eprosima::fastrtps::Duration_t(2, 0)); }
-  // How many of the last samples it keeps (for a late-joining TRANSIENT_LOCAL reader, and for repairs).
-  int history_depth() const { return writer_->get_qos().history().depth; }
   // Which readers it has matched (Fast DDS 2.9 does not implement get_matched_subscriptions).
   std::set<eprosima::fastdds::dds::InstanceHandle_t> matched_readers() const {
     std::lock_guard<std::mutex> lock(matched_mutex_);

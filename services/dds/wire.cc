@@ -333,10 +333,6 @@ Mode ParseMode(const std::string& text) {
 
 const char* ControlProfile(Mode mode) { return mode == Mode::kLockstep ? "control" : "control_realtime"; }
 
-const char* StatusWriterProfile(Mode mode) { return mode == Mode::kLockstep ? "status" : "status_realtime"; }
-
-const char* StatusRecorderProfile(Mode mode) { return mode == Mode::kLockstep ? "control" : "status_realtime"; }
-
 Period::Period(double dt_s) : dt_(std::chrono::nanoseconds(static_cast<long long>(std::llround(dt_s * 1e9)))) {
   // Periods start at multiples of dt of the steady clock, so that the processes of one host tick together.
   const auto now = std::chrono::steady_clock::now().time_since_epoch();

@@ -211,10 +211,6 @@ enum class Mode { kLockstep, kRealtime };
 Mode ParseMode(const std::string& text);  // throws UsageError
 // The endpoint profile of the control topics for a mode ("control", or "control_realtime" with a DEADLINE).
 const char* ControlProfile(Mode mode);
-// The QoS profiles of the coordinator's status writer and the recorder's reader of it. Realtime: transient-local,
-// for a coordinator restarted mid-mission (the profile file says why); lockstep restarts nothing.
-const char* StatusWriterProfile(Mode mode);
-const char* StatusRecorderProfile(Mode mode);
 
 // Applies the scheduling the flags ask for to this process: its calling thread, and every thread it starts
 // afterwards (call it before the Bus, whose Fast DDS threads deliver the samples).

@@ -303,8 +303,7 @@ int main(int argc, char** argv) {
     std::optional<caging::dds::Reader<msg::RobotStatePubSubType>> states;
     if (mode == wire::Mode::kRealtime) states.emplace(bus, wire::kRobotStateTopic, "control");
     caging::dds::Reader<msg::TeamMeasurementPubSubType> measurements(bus, wire::kEnvironmentTopic, "control");
-    // Realtime: TRANSIENT_LOCAL, to take what a restarted coordinator sent before it had matched the new writer.
-    caging::dds::Reader<msg::StepStatusPubSubType> status(bus, wire::kStatusTopic, wire::StatusRecorderProfile(mode));
+    caging::dds::Reader<msg::StepStatusPubSubType> status(bus, wire::kStatusTopic, "control");
     caging::dds::Writer<msg::FaultCommandPubSubType> fault_out(bus, wire::kFaultTopic, "control");
     wire::Announce(announce, "recorder", "recorder", -1, scene.digest);
 

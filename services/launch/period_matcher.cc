@@ -4,10 +4,9 @@ namespace caging {
 
 namespace {
 
-// How many periods of samples are kept to be named by a status: as many as the status writer keeps for the
-// recorder (deploy/qos/caging_profiles.xml, "status_realtime"). A coordinator restarted mid-mission reports the
-// periods it missed at once, each naming the samples of its own period: through a Discovery Server some 120
-// periods back.
+// How many periods of samples are kept to be named by a status (5 s at dt = 0.01 s). A coordinator restarted
+// mid-mission reports the periods it missed at once, each naming the samples of its own period: through a
+// Discovery Server some 120 periods back, and some 320 once it has waited for its first to be acknowledged.
 constexpr size_t kRecentPeriods = 512;
 
 }  // namespace

@@ -338,13 +338,12 @@ TEST(Faults, KilledCoordinatorIsRestartedAndResumesWithThePeriodAfterItsLast) {
   ExpectEveryPeriodLogged(run.steps);
 }
 
-// The same through a Discovery Server, as across hosts. The server hands the restarted coordinator the killed one's
-// status reader too, matched until its lease (20 s) ends: a wait for every reader to acknowledge the periods it
-// missed ran its full 2 s (recovered 3.2 s after the kill, by hand). Now the recorder's reader takes them from the
-// writer's history (transient-local, the last 512 periods): no wait, and every period is logged. Discovery through
-// the server makes the gap some 120 periods, and the recorder keeps as many periods of samples for the statuses
-// to name (it kept 64, and the object jumped 9.5 cm in the log).
-TEST(Faults, KilledCoordinatorUnderADiscoveryServerResumesWithoutWaitingForTheKilledOnesReader) {
+// The same through a Discovery Server, as across hosts. Discovery through the server makes the gap some 120
+// periods, and the server hands the restarted coordinator the killed one's status reader too, matched until its
+// lease (20 s) ends: the wait for the gap's first status to be acknowledged runs its full 2 s, and the gap's
+// statuses name samples some 320 periods back by the time the recorder looks for them. The recorder keeps 512
+// periods of samples (it kept 64, and the object jumped 9.5 cm in the log).
+TEST(Faults, KilledCoordinatorUnderADiscoveryServerIsRestartedAndEveryPeriodIsLogged) {
   const fs::path dir = ScratchDirectory("discovery_server_of_kill_coordinator");
   // The server on UDP only, as on another host of a LAN. On this host with shared memory it would map its clients'
   // ports, and after a kill those (the killed process never let go of its references to them) stay in /dev/shm
@@ -375,8 +374,8 @@ TEST(Faults, KilledCoordinatorUnderADiscoveryServerResumesWithoutWaitingForTheKi
                                 stop_server);
   const std::optional<Fault> fault = TheOneFaultHandled(run, "kill", "coordinator", kDetectionBound);
   ASSERT_TRUE(fault);
-  // The restart and discovery through the server take about 1.2 s here; the wait made it 2 s more.
-  EXPECT_LT(*fault->recovered_s - fault->injected_s, 2.5) << run.summary;
+  // The restart and discovery through the server take about 1.2 s here, and the wait 2 s more.
+  EXPECT_LT(*fault->recovered_s - fault->injected_s, 4.5) << run.summary;
   ExpectNoJump(run.steps, "object");
   ExpectEveryPeriodLogged(run.steps);
 }
