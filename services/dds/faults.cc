@@ -82,9 +82,11 @@ bool IsSignalFault(const FaultSpec& fault) {
   return fault.kind == ParticipantFault::kKill || fault.kind == ParticipantFault::kFreeze;
 }
 
-bool IsMeasurementFault(const FaultSpec& fault) {
-  return fault.kind == ParticipantFault::kDrop || fault.kind == ParticipantFault::kStale;
+bool IsMeasurementFault(ParticipantFault kind) {
+  return kind == ParticipantFault::kDrop || kind == ParticipantFault::kStale;
 }
+
+bool IsMeasurementFault(const FaultSpec& fault) { return IsMeasurementFault(fault.kind); }
 
 std::vector<std::string> CommandAddressees(const FaultSpec& fault) {
   if (IsMeasurementFault(fault)) return {"coordinator", "coordinator-2"};

@@ -39,6 +39,7 @@ FaultSpec ParseFaultSpec(const std::string& text, int robots, bool standby);
 // Whether the fault is done with signals (kill, freeze) rather than by the participant itself.
 bool IsSignalFault(const FaultSpec& fault);
 // Whether it is done to a robot's measurements (drop, stale), by the coordinators that receive them.
+bool IsMeasurementFault(ParticipantFault kind);
 bool IsMeasurementFault(const FaultSpec& fault);
 // Whom the fault command of a fault that is not a signal goes to: the participant itself (delay, spin), or the
 // coordinators, which apply drop and stale to what they see.

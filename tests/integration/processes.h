@@ -119,10 +119,9 @@ inline Process Start(const std::vector<std::string>& args, const fs::path& outpu
 
 // Runs a process given bad input (args, output to `output`) and expects it refused: exit code 2, with `why` in
 // what it wrote.
-inline void ExpectRefused(const std::vector<std::string>& args, const fs::path& output, const std::string& why,
-                          std::chrono::seconds within = std::chrono::seconds(10)) {
+inline void ExpectRefused(const std::vector<std::string>& args, const fs::path& output, const std::string& why) {
   Process p = Start(args, output);
-  EXPECT_EQ(p.WaitFor(within), 2) << args[0];
+  EXPECT_EQ(p.WaitFor(std::chrono::seconds(10)), 2) << args[0];
   const std::string said = ReadFile(output);
   EXPECT_NE(said.find(why), std::string::npos) << "expected \"" << why << "\" in:\n" << said;
 }
