@@ -9,9 +9,9 @@
 //
 // Lockstep: period `tick` runs when the measurement of `tick` is in. Realtime (--mode realtime): a period every dt of
 // wall-clock time, as soon as a measurement that came in the period is in, or at the middle of the period with the
-// newest. There the coordinator also watches its inputs: a robot whose state has not changed in the measurements,
-// or the environment, silent for more than three periods is missing, and while one is, no control runs: the period
-// is held (the robots are told to hold a safe stop) and the status says who is missing.
+// newest. There the coordinator also watches its inputs: a robot whose state is the same in three measurements in a
+// row, or the environment silent for more than three periods, is missing, and while one is, no control runs: the
+// period is held (the robots are told to hold a safe stop) and the status says who is missing.
 // A robot whose state a period used is more than a period old is reported late.
 //
 // --standby: a hot standby. It follows the active coordinator's status and takes over, in the same phase and with
@@ -40,9 +40,15 @@ namespace {
 using namespace caging;
 using Clock = std::chrono::steady_clock;
 
-// A participant silent for more than three periods is missing: inputs come on the period boundaries, so one that
-// stops is noticed in the fourth or fifth period after its last sample (with a period to spare for a slow host).
+// The environment, or a leading coordinator, silent for more than three periods is missing: inputs come on the
+// period boundaries, so one that stops is noticed in the fourth or fifth period after its last sample (with a
+// period to spare for a slow host).
 constexpr int kSilentPeriods = 3;
+// A robot is missing once its state is the same in this many of the environment's measurements in a row: it has
+// missed three rounds. Counted in rounds, not in this process's time, so that a stall of this process (or of the
+// environment) does not postpone it (a robot that ran away at a realtime priority, keeping one of two CPUs, held
+// this loop up and its detection with it, to some 80 ms), nor makes a robot look silent that was not.
+constexpr int kSilentRounds = 3;
 
 struct Options {
   wire::ServiceOptions service;
@@ -78,7 +84,7 @@ class Coordinator {
         team_(scene.robots()),
         contact_(Eigen::VectorXd::Zero(3 * scene.robots())),
         state_stamp_(n_, 0),
-        state_heard_(n_),
+        rounds_unheard_(n_, 0),
         lead_{options.standby ? 0u : 1u, options.id},
         following_(options.standby) {
     proximity_.Resize(n_, static_cast<int>(scene.obstacles.size()));
@@ -251,7 +257,7 @@ class Coordinator {
         wire::FromMessage(s, &team_);
         // A robot is heard when its state is new: the environment measures with the newest it has, so a robot
         // that went silent keeps its last state in every measurement.
-        if (s.stamp_ns() != state_stamp_[i]) state_heard_[i] = now;
+        rounds_unheard_[i] = s.stamp_ns() != state_stamp_[i] ? 0 : rounds_unheard_[i] + 1;
         state_stamp_[i] = s.stamp_ns();
         state_tick_[i] = s.tick();
       }
@@ -287,13 +293,14 @@ class Coordinator {
     }
   }
 
-  // Realtime: who has been silent for more than three periods (robots by id, the environment as -1). The robots
-  // are heard through the environment's measurements: while it is silent nothing is known of them.
+  // Realtime: who is missing (robots by id, the environment as -1): the environment silent for more than three
+  // periods, a robot unheard in the last kSilentRounds measurements. The robots are heard through the
+  // environment's measurements: while it is silent nothing is known of them.
   std::vector<int> Missing() const {
     if (Silent(environment_heard_)) return {-1};
     std::vector<int> missing;
     for (int i = 0; i < n_; ++i) {
-      if (Silent(state_heard_[i])) missing.push_back(i);
+      if (rounds_unheard_[i] >= kSilentRounds) missing.push_back(i);
     }
     return missing;
   }
@@ -442,8 +449,10 @@ class Coordinator {
     return 1;
   }
 
-  // A period without control (someone is missing, or, reported late, nobody controlled it): every robot is told to
-  // hold a safe stop.
+  // A period without control: someone is missing, and every robot is told to hold a safe stop; or, reported late
+  // (periods_ago > 0), nobody controlled it. That one is over: it is reported, and the robots are sent nothing for
+  // it. They take the newest command that answers their state, and such a command, sent with the period's control
+  // right behind it, made every robot brake through the first period of a takeover or a restart.
   int HeldPeriod(const std::vector<int>& missing, std::uint64_t periods_ago = 0) {
     if (!Conclude()) return 0;
     if (held_periods_ == 0 || missing != last_missing_) {
@@ -456,7 +465,7 @@ class Coordinator {
     control_.Hold(&record_);
     stuck_.Forget();
     SaveState();
-    SendCommand(Eigen::VectorXd::Zero(3 * n_), true);
+    if (periods_ago == 0) SendCommand(Eigen::VectorXd::Zero(3 * n_), true);
     PublishStatus(missing, periods_ago);
     ++held_periods_;
     return 1;
@@ -581,7 +590,7 @@ class Coordinator {
   bool have_measurement_ = false;   // one has come: there is a world to control
   bool fresh_measurement_ = false;  // lockstep: the one of this tick has come
   std::vector<std::uint64_t> state_stamp_;
-  std::vector<Clock::time_point> state_heard_;
+  std::vector<int> rounds_unheard_;  // per robot: the measurements in a row that had its state of before
   Clock::time_point environment_heard_;
   StepRecord record_;
   msg::TeamCommand command_;  // reused: its sequences keep their storage

@@ -308,6 +308,25 @@ TEST(Faults, KilledRobotIsRestartedWhereItWasAndTheMissionSucceeds) {
   ExpectEveryPeriodLogged(run.steps);
 }
 
+// A robot is heard through the environment's measurements, and missing once its state is the same in three of them
+// in a row: a coordinator held up when the robot dies finds it missing as soon as it runs again, from the
+// measurements that came meanwhile. It counted the silence on its own clock before, from its return: a runaway
+// robot at a realtime priority, keeping one of the two CPUs, held the coordinator up often enough that its
+// detection took some 80 ms. The scene ends at 32 s: the detection is what is read, not the verdict.
+TEST(Faults, RobotKilledWhileTheCoordinatorIsFrozenIsMissingOnceTheCoordinatorRuns) {
+  const fs::path scene = EditedScene(ScratchDirectory("frozen_coordinator_scene"), "max_sim_time_s: 120",
+                                     "max_sim_time_s: 32");
+  // The last --config given is the one the launcher reads.
+  const MissionRun run = Launch(64, "kill_robot_frozen_coordinator",
+                                {"--config", scene.string(), "--fault", "kill:robot-1@30", "--fault",
+                                 "freeze:coordinator@30+0.03"});
+  const std::vector<Fault> faults = Faults(run.summary);
+  ASSERT_EQ(faults.size(), 2u) << run.summary;
+  EXPECT_EQ(faults[0].participant, "robot-1");
+  EXPECT_EQ(faults[1].participant, "coordinator");
+  ExpectDetectedAndRecovered(run, faults[0], kDetectionBound);
+}
+
 TEST(Faults, KilledEnvironmentIsRestartedWithTheObjectWhereItWas) {
   const MissionRun run = Launch(82, "kill_environment", {"--fault", "kill:environment@30"});
   const std::optional<Fault> fault = TheOneFaultHandled(run, "kill", "environment", kDetectionBound);
