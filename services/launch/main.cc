@@ -293,6 +293,9 @@ int main(int argc, char** argv) {
   try {
     std::optional<wire::IdleCpuPolling> idle_cpus_polling;
     if (options.idle_cpu_polling) idle_cpus_polling.emplace("caging-launch");
+    // What earlier missions' kills left that something else still mapped then (a Discovery Server on this host maps
+    // its clients' ports) and nothing maps now.
+    RemoveSharedMemoryDebris();
     // Before the recorder's bus: its Fast DDS threads run where the launcher does.
     if (const std::optional<int> cpu = cpu_plan.For(1)) wire::PinToCpu(*cpu);
     caging::dds::Bus bus("recorder", options.bus);

@@ -623,6 +623,37 @@ TEST(Faults, DelayedParticipantAndLostOrStuckMeasurementsAreNoticedByTheCoordina
   EXPECT_NE(ReadFile(run.out / "logs" / "coordinator.log").find("robot 1's states dropped"), std::string::npos);
 }
 
+// A Discovery Server on the mission's host, with shared memory, maps its clients' ports. After a kill the killed
+// process's references to the others' ports are never let go, so those files outlast the mission while the server
+// maps them, past the launcher's clean-up. The next launch removes them, kill or no kill: the launcher removes
+// what nobody maps at its start too.
+TEST(Faults, TheNextLaunchRemovesWhatAKillLeftWhileADiscoveryServerMappedIt) {
+  const int domain = 63;
+  const std::set<std::string> before = SharedMemoryFiles();
+  const fs::path dir = ScratchDirectory("discovery_server_debris");
+  const fs::path scene = EditedScene(dir, "max_sim_time_s: 120", "max_sim_time_s: 6");
+  auto launch = [&](const std::string& name, const std::vector<std::string>& extra) {
+    std::vector<std::string> args = {Bin("caging-launch"), "--config", scene.string(), "--out", (dir / name).string(),
+                                     "--domain", std::to_string(domain), "--mode", "realtime", "--seed", "1",
+                                     "--agent", "fsm", "--quiet"};
+    args.insert(args.end(), extra.begin(), extra.end());
+    Process process = Start(args, dir / (name + ".out"));
+    EXPECT_EQ(process.WaitFor(std::chrono::seconds(60)), 1) << "too short a mission to succeed\n"
+                                                             << ReadFile(dir / (name + ".out"));
+  };
+  Process server = Start({"/usr/bin/fast-discovery-server", "-i", "0", "-l", "127.0.0.1", "-p", "11913"},
+                         dir / "server.out");
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  launch("with_server", {"--discovery-server", "127.0.0.1:11913", "--fault", "kill:coordinator@3"});
+  kill(server.pid, SIGINT);  // the 2.9.1 server stops on SIGINT only
+  EXPECT_EQ(server.WaitFor(std::chrono::seconds(10)), 0) << ReadFile(dir / "server.out");
+  ASSERT_NE(SharedMemoryFilesAddedSince(before), std::set<std::string>{})
+      << "the kill left nothing behind under the server: the case this test is about did not arise";
+  launch("after", {});
+  EXPECT_EQ(SharedMemoryFilesAddedSince(before), std::set<std::string>{}) << "shared-memory files left behind";
+  EXPECT_TRUE(ProcessesOnDomain(domain).empty());
+}
+
 // The state files a mission leaves in its --out directory are that mission's: a new mission in the same
 // directory starts from the scene, not where the last one ended.
 TEST(Faults, AnEarlierMissionsStateFilesAreNotResumed) {
