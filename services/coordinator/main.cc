@@ -648,7 +648,6 @@ int main(int argc, char** argv) {
   try {
     Coordinator coordinator(scene, options);
     if (const int code = coordinator.AwaitParticipants()) return code;
-    wire::EnterRealtimePriority(options.service, "coordinator-" + std::to_string(options.id));
     const int code = options.mode == wire::Mode::kLockstep ? coordinator.RunLockstep() : coordinator.RunRealtime();
     coordinator.WriteFigures();
     return code;

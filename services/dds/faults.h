@@ -8,7 +8,7 @@
 //   drop:robot-0@20+10=0.5     for 10 s, the coordinator loses each of robot-0's states with probability 0.5
 //   stale:robot-0@20+3         for 3 s, the coordinator sees robot-0's state frozen at its value at 20 s
 //   spin:robot-1@30+5          from 30 s, robot-1's loop runs on for 5 s without blocking (a runaway; at a realtime
-//                              priority the kernel ends the process first: wire::EnterRealtimePriority)
+//                              priority the kernel ends the process first: wire::EnterScheduling)
 //
 // Participants: robot-K, environment, coordinator, and with --standby the hot standbys coordinator-2 and
 // environment-2. Drop and stale name the robot

@@ -562,55 +562,15 @@ void EnterScheduling(Mode mode, const ServiceOptions& options, const std::string
                 << "scheduler\n";
     }
   }
-  if (options.realtime_priority != 0 && mode != Mode::kRealtime) {
-    throw UsageError("--realtime-priority needs --mode realtime");
-  }
-}
-
-namespace {
-
-std::vector<pid_t> ThreadsOfThisProcess() {
-  std::vector<pid_t> threads;
-  std::error_code error;
-  for (const auto& task : std::filesystem::directory_iterator("/proc/self/task", error)) {
-    threads.push_back(static_cast<pid_t>(std::stol(task.path().filename().string())));
-  }
-  return threads;
-}
-
-// The SCHED_RR priority every thread of this process runs at, or 0 when one runs on another scheduler or at another
-// priority.
-int PriorityOfEveryThread() {
-  int priority = -1;
-  for (pid_t thread : ThreadsOfThisProcess()) {
-    sched_param param{};
-    const int policy = sched_getscheduler(thread);
-    if (policy < 0) continue;  // the thread ended meanwhile
-    if (policy != SCHED_RR || sched_getparam(thread, &param) != 0) return 0;
-    if (priority >= 0 && param.sched_priority != priority) return 0;
-    priority = param.sched_priority;
-  }
-  return std::max(priority, 0);
-}
-
-}  // namespace
-
-void EnterRealtimePriority(const ServiceOptions& options, const std::string& who) {
   const int priority = options.realtime_priority;
   if (priority == 0) return;
+  if (mode != Mode::kRealtime) throw UsageError("--realtime-priority needs --mode realtime");
   sched_param param{};
   param.sched_priority = priority;
-  // Twice over: a thread started while the first pass ran is raised by the second (the threads started after it
-  // inherit the priority from the raised ones).
-  for (int pass = 0; pass < 2; ++pass) {
-    for (pid_t thread : ThreadsOfThisProcess()) {
-      if (sched_setscheduler(thread, SCHED_RR, &param) == 0 || errno == ESRCH) continue;  // ESRCH: it has ended
-      std::cerr << who << ": cannot run at SCHED_RR priority " << priority << " (" << std::strerror(errno)
-                << "): running on the normal scheduler\n";
-      const sched_param normal{};
-      for (pid_t raised : ThreadsOfThisProcess()) sched_setscheduler(raised, SCHED_OTHER, &normal);
-      return;
-    }
+  if (sched_setscheduler(0, SCHED_RR, &param) != 0) {
+    std::cerr << who << ": cannot run at SCHED_RR priority " << priority << " (" << std::strerror(errno)
+              << "): running on the normal scheduler\n";
+    return;
   }
   LimitRunaway(who);
 }
@@ -662,8 +622,10 @@ double MissionCpuTime::seconds() const {
 
 void WriteFigures(const std::string& path, const std::vector<std::pair<std::string, double>>& figures) {
   if (path.empty()) return;
+  sched_param param{};
+  const double priority = sched_getscheduler(0) == SCHED_RR && sched_getparam(0, &param) == 0 ? param.sched_priority : 0;
   std::vector<std::pair<std::string, double>> all = figures;
-  all.emplace_back("realtime_priority", PriorityOfEveryThread());
+  all.emplace_back("realtime_priority", priority);
   all.emplace_back("cpu", PinnedCpu());
   std::string json = "{";
   for (size_t k = 0; k < all.size(); ++k) {

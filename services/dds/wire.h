@@ -221,9 +221,8 @@ const char* ControlProfile(Mode mode);
 // virtual machine (docs/distributed.md, Lockstep). caging-launch pins a lockstep mission's processes (its CpuPlan).
 // A CPU the process may not use is a UsageError.
 //
-// --realtime-priority P is checked here (it needs realtime mode) and applied by EnterRealtimePriority, once the
-// process is ready for its loop. It puts the process on the SCHED_RR scheduler at the priority asked for, so that a
-// period's work is not queued behind other processes of the host. Round-robin, not SCHED_FIFO: Fast DDS 2.9's flow-controller
+// --realtime-priority P puts the process on the SCHED_RR scheduler at the priority asked for, so that a period's work
+// is not queued behind other processes of the host. Round-robin, not SCHED_FIFO: Fast DDS 2.9's flow-controller
 // thread busy-waits for a writer's mutex (FlowControllerImpl::run). Under SCHED_FIFO, a spinner and the mutex's
 // holder at the same priority never take turns, and two spinners in two processes held both cores for good (seen
 // twice in 12-robot realtime launches; the host was starved for more than 10 minutes). Under SCHED_RR a thread
@@ -231,17 +230,11 @@ const char* ControlProfile(Mode mode);
 // holder runs and the spin ends; the control loops block every period and never use up a slice.
 // Realtime missions only: a lockstep process computes all the time and would starve the host, so a priority with
 // lockstep is a UsageError. Where the system refuses (no CAP_SYS_NICE, no rtprio limit), it says so on stderr and
-// the process runs on the normal scheduler. The figures report what every thread of the process ran at.
+// the process runs on the normal scheduler. The figures report what the process ran at.
 //
 // --cpu-idle poll holds an IdleCpuPolling for the rest of the process's life (caging-launch holds one itself for a
 // mission on its host; a process started by hand on another host takes the flag).
 void EnterScheduling(Mode mode, const ServiceOptions& options, const std::string& who);
-// --realtime-priority P, once the process has started (its participant created, its peers found) and its loop is
-// about to run: every thread of the process, Fast DDS's own too, at P on SCHED_RR, and the runaway limit. The
-// start-up runs on the normal scheduler, where the control loops of a mission that runs on take the CPU from it: at
-// P, a process restarted mid-mission kept one of the two CPUs the loops share for up to 29 ms at a time
-// (docs/distributed.md). Nothing for P = 0.
-void EnterRealtimePriority(const ServiceOptions& options, const std::string& who);
 // --cpu's part of it alone (the launcher pins its recorder so); throws UsageError naming --cpu.
 void PinToCpu(int cpu);
 

@@ -94,7 +94,6 @@ class Environment {
         faults_(bus_, name_),
         state_file_(options.state_path),
         stats_file_(options.service.stats_file),
-        service_(options.service),
         leading_(!options.standby),
         team_(n_),
         contact_(Eigen::VectorXd::Zero(3 * n_)),
@@ -109,7 +108,6 @@ class Environment {
 
   int Run() {
     if (!AwaitReaders()) return 3;
-    wire::EnterRealtimePriority(service_, name_);
     if (!leading_) std::cerr << name_ << ": standing by as replica " << replica_ << "\n";
     // A restart: the object is where it was, at rest. While this process was down the world stood still for the
     // robots too (each worked out its contact with the object as last seen), and they braked to a stop: an
@@ -405,7 +403,6 @@ class Environment {
   wire::FaultHook faults_;
   wire::StateFile state_file_;
   std::string stats_file_;
-  wire::ServiceOptions service_;  // its realtime priority is entered once the readers are there
 
   bool leading_;
   int in_step_ = 0;                               // a standby's periods in a row with the leader's object

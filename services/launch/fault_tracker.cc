@@ -47,7 +47,7 @@ void FaultTracker::Injected(size_t k, double t) {
   reports_.push_back(report);
   // A fault with a duration is over no sooner than it ends (lost samples come and go; a frozen process cannot be
   // back before it is continued), but for a delay and a runaway (spin): the kernel may end a runaway's process
-  // first, and the restarted one is back before the window ends (wire::EnterRealtimePriority).
+  // first, and the restarted one is back before the window ends (wire::EnterScheduling).
   const bool late_counts = spec.kind == ParticipantFault::kDelay || wire::IsMeasurementFault(spec);
   const bool may_end_early = spec.kind == ParticipantFault::kDelay || spec.kind == ParticipantFault::kSpin;
   const double detect_before_s = spec.kind == ParticipantFault::kKill ? kForever : t + spec.duration_s + 5 * dt_s_;

@@ -402,7 +402,6 @@ int main(int argc, char** argv) {
   try {
     Robot robot(scene, id, coordinators, mode, options.bus, state_file, replaces);
     if (const int refused = robot.AwaitPeers()) return refused;
-    wire::EnterRealtimePriority(options, "robot-" + std::to_string(id));
     const int code = mode == wire::Mode::kLockstep ? robot.RunLockstep() : robot.RunRealtime();
     robot.WriteFigures(options.stats_file, robot.deadline_misses());
     return code;

@@ -6,22 +6,17 @@
 #include <sched.h>
 #include <signal.h>
 #include <sys/resource.h>
-#include <sys/syscall.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
-#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdint>
-#include <filesystem>
 #include <fstream>
-#include <iterator>
 #include <limits>
 #include <optional>
 #include <set>
 #include <string>
-#include <thread>
 
 #include "caging/run_recording.h"
 #include "faults.h"
@@ -342,51 +337,8 @@ TEST(CpuIdleDriver, NamesWhatTheKernelSays) {
   EXPECT_EQ(wire::CpuIdleDriver(), said);
 }
 
-// A service starts up on the normal scheduler, where a mission's control loops at their realtime priority take the
-// CPU from it, and enters the priority once it is ready for its loop: every thread then, those it started before
-// (Fast DDS's) as well as the calling one, and the figures say so. Here in a child, with a thread started first.
-TEST(RealtimePriority, TheStartUpRunsOnTheNormalSchedulerAndThenEveryThreadAtThePriority) {
-  constexpr int kRefused = 77, kStartUpAtThePriority = 10, kThreadLeftBehind = 11, kFiguresWrong = 12;
-  const std::filesystem::path figures =
-      std::filesystem::temp_directory_path() / ("caging_realtime_priority_" + std::to_string(getpid()) + ".json");
-  const pid_t child = fork();
-  ASSERT_GE(child, 0);
-  if (child == 0) {
-    wire::ServiceOptions options;
-    options.realtime_priority = 3;
-    wire::EnterScheduling(wire::Mode::kRealtime, options, "starter");
-    if (sched_getscheduler(0) != SCHED_OTHER) _exit(kStartUpAtThePriority);
-    std::atomic<pid_t> started{0};
-    std::atomic<bool> stop{false};
-    std::thread helper([&] {
-      started = static_cast<pid_t>(syscall(SYS_gettid));
-      while (!stop) std::this_thread::sleep_for(std::chrono::milliseconds(1));
-    });
-    while (started == 0) std::this_thread::sleep_for(std::chrono::milliseconds(1));
-    wire::EnterRealtimePriority(options, "starter");
-    const int main_policy = sched_getscheduler(0), helper_policy = sched_getscheduler(started);
-    wire::WriteFigures(figures.string(), {});
-    stop = true;
-    helper.join();
-    if (main_policy != SCHED_RR) _exit(kRefused);
-    if (helper_policy != SCHED_RR) _exit(kThreadLeftBehind);
-    std::ifstream in(figures);
-    const std::string json((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-    _exit(json.find("\"realtime_priority\": 3") == std::string::npos ? kFiguresWrong : 0);
-  }
-  int status = 0;
-  ASSERT_EQ(waitpid(child, &status, 0), child);
-  std::filesystem::remove(figures);
-  ASSERT_TRUE(WIFEXITED(status));
-  if (WEXITSTATUS(status) == kRefused) GTEST_SKIP() << "SCHED_RR refused";
-  EXPECT_NE(WEXITSTATUS(status), kStartUpAtThePriority) << "EnterScheduling put the start-up at the priority";
-  EXPECT_NE(WEXITSTATUS(status), kThreadLeftBehind) << "a thread started before was left on the normal scheduler";
-  EXPECT_NE(WEXITSTATUS(status), kFiguresWrong) << "the figures do not report the priority of every thread";
-  EXPECT_EQ(WEXITSTATUS(status), 0);
-}
-
-// A process that runs at a realtime priority (as wire::EnterRealtimePriority puts it) and never blocks is ended by
-// the kernel after 0.2 s of it (RLIMIT_RTTIME), saying so: here a child that would spin for 3 s.
+// A process that runs at a realtime priority (as wire::EnterScheduling puts it) and never blocks is ended by the
+// kernel after 0.2 s of it (RLIMIT_RTTIME), saying so: here a child that would spin for 3 s.
 TEST(RunawayLimit, AProcessAtARealtimePriorityThatNeverBlocksIsEndedSayingWhy) {
   constexpr int kRefused = 77;
   int err[2];
@@ -402,7 +354,6 @@ TEST(RunawayLimit, AProcessAtARealtimePriorityThatNeverBlocksIsEndedSayingWhy) {
     wire::ServiceOptions options;
     options.realtime_priority = 1;
     wire::EnterScheduling(wire::Mode::kRealtime, options, "spinner");
-    wire::EnterRealtimePriority(options, "spinner");
     if (sched_getscheduler(0) != SCHED_RR) _exit(kRefused);
     const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(3);
     while (std::chrono::steady_clock::now() < until) {
