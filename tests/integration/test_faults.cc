@@ -81,15 +81,22 @@ struct MissionRun {
 
 // caging-launch in realtime mode with the given extra flags, as a user runs it; and what it left once it and
 // whatever `after_exit` stops (a Discovery Server, which holds the shared-memory ports of its clients) are gone.
+// The command line of a seeded realtime mission of `config` into `out`, with the given extra flags.
+std::vector<std::string> RealtimeMission(const fs::path& config, const fs::path& out, int domain,
+                                         const std::string& agent, const std::vector<std::string>& extra) {
+  std::vector<std::string> args = {Bin("caging-launch"), "--config", config.string(), "--out", out.string(),
+                                   "--domain", std::to_string(domain), "--mode", "realtime", "--seed", "1",
+                                   "--agent", agent, "--quiet"};
+  args.insert(args.end(), extra.begin(), extra.end());
+  return args;
+}
+
 MissionRun Launch(int domain, const std::string& name, const std::vector<std::string>& extra,
                   const std::string& agent = "fsm", const std::function<void()>& after_exit = nullptr) {
   const std::set<std::string> shm_before = SharedMemoryFiles();
   const fs::path dir = ScratchDirectory(name);
-  std::vector<std::string> args = {Bin("caging-launch"), "--config", ConfigPath("paper_scene.textproto"), "--out",
-                                   (dir / "out").string(), "--domain", std::to_string(domain), "--mode", "realtime",
-                                   "--seed", "1", "--agent", agent, "--quiet"};
-  args.insert(args.end(), extra.begin(), extra.end());
-  Process launch = Start(args, dir / "launch.out");
+  Process launch = Start(RealtimeMission(ConfigPath("paper_scene.textproto"), dir / "out", domain, agent, extra),
+                         dir / "launch.out");
   MissionRun run;
   run.code = launch.WaitFor(std::chrono::seconds(200));
   run.out = dir / "out";
@@ -633,11 +640,7 @@ TEST(Faults, TheNextLaunchRemovesWhatAKillLeftWhileADiscoveryServerMappedIt) {
   const fs::path dir = ScratchDirectory("discovery_server_debris");
   const fs::path scene = EditedScene(dir, "max_sim_time_s: 120", "max_sim_time_s: 6");
   auto launch = [&](const std::string& name, const std::vector<std::string>& extra) {
-    std::vector<std::string> args = {Bin("caging-launch"), "--config", scene.string(), "--out", (dir / name).string(),
-                                     "--domain", std::to_string(domain), "--mode", "realtime", "--seed", "1",
-                                     "--agent", "fsm", "--quiet"};
-    args.insert(args.end(), extra.begin(), extra.end());
-    Process process = Start(args, dir / (name + ".out"));
+    Process process = Start(RealtimeMission(scene, dir / name, domain, "fsm", extra), dir / (name + ".out"));
     EXPECT_EQ(process.WaitFor(std::chrono::seconds(60)), 1) << "too short a mission to succeed\n"
                                                              << ReadFile(dir / (name + ".out"));
   };
