@@ -11,6 +11,13 @@ if(CAGING_BUILD_DDS)
   add_library(caging_dds STATIC dds/bus.cc dds/faults.cc dds/wire.cc)
   target_include_directories(caging_dds PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/dds)
   target_link_libraries(caging_dds PUBLIC caging_msgs caging_io)
+  # Fast DDS's thread-id system calls answered per thread (dds/thread_id.cc). Only Fast DDS's library refers to
+  # it, and the linker takes no archive member for a shared library's references: so every program of caging_dds
+  # links it as an object of its own.
+  add_library(caging_thread_id OBJECT dds/thread_id.cc)
+  target_link_libraries(caging_thread_id PRIVATE ${CMAKE_DL_LIBS} Threads::Threads)
+  target_sources(caging_dds INTERFACE $<TARGET_OBJECTS:caging_thread_id>)
+  target_link_libraries(caging_dds PUBLIC ${CMAKE_DL_LIBS} Threads::Threads)
   foreach(service robot environment coordinator launch monitor fault replay)
     add_executable(caging-${service} ${service}/main.cc)
     target_link_libraries(caging-${service} PRIVATE caging_dds)

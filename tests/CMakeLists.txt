@@ -71,8 +71,9 @@ if(CAGING_BUILD_DDS)
   target_include_directories(caging_launch_unit_tests PRIVATE ${PROJECT_SOURCE_DIR}/services/launch)
   gtest_discover_tests(caging_launch_unit_tests PROPERTIES LABELS unit)
   # The team samples' conversions and checks, without DDS traffic.
-  add_executable(caging_wire_unit_tests unit/test_wire.cc)
-  target_link_libraries(caging_wire_unit_tests PRIVATE caging_dds GTest::gtest_main)
+  add_library(caging_syscall_seen_by_a_library SHARED unit/syscall_seen_by_a_library.cc)
+  add_executable(caging_wire_unit_tests unit/test_wire.cc unit/test_thread_id.cc)
+  target_link_libraries(caging_wire_unit_tests PRIVATE caging_dds caging_syscall_seen_by_a_library GTest::gtest_main)
   gtest_discover_tests(caging_wire_unit_tests PROPERTIES LABELS unit)
   # The transport's floor for the distributed benchmark (deploy/bench-distributed.sh).
   add_executable(caging-pingpong bench/pingpong.cc)
