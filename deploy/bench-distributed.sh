@@ -34,6 +34,15 @@ taskset -c "${cpus[0]}" "$bin/caging-pingpong" --role echo --domain 90 > /dev/nu
 same_core=$(taskset -c "${cpus[0]}" "$bin/caging-pingpong" --role ping --domain 90 --count 5000 --cpu-idle poll)
 wait
 echo "The same with both ends on CPU ${cpus[0]}: $same_core"
+# The kernel's DAMON memory monitor, where it runs, sets a realtime mission's latency tail (docs/distributed.md).
+damon=$(for k in /sys/kernel/mm/damon/admin/kdamonds/*; do
+  if [ "$(cat "$k/state" 2>/dev/null)" = on ]; then cat "$k"/contexts/*/monitoring_attrs/intervals/sample_us; fi
+done 2>/dev/null | sort -n | head -1 || true)
+if [ -n "$damon" ]; then
+  echo "The kernel's DAMON memory monitor: on, a sample every $((damon / 1000)) ms"
+else
+  echo "The kernel's DAMON memory monitor: off"
+fi
 one_way=$(echo "$floor" | grep -o 'one_way_us_p50 [0-9.]*' | grep -o '[0-9.]*$')
 # The fan-out and fan-in round trip of N robots, in microseconds (p50).
 fan_floor() {

@@ -527,6 +527,23 @@ std::string CpuIdleDriver() {
   return driver;
 }
 
+long long DamonSampleIntervalUs(const std::string& admin) {
+  namespace fs = std::filesystem;
+  long long shortest = 0;
+  std::error_code error;
+  for (const fs::directory_entry& kdamond : fs::directory_iterator(fs::path(admin) / "kdamonds", error)) {
+    std::string state;
+    std::ifstream(kdamond.path() / "state") >> state;
+    if (state != "on") continue;
+    for (const fs::directory_entry& context : fs::directory_iterator(kdamond.path() / "contexts", error)) {
+      long long sample_us = 0;
+      std::ifstream(context.path() / "monitoring_attrs" / "intervals" / "sample_us") >> sample_us;
+      if (sample_us > 0 && (shortest == 0 || sample_us < shortest)) shortest = sample_us;
+    }
+  }
+  return shortest;
+}
+
 IdleCpuPolling::IdleCpuPolling(const std::string& who) {
   // Only a cpuidle driver's governor reads the latency request; without one every idle CPU takes the
   // architecture's default idle (a halt), whatever is asked.

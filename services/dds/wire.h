@@ -247,6 +247,14 @@ int PinnedCpu();
 // or "" where it cannot be read.
 std::string CpuIdleDriver();
 
+// The sample interval, in microseconds, of the kernel's DAMON memory monitor where it runs (a kdamond under
+// ADMIN, /sys/kernel/mm/damon/admin: kdamonds/K/state "on", each context's monitoring_attrs/intervals/sample_us;
+// the shortest of those), or 0 where none runs or none can be read. This project's virtual machines run one for
+// proactive reclaim, sampling every 500 ms, on a kernel that does not preempt kernel code: each sample held a CPU
+// for milliseconds, and the latency tail of a 12-robot realtime mission was those samples (docs/distributed.md,
+// Realtime). The launcher says so and reports it in its figures.
+long long DamonSampleIntervalUs(const std::string& admin = "/sys/kernel/mm/damon/admin");
+
 // While it lives, the host's idle CPUs poll for work instead of halting: a CPU latency request of 0 us to the
 // kernel's PM QoS (/dev/cpu_dma_latency, as cyclictest makes one). On a virtual machine a halted CPU is woken by
 // the hypervisor, and every delivery that wakes an idle CPU paid for it: a one-to-one Fast DDS round trip took

@@ -293,6 +293,13 @@ int main(int argc, char** argv) {
   try {
     std::optional<wire::IdleCpuPolling> idle_cpus_polling;
     if (options.idle_cpu_polling) idle_cpus_polling.emplace("caging-launch");
+    const long long damon_sample_us = wire::DamonSampleIntervalUs();
+    if (damon_sample_us > 0 && mode == wire::Mode::kRealtime) {
+      std::cerr << "caging-launch: the kernel's DAMON memory monitor runs here (a kdamond, a sample every "
+                << damon_sample_us / 1000 << " ms): on a kernel that does not preempt kernel code each sample may "
+                << "hold a CPU for milliseconds, and the mission's latency tail will follow it (docs/distributed.md, "
+                << "Realtime)\n";
+    }
     // What earlier missions' kills left that something else still mapped then (a Discovery Server on this host maps
     // its clients' ports) and nothing maps now.
     RemoveSharedMemoryDebris();
@@ -660,6 +667,7 @@ int main(int argc, char** argv) {
                        {{"periods", static_cast<double>(next)},
                         {"incomplete_periods", static_cast<double>(incomplete_periods)},
                         {"idle_cpu_polling", idle_cpus_polling && idle_cpus_polling->held() ? 1.0 : 0.0},
+                        {"damon_sample_us", static_cast<double>(damon_sample_us)},
                         {"mission_cpu_s", mission_cpu.seconds()}});
     if (finished && last_phase && static_cast<PhaseId>(finished->phase()) != *last_phase) {
       recording.AddPhaseTransition(static_cast<double>(finished->tick()) * scene.dt_s, *last_phase,

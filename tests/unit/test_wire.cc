@@ -1,7 +1,7 @@
 // The team samples on the wire (services/dds/wire.h): what the environment measures comes out of the message as
 // it went in (the robots' states, the object, every robot's part where that robot takes it), and a sample that
 // cannot be used says why. The faults a user injects, as they are spelt and recorded. And the process's hold on
-// the host's idle CPUs.
+// the host's idle CPUs, and what it reads of the kernel's memory monitor.
 #include <gtest/gtest.h>
 #include <sched.h>
 #include <signal.h>
@@ -12,11 +12,13 @@
 #include <chrono>
 #include <cmath>
 #include <cstdint>
+#include <filesystem>
 #include <fstream>
 #include <limits>
 #include <optional>
 #include <set>
 #include <string>
+#include <vector>
 
 #include "caging/run_recording.h"
 #include "faults.h"
@@ -335,6 +337,55 @@ TEST(CpuIdleDriver, NamesWhatTheKernelSays) {
   std::string said;
   std::getline(in, said);
   EXPECT_EQ(wire::CpuIdleDriver(), said);
+}
+
+// A DAMON admin tree as the kernel lays it out: kdamonds/K/state, kdamonds/K/contexts/C/monitoring_attrs/intervals.
+class DamonTree {
+ public:
+  DamonTree() : root_(std::filesystem::temp_directory_path() / ("caging_damon_" + std::to_string(getpid()))) {
+    std::filesystem::remove_all(root_);
+  }
+  ~DamonTree() { std::filesystem::remove_all(root_); }
+  void Kdamond(int k, const std::string& state, const std::vector<long long>& context_sample_us) {
+    const std::filesystem::path kdamond = root_ / "kdamonds" / std::to_string(k);
+    std::filesystem::create_directories(kdamond / "contexts");
+    std::ofstream(kdamond / "state") << state << "\n";
+    for (size_t c = 0; c < context_sample_us.size(); ++c) {
+      const std::filesystem::path intervals = kdamond / "contexts" / std::to_string(c) / "monitoring_attrs" / "intervals";
+      std::filesystem::create_directories(intervals);
+      std::ofstream(intervals / "sample_us") << context_sample_us[c] << "\n";
+    }
+  }
+  std::string path() const { return root_.string(); }
+
+ private:
+  std::filesystem::path root_;
+};
+
+TEST(DamonSampleInterval, IsTheShortestOfTheMonitorsThatRun) {
+  DamonTree tree;
+  EXPECT_EQ(wire::DamonSampleIntervalUs(tree.path()), 0) << "no admin tree: no monitor";
+  tree.Kdamond(0, "off", {5000});
+  EXPECT_EQ(wire::DamonSampleIntervalUs(tree.path()), 0) << "one that is off samples nothing";
+  tree.Kdamond(1, "on", {500000, 200000});
+  EXPECT_EQ(wire::DamonSampleIntervalUs(tree.path()), 200000);
+  tree.Kdamond(2, "on", {});
+  EXPECT_EQ(wire::DamonSampleIntervalUs(tree.path()), 200000) << "one without a context samples nothing";
+}
+
+TEST(DamonSampleInterval, ReadsThisHostsKernel) {
+  const long long sample_us = wire::DamonSampleIntervalUs();
+  EXPECT_GE(sample_us, 0);
+  std::ifstream state("/sys/kernel/mm/damon/admin/kdamonds/0/state");
+  std::string said;
+  if (state >> said && said == "on") {
+    std::ifstream interval("/sys/kernel/mm/damon/admin/kdamonds/0/contexts/0/monitoring_attrs/intervals/sample_us");
+    long long first = 0;
+    if (interval >> first) {
+      EXPECT_GT(sample_us, 0);
+      EXPECT_LE(sample_us, first);
+    }
+  }
 }
 
 // A process that runs at a realtime priority (as wire::EnterScheduling puts it) and never blocks is ended by the
