@@ -7,7 +7,7 @@
 # pinned, realtime not); the floor is also measured with both ends pinned to one core, for comparison. A tick's
 # own floor is measured per team size: a TeamCommand to N robot processes and their N RobotStates back (the two
 # hops of a tick that fan out and in, pinned and scheduled as caging-launch runs the coordinator and the robots,
-# the robots on SCHED_BATCH), plus the one-to-one floor's one way (the measurement). The floors are measured as
+# on SCHED_BATCH), plus the one-to-one floor's one way (the measurement). The floors are measured as
 # the missions run, with the host's idle CPUs polling (caging-launch --cpu-idle poll, its default, asked for
 # here all the same); the one-to-one floor is also measured with them halting, for comparison. And the CPU a
 # lockstep tick takes, every process's
@@ -51,7 +51,7 @@ fan_floor() {
     taskset -c "${cpus[$(((1 + i) % ${#cpus[@]}))]}" chrt --batch 0 "$bin/caging-pingpong" --role fan-robot --id $i --robots "$n" \
       --domain 90 > /dev/null &
   done
-  taskset -c "${cpus[0]}" "$bin/caging-pingpong" --role fan-hub --robots "$n" --domain 90 --count 3000 --cpu-idle poll |
+  taskset -c "${cpus[0]}" chrt --batch 0 "$bin/caging-pingpong" --role fan-hub --robots "$n" --domain 90 --count 3000 --cpu-idle poll |
     grep -o 'rtt_us_p50 [0-9.]*' | grep -o '[0-9.]*$'
   wait
 }

@@ -567,18 +567,19 @@ IdleCpuPolling::~IdleCpuPolling() {
   if (fd_ >= 0) close(fd_);
 }
 
+void EnterBatchScheduling(const std::string& who) {
+  // Like a realtime priority, a speed-up the system may refuse: the process then runs as it would have.
+  const sched_param param{};
+  if (sched_setscheduler(0, SCHED_BATCH, &param) != 0) {
+    std::cerr << who << ": cannot run on SCHED_BATCH (" << std::strerror(errno) << "): running on the normal "
+              << "scheduler\n";
+  }
+}
+
 void EnterScheduling(Mode mode, const ServiceOptions& options, const std::string& who) {
   if (options.cpu >= 0) PinToCpu(options.cpu);
   if (options.idle_cpu_polling) static const IdleCpuPolling polling(who);
-  if (options.batch) {
-    // Before the participant: every thread Fast DDS starts inherits it. Like a realtime priority, a speed-up the
-    // system may refuse: the process then runs as it would have.
-    const sched_param param{};
-    if (sched_setscheduler(0, SCHED_BATCH, &param) != 0) {
-      std::cerr << who << ": cannot run on SCHED_BATCH (" << std::strerror(errno) << "): running on the normal "
-                << "scheduler\n";
-    }
-  }
+  if (options.batch) EnterBatchScheduling(who);
   const int priority = options.realtime_priority;
   if (priority == 0) return;
   if (mode != Mode::kRealtime) throw UsageError("--realtime-priority needs --mode realtime");

@@ -57,7 +57,8 @@ struct ServiceOptions {
   int realtime_priority = 0;  // SCHED_RR priority in [1, 99] for a realtime mission, 0: the normal scheduler
   int cpu = -1;               // the one CPU every thread of the process runs on, -1: wherever the kernel puts them
   // --scheduler batch: SCHED_BATCH, whose threads, woken, do not preempt the one running on their CPU (a lockstep
-  // robot woken by the command lets the coordinator finish delivering it to the other robots first).
+  // robot woken by the command lets the coordinator finish delivering it to the other robots first; the
+  // environment woken by a robot's state lets it finish writing its status).
   bool batch = false;
   // --cpu-idle poll: this process keeps the host's idle CPUs polling while it runs (IdleCpuPolling).
   bool idle_cpu_polling = false;
@@ -237,6 +238,9 @@ const char* ControlProfile(Mode mode);
 void EnterScheduling(Mode mode, const ServiceOptions& options, const std::string& who);
 // --cpu's part of it alone (the launcher pins its recorder so); throws UsageError naming --cpu.
 void PinToCpu(int cpu);
+// --scheduler batch's part of it alone, for the calling thread and the threads it starts from then on (the
+// launcher's recorder in lockstep). Where the system refuses, it says so on stderr and the process runs on.
+void EnterBatchScheduling(const std::string& who);
 
 // The CPUs a thread (0: the calling one) may run on, in order; empty if it is gone.
 std::vector<int> AllowedCpus(pid_t thread = 0);

@@ -11,8 +11,9 @@
 // 0 for the normal scheduler), where the system allows it.
 // --pin-cpus on (the default in lockstep) pins every process to one CPU of those the launcher may run on (CpuPlan;
 // wire::EnterScheduling says why). Realtime missions are not pinned unless asked: their processes wake together at
-// every period, and a core that has work is better taken by whichever is free. Pinned lockstep robots also run on
-// SCHED_BATCH (--scheduler batch): woken by the command, they wait for the process delivering it.
+// every period, and a core that has work is better taken by whichever is free. Pinned lockstep processes also run
+// on SCHED_BATCH (--scheduler batch): woken by a sample, they wait for the process on their CPU that is still
+// delivering or computing, which blocks soon, instead of preempting it.
 // --cpu-idle poll (the default when it starts the processes) keeps the host's idle CPUs polling while it runs
 // (wire::IdleCpuPolling): waking a halted CPU is the dearest part of a delivery on a virtual machine.
 // --record-only starts no process: it records a mission whose processes were started by hand (across hosts).
@@ -303,8 +304,12 @@ int main(int argc, char** argv) {
     // What earlier missions' kills left that something else still mapped then (a Discovery Server on this host maps
     // its clients' ports) and nothing maps now.
     RemoveSharedMemoryDebris();
-    // Before the recorder's bus: its Fast DDS threads run where the launcher does.
-    if (const std::optional<int> cpu = cpu_plan.For(1)) wire::PinToCpu(*cpu);
+    // Before the recorder's bus: its Fast DDS threads run where the launcher does, and in lockstep as the
+    // processes it starts do (its receiving threads preempted the robots of its CPU).
+    if (const std::optional<int> cpu = cpu_plan.For(1)) {
+      wire::PinToCpu(*cpu);
+      if (mode == wire::Mode::kLockstep) wire::EnterBatchScheduling("caging-launch");
+    }
     caging::dds::Bus bus("recorder", options.bus);
     caging::dds::Writer<msg::AnnouncePubSubType> announce(bus, wire::kAnnounceTopic, "announce");
     // Lockstep: the robots' states of a tick are those its measurement carries (the environment waits for every
@@ -323,6 +328,10 @@ int main(int argc, char** argv) {
       args.insert(args.end(), common_args.begin(), common_args.end());
       if (const std::optional<int> cpu = cpu_plan.For(cpu_index)) {
         args.insert(args.end(), {"--cpu", std::to_string(*cpu)});
+        // Each preemption is two more switches of the CPU. The robots woken by the command on the coordinator's CPU
+        // preempted it one by one before it had delivered the command to the robots on the other CPU; the
+        // environment's receiving thread, woken by a robot's state, preempted the coordinator writing its status.
+        if (mode == wire::Mode::kLockstep) args.insert(args.end(), {"--scheduler", "batch"});
       }
       args.insert(args.end(), {"--stats", (out / "logs" / (name + ".json")).string()});
       // Every run starts from the scene: no state of an earlier run in DIR is resumed.
@@ -346,9 +355,6 @@ int main(int argc, char** argv) {
       for (int i = 0; i < n; ++i) {
         std::vector<std::string> args = {"--id", std::to_string(i)};
         if (standby) args.insert(args.end(), {"--coordinator-id", "1,2"});
-        // Pinned lockstep: the coordinator's command wakes the robots on its own CPU one by one, and each, on the
-        // normal scheduler, preempted it before it had delivered the command to the robots on the other CPUs.
-        if (mode == wire::Mode::kLockstep && cpu_plan.For(0)) args.insert(args.end(), {"--scheduler", "batch"});
         spawn("robot-" + std::to_string(i), "caging-robot", args, 1 + i);
       }
     }
