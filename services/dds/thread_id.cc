@@ -1,11 +1,11 @@
 // Debian's Fast DDS 2.9.1 is built with its assertions on, and one of them checks which thread holds a reliable
 // reader's per-writer lock: `syscall(SYS_gettid)`, some eight times for every sample a reliable reader takes in.
-// On this project's virtual machines a system call costs about 1 us, and those were 77 of the 126 system calls of
+// On this project's virtual machines a system call costs about 1 us, and those were 77 of the 127 system calls of
 // a 3-robot lockstep tick (docs/benchmarks.md). A thread's id does not change while the thread lives, so every
 // program of this project answers that one call from a copy kept per thread.
 //
 // How: this definition of `syscall` is in the executable, which the dynamic linker searches before the C library,
-// so Fast DDS's calls bind to it (`tests/unit/test_wire.cc` checks that). Every other system call goes on to the C
+// so Fast DDS's calls bind to it (`tests/unit/test_thread_id.cc` checks that). Every other system call goes on to the C
 // library's `syscall`, and so does the first gettid of each thread (through `gettid()`, which does not come here).
 #include <dlfcn.h>
 #include <pthread.h>

@@ -351,7 +351,8 @@ class DamonTree {
     std::filesystem::create_directories(kdamond / "contexts");
     std::ofstream(kdamond / "state") << state << "\n";
     for (size_t c = 0; c < context_sample_us.size(); ++c) {
-      const std::filesystem::path intervals = kdamond / "contexts" / std::to_string(c) / "monitoring_attrs" / "intervals";
+      const std::filesystem::path intervals =
+          kdamond / "contexts" / std::to_string(c) / "monitoring_attrs" / "intervals";
       std::filesystem::create_directories(intervals);
       std::ofstream(intervals / "sample_us") << context_sample_us[c] << "\n";
     }
