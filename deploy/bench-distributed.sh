@@ -34,15 +34,6 @@ taskset -c "${cpus[0]}" "$bin/caging-pingpong" --role echo --domain 90 > /dev/nu
 same_core=$(taskset -c "${cpus[0]}" "$bin/caging-pingpong" --role ping --domain 90 --count 5000 --cpu-idle poll)
 wait
 echo "The same with both ends on CPU ${cpus[0]}: $same_core"
-# The kernel's DAMON memory monitor, where it runs, sets a realtime mission's latency tail (docs/distributed.md).
-damon=$(for k in /sys/kernel/mm/damon/admin/kdamonds/*; do
-  if [ "$(cat "$k/state" 2>/dev/null)" = on ]; then cat "$k"/contexts/*/monitoring_attrs/intervals/sample_us; fi
-done 2>/dev/null | sort -n | head -1 || true)
-if [ -n "$damon" ]; then
-  echo "The kernel's DAMON memory monitor: on, a sample every $((damon / 1000)) ms"
-else
-  echo "The kernel's DAMON memory monitor: off"
-fi
 one_way=$(echo "$floor" | grep -o 'one_way_us_p50 [0-9.]*' | grep -o '[0-9.]*$')
 # The fan-out and fan-in round trip of N robots, in microseconds (p50).
 fan_floor() {
@@ -93,3 +84,8 @@ print(f"| {robots} | {steps / mission:.0f} | {tick_us:.0f} | {tick_us / (3 * one
       f"{p99:.0f} | {misses:.0f} |")
 PY
 done
+# The kernel's DAMON memory monitor, where it runs, sets a realtime mission's latency tail (docs/distributed.md):
+# as the launcher read it for the last realtime mission.
+damon=$(grep -o '"damon_sample_us": [0-9.e+]*' "$work/$scene-realtime/logs/recorder.json" | grep -o '[0-9.e+]*$' || true)
+echo
+echo "The kernel's DAMON memory monitor: $(python3 -c "s = float('${damon:-0}'); print(f'on, a sample every {s / 1000:.0f} ms' if s > 0 else 'off')")"
