@@ -238,9 +238,13 @@ const char* ControlProfile(Mode mode);
 void EnterScheduling(Mode mode, const ServiceOptions& options, const std::string& who);
 // --cpu's part of it alone (the launcher pins its recorder so); throws UsageError naming --cpu.
 void PinToCpu(int cpu);
-// --scheduler batch's part of it alone, for the calling thread and the threads it starts from then on (the
-// launcher's recorder in lockstep). Where the system refuses, it says so on stderr and the process runs on.
-void EnterBatchScheduling(const std::string& who);
+// SCHED_BATCH at nice kObserverNice for the calling thread and the threads it starts from then on: a process that
+// watches a lockstep tick and has no part in it (the launcher's recorder). Woken with a process of the tick, it
+// runs after it; it still gets a share of its CPU on a busy host. A thread may always raise its nice value, but
+// unprivileged never lower it again, and a forked child inherits it: start the processes first. Where the system
+// refuses, it says so on stderr and the process runs on.
+constexpr int kObserverNice = 5;
+void EnterObserverScheduling(const std::string& who);
 
 // The CPUs a thread (0: the calling one) may run on, in order; empty if it is gone.
 std::vector<int> AllowedCpus(pid_t thread = 0);

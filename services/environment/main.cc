@@ -118,8 +118,13 @@ class Environment {
                 << ")\n";
     }
     const int code = mode_ == wire::Mode::kLockstep ? RunLockstep() : RunRealtime();
-    if (code == 0) WriteFigures();
-    return code;
+    if (code != 0) return code;
+    // The recorder may not have taken the last measurement in yet (it runs behind the mission's processes): once
+    // this participant is gone, a reader drops what it has of it not yet taken, and the last period goes unrecorded
+    // (1 lockstep mission in 34 so, 2026-12-22).
+    measurement_out_.AwaitAcknowledged();
+    WriteFigures();
+    return 0;
   }
 
  private:

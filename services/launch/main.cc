@@ -13,7 +13,8 @@
 // wire::EnterScheduling says why). Realtime missions are not pinned unless asked: their processes wake together at
 // every period, and a core that has work is better taken by whichever is free. Pinned lockstep processes also run
 // on SCHED_BATCH (--scheduler batch): woken by a sample, they wait for the process on their CPU that is still
-// delivering or computing, which blocks soon, instead of preempting it.
+// delivering or computing, which blocks soon, instead of preempting it; the launcher's recorder runs there at nice
+// 5, behind them.
 // --cpu-idle poll (the default when it starts the processes) keeps the host's idle CPUs polling while it runs
 // (wire::IdleCpuPolling): waking a halted CPU is the dearest part of a delivery on a virtual machine.
 // --record-only starts no process: it records a mission whose processes were started by hand (across hosts).
@@ -304,24 +305,6 @@ int main(int argc, char** argv) {
     // What earlier missions' kills left that something else still mapped then (a Discovery Server on this host maps
     // its clients' ports) and nothing maps now.
     RemoveSharedMemoryDebris();
-    // Before the recorder's bus: its Fast DDS threads run where the launcher does, and in lockstep as the
-    // processes it starts do (its receiving threads preempted the robots of its CPU).
-    if (const std::optional<int> cpu = cpu_plan.For(1)) {
-      wire::PinToCpu(*cpu);
-      if (mode == wire::Mode::kLockstep) wire::EnterBatchScheduling("caging-launch");
-    }
-    caging::dds::Bus bus("recorder", options.bus);
-    caging::dds::Writer<msg::AnnouncePubSubType> announce(bus, wire::kAnnounceTopic, "announce");
-    // Lockstep: the robots' states of a tick are those its measurement carries (the environment waits for every
-    // robot's state of the tick). Realtime: those a measurement carries may be older than a robot's newest, and
-    // the faults are read from each robot's own states, so they are read here too.
-    std::optional<caging::dds::Reader<msg::RobotStatePubSubType>> states;
-    if (mode == wire::Mode::kRealtime) states.emplace(bus, wire::kRobotStateTopic, "control");
-    caging::dds::Reader<msg::TeamMeasurementPubSubType> measurements(bus, wire::kEnvironmentTopic, "control");
-    caging::dds::Reader<msg::StepStatusPubSubType> status(bus, wire::kStatusTopic, "control");
-    caging::dds::Writer<msg::FaultCommandPubSubType> fault_out(bus, wire::kFaultTopic, "control");
-    wire::Announce(announce, "recorder", "recorder", -1, scene.digest);
-
     const std::filesystem::path bin = std::filesystem::read_symlink("/proc/self/exe").parent_path();
     const bool supervised = mode == wire::Mode::kRealtime && !record_only;
     auto spawn = [&](const std::string& name, const std::string& binary, std::vector<std::string> args, int cpu_index) {
@@ -358,6 +341,24 @@ int main(int argc, char** argv) {
         spawn("robot-" + std::to_string(i), "caging-robot", args, 1 + i);
       }
     }
+    // The recorder's CPU and scheduler are set before its bus is made, so that its Fast DDS threads get them too,
+    // and after the processes are started, which would inherit its nice value and, unprivileged, could not lower
+    // it again. In lockstep the recorder watches a tick and takes no part in it: at nice 0, as the robots of its CPU
+    // are, its threads woken by a tick's status often ran before a robot woken earlier by the tick's command.
+    if (const std::optional<int> cpu = cpu_plan.For(1)) {
+      wire::PinToCpu(*cpu);
+      if (mode == wire::Mode::kLockstep) wire::EnterObserverScheduling("caging-launch");
+    }
+    caging::dds::Bus bus("recorder", options.bus);
+    caging::dds::Writer<msg::AnnouncePubSubType> announce(bus, wire::kAnnounceTopic, "announce");
+    // Lockstep: the robots' states of a tick are those its measurement carries (the environment waits for every
+    // robot's state of the tick). Realtime: those a measurement carries may be older than a robot's newest, and
+    // the faults are read from each robot's own states, so they are read here too.
+    std::optional<caging::dds::Reader<msg::RobotStatePubSubType>> states;
+    if (mode == wire::Mode::kRealtime) states.emplace(bus, wire::kRobotStateTopic, "control");
+    caging::dds::Reader<msg::TeamMeasurementPubSubType> measurements(bus, wire::kEnvironmentTopic, "control");
+    caging::dds::Reader<msg::StepStatusPubSubType> status(bus, wire::kStatusTopic, "control");
+    caging::dds::Writer<msg::FaultCommandPubSubType> fault_out(bus, wire::kFaultTopic, "control");
     FaultTracker faults(planned_faults, scene.dt_s);
     // The recording is made from what crosses the wire, as the log is.
     RunRecording recording(out_dir, scene, {options.config, agent, seed, "caging-launch"});
@@ -532,7 +533,17 @@ int main(int argc, char** argv) {
     bool observed_initial = false;
     std::optional<std::chrono::steady_clock::time_point> all_ended_at;
     std::string failure;
+    // The coordinator and the environment start the mission once the recorder has announced itself and their
+    // writers have matched its readers. It announces itself only once its readers have matched those writers too:
+    // a reader drops what comes from a writer it has not matched yet, and a writer of the control profile does not
+    // send it again once the mission has gone on (its history keeps the last 8 samples). So it once lost the first
+    // periods, and recorded none.
+    bool announced = false;
     while (!wire::StopRequested()) {
+      if (!announced && measurements.matched() > 0 && status.matched() > 0) {
+        wire::Announce(announce, "recorder", "recorder", -1, scene.digest);
+        announced = true;
+      }
       bus.WaitUntil(
           [&] {
             bool reported = false;

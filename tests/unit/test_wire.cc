@@ -9,15 +9,19 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <cerrno>
 #include <chrono>
 #include <cmath>
+#include <condition_variable>
 #include <cstdint>
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <mutex>
 #include <optional>
 #include <set>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "caging/run_recording.h"
@@ -428,6 +432,49 @@ TEST(RunawayLimit, AProcessAtARealtimePriorityThatNeverBlocksIsEndedSayingWhy) {
   EXPECT_NE(said.find("spinner: ran 0.2 s at a realtime priority without blocking (RLIMIT_RTTIME): a runaway, ended"),
             std::string::npos)
       << said;
+}
+
+// The launcher's recorder enters it before its participant is made, for Fast DDS's threads to follow; a thread
+// started before keeps what it had. In a child, so that this process's scheduling stays as it was.
+TEST(ObserverScheduling, TheCallingThreadAndThoseItStartsAfterRunOnSchedBatchAtTheObserversNiceAndOneStartedBeforeDoesNot) {
+  const pid_t child = fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) {
+    struct Scheduling {
+      int policy = -1;
+      int nice = -100;
+      bool operator==(const Scheduling& o) const { return policy == o.policy && nice == o.nice; }
+    };
+    auto here = [] {
+      errno = 0;
+      const int nice = getpriority(PRIO_PROCESS, 0);  // this thread's
+      return Scheduling{sched_getscheduler(0), errno == 0 ? nice : -100};
+    };
+    const Scheduling at_start = here();
+    Scheduling started_before, started_after;
+    bool go = false;
+    std::mutex mutex;
+    std::condition_variable changed;
+    std::thread before([&] {
+      std::unique_lock<std::mutex> lock(mutex);
+      changed.wait(lock, [&] { return go; });
+      started_before = here();
+    });
+    wire::EnterObserverScheduling("test");
+    std::thread([&] { started_after = here(); }).join();
+    {
+      std::lock_guard<std::mutex> lock(mutex);
+      go = true;
+    }
+    changed.notify_one();
+    before.join();
+    const Scheduling observer{SCHED_BATCH, wire::kObserverNice};
+    _exit(here() == observer && started_after == observer && started_before == at_start ? 0 : 1);
+  }
+  int status = 0;
+  ASSERT_EQ(waitpid(child, &status, 0), child);
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 0);
 }
 
 }  // namespace
