@@ -2,6 +2,7 @@
 // own, and nothing left behind (no process, no shared-memory file).
 #include <gtest/gtest.h>
 #include <fcntl.h>
+#include <sched.h>
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -105,6 +106,47 @@ TEST(Lockstep, MissionSucceedsAndEqualsTheOneProcessSimulatorByteForByte) {
   const bool may_ask = access("/dev/cpu_dma_latency", W_OK) == 0 && wire::CpuIdleDriver() != "none";
   EXPECT_EQ(Figure(ReadFile(dir / "launch" / "logs" / "recorder.json"), "idle_cpu_polling"), may_ask ? 1.0 : 0.0);
   // Nothing left behind.
+  EXPECT_TRUE(ProcessesOnDomain(domain).empty());
+  EXPECT_EQ(SharedMemoryFilesAddedSince(shm_before), std::set<std::string>{});
+}
+
+// A host busy with other work: a busy loop on the second CPU the launcher may use, where the recorder runs beside
+// robots. The mission is slower (some 4 s for these 10 simulated seconds, against 0.4), but the recorder, behind the
+// mission's processes there (nice 5) and not starved by the loop, takes every period in, the last one too: the
+// environment waits until its last measurement is acknowledged before it leaves. Without that wait the last
+// period went unrecorded in 4 of 12 such missions (this test failed in 3 of 9); with the recorder on SCHED_IDLE,
+// 513 of 6246 periods were recorded.
+TEST(Lockstep, ABusyLoopOnTheRecordersCpuSlowsTheMissionButNoPeriodGoesUnrecorded) {
+  const std::vector<int> allowed = wire::AllowedCpus();
+  if (allowed.size() < 2) GTEST_SKIP() << "one CPU to run on: nothing is pinned";
+  const int domain = 62;
+  const std::set<std::string> shm_before = SharedMemoryFiles();
+  const fs::path dir = ScratchDirectory("lockstep_busy_cpu");
+  const fs::path scene = EditedScene(dir, "max_sim_time_s: 120", "max_sim_time_s: 10");
+  Process busy;  // the busy loop, pinned to that CPU
+  busy.pid = fork();
+  ASSERT_GE(busy.pid, 0);
+  if (busy.pid == 0) {
+    cpu_set_t cpus;
+    CPU_ZERO(&cpus);
+    CPU_SET(allowed[1], &cpus);
+    if (sched_setaffinity(0, sizeof cpus, &cpus) != 0) _exit(1);
+    for (volatile unsigned long spins = 0;; spins = spins + 1) {
+    }
+  }
+  Process launch = Start({Bin("caging-launch"), "--config", scene.string(), "--out", (dir / "launch").string(),
+                          "--domain", std::to_string(domain), "--mode", "lockstep"},
+                         dir / "launch.out");
+  const int code = launch.WaitFor(std::chrono::seconds(120));
+  EXPECT_EQ(waitpid(busy.pid, nullptr, WNOHANG), 0) << "the busy loop ended before the mission did";
+  kill(busy.pid, SIGKILL);
+  busy.Wait();
+  // The scene's 10 s end before the goal: the mission fails (1), not a process or the recording (3).
+  EXPECT_EQ(code, 1) << ReadFile(dir / "launch.out");
+  const std::string summary = ReadFile(dir / "launch" / "summary.json");
+  EXPECT_EQ(Figure(summary, "steps"), 1000.0) << summary;
+  EXPECT_EQ(summary.find("the recorder has periods up to"), std::string::npos) << summary;
+  EXPECT_EQ(Figure(ReadFile(dir / "launch" / "logs" / "recorder.json"), "periods"), 1000.0);
   EXPECT_TRUE(ProcessesOnDomain(domain).empty());
   EXPECT_EQ(SharedMemoryFilesAddedSince(shm_before), std::set<std::string>{});
 }
