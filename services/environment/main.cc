@@ -121,7 +121,7 @@ class Environment {
     if (code != 0) return code;
     // The recorder may not have taken the last measurement in yet (it runs behind the mission's processes): once
     // this participant is gone, a reader drops what it has of it not yet taken, and the last period goes unrecorded
-    // (1 lockstep mission in 34 so, 2026-12-22).
+    // (1 lockstep mission in 34 so; test Lockstep.ABusyLoopOnTheRecordersCpuSlowsTheMissionButNoPeriodGoesUnrecorded).
     measurement_out_.AwaitAcknowledged();
     WriteFigures();
     return 0;

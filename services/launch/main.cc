@@ -344,7 +344,8 @@ int main(int argc, char** argv) {
     // The recorder's CPU and scheduler are set before its bus is made, so that its Fast DDS threads get them too,
     // and after the processes are started, which would inherit its nice value and, unprivileged, could not lower
     // it again. In lockstep the recorder watches a tick and takes no part in it: at nice 0, as the robots of its CPU
-    // are, its threads woken by a tick's status often ran before a robot woken earlier by the tick's command.
+    // are, its threads woken by a tick's status often ran before a robot woken earlier by the tick's command (3
+    // robots: 158-169 us a tick against 127-142 at nice 5, interleaved; docs/distributed.md, Lockstep).
     if (const std::optional<int> cpu = cpu_plan.For(1)) {
       wire::PinToCpu(*cpu);
       if (mode == wire::Mode::kLockstep) wire::EnterObserverScheduling("caging-launch");
@@ -536,8 +537,8 @@ int main(int argc, char** argv) {
     // The coordinator and the environment start the mission once the recorder has announced itself and their
     // writers have matched its readers. It announces itself only once its readers have matched those writers too:
     // a reader drops what comes from a writer it has not matched yet, and a writer of the control profile does not
-    // send it again once the mission has gone on (its history keeps the last 8 samples). So it once lost the first
-    // periods, and recorded none.
+    // send it again once the mission has gone on (its history keeps the last 8 samples). So it lost the first
+    // periods, and recorded none, in 2 of some 35 lockstep missions.
     bool announced = false;
     while (!wire::StopRequested()) {
       if (!announced && measurements.matched() > 0 && status.matched() > 0) {

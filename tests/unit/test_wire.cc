@@ -436,7 +436,7 @@ TEST(RunawayLimit, AProcessAtARealtimePriorityThatNeverBlocksIsEndedSayingWhy) {
 
 // The launcher's recorder enters it before its participant is made, for Fast DDS's threads to follow; a thread
 // started before keeps what it had. In a child, so that this process's scheduling stays as it was.
-TEST(ObserverScheduling, TheCallingThreadAndThoseItStartsAfterRunOnSchedBatchAtTheObserversNiceAndOneStartedBeforeDoesNot) {
+TEST(ObserverScheduling, TheThreadAndThoseItStartsRunOnSchedBatchAtTheObserversNiceButNotOneStartedBefore) {
   const pid_t child = fork();
   ASSERT_GE(child, 0);
   if (child == 0) {
