@@ -569,17 +569,17 @@ IdleCpuPolling::~IdleCpuPolling() {
 
 namespace {
 // Like a realtime priority, a speed-up the system may refuse: the process then runs as it would have.
-void EnterPolicy(int policy, const char* policy_name, const std::string& who) {
+void EnterBatchPolicy(const std::string& who) {
   const sched_param param{};
-  if (sched_setscheduler(0, policy, &param) != 0) {
-    std::cerr << who << ": cannot run on " << policy_name << " (" << std::strerror(errno) << "): running on the "
-              << "normal scheduler\n";
+  if (sched_setscheduler(0, SCHED_BATCH, &param) != 0) {
+    std::cerr << who << ": cannot run on SCHED_BATCH (" << std::strerror(errno) << "): running on the normal "
+              << "scheduler\n";
   }
 }
 }  // namespace
 
 void EnterObserverScheduling(const std::string& who) {
-  EnterPolicy(SCHED_BATCH, "SCHED_BATCH", who);
+  EnterBatchPolicy(who);
   // On Linux the calling thread's alone (NPTL), and inherited by the threads it starts.
   if (setpriority(PRIO_PROCESS, 0, kObserverNice) != 0) {
     std::cerr << who << ": cannot run at nice " << kObserverNice << " (" << std::strerror(errno) << ")\n";
@@ -589,7 +589,7 @@ void EnterObserverScheduling(const std::string& who) {
 void EnterScheduling(Mode mode, const ServiceOptions& options, const std::string& who) {
   if (options.cpu >= 0) PinToCpu(options.cpu);
   if (options.idle_cpu_polling) static const IdleCpuPolling polling(who);
-  if (options.batch) EnterPolicy(SCHED_BATCH, "SCHED_BATCH", who);
+  if (options.batch) EnterBatchPolicy(who);
   const int priority = options.realtime_priority;
   if (priority == 0) return;
   if (mode != Mode::kRealtime) throw UsageError("--realtime-priority needs --mode realtime");
