@@ -52,7 +52,8 @@ echo "|---|---|---|---|---|---|---|---|---|---|---|---|---|"
 domain=91
 for scene in paper_scene paper_scene_6_robots paper_scene_12_robots; do
   config=config/$scene.textproto
-  "$bin/caging-launch" --config "$config" --out "$work/$scene-lockstep" --domain $domain --quiet || true
+  # Pinned over every CPU, as the floor is, whatever else the host runs (the default, auto, would leave out a busy one).
+  "$bin/caging-launch" --config "$config" --out "$work/$scene-lockstep" --domain $domain --pin-cpus on --quiet || true
   steps=$(grep -o '"steps": [0-9]*' "$work/$scene-lockstep/summary.json" | grep -o '[0-9]*$')
   wall=$(grep -o '"wall_time_s": [0-9.e+-]*' "$work/$scene-lockstep/summary.json" | grep -o '[0-9.e+-]*$')
   robots=$(grep -o '"robots": [0-9]*' "$work/$scene-lockstep/summary.json" | grep -o '[0-9]*$')

@@ -6,6 +6,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cerrno>
 #include <cmath>
 #include <csignal>
@@ -16,6 +17,7 @@
 #include <fstream>
 #include <iostream>
 #include <limits>
+#include <sstream>
 
 #include "caging/config.h"
 #include "faults.h"
@@ -624,6 +626,43 @@ int PinnedCpu() {
     pinned = cpus[0];
   }
   return pinned;
+}
+
+std::map<int, CpuTimes> ParseCpuTimes(const std::string& proc_stat) {
+  std::map<int, CpuTimes> times;
+  std::istringstream lines(proc_stat);
+  for (std::string line; std::getline(lines, line);) {
+    // "cpuN user nice system idle iowait irq softirq steal ...", the first line ("cpu ...") the sum of them all.
+    if (line.rfind("cpu", 0) != 0 || line.size() < 4 || !std::isdigit(static_cast<unsigned char>(line[3]))) continue;
+    std::istringstream fields(line.substr(3));
+    int cpu = -1;
+    unsigned long long user = 0, nice = 0, system = 0, idle = 0, iowait = 0, irq = 0, softirq = 0;
+    if (fields >> cpu >> user >> nice >> system >> idle >> iowait >> irq >> softirq) {
+      times[cpu] = CpuTimes{user + nice + system + irq + softirq, idle + iowait};
+    }
+  }
+  return times;
+}
+
+std::map<int, double> CpuBusyShares(const std::vector<int>& cpus, std::chrono::milliseconds window) {
+  auto read = [] {
+    std::ifstream in("/proc/stat");
+    std::ostringstream text;
+    text << in.rdbuf();
+    return ParseCpuTimes(text.str());
+  };
+  const std::map<int, CpuTimes> before = read();
+  std::this_thread::sleep_for(window);
+  const std::map<int, CpuTimes> after = read();
+  std::map<int, double> shares;
+  for (int cpu : cpus) {
+    const auto b = before.find(cpu), a = after.find(cpu);
+    if (b == before.end() || a == after.end()) continue;
+    const double busy = static_cast<double>(a->second.busy - b->second.busy);
+    const double ran = busy + static_cast<double>(a->second.idle - b->second.idle);
+    if (ran > 0) shares[cpu] = busy / ran;
+  }
+  return shares;
 }
 
 namespace {

@@ -4,17 +4,18 @@
 //
 //   caging-launch --config FILE --out DIR [--mode lockstep|realtime] [--agent dtmc|fsm] [--seed N] [--domain D]
 //                 [--transport shm|udp] [--discovery-server IP:PORT] [--profiles FILE] [--quiet] [--record-only]
-//                 [--standby] [--fault SPEC]... [--max-restarts N] [--realtime-priority P] [--pin-cpus on|off]
-//                 [--cpu-idle poll|halt]
+//                 [--standby] [--fault SPEC]... [--max-restarts N] [--realtime-priority P]
+//                 [--pin-cpus auto|on|off] [--cpu-idle poll|halt]
 //
 // Realtime missions run the coordinator, the environment and the robots on SCHED_RR at priority P (default 20;
 // 0 for the normal scheduler), where the system allows it.
-// --pin-cpus on (the default in lockstep) pins every process to one CPU of those the launcher may run on (CpuPlan;
-// wire::EnterScheduling says why). Realtime missions are not pinned unless asked: their processes wake together at
-// every period, and a core that has work is better taken by whichever is free. Pinned lockstep processes also run
-// on SCHED_BATCH (--scheduler batch): woken by a sample, they wait for the process on their CPU that is still
-// delivering or computing, which blocks soon, instead of preempting it; the launcher's recorder runs there at nice
-// 5, behind them.
+// --pin-cpus on pins every process to one CPU of those the launcher may run on (CpuPlan; wire::EnterScheduling says
+// why); auto (the default in lockstep) leaves out those that other work keeps busy when it starts (PinnableCpus),
+// and pins nothing where that leaves none. Realtime missions are not pinned unless asked: their processes wake
+// together at every period, and a core that has work is better taken by whichever is free. Pinned lockstep
+// processes also run on SCHED_BATCH (--scheduler batch): woken by a sample, they wait for the process on their CPU
+// that is still delivering or computing, which blocks soon, instead of preempting it; the launcher's recorder runs
+// there at nice 5, behind them.
 // --cpu-idle poll (the default when it starts the processes) keeps the host's idle CPUs polling while it runs
 // (wire::IdleCpuPolling): waking a halted CPU is the dearest part of a delivery on a virtual machine.
 // --record-only starts no process: it records a mission whose processes were started by hand (across hosts).
@@ -35,6 +36,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -65,7 +67,7 @@ constexpr const char* kUsage =
     "                     [--domain D]\n"
     "                     [--transport shm|udp] [--discovery-server IP:PORT] [--profiles FILE] [--quiet]\n"
     "                     [--record-only] [--standby] [--fault SPEC]... [--max-restarts N]\n"
-    "                     [--realtime-priority P] [--pin-cpus on|off] [--cpu-idle poll|halt]\n";
+    "                     [--realtime-priority P] [--pin-cpus auto|on|off] [--cpu-idle poll|halt]\n";
 
 struct Child {
   std::string name;
@@ -83,15 +85,52 @@ struct Child {
 // Where the processes of the mission run when they are pinned, by index into the CPUs the launcher may use (taken
 // modulo their number): the environment and the coordinator, whose parts of a tick come one after the other, share
 // index 0, so that the measurement passes between them on one core; robot i runs on index 1 + i, round-robin from
-// the next core on; the recorder and the standbys on index 1. Nowhere in particular when pinning is off or there is
-// a single CPU.
+// the next core on; the recorder and the standbys on index 1. Nowhere in particular when pinning is off. On a
+// single CPU each process is pinned to it all the same, for the SCHED_BATCH that comes with a pinned lockstep
+// process (3 robots on one CPU: 296-325 us a tick against 391-423 on the normal scheduler, 2026-12-22).
 struct CpuPlan {
   std::vector<int> allowed;
   std::optional<int> For(int index) const {
-    if (allowed.size() < 2) return std::nullopt;
+    if (allowed.empty()) return std::nullopt;
     return allowed[static_cast<size_t>(index) % allowed.size()];
   }
 };
+
+// --pin-cpus auto: the CPUs the launcher may use, but those that other work kept busy for at least half of a
+// tenth of a second before the processes start (wire::CpuBusyShares), said on stderr. A pinned SCHED_BATCH
+// process that is woken waits for whatever runs on its CPU to block or use up its slice, and a CPU that another
+// process keeps busy stretched every tick. A 3-robot mission with a busy loop on the second CPU (2026-12-22): 3.5
+// ms a tick pinned over both CPUs, 0.33 pinned to the free one, 0.46 not pinned. Work that leaves the CPU free
+// much of the time costs less than leaving the CPU out: a loop busy for 30 % of every 20 ms, 0.24 ms a tick
+// pinned over both against 0.30 on the free one; busy for 60 %, 0.42 against 0.31. Load that comes after the
+// start is not seen (--pin-cpus off for a host whose load comes and goes).
+constexpr double kBusyCpuShare = 0.5;
+constexpr std::chrono::milliseconds kCpuLoadWindow{100};
+std::vector<int> PinnableCpus() {
+  const std::vector<int> allowed = wire::AllowedCpus();
+  const std::map<int, double> shares = wire::CpuBusyShares(allowed, kCpuLoadWindow);
+  std::vector<int> free;
+  std::string busy;
+  for (int cpu : allowed) {
+    const auto share = shares.find(cpu);
+    if (share == shares.end() || share->second < kBusyCpuShare) {
+      free.push_back(cpu);
+      continue;
+    }
+    busy += (busy.empty() ? "" : ", ") + std::string("CPU ") + std::to_string(cpu) + " (" +
+            std::to_string(std::lround(100 * share->second)) + " % of " + std::to_string(kCpuLoadWindow.count()) +
+            " ms)";
+  }
+  if (!busy.empty()) {
+    std::string used;
+    for (int cpu : free) used += (used.empty() ? "" : ",") + std::to_string(cpu);
+    std::cerr << "caging-launch: other work keeps " << busy << " busy: "
+              << (free.empty() ? std::string("the processes are not pinned")
+                               : "the processes are pinned to CPU " + used + " only")
+              << " (--pin-cpus on pins them over every CPU all the same)\n";
+  }
+  return free;
+}
 
 // Starts binary with args, its output appended to log_path.
 Child Spawn(const std::string& name, const std::string& binary, const std::vector<std::string>& args,
@@ -217,7 +256,7 @@ int main(int argc, char** argv) {
   int max_restarts = 3;
   std::vector<wire::FaultSpec> planned_faults;
   std::vector<std::string> common_args;
-  CpuPlan cpu_plan;
+  std::string pin;
   try {
     std::vector<std::string> value_flags = wire::ServiceValueFlags();
     for (const char* f : {"--out", "--mode", "--agent", "--seed", "--fault", "--max-restarts", "--pin-cpus"}) {
@@ -243,9 +282,11 @@ int main(int argc, char** argv) {
     record_only = flags.has("--record-only");
     standby = flags.has("--standby");
     max_restarts = static_cast<int>(std::min<std::uint64_t>(100, flags.GetUint("--max-restarts", 3)));
-    const std::string pin = flags.Get("--pin-cpus", mode == wire::Mode::kLockstep ? "on" : "off");
-    if (pin != "on" && pin != "off") throw UsageError("--pin-cpus must be 'on' or 'off', got '" + pin + "'");
-    if (pin == "on" && !record_only) cpu_plan.allowed = wire::AllowedCpus();
+    pin = flags.Get("--pin-cpus", mode == wire::Mode::kLockstep ? "auto" : "off");
+    if (pin != "auto" && pin != "on" && pin != "off") {
+      throw UsageError("--pin-cpus must be 'auto', 'on' or 'off', got '" + pin + "'");
+    }
+    if (record_only) pin = "off";
     // The launcher holds the host's request itself (below); the processes it starts need not.
     options.idle_cpu_polling = wire::ReadCpuIdle(flags, !record_only);
     for (const std::string& spec : flags.GetAll("--fault")) {
@@ -305,6 +346,9 @@ int main(int argc, char** argv) {
     // What earlier missions' kills left that something else still mapped then (a Discovery Server on this host maps
     // its clients' ports) and nothing maps now.
     RemoveSharedMemoryDebris();
+    CpuPlan cpu_plan;
+    if (pin == "on") cpu_plan.allowed = wire::AllowedCpus();
+    if (pin == "auto") cpu_plan.allowed = PinnableCpus();
     const std::filesystem::path bin = std::filesystem::read_symlink("/proc/self/exe").parent_path();
     const bool supervised = mode == wire::Mode::kRealtime && !record_only;
     auto spawn = [&](const std::string& name, const std::string& binary, std::vector<std::string> args, int cpu_index) {
@@ -686,6 +730,7 @@ int main(int argc, char** argv) {
                         {"incomplete_periods", static_cast<double>(incomplete_periods)},
                         {"idle_cpu_polling", idle_cpus_polling && idle_cpus_polling->held() ? 1.0 : 0.0},
                         {"damon_sample_us", static_cast<double>(damon_sample_us)},
+                        {"pinned_cpus", static_cast<double>(cpu_plan.allowed.size())},
                         {"mission_cpu_s", mission_cpu.seconds()}});
     if (finished && last_phase && static_cast<PhaseId>(finished->phase()) != *last_phase) {
       recording.AddPhaseTransition(static_cast<double>(finished->tick()) * scene.dt_s, *last_phase,

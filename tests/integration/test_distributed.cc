@@ -20,6 +20,7 @@
 #include <vector>
 
 #include "bus.h"
+#include "busy_loop.h"
 #include "processes.h"
 #include "caging/config.h"
 #include "caging/mcap_reader.h"
@@ -82,17 +83,19 @@ TEST(Lockstep, MissionSucceedsAndEqualsTheOneProcessSimulatorByteForByte) {
     const std::string figures = ReadFile(dir / "launch" / "logs" / (std::string(robot) + ".json"));
     EXPECT_EQ(Figure(figures, "commands_rejected"), 0.0) << robot << ": " << figures;
   }
-  // Pinned over the CPUs the launcher may use (this test's): the environment and the coordinator on the first,
-  // the robots round-robin from the second on, the recorder on the second. The figures say where every thread of
-  // each process ran at its end.
+  // Pinned over the CPUs the launcher may use (this test's), none of them busy with other work on a host that runs
+  // nothing but the test: the environment and the coordinator on the first, the robots round-robin from the second
+  // on, the recorder on the second. The figures say where every thread of each process ran at its end.
   const std::vector<int> allowed = wire::AllowedCpus();
   ASSERT_FALSE(allowed.empty());
+  EXPECT_EQ(Figure(ReadFile(dir / "launch" / "logs" / "recorder.json"), "pinned_cpus"),
+            static_cast<double>(allowed.size()))
+      << ReadFile(dir / "launch.out");
   const std::vector<std::pair<std::string, size_t>> cpu_index = {
       {"environment", 0}, {"coordinator", 0}, {"robot-0", 1}, {"robot-1", 2}, {"robot-2", 3}, {"recorder", 1}};
   for (const auto& [who, index] : cpu_index) {
     const std::string figures = ReadFile(dir / "launch" / "logs" / (who + ".json"));
-    const double expected = allowed.size() < 2 ? -1.0 : allowed[index % allowed.size()];
-    EXPECT_EQ(Figure(figures, "cpu"), expected) << who << ": " << figures;
+    EXPECT_EQ(Figure(figures, "cpu"), allowed[index % allowed.size()]) << who << ": " << figures;
   }
   // Every process's CPU over the mission: some, and no more than the CPUs it may use could give in its time.
   const double wall_s = Figure(ReadFile(dir / "launch" / "summary.json"), "wall_time_s");
@@ -111,11 +114,11 @@ TEST(Lockstep, MissionSucceedsAndEqualsTheOneProcessSimulatorByteForByte) {
 }
 
 // A host busy with other work: a busy loop on the second CPU the launcher may use, where the recorder runs beside
-// robots. The mission is slower (some 4 s for these 10 simulated seconds, against 0.4), but the recorder, behind the
-// mission's processes there (nice 5) and not starved by the loop, takes every period in, the last one too: the
-// environment waits until its last measurement is acknowledged before it leaves. Without that wait the last
-// period went unrecorded in 4 of 12 such missions (this test failed in 3 of 9); with the recorder on SCHED_IDLE,
-// 513 of 6246 periods were recorded.
+// robots, pinned there all the same (--pin-cpus on). The mission is slower (some 4 s for these 10 simulated seconds,
+// against 0.4), but the recorder, behind the mission's processes there (nice 5) and not starved by the loop, takes
+// every period in, the last one too: the environment waits until its last measurement is acknowledged before it
+// leaves. Without that wait the last period went unrecorded in 4 of 12 such missions (this test failed in 3 of 9);
+// with the recorder on SCHED_IDLE, 513 of 6246 periods were recorded.
 TEST(Lockstep, ABusyLoopOnTheRecordersCpuSlowsTheMissionButNoPeriodGoesUnrecorded) {
   const std::vector<int> allowed = wire::AllowedCpus();
   if (allowed.size() < 2) GTEST_SKIP() << "one CPU to run on: nothing is pinned";
@@ -124,18 +127,10 @@ TEST(Lockstep, ABusyLoopOnTheRecordersCpuSlowsTheMissionButNoPeriodGoesUnrecorde
   const fs::path dir = ScratchDirectory("lockstep_busy_cpu");
   const fs::path scene = EditedScene(dir, "max_sim_time_s: 120", "max_sim_time_s: 10");
   Process busy;  // the busy loop, pinned to that CPU
-  busy.pid = fork();
+  busy.pid = StartBusyLoop(allowed[1]);
   ASSERT_GE(busy.pid, 0);
-  if (busy.pid == 0) {
-    cpu_set_t cpus;
-    CPU_ZERO(&cpus);
-    CPU_SET(allowed[1], &cpus);
-    if (sched_setaffinity(0, sizeof cpus, &cpus) != 0) _exit(1);
-    for (volatile unsigned long spins = 0;; spins = spins + 1) {
-    }
-  }
   Process launch = Start({Bin("caging-launch"), "--config", scene.string(), "--out", (dir / "launch").string(),
-                          "--domain", std::to_string(domain), "--mode", "lockstep"},
+                          "--domain", std::to_string(domain), "--mode", "lockstep", "--pin-cpus", "on"},
                          dir / "launch.out");
   const int code = launch.WaitFor(std::chrono::seconds(120));
   EXPECT_EQ(waitpid(busy.pid, nullptr, WNOHANG), 0) << "the busy loop ended before the mission did";
@@ -147,6 +142,46 @@ TEST(Lockstep, ABusyLoopOnTheRecordersCpuSlowsTheMissionButNoPeriodGoesUnrecorde
   EXPECT_EQ(Figure(summary, "steps"), 1000.0) << summary;
   EXPECT_EQ(summary.find("the recorder has periods up to"), std::string::npos) << summary;
   EXPECT_EQ(Figure(ReadFile(dir / "launch" / "logs" / "recorder.json"), "periods"), 1000.0);
+  EXPECT_TRUE(ProcessesOnDomain(domain).empty());
+  EXPECT_EQ(SharedMemoryFilesAddedSince(shm_before), std::set<std::string>{});
+}
+
+// The default placement of a lockstep mission on a host busy with other work: the CPU a busy loop holds when the
+// mission starts is left out, said so, and the processes are pinned over the others (on two CPUs, all of them to
+// the first). Pinned beside the loop, a woken process of the mission waits for the loop's time slice, and every
+// tick with it (the test above).
+TEST(Lockstep, ACpuBusyWithOtherWorkWhenTheMissionStartsIsLeftOut) {
+  const std::vector<int> allowed = wire::AllowedCpus();
+  if (allowed.size() < 2) GTEST_SKIP() << "one CPU to run on: none to leave out";
+  const int domain = 61;
+  const std::set<std::string> shm_before = SharedMemoryFiles();
+  const fs::path dir = ScratchDirectory("lockstep_cpu_left_out");
+  const fs::path scene = EditedScene(dir, "max_sim_time_s: 120", "max_sim_time_s: 10");
+  Process busy;
+  busy.pid = StartBusyLoop(allowed[1]);
+  ASSERT_GE(busy.pid, 0);
+  std::this_thread::sleep_for(std::chrono::milliseconds(20));  // spinning by then
+  Process launch = Start({Bin("caging-launch"), "--config", scene.string(), "--out", (dir / "launch").string(),
+                          "--domain", std::to_string(domain), "--mode", "lockstep"},
+                         dir / "launch.out");
+  const int code = launch.WaitFor(std::chrono::seconds(120));
+  EXPECT_EQ(waitpid(busy.pid, nullptr, WNOHANG), 0) << "the busy loop ended before the mission did";
+  kill(busy.pid, SIGKILL);
+  busy.Wait();
+  EXPECT_EQ(code, 1) << ReadFile(dir / "launch.out");  // the scene's 10 s end before the goal
+  const std::string said = ReadFile(dir / "launch.out");
+  EXPECT_NE(said.find("other work keeps CPU " + std::to_string(allowed[1]) + " ("), std::string::npos) << said;
+  const std::string recorder = ReadFile(dir / "launch" / "logs" / "recorder.json");
+  EXPECT_EQ(Figure(recorder, "pinned_cpus"), static_cast<double>(allowed.size() - 1)) << recorder;
+  EXPECT_EQ(Figure(recorder, "periods"), 1000.0) << recorder;
+  std::vector<int> used = allowed;
+  used.erase(used.begin() + 1);
+  const std::vector<std::pair<std::string, size_t>> cpu_index = {
+      {"environment", 0}, {"coordinator", 0}, {"robot-0", 1}, {"robot-1", 2}, {"robot-2", 3}, {"recorder", 1}};
+  for (const auto& [who, index] : cpu_index) {
+    const std::string figures = ReadFile(dir / "launch" / "logs" / (who + ".json"));
+    EXPECT_EQ(Figure(figures, "cpu"), used[index % used.size()]) << who << ": " << figures;
+  }
   EXPECT_TRUE(ProcessesOnDomain(domain).empty());
   EXPECT_EQ(SharedMemoryFilesAddedSince(shm_before), std::set<std::string>{});
 }
@@ -325,7 +360,7 @@ TEST(BadInput, ACpuTheProcessMayNotRunOnIsRefused) {
                 dir / "environment.out", "--cpu must lie in [0, 1023], got 5000");
   ExpectRefused({Bin("caging-launch"), "--config", scene, "--out", (dir / "out").string(), "--domain", "70",
                  "--pin-cpus", "sometimes"},
-                dir / "launch.out", "--pin-cpus must be 'on' or 'off', got 'sometimes'");
+                dir / "launch.out", "--pin-cpus must be 'auto', 'on' or 'off', got 'sometimes'");
   EXPECT_FALSE(fs::exists(dir / "out")) << "a refused launch writes nothing";
   EXPECT_TRUE(ProcessesOnDomain(70).empty());
 }

@@ -1,0 +1,22 @@
+// Other work on the host, as the tests make it: a process that keeps one CPU busy.
+#pragma once
+
+#include <sched.h>
+#include <unistd.h>
+
+namespace caging::testing {
+
+// A child spinning on `cpu` until it is killed (the caller kills and reaps it); -1 if fork failed. It exits at once,
+// with 1, where it may not run on that CPU.
+inline pid_t StartBusyLoop(int cpu) {
+  const pid_t pid = fork();
+  if (pid != 0) return pid;
+  cpu_set_t cpus;
+  CPU_ZERO(&cpus);
+  CPU_SET(cpu, &cpus);
+  if (sched_setaffinity(0, sizeof cpus, &cpus) != 0) _exit(1);
+  for (volatile unsigned long spins = 0;; spins = spins + 1) {
+  }
+}
+
+}  // namespace caging::testing
