@@ -2,11 +2,11 @@
 
 #include <fcntl.h>
 #include <sched.h>
+#include <sys/prctl.h>
 #include <sys/resource.h>
 #include <unistd.h>
 
 #include <algorithm>
-#include <cctype>
 #include <cerrno>
 #include <cmath>
 #include <csignal>
@@ -17,7 +17,6 @@
 #include <fstream>
 #include <iostream>
 #include <limits>
-#include <sstream>
 
 #include "caging/config.h"
 #include "faults.h"
@@ -628,39 +627,32 @@ int PinnedCpu() {
   return pinned;
 }
 
-std::map<int, CpuTimes> ParseCpuTimes(const std::string& proc_stat) {
-  std::map<int, CpuTimes> times;
-  std::istringstream lines(proc_stat);
-  for (std::string line; std::getline(lines, line);) {
-    // "cpuN user nice system idle iowait irq softirq steal ...", the first line ("cpu ...") the sum of them all.
-    if (line.rfind("cpu", 0) != 0 || line.size() < 4 || !std::isdigit(static_cast<unsigned char>(line[3]))) continue;
-    std::istringstream fields(line.substr(3));
-    int cpu = -1;
-    unsigned long long user = 0, nice = 0, system = 0, idle = 0, iowait = 0, irq = 0, softirq = 0;
-    if (fields >> cpu >> user >> nice >> system >> idle >> iowait >> irq >> softirq) {
-      times[cpu] = CpuTimes{user + nice + system + irq + softirq, idle + iowait};
-    }
+std::map<int, double> BatchWaitShares(const std::vector<int>& cpus, std::chrono::milliseconds window) {
+  using Clock = std::chrono::steady_clock;
+  const Clock::time_point start = Clock::now(), end = start + window;
+  std::vector<std::optional<Clock::duration>> waited(cpus.size());
+  std::vector<std::thread> probes;
+  for (size_t k = 0; k < cpus.size(); ++k) {
+    probes.emplace_back([&, k] {
+      cpu_set_t set;
+      CPU_ZERO(&set);
+      CPU_SET(cpus[k], &set);
+      const sched_param param{};
+      if (sched_setaffinity(0, sizeof set, &set) != 0 || sched_setscheduler(0, SCHED_BATCH, &param) != 0) return;
+      prctl(PR_SET_TIMERSLACK, 1UL);  // not the default 50 us of lateness with every sleep
+      Clock::duration late{0};
+      for (Clock::time_point due = Clock::now() + kProbeSleep; due < end; due = Clock::now() + kProbeSleep) {
+        std::this_thread::sleep_until(due);
+        late += Clock::now() - due;
+      }
+      waited[k] = late;
+    });
   }
-  return times;
-}
-
-std::map<int, double> CpuBusyShares(const std::vector<int>& cpus, std::chrono::milliseconds window) {
-  auto read = [] {
-    std::ifstream in("/proc/stat");
-    std::ostringstream text;
-    text << in.rdbuf();
-    return ParseCpuTimes(text.str());
-  };
-  const std::map<int, CpuTimes> before = read();
-  std::this_thread::sleep_for(window);
-  const std::map<int, CpuTimes> after = read();
+  for (std::thread& probe : probes) probe.join();
+  const double elapsed = std::chrono::duration<double>(Clock::now() - start).count();
   std::map<int, double> shares;
-  for (int cpu : cpus) {
-    const auto b = before.find(cpu), a = after.find(cpu);
-    if (b == before.end() || a == after.end()) continue;
-    const double busy = static_cast<double>(a->second.busy - b->second.busy);
-    const double ran = busy + static_cast<double>(a->second.idle - b->second.idle);
-    if (ran > 0) shares[cpu] = busy / ran;
+  for (size_t k = 0; k < cpus.size(); ++k) {
+    if (waited[k]) shares[cpus[k]] = std::chrono::duration<double>(*waited[k]).count() / elapsed;
   }
   return shares;
 }

@@ -251,16 +251,14 @@ std::vector<int> AllowedCpus(pid_t thread = 0);
 // The CPU every thread of this process is pinned to, or -1 (the figures report it).
 int PinnedCpu();
 
-// The time each CPU of /proc/stat's text (its "cpuN" lines) has spent, in the kernel's clock ticks: `busy` running
-// something (user, nice, system, irq, softirq), `idle` not (idle, iowait). Time the hypervisor took (steal) is in
-// neither: no placement of a process gets it back.
-struct CpuTimes {
-  unsigned long long busy = 0, idle = 0;
-};
-std::map<int, CpuTimes> ParseCpuTimes(const std::string& proc_stat);
-// The share of its running time that each of `cpus` spent busy over `window`, the calling thread asleep meanwhile
-// (so, busy with other work), read from /proc/stat; a CPU it cannot tell of is left out.
-std::map<int, double> CpuBusyShares(const std::vector<int>& cpus, std::chrono::milliseconds window);
+// The share of `window` that a thread pinned to each of `cpus` on SCHED_BATCH, waking every kProbeSleep, spent
+// woken but waiting to run: what a pinned lockstep process would meet there. A woken batch thread waits for the
+// one running on its CPU to block or use up its time slice. On a CPU that a process computing without a break
+// holds, the probe waits most of the time (its share near the slice over the slice and the sleep); beside
+// processes that block soon (another mission), or SCHED_IDLE work, which it preempts, only for the CPU to wake. A
+// CPU this thread may not run on is left out.
+constexpr std::chrono::milliseconds kProbeSleep{1};
+std::map<int, double> BatchWaitShares(const std::vector<int>& cpus, std::chrono::milliseconds window);
 
 // The kernel's cpuidle driver (as /sys/devices/system/cpu/cpuidle/current_driver names it: "haltpoll", "none"),
 // or "" where it cannot be read.

@@ -10,8 +10,8 @@
 // Realtime missions run the coordinator, the environment and the robots on SCHED_RR at priority P (default 20;
 // 0 for the normal scheduler), where the system allows it.
 // --pin-cpus on pins every process to one CPU of those the launcher may run on (CpuPlan; wire::EnterScheduling says
-// why); auto (the default in lockstep) leaves out those that other work keeps busy when it starts (PinnableCpus),
-// and pins nothing where that leaves none. Realtime missions are not pinned unless asked: their processes wake
+// why); auto (the default in lockstep) leaves out those that other work holds when it starts (PinnableCpus), and
+// pins nothing where that leaves none. Realtime missions are not pinned unless asked: their processes wake
 // together at every period, and a core that has work is better taken by whichever is free. Pinned lockstep
 // processes also run on SCHED_BATCH (--scheduler batch): woken by a sample, they wait for the process on their CPU
 // that is still delivering or computing, which blocks soon, instead of preempting it; the launcher's recorder runs
@@ -96,35 +96,38 @@ struct CpuPlan {
   }
 };
 
-// --pin-cpus auto: the CPUs the launcher may use, but those that other work kept busy for at least half of a
-// tenth of a second before the processes start (wire::CpuBusyShares), said on stderr. A pinned SCHED_BATCH
-// process that is woken waits for whatever runs on its CPU to block or use up its slice, and a CPU that another
-// process keeps busy stretched every tick. A 3-robot mission with a busy loop on the second CPU (2026-12-22): 3.5
-// ms a tick pinned over both CPUs, 0.33 pinned to the free one, 0.46 not pinned. Work that leaves the CPU free
-// much of the time costs less than leaving the CPU out: a loop busy for 30 % of every 20 ms, 0.24 ms a tick
-// pinned over both against 0.30 on the free one; busy for 60 %, 0.42 against 0.31. Load that comes after the
-// start is not seen (--pin-cpus off for a host whose load comes and goes).
-constexpr double kBusyCpuShare = 0.5;
-constexpr std::chrono::milliseconds kCpuLoadWindow{100};
+// --pin-cpus auto: the CPUs the launcher may use, but those where a woken SCHED_BATCH thread pinned there would
+// wait for other work (wire::BatchWaitShares, over a tenth of a second before the processes start), said on
+// stderr. Such a thread waits for whatever runs on its CPU to block or use up its slice, and a CPU that another
+// process holds stretched every tick. A 3-robot mission with a busy loop on the second CPU (2026-12-22): 3.5 ms a
+// tick pinned over both CPUs, 0.29 pinned to the free one, 0.45 not pinned. The probe waited 3-4 % of the time on
+// an idle CPU (for the CPU to wake), 74 % beside that loop, 5-6 % beside another mission (its processes block
+// soon), 2-3 % beside a busy loop on SCHED_IDLE (which a woken batch thread preempts: pinned over both the mission
+// took 177-195 us a tick). Work that leaves the CPU free much of the time costs less than leaving the CPU out: a
+// loop busy for 30 % of every 20 ms (the probe waiting 25 %), 0.24 ms a tick pinned over both against 0.30 on the
+// free one; busy for 60 % (45-50 %), 0.42 against 0.31. Load that comes after the start is not seen (--pin-cpus
+// off for a host whose load comes and goes).
+constexpr double kHeldCpuWaitShare = 0.35;
+constexpr std::chrono::milliseconds kCpuProbeWindow{100};
 std::vector<int> PinnableCpus() {
   const std::vector<int> allowed = wire::AllowedCpus();
-  const std::map<int, double> shares = wire::CpuBusyShares(allowed, kCpuLoadWindow);
+  const std::map<int, double> shares = wire::BatchWaitShares(allowed, kCpuProbeWindow);
   std::vector<int> free;
-  std::string busy;
+  std::string held;
   for (int cpu : allowed) {
     const auto share = shares.find(cpu);
-    if (share == shares.end() || share->second < kBusyCpuShare) {
+    if (share == shares.end() || share->second < kHeldCpuWaitShare) {
       free.push_back(cpu);
       continue;
     }
-    busy += (busy.empty() ? "" : ", ") + std::string("CPU ") + std::to_string(cpu) + " (" +
-            std::to_string(std::lround(100 * share->second)) + " % of " + std::to_string(kCpuLoadWindow.count()) +
+    held += (held.empty() ? "" : ", ") + std::string("CPU ") + std::to_string(cpu) + " (a thread woken there waited " +
+            std::to_string(std::lround(100 * share->second)) + " % of " + std::to_string(kCpuProbeWindow.count()) +
             " ms)";
   }
-  if (!busy.empty()) {
+  if (!held.empty()) {
     std::string used;
     for (int cpu : free) used += (used.empty() ? "" : ",") + std::to_string(cpu);
-    std::cerr << "caging-launch: other work keeps " << busy << " busy: "
+    std::cerr << "caging-launch: other work holds " << held << ": "
               << (free.empty() ? std::string("the processes are not pinned")
                                : "the processes are pinned to CPU " + used + " only")
               << " (--pin-cpus on pins them over every CPU all the same)\n";

@@ -146,19 +146,19 @@ TEST(Lockstep, ABusyLoopOnTheRecordersCpuSlowsTheMissionButNoPeriodGoesUnrecorde
   EXPECT_EQ(SharedMemoryFilesAddedSince(shm_before), std::set<std::string>{});
 }
 
-// The default placement of a lockstep mission on a host busy with other work: the CPU a busy loop holds when the
-// mission starts is left out, said so, and the processes are pinned over the others (on two CPUs, all of them to
-// the first). Pinned beside the loop, a woken process of the mission waits for the loop's time slice, and every
-// tick with it (the test above).
-TEST(Lockstep, ACpuBusyWithOtherWorkWhenTheMissionStartsIsLeftOut) {
+// The default placement of a lockstep mission beside other work: the processes are pinned over the CPUs where a
+// process woken would not wait for that work (`held`: whether a busy loop on the second CPU holds it, as a process
+// on the normal scheduler does, or not, as one on SCHED_IDLE does not: a woken batch thread preempts it). A CPU
+// held is left out, said so (on two CPUs, every process goes to the first). Pinned beside a loop that holds its
+// CPU, a woken process of the mission waits for the loop's time slice, and every tick with it (the test above).
+void ExpectPinnedBesideABusyLoop(int policy, bool held, int domain) {
   const std::vector<int> allowed = wire::AllowedCpus();
   if (allowed.size() < 2) GTEST_SKIP() << "one CPU to run on: none to leave out";
-  const int domain = 61;
   const std::set<std::string> shm_before = SharedMemoryFiles();
-  const fs::path dir = ScratchDirectory("lockstep_cpu_left_out");
+  const fs::path dir = ScratchDirectory("lockstep_beside_a_busy_loop");
   const fs::path scene = EditedScene(dir, "max_sim_time_s: 120", "max_sim_time_s: 10");
   Process busy;
-  busy.pid = StartBusyLoop(allowed[1]);
+  busy.pid = StartBusyLoop(allowed[1], policy);
   ASSERT_GE(busy.pid, 0);
   std::this_thread::sleep_for(std::chrono::milliseconds(20));  // spinning by then
   Process launch = Start({Bin("caging-launch"), "--config", scene.string(), "--out", (dir / "launch").string(),
@@ -170,12 +170,13 @@ TEST(Lockstep, ACpuBusyWithOtherWorkWhenTheMissionStartsIsLeftOut) {
   busy.Wait();
   EXPECT_EQ(code, 1) << ReadFile(dir / "launch.out");  // the scene's 10 s end before the goal
   const std::string said = ReadFile(dir / "launch.out");
-  EXPECT_NE(said.find("other work keeps CPU " + std::to_string(allowed[1]) + " ("), std::string::npos) << said;
+  EXPECT_EQ(said.find("other work holds CPU " + std::to_string(allowed[1]) + " (") != std::string::npos, held) << said;
   const std::string recorder = ReadFile(dir / "launch" / "logs" / "recorder.json");
-  EXPECT_EQ(Figure(recorder, "pinned_cpus"), static_cast<double>(allowed.size() - 1)) << recorder;
+  EXPECT_EQ(Figure(recorder, "pinned_cpus"), static_cast<double>(held ? allowed.size() - 1 : allowed.size()))
+      << recorder;
   EXPECT_EQ(Figure(recorder, "periods"), 1000.0) << recorder;
   std::vector<int> used = allowed;
-  used.erase(used.begin() + 1);
+  if (held) used.erase(used.begin() + 1);
   const std::vector<std::pair<std::string, size_t>> cpu_index = {
       {"environment", 0}, {"coordinator", 0}, {"robot-0", 1}, {"robot-1", 2}, {"robot-2", 3}, {"recorder", 1}};
   for (const auto& [who, index] : cpu_index) {
@@ -184,6 +185,14 @@ TEST(Lockstep, ACpuBusyWithOtherWorkWhenTheMissionStartsIsLeftOut) {
   }
   EXPECT_TRUE(ProcessesOnDomain(domain).empty());
   EXPECT_EQ(SharedMemoryFilesAddedSince(shm_before), std::set<std::string>{});
+}
+
+TEST(Lockstep, ACpuThatOtherWorkHoldsWhenTheMissionStartsIsLeftOut) {
+  ExpectPinnedBesideABusyLoop(SCHED_OTHER, true, 61);
+}
+
+TEST(Lockstep, ACpuBusyWithSchedIdleWorkIsNotLeftOut) {
+  ExpectPinnedBesideABusyLoop(SCHED_IDLE, false, 60);
 }
 
 // Realtime runs are not deterministic (who waits for whom depends on the scheduler), and the DTMC's decisions

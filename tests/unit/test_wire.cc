@@ -479,38 +479,22 @@ TEST(ObserverScheduling, TheThreadAndThoseItStartsRunOnSchedBatchAtTheObserversN
   EXPECT_EQ(WEXITSTATUS(status), 0);
 }
 
-TEST(CpuTimes, AreReadPerCpuFromProcStatBusyAndIdleApartAndStealInNeither) {
-  // user nice system idle iowait irq softirq steal guest guest_nice; the first line is every CPU's sum.
-  const std::string text =
-      "cpu  60 2 30 900 8 1 1 50 0 0\n"
-      "cpu0 10 2 5 400 3 1 0 20 0 0\n"
-      "cpu3 50 0 25 500 5 0 1 30 0 0\n"
-      "intr 12345 0 0\n"
-      "cpufreq nonsense\n";
-  const std::map<int, wire::CpuTimes> times = wire::ParseCpuTimes(text);
-  ASSERT_EQ(times.size(), 2u);
-  EXPECT_EQ(times.at(0).busy, 18u);
-  EXPECT_EQ(times.at(0).idle, 403u);
-  EXPECT_EQ(times.at(3).busy, 76u);
-  EXPECT_EQ(times.at(3).idle, 505u);
-  EXPECT_TRUE(wire::ParseCpuTimes("").empty());
-}
-
-// A real busy loop pinned to one CPU, read from this host's /proc/stat: that CPU was busy for nearly all of the
-// window. Another test running beside this one only adds to it; a CPU this process may not use is not reported.
-TEST(CpuBusyShares, ACpuThatABusyLoopHoldsIsBusyForNearlyAllOfTheWindow) {
+// A real busy loop pinned to one CPU: a batch thread woken there waits for the loop's time slice to end, most of
+// the window. Another test running beside this one can only add to it. A CPU this process may not use is not
+// reported.
+TEST(BatchWaitShares, ABatchThreadWokenOnACpuThatABusyLoopHoldsWaitsMostOfTheTime) {
   const std::vector<int> allowed = wire::AllowedCpus();
   ASSERT_FALSE(allowed.empty());
   const int cpu = allowed.back();
   const pid_t loop = caging::testing::StartBusyLoop(cpu);
   ASSERT_GE(loop, 0);
   std::this_thread::sleep_for(std::chrono::milliseconds(20));  // spinning by then
-  const std::map<int, double> shares = wire::CpuBusyShares({cpu, CPU_SETSIZE - 1}, std::chrono::milliseconds(200));
+  const std::map<int, double> shares = wire::BatchWaitShares({cpu, CPU_SETSIZE - 1}, std::chrono::milliseconds(200));
   kill(loop, SIGKILL);
   waitpid(loop, nullptr, 0);
   ASSERT_EQ(shares.count(cpu), 1u);
-  EXPECT_GT(shares.at(cpu), 0.9);
-  EXPECT_LE(shares.at(cpu), 1.0);
+  EXPECT_GT(shares.at(cpu), 0.5);
+  EXPECT_LT(shares.at(cpu), 1.0);
   EXPECT_EQ(shares.count(CPU_SETSIZE - 1), 0u) << "no such CPU";
 }
 
