@@ -35,6 +35,12 @@
             <!-- The backstop for a participant that vanished: liveliness and deadlines detect it sooner. -->
             <leaseDuration><sec>20</sec></leaseDuration>
             <leaseAnnouncement><sec>3</sec></leaseAnnouncement>
+            <!-- A participant announces itself every 0.1 s for its first 1.5 s (the default: 5 times over 0.5 s).
+                 On a busy host the last process of a mission starts up to half a second after the first, and where
+                 the first exchange between two participants was lost they found each other only at the next
+                 announcement, 3 s later: 4 of 36 12-robot missions on one CPU took 3.5 s to match instead of
+                 0.4-0.6 s, none of 39 with this. -->
+            <initialAnnouncements><count>15</count><period><nanosec>100000000</nanosec></period></initialAnnouncements>
           </discovery_config>
         </builtin>
         <userTransports>
@@ -51,6 +57,7 @@
           <discovery_config>
             <leaseDuration><sec>20</sec></leaseDuration>
             <leaseAnnouncement><sec>3</sec></leaseAnnouncement>
+            <initialAnnouncements><count>15</count><period><nanosec>100000000</nanosec></period></initialAnnouncements>
           </discovery_config>
         </builtin>
         <userTransports>
