@@ -629,6 +629,7 @@ int PinnedCpu() {
 
 std::map<int, double> BatchWaitShares(const std::vector<int>& cpus, std::chrono::milliseconds window) {
   using Clock = std::chrono::steady_clock;
+  constexpr std::chrono::milliseconds kProbeSleep{1};
   const Clock::time_point start = Clock::now(), end = start + window;
   std::vector<std::optional<Clock::duration>> waited(cpus.size());
   std::vector<std::thread> probes;

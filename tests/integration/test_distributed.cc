@@ -83,7 +83,7 @@ TEST(Lockstep, MissionSucceedsAndEqualsTheOneProcessSimulatorByteForByte) {
     const std::string figures = ReadFile(dir / "launch" / "logs" / (std::string(robot) + ".json"));
     EXPECT_EQ(Figure(figures, "commands_rejected"), 0.0) << robot << ": " << figures;
   }
-  // Pinned over the CPUs the launcher may use (this test's), none of them busy with other work on a host that runs
+  // Pinned over the CPUs the launcher may use (this test's), none of them held by other work on a host that runs
   // nothing but the test: the environment and the coordinator on the first, the robots round-robin from the second
   // on, the recorder on the second. The figures say where every thread of each process ran at its end.
   const std::vector<int> allowed = wire::AllowedCpus();
@@ -121,7 +121,7 @@ TEST(Lockstep, MissionSucceedsAndEqualsTheOneProcessSimulatorByteForByte) {
 // with the recorder on SCHED_IDLE, 513 of 6246 periods were recorded.
 TEST(Lockstep, ABusyLoopOnTheRecordersCpuSlowsTheMissionButNoPeriodGoesUnrecorded) {
   const std::vector<int> allowed = wire::AllowedCpus();
-  if (allowed.size() < 2) GTEST_SKIP() << "one CPU to run on: nothing is pinned";
+  if (allowed.size() < 2) GTEST_SKIP() << "one CPU to run on: none other for the busy loop";
   const int domain = 62;
   const std::set<std::string> shm_before = SharedMemoryFiles();
   const fs::path dir = ScratchDirectory("lockstep_busy_cpu");
