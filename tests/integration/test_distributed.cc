@@ -44,6 +44,19 @@ std::vector<std::string> RecordedMessages(const fs::path& path) {
   return messages;
 }
 
+// A 3-robot lockstep mission's processes pinned over `cpus` as the launcher places them: the environment and the
+// coordinator on the first, the robots round-robin from the second on, the recorder on the second. The figures
+// in `logs` say where every thread of each process ran at its end.
+void ExpectPlacedOver(const std::vector<int>& cpus, const fs::path& logs) {
+  ASSERT_FALSE(cpus.empty());
+  const std::vector<std::pair<std::string, size_t>> cpu_index = {
+      {"environment", 0}, {"coordinator", 0}, {"robot-0", 1}, {"robot-1", 2}, {"robot-2", 3}, {"recorder", 1}};
+  for (const auto& [who, index] : cpu_index) {
+    const std::string figures = ReadFile(logs / (who + ".json"));
+    EXPECT_EQ(Figure(figures, "cpu"), cpus[index % cpus.size()]) << who << ": " << figures;
+  }
+}
+
 TEST(Lockstep, MissionSucceedsAndEqualsTheOneProcessSimulatorByteForByte) {
   const int domain = 71;
   const std::set<std::string> shm_before = SharedMemoryFiles();
@@ -84,19 +97,13 @@ TEST(Lockstep, MissionSucceedsAndEqualsTheOneProcessSimulatorByteForByte) {
     EXPECT_EQ(Figure(figures, "commands_rejected"), 0.0) << robot << ": " << figures;
   }
   // Pinned over the CPUs the launcher may use (this test's), none of them held by other work on a host that runs
-  // nothing but the test: the environment and the coordinator on the first, the robots round-robin from the second
-  // on, the recorder on the second. The figures say where every thread of each process ran at its end.
+  // nothing but the test.
   const std::vector<int> allowed = wire::AllowedCpus();
   ASSERT_FALSE(allowed.empty());
   EXPECT_EQ(Figure(ReadFile(dir / "launch" / "logs" / "recorder.json"), "pinned_cpus"),
             static_cast<double>(allowed.size()))
       << ReadFile(dir / "launch.out");
-  const std::vector<std::pair<std::string, size_t>> cpu_index = {
-      {"environment", 0}, {"coordinator", 0}, {"robot-0", 1}, {"robot-1", 2}, {"robot-2", 3}, {"recorder", 1}};
-  for (const auto& [who, index] : cpu_index) {
-    const std::string figures = ReadFile(dir / "launch" / "logs" / (who + ".json"));
-    EXPECT_EQ(Figure(figures, "cpu"), allowed[index % allowed.size()]) << who << ": " << figures;
-  }
+  ExpectPlacedOver(allowed, dir / "launch" / "logs");
   // Every process's CPU over the mission: some, and no more than the CPUs it may use could give in its time.
   const double wall_s = Figure(ReadFile(dir / "launch" / "summary.json"), "wall_time_s");
   for (const char* who : {"coordinator", "environment", "robot-0", "robot-1", "robot-2", "recorder"}) {
@@ -177,12 +184,7 @@ void ExpectPinnedBesideABusyLoop(int policy, bool held, int domain) {
   EXPECT_EQ(Figure(recorder, "periods"), 1000.0) << recorder;
   std::vector<int> used = allowed;
   if (held) used.erase(used.begin() + 1);
-  const std::vector<std::pair<std::string, size_t>> cpu_index = {
-      {"environment", 0}, {"coordinator", 0}, {"robot-0", 1}, {"robot-1", 2}, {"robot-2", 3}, {"recorder", 1}};
-  for (const auto& [who, index] : cpu_index) {
-    const std::string figures = ReadFile(dir / "launch" / "logs" / (who + ".json"));
-    EXPECT_EQ(Figure(figures, "cpu"), used[index % used.size()]) << who << ": " << figures;
-  }
+  ExpectPlacedOver(used, dir / "launch" / "logs");
   EXPECT_TRUE(ProcessesOnDomain(domain).empty());
   EXPECT_EQ(SharedMemoryFilesAddedSince(shm_before), std::set<std::string>{});
 }
