@@ -4,20 +4,31 @@
 #include <sched.h>
 #include <unistd.h>
 
+#include <chrono>
+
 namespace caging::testing {
 
-// A child spinning on `cpu` under `policy` until it is killed (the caller kills and reaps it); -1 if fork failed. It
-// exits at once, with 1, where it may not run on that CPU or under that policy.
-inline pid_t StartBusyLoop(int cpu, int policy = SCHED_OTHER) {
+// A child spinning on `cpu` under `policy` at `priority` (0 but for the realtime policies) until it is killed (the
+// caller kills and reaps it), or for `spin_for` where that is given; -1 if fork failed. It exits at once, with 1,
+// where it may not run on that CPU or under that policy.
+inline pid_t StartBusyLoop(int cpu, int policy = SCHED_OTHER, int priority = 0,
+                           std::chrono::milliseconds spin_for = std::chrono::milliseconds::max()) {
   const pid_t pid = fork();
   if (pid != 0) return pid;
   cpu_set_t cpus;
   CPU_ZERO(&cpus);
   CPU_SET(cpu, &cpus);
-  const sched_param param{};
+  sched_param param{};
+  param.sched_priority = priority;
   if (sched_setaffinity(0, sizeof cpus, &cpus) != 0 || sched_setscheduler(0, policy, &param) != 0) _exit(1);
-  for (volatile unsigned long spins = 0;; spins = spins + 1) {
+  if (spin_for == std::chrono::milliseconds::max()) {
+    for (volatile unsigned long spins = 0;; spins = spins + 1) {
+    }
   }
+  const auto until = std::chrono::steady_clock::now() + spin_for;
+  while (std::chrono::steady_clock::now() < until) {
+  }
+  _exit(0);
 }
 
 }  // namespace caging::testing

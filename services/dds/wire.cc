@@ -630,8 +630,8 @@ int PinnedCpu() {
 std::map<int, double> BatchWaitShares(const std::vector<int>& cpus, std::chrono::milliseconds window) {
   using Clock = std::chrono::steady_clock;
   constexpr std::chrono::milliseconds kProbeSleep{1};
-  const Clock::time_point start = Clock::now(), end = start + window;
-  std::vector<std::optional<Clock::duration>> waited(cpus.size());
+  const Clock::time_point end = Clock::now() + window;
+  std::vector<std::optional<double>> shares_by_index(cpus.size());
   std::vector<std::thread> probes;
   for (size_t k = 0; k < cpus.size(); ++k) {
     probes.emplace_back([&, k] {
@@ -639,21 +639,23 @@ std::map<int, double> BatchWaitShares(const std::vector<int>& cpus, std::chrono:
       CPU_ZERO(&set);
       CPU_SET(cpus[k], &set);
       const sched_param param{};
+      // Moved there, the thread waits to run on that CPU as a woken one does: a CPU held from the start (a
+      // realtime process spinning there) is waited for from the start, not only once it lets go.
+      const Clock::time_point asked = Clock::now();
       if (sched_setaffinity(0, sizeof set, &set) != 0 || sched_setscheduler(0, SCHED_BATCH, &param) != 0) return;
       prctl(PR_SET_TIMERSLACK, 1UL);  // not the default 50 us of lateness with every sleep
-      Clock::duration late{0};
+      Clock::duration late = Clock::now() - asked;
       for (Clock::time_point due = Clock::now() + kProbeSleep; due < end; due = Clock::now() + kProbeSleep) {
         std::this_thread::sleep_until(due);
         late += Clock::now() - due;
       }
-      waited[k] = late;
+      shares_by_index[k] = std::chrono::duration<double>(late) / std::chrono::duration<double>(Clock::now() - asked);
     });
   }
   for (std::thread& probe : probes) probe.join();
-  const double elapsed = std::chrono::duration<double>(Clock::now() - start).count();
   std::map<int, double> shares;
   for (size_t k = 0; k < cpus.size(); ++k) {
-    if (waited[k]) shares[cpus[k]] = std::chrono::duration<double>(*waited[k]).count() / elapsed;
+    if (shares_by_index[k]) shares[cpus[k]] = *shares_by_index[k];
   }
   return shares;
 }

@@ -480,8 +480,8 @@ TEST(ObserverScheduling, TheThreadAndThoseItStartsRunOnSchedBatchAtTheObserversN
 }
 
 // A real busy loop pinned to one CPU: a batch thread woken there waits for the loop's time slice to end, most of
-// the window. Another test running beside this one can only add to it. A CPU this process may not use is not
-// reported.
+// the window. Another test running beside this one can only add to it (a realtime one spinning there too: the
+// next test). A CPU this process may not use is not reported.
 TEST(BatchWaitShares, ABatchThreadWokenOnACpuThatABusyLoopHoldsWaitsMostOfTheTime) {
   const std::vector<int> allowed = wire::AllowedCpus();
   ASSERT_FALSE(allowed.empty());
@@ -496,6 +496,28 @@ TEST(BatchWaitShares, ABatchThreadWokenOnACpuThatABusyLoopHoldsWaitsMostOfTheTim
   EXPECT_GT(shares.at(cpu), 0.5);
   EXPECT_LT(shares.at(cpu), 1.0);
   EXPECT_EQ(shares.count(CPU_SETSIZE - 1), 0u) << "no such CPU";
+}
+
+// A realtime process spinning on the CPU before the probe starts holds it longer than the window: the probe moved
+// there waits all that time to run, and that is waited too (it once counted only the wake-ups after, none here,
+// and called such a CPU free).
+TEST(BatchWaitShares, ACpuARealtimeProcessHoldsFromBeforeTheStartIsWaitedForFromTheStart) {
+  const std::vector<int> allowed = wire::AllowedCpus();
+  ASSERT_FALSE(allowed.empty());
+  const int cpu = allowed.back();
+  constexpr std::chrono::milliseconds kSpin{300}, kWindow{100};
+  const pid_t spinner = caging::testing::StartBusyLoop(cpu, SCHED_FIFO, 1, kSpin);
+  ASSERT_GE(spinner, 0);
+  std::this_thread::sleep_for(std::chrono::milliseconds(20));  // spinning by then
+  int status = 0;
+  if (waitpid(spinner, &status, WNOHANG) == spinner) GTEST_SKIP() << "SCHED_FIFO refused";
+  const std::map<int, double> shares = wire::BatchWaitShares({cpu}, kWindow);
+  ASSERT_EQ(waitpid(spinner, &status, 0), spinner);
+  ASSERT_TRUE(WIFEXITED(status));
+  ASSERT_EQ(WEXITSTATUS(status), 0) << "SCHED_FIFO refused";
+  ASSERT_EQ(shares.count(cpu), 1u);
+  EXPECT_GT(shares.at(cpu), 0.8);
+  EXPECT_LT(shares.at(cpu), 1.0);
 }
 
 }  // namespace
