@@ -53,6 +53,10 @@ struct StepRecord {
   TaskErrorLog errors;
   // The period ran without control because a participant was missing: the robots held a safe stop.
   bool held = false;
+  // Periods since the environment measured the object this record has: 0 where it measured it for this period;
+  // counting up while it is down, stalled or late, where the record repeats the object it last measured, whose
+  // physics stood still with it (a robot pressing into it then is not pushing a free object).
+  long object_age = 0;
 };
 
 // What a participant of a distributed run went through: a fault a user injected (caging-launch --fault KIND:...),

@@ -126,7 +126,7 @@ StepLogWriter::StepLogWriter(const std::string& directory, int robots) : robots_
       header += "," + r + c;
     }
   }
-  header += ",cooperative_x,cooperative_y,held\n";
+  header += ",cooperative_x,cooperative_y,held,object_age\n";
   std::fputs(header.c_str(), file_);
 }
 
@@ -178,7 +178,9 @@ void StepLogWriter::Append(const StepRecord& r) {
   }
   put_if(e.has_cooperative, e.cooperative.x());
   put_if(e.has_cooperative, e.cooperative.y());
-  line_ += r.held ? ",1\n" : ",0\n";
+  line_ += r.held ? ",1," : ",0,";
+  line_ += std::to_string(r.object_age);
+  line_ += '\n';
   if (std::fwrite(line_.data(), 1, line_.size(), file_) != line_.size()) {
     throw std::runtime_error(partial_path_ + ": write failed");
   }

@@ -129,7 +129,7 @@ std::vector<long> HoldsFor(const std::string& coordinator_log, const std::string
 // What the caging checks read of steps.csv: the default scene's bodies, row by row.
 struct BodiesLog {
   Scene scene = LoadScene(ConfigPath("paper_scene.textproto"));
-  std::vector<double> t, ox, oy, ovx, ovy, held;
+  std::vector<double> t, ox, oy, ovx, ovy, held, object_age;
   std::vector<std::vector<double>> rx, ry;  // by robot
   std::vector<bool> manipulation;           // the row is of the manipulation phase
 };
@@ -142,6 +142,7 @@ BodiesLog ReadBodies(const std::string& steps) {
   log.ovx = Column(steps, "object_vx");
   log.ovy = Column(steps, "object_vy");
   log.held = Column(steps, "held");
+  log.object_age = Column(steps, "object_age");
   for (int i = 0; i < log.scene.robots(); ++i) {
     log.rx.push_back(Column(steps, "r" + std::to_string(i) + "_x"));
     log.ry.push_back(Column(steps, "r" + std::to_string(i) + "_y"));
@@ -174,35 +175,36 @@ void ExpectObjectNeverFree(const BodiesLog& log) {
 // A robot pressed into the object beyond the contact's tolerance (the verdict counts the period "not caged").
 struct Overlap {
   double t_s, depth_m;  // depth beyond the tolerance
+  double object_speed_m_s;
   int robot;
   bool held, while_the_object_stood_still;
+  std::optional<size_t> periods_since_the_object_stood_still;  // none if it never did before
 };
 
 // The manipulation periods with a robot pressed into the object beyond the tolerance. While the environment is
-// silent (down, or stalled by the host) the object's physics, which runs there, stands still, and the log shows the
-// object where it was although it was moving: a robot that was catching up with it runs into a standing body, with
-// its wheels' inertia (10.4 kg of effective mass: closing at 0.6 m/s, 14 mm deep, where the free 2 kg object met
-// as fast would give way after 5.5 mm). Such an overlap is marked: one in the five periods after the object stood
-// still.
+// silent (down, or stalled by the host) the object's physics, which runs there, stands still: the log repeats the
+// object as last measured (its object_age counts up), and a robot that was catching up with it runs into a
+// standing body, with its wheels' inertia (10.4 kg of effective mass: closing at 0.6 m/s, 14 mm deep, where the
+// free 2 kg object met as fast would give way after 5.5 mm). Such an overlap is marked: one in the five periods
+// after the object stood still.
 std::vector<Overlap> OverlapsBeyondTolerance(const BodiesLog& log) {
   const Scene& scene = log.scene;
   const double contact = scene.object.radius_m + scene.robot.body_radius_m - scene.contact.overlap_tolerance_m;
   constexpr size_t kAfterStandingStill = 5;
   const size_t rows = std::min(log.t.size(), log.manipulation.size());
-  std::vector<bool> stood_still(rows, false);
-  for (size_t k = 1; k < rows; ++k) {
-    stood_still[k] = log.ox[k] == log.ox[k - 1] && log.oy[k] == log.oy[k - 1] &&
-                     std::hypot(log.ovx[k - 1], log.ovy[k - 1]) > scene.rest_speed_m_s;
+  std::vector<std::optional<size_t>> since_standing_still(rows);
+  for (size_t k = 0; k < rows; ++k) {
+    if (log.object_age[k] > 0) since_standing_still[k] = 0;
+    else if (k > 0 && since_standing_still[k - 1]) since_standing_still[k] = *since_standing_still[k - 1] + 1;
   }
   std::vector<Overlap> overlaps;
   for (int i = 0; i < scene.robots(); ++i) {
     for (size_t k = 0; k < rows; ++k) {
       const double gap = std::hypot(log.rx[i][k] - log.ox[k], log.ry[i][k] - log.oy[k]) - contact;
       if (!log.manipulation[k] || gap >= 0) continue;
-      const size_t from = k > kAfterStandingStill ? k - kAfterStandingStill : 0;
-      const bool after_standing_still = std::any_of(stood_still.begin() + from, stood_still.begin() + k + 1,
-                                                    [](bool b) { return b; });
-      overlaps.push_back({log.t[k], -gap, i, log.held[k] == 1.0, after_standing_still});
+      const std::optional<size_t> since = since_standing_still[k];
+      overlaps.push_back({log.t[k], -gap, std::hypot(log.ovx[k], log.ovy[k]), i, log.held[k] == 1.0,
+                          since && *since <= kAfterStandingStill, since});
     }
   }
   return overlaps;
@@ -212,7 +214,13 @@ std::string Describe(const std::vector<Overlap>& overlaps) {
   std::ostringstream out;
   for (const Overlap& o : overlaps) {
     out << "robot " << o.robot << " at t = " << o.t_s << " s: " << o.depth_m * 1e3 << " mm beyond the tolerance"
-        << (o.held ? ", held" : "") << (o.while_the_object_stood_still ? ", the object standing still" : "") << "\n";
+        << ", the object at " << o.object_speed_m_s << " m/s" << (o.held ? ", held" : "")
+        << (o.while_the_object_stood_still ? ", the object standing still" : "") << ", ";
+    if (o.periods_since_the_object_stood_still) {
+      out << *o.periods_since_the_object_stood_still << " periods after it last stood still\n";
+    } else {
+      out << "the object never stood still before\n";
+    }
   }
   return out.str();
 }
@@ -247,7 +255,7 @@ void ExpectMissionAccomplished(const MissionRun& run) {
   });
   // A caging failure the log shows no overlap for is not explained by one.
   EXPECT_TRUE(success || (only_caging && !overlaps.empty() && all_while_standing_still))
-      << run.summary << Describe(overlaps) << ProcessFigures(run.out);
+      << Describe(overlaps) << run.summary << ProcessFigures(run.out);
   ExpectObjectNeverFree(bodies);
   EXPECT_GE(Figure(run.summary, "min_robot_object_clearance_m"), -0.02) << run.summary;
   EXPECT_GT(Figure(run.summary, "min_robot_obstacle_clearance_m"), 0.0) << run.summary;
@@ -341,6 +349,22 @@ TEST(Faults, KilledEnvironmentIsRestartedWithTheObjectWhereItWas) {
   EXPECT_NE(ReadFile(run.out / "logs" / "environment.log").find("resumed the object"), std::string::npos);
   ExpectNoJump(run.steps, "object");
   ExpectEveryPeriodLogged(run.steps);
+  // The periods it was down repeat the object as it last measured it, and say so: object_age counts them, 1, 2, ...
+  // from the first, which is of the kill; every period held for it is among them. (A late measurement elsewhere,
+  // which a busy host may give, counts too.)
+  const std::vector<double> t = Column(run.steps, "t_s"), age = Column(run.steps, "object_age");
+  const std::vector<double> held = Column(run.steps, "held");
+  bool aged_from_the_kill = false;
+  for (size_t k = 0; k < age.size(); ++k) {
+    if (held[k] == 1.0) {
+      EXPECT_GT(age[k], 0) << "held at t = " << t[k] << " s, the object measured";
+    }
+    if (age[k] == 0) continue;
+    EXPECT_EQ(age[k], k > 0 ? age[k - 1] + 1 : 1) << "t = " << t[k] << " s";
+    if (age[k] == 1 && std::abs(t[k] - fault->injected_s) < 0.1) aged_from_the_kill = true;
+  }
+  EXPECT_TRUE(aged_from_the_kill) << "no period repeated the object from the kill on";
+  EXPECT_GT(HeldRows(run.steps), 5);
 }
 
 // Without a standby a killed coordinator is restarted, and resumes from its state file. That was saved once its last

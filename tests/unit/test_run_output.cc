@@ -42,6 +42,8 @@ TEST(StepLog, WritesEveryNumberAsPrintfPercentPoint10g) {
   record.phase_error_norm = values[2];
   record.object.position = {values[3], values[4]};
   record.object.velocity = {values[5], values[6]};
+  record.held = true;
+  record.object_age = 12;
   // Per robot: pose, twist, wrench, torques (12 numbers each): cycle through the values.
   record.pose.resize(3 * robots);
   record.body_twist.resize(3 * robots);
@@ -86,6 +88,13 @@ TEST(StepLog, WritesEveryNumberAsPrintfPercentPoint10g) {
   for (size_t j = 0; j < positions.size(); ++j) {
     EXPECT_EQ(cells[positions[j]], Printf(expected[j])) << "cell " << positions[j] << " of " << row;
   }
+  // The health columns close the row.
+  const std::vector<std::string> names = Cells(header);
+  ASSERT_GE(names.size(), 2u);
+  EXPECT_EQ(names[names.size() - 2], "held");
+  EXPECT_EQ(names.back(), "object_age");
+  EXPECT_EQ(cells[cells.size() - 2], "1");
+  EXPECT_EQ(cells.back(), "12");
 }
 
 }  // namespace
