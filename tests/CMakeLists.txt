@@ -64,7 +64,6 @@ if(CAGING_BUILD_DDS)
     CAGING_CONFIG_DIR="${PROJECT_SOURCE_DIR}/config")
   add_dependencies(caging_integration_tests caging-sim caging-launch caging-robot caging-environment
     caging-coordinator caging-monitor caging-fault caging-replay caging-pingpong)
-  # One at a time: they count processes and shared-memory files, which a concurrent test would add to.
   # The launcher's recording parts, without DDS traffic.
   add_executable(caging_launch_unit_tests unit/test_period_matcher.cc)
   target_link_libraries(caging_launch_unit_tests PRIVATE caging_launch_parts GTest::gtest_main)
@@ -74,10 +73,15 @@ if(CAGING_BUILD_DDS)
   add_library(caging_syscall_seen_by_a_library SHARED unit/syscall_seen_by_a_library.cc)
   add_executable(caging_wire_unit_tests unit/test_wire.cc unit/test_thread_id.cc)
   target_link_libraries(caging_wire_unit_tests PRIVATE caging_dds caging_syscall_seen_by_a_library GTest::gtest_main)
-  gtest_discover_tests(caging_wire_unit_tests PROPERTIES LABELS unit)
+  # Those that hold a CPU (a realtime spinner, a pinned busy loop) one at a time: beside another test they would
+  # slow it, and what they measure of the scheduler would not be theirs alone.
+  set(cpu_holding_tests "BatchWaitShares.*:RunawayLimit.*")
+  gtest_discover_tests(caging_wire_unit_tests TEST_FILTER "-${cpu_holding_tests}" PROPERTIES LABELS unit)
+  gtest_discover_tests(caging_wire_unit_tests TEST_FILTER "${cpu_holding_tests}" PROPERTIES LABELS unit RUN_SERIAL TRUE)
   # The transport's floor for the distributed benchmark (deploy/bench-distributed.sh).
   add_executable(caging-pingpong bench/pingpong.cc)
   target_link_libraries(caging-pingpong PRIVATE caging_dds)
+  # One at a time: they count processes and shared-memory files, which a concurrent test would add to.
   gtest_discover_tests(caging_integration_tests PROPERTIES LABELS integration RUN_SERIAL TRUE TIMEOUT 300
     DISCOVERY_TIMEOUT 30)
 endif()

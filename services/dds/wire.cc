@@ -630,7 +630,6 @@ int PinnedCpu() {
 std::map<int, double> BatchWaitShares(const std::vector<int>& cpus, std::chrono::milliseconds window) {
   using Clock = std::chrono::steady_clock;
   constexpr std::chrono::milliseconds kProbeSleep{1};
-  const Clock::time_point end = Clock::now() + window;
   std::vector<std::optional<double>> shares_by_index(cpus.size());
   std::vector<std::thread> probes;
   for (size_t k = 0; k < cpus.size(); ++k) {
@@ -640,11 +639,13 @@ std::map<int, double> BatchWaitShares(const std::vector<int>& cpus, std::chrono:
       CPU_SET(cpus[k], &set);
       const sched_param param{};
       // Moved there, the thread waits to run on that CPU as a woken one does: a CPU held from the start (a
-      // realtime process spinning there) is waited for from the start, not only once it lets go.
-      const Clock::time_point asked = Clock::now();
-      if (sched_setaffinity(0, sizeof set, &set) != 0 || sched_setscheduler(0, SCHED_BATCH, &param) != 0) return;
-      prctl(PR_SET_TIMERSLACK, 1UL);  // not the default 50 us of lateness with every sleep
+      // realtime process spinning there) is waited for from the start, not only once it lets go. Each thread
+      // probes for the whole window from its own start, however late that was.
+      const Clock::time_point asked = Clock::now(), end = asked + window;
+      if (sched_setaffinity(0, sizeof set, &set) != 0) return;
       Clock::duration late = Clock::now() - asked;
+      if (sched_setscheduler(0, SCHED_BATCH, &param) != 0) return;
+      prctl(PR_SET_TIMERSLACK, 1UL);  // not the default 50 us of lateness with every sleep
       for (Clock::time_point due = Clock::now() + kProbeSleep; due < end; due = Clock::now() + kProbeSleep) {
         std::this_thread::sleep_until(due);
         late += Clock::now() - due;

@@ -251,12 +251,12 @@ std::vector<int> AllowedCpus(pid_t thread = 0);
 // The CPU every thread of this process is pinned to, or -1 (the figures report it).
 int PinnedCpu();
 
-// The share of its time that a thread moved to each of `cpus` on SCHED_BATCH, waking every millisecond until
-// `window` is over, spent waiting to run there (once moved, and each time woken): what a pinned lockstep process
-// would meet there. A woken batch thread waits for the one running on its CPU to block or use up its time slice. On
-// a CPU that a process computing without a break holds, the probe waits most of the time (its share near the slice
-// over the slice and the sleep); beside processes that block soon (another mission), or SCHED_IDLE work, which it
-// preempts, only for the CPU to wake. A CPU this thread may not run on is left out.
+// The share of its time that a thread moved to each of `cpus` on SCHED_BATCH, waking every millisecond for
+// `window` from its start, spent waiting to run there (once moved, and each time woken): what a pinned lockstep
+// process would meet there. A woken batch thread waits for the one running on its CPU to block or use up its time
+// slice. On a CPU that a process computing without a break holds, the probe waits most of the time (its share near
+// the slice over the slice and the sleep); beside processes that block soon (another mission), or SCHED_IDLE
+// work, which it preempts, only for the CPU to wake. A CPU this thread may not run on is left out.
 std::map<int, double> BatchWaitShares(const std::vector<int>& cpus, std::chrono::milliseconds window);
 
 // The kernel's cpuidle driver (as /sys/devices/system/cpu/cpuidle/current_driver names it: "haltpoll", "none"),

@@ -120,9 +120,9 @@ std::vector<int> PinnableCpus() {
       free.push_back(cpu);
       continue;
     }
-    held += (held.empty() ? "" : ", ") + std::string("CPU ") + std::to_string(cpu) + " (a thread woken there waited " +
-            std::to_string(std::lround(100 * share->second)) + " % of " + std::to_string(kCpuProbeWindow.count()) +
-            " ms)";
+    held += (held.empty() ? "" : ", ") + std::string("CPU ") + std::to_string(cpu) + " (a thread woken there for " +
+            std::to_string(kCpuProbeWindow.count()) + " ms waited " + std::to_string(std::lround(100 * share->second)) +
+            " % of the time)";
   }
   if (!held.empty()) {
     std::string used;

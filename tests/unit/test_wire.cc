@@ -503,18 +503,21 @@ TEST(BatchWaitShares, ABatchThreadWokenOnACpuThatABusyLoopHoldsWaitsMostOfTheTim
 // and called such a CPU free).
 TEST(BatchWaitShares, ACpuARealtimeProcessHoldsFromBeforeTheStartIsWaitedForFromTheStart) {
   const std::vector<int> allowed = wire::AllowedCpus();
-  ASSERT_FALSE(allowed.empty());
+  if (allowed.size() < 2) GTEST_SKIP() << "one CPU: the spinner would hold this test up too";
   const int cpu = allowed.back();
   constexpr std::chrono::milliseconds kSpin{300}, kWindow{100};
   const pid_t spinner = caging::testing::StartBusyLoop(cpu, SCHED_FIFO, 1, kSpin);
   ASSERT_GE(spinner, 0);
   std::this_thread::sleep_for(std::chrono::milliseconds(20));  // spinning by then
   int status = 0;
-  if (waitpid(spinner, &status, WNOHANG) == spinner) GTEST_SKIP() << "SCHED_FIFO refused";
+  if (waitpid(spinner, &status, WNOHANG) == spinner) {
+    ASSERT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 1) << "the spinner ended early";
+    GTEST_SKIP() << "SCHED_FIFO refused";
+  }
   const std::map<int, double> shares = wire::BatchWaitShares({cpu}, kWindow);
   ASSERT_EQ(waitpid(spinner, &status, 0), spinner);
   ASSERT_TRUE(WIFEXITED(status));
-  ASSERT_EQ(WEXITSTATUS(status), 0) << "SCHED_FIFO refused";
+  ASSERT_EQ(WEXITSTATUS(status), 0);
   ASSERT_EQ(shares.count(cpu), 1u);
   EXPECT_GT(shares.at(cpu), 0.8);
   EXPECT_LT(shares.at(cpu), 1.0);
