@@ -53,9 +53,11 @@ struct StepRecord {
   TaskErrorLog errors;
   // The period ran without control because a participant was missing: the robots held a safe stop.
   bool held = false;
-  // Periods since the environment measured the object this record has: 0 where it measured it for this period;
-  // counting up while it is down, stalled or late, where the record repeats the object it last measured, whose
-  // physics stood still with it (a robot pressing into it then is not pushing a free object).
+  // Records in a row before this one with the same measurement of the object (the environment's replica, term and
+  // tick): 0 where it is newer than the record before's; 1, 2, ... while the environment is down, stalled or late,
+  // where the record repeats the object as last measured. Down or stalled, the object's physics, which runs there,
+  // stood still with it; late, it went on and only the record repeats it. Either way the robots worked out their
+  // contact against that object, and an overlap with it is not one with the object as it moved.
   long object_age = 0;
 };
 

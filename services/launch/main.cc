@@ -44,6 +44,7 @@
 #include <map>
 #include <optional>
 #include <set>
+#include <tuple>
 
 #include "caging/mission_recorder.h"
 #include "caging/run_output.h"
@@ -534,21 +535,19 @@ int main(int argc, char** argv) {
     // The record of one period: the coordinator's account of it, the states at its start (`now`) and the torques
     // the robots applied over it (reported with the states of `after`).
     std::optional<PhaseId> last_phase;  // of the last record written
-    std::optional<std::pair<std::uint32_t, std::uint64_t>> last_round;  // the environment's (term, tick) in it
+    std::optional<std::tuple<std::uint32_t, std::uint32_t, std::uint64_t>> last_round;  // its measurement's
     // `observed`: the state the verdict observes at the period's end, every sample of it of one period (lockstep:
     // `after`; realtime: `now`, as the measurement of the robots' next states is not named yet).
     auto write_record = [&](const msg::StepStatus& status_message, const Tick& now, const Tick& after,
                             const Tick& observed) {
       wire::FromStatus(status_message, &record);
       record.time_s = static_cast<double>(status_message.tick()) * scene.dt_s;
-      // The round the coordinator computed the period from: the one of the period before again, and the
-      // environment measured nothing new for this one.
-      const std::pair<std::uint32_t, std::uint64_t> round{status_message.environment_term(),
-                                                           status_message.environment_tick()};
-      record.object_age = last_round == round ? record.object_age + 1 : 0;
-      last_round = round;
       team_of(now, &team);
       const ObjectState object = wire::ObjectOf(*now.measurement);
+      // The measurement of the period before again (replica, term, tick): nothing newer was measured for this one.
+      const auto round = std::make_tuple(now.measurement->replica(), now.measurement->term(), now.measurement->tick());
+      record.object_age = last_round == round ? record.object_age + 1 : 0;
+      last_round = round;
       FillStateRecord(team, object, &record);
       for (const auto& [i, s] : after.states) {
         for (int k = 0; k < 3; ++k) record.wheel_torques(3 * i + k) = s.applied_wheel_torques()[k];

@@ -185,8 +185,9 @@ struct Overlap {
 // silent (down, or stalled by the host) the object's physics, which runs there, stands still: the log repeats the
 // object as last measured (its object_age counts up), and a robot that was catching up with it runs into a
 // standing body, with its wheels' inertia (10.4 kg of effective mass: closing at 0.6 m/s, 14 mm deep, where the
-// free 2 kg object met as fast would give way after 5.5 mm). Such an overlap is marked: one in the five periods
-// after the object stood still.
+// free 2 kg object met as fast would give way after 5.5 mm). A late measurement repeats it in the log alone, and
+// the robots, working out their contact against it, meet it there too. Such an overlap is marked: one in the five
+// periods after the object stood still in the log.
 std::vector<Overlap> OverlapsBeyondTolerance(const BodiesLog& log) {
   const Scene& scene = log.scene;
   const double contact = scene.object.radius_m + scene.robot.body_radius_m - scene.contact.overlap_tolerance_m;
@@ -350,13 +351,14 @@ TEST(Faults, KilledEnvironmentIsRestartedWithTheObjectWhereItWas) {
   ExpectNoJump(run.steps, "object");
   ExpectEveryPeriodLogged(run.steps);
   // The periods it was down repeat the object as it last measured it, and say so: object_age counts them, 1, 2, ...
-  // from the first, which is of the kill; every period held for it is among them. (A late measurement elsewhere,
-  // which a busy host may give, counts too.)
+  // from the first, which is of the kill; every period held from the kill to the recovery is among them. (A late
+  // measurement elsewhere, which a busy host may give, counts too; so may a period held elsewhere for a robot.)
   const std::vector<double> t = Column(run.steps, "t_s"), age = Column(run.steps, "object_age");
   const std::vector<double> held = Column(run.steps, "held");
+  ASSERT_TRUE(fault->recovered_s);
   bool aged_from_the_kill = false;
   for (size_t k = 0; k < age.size(); ++k) {
-    if (held[k] == 1.0) {
+    if (held[k] == 1.0 && fault->injected_s <= t[k] && t[k] <= *fault->recovered_s) {
       EXPECT_GT(age[k], 0) << "held at t = " << t[k] << " s, the object measured";
     }
     if (age[k] == 0) continue;
