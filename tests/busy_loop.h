@@ -21,12 +21,10 @@ inline pid_t StartBusyLoop(int cpu, int policy = SCHED_OTHER, int priority = 0,
   sched_param param{};
   param.sched_priority = priority;
   if (sched_setaffinity(0, sizeof cpus, &cpus) != 0 || sched_setscheduler(0, policy, &param) != 0) _exit(1);
-  if (spin_for == std::chrono::milliseconds::max()) {
-    for (volatile unsigned long spins = 0;; spins = spins + 1) {
-    }
-  }
-  const auto until = std::chrono::steady_clock::now() + spin_for;
-  while (std::chrono::steady_clock::now() < until) {
+  using Clock = std::chrono::steady_clock;
+  const Clock::time_point until =
+      spin_for == std::chrono::milliseconds::max() ? Clock::time_point::max() : Clock::now() + spin_for;
+  while (Clock::now() < until) {
   }
   _exit(0);
 }

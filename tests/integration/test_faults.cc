@@ -174,11 +174,16 @@ void ExpectObjectNeverFree(const BodiesLog& log) {
 
 // A robot pressed into the object beyond the contact's tolerance (the verdict counts the period "not caged").
 struct Overlap {
+  // How long after the object stood still an overlap is taken as one with a standing body (below).
+  static constexpr size_t kAfterStandingStill = 5;
   double t_s, depth_m;  // depth beyond the tolerance
   double object_speed_m_s;
   int robot;
-  bool held, while_the_object_stood_still;
+  bool held;
   std::optional<size_t> periods_since_the_object_stood_still;  // none if it never did before
+  bool while_the_object_stood_still() const {
+    return periods_since_the_object_stood_still && *periods_since_the_object_stood_still <= kAfterStandingStill;
+  }
 };
 
 // The manipulation periods with a robot pressed into the object beyond the tolerance. While the environment is
@@ -191,7 +196,6 @@ struct Overlap {
 std::vector<Overlap> OverlapsBeyondTolerance(const BodiesLog& log) {
   const Scene& scene = log.scene;
   const double contact = scene.object.radius_m + scene.robot.body_radius_m - scene.contact.overlap_tolerance_m;
-  constexpr size_t kAfterStandingStill = 5;
   const size_t rows = std::min(log.t.size(), log.manipulation.size());
   std::vector<std::optional<size_t>> since_standing_still(rows);
   for (size_t k = 0; k < rows; ++k) {
@@ -203,9 +207,8 @@ std::vector<Overlap> OverlapsBeyondTolerance(const BodiesLog& log) {
     for (size_t k = 0; k < rows; ++k) {
       const double gap = std::hypot(log.rx[i][k] - log.ox[k], log.ry[i][k] - log.oy[k]) - contact;
       if (!log.manipulation[k] || gap >= 0) continue;
-      const std::optional<size_t> since = since_standing_still[k];
-      overlaps.push_back({log.t[k], -gap, std::hypot(log.ovx[k], log.ovy[k]), i, log.held[k] == 1.0,
-                          since && *since <= kAfterStandingStill, since});
+      overlaps.push_back(
+          {log.t[k], -gap, std::hypot(log.ovx[k], log.ovy[k]), i, log.held[k] == 1.0, since_standing_still[k]});
     }
   }
   return overlaps;
@@ -216,7 +219,7 @@ std::string Describe(const std::vector<Overlap>& overlaps) {
   for (const Overlap& o : overlaps) {
     out << "robot " << o.robot << " at t = " << o.t_s << " s: " << o.depth_m * 1e3 << " mm beyond the tolerance"
         << ", the object at " << o.object_speed_m_s << " m/s" << (o.held ? ", held" : "")
-        << (o.while_the_object_stood_still ? ", the object standing still" : "") << ", ";
+        << (o.while_the_object_stood_still() ? ", the object standing still" : "") << ", ";
     if (o.periods_since_the_object_stood_still) {
       out << *o.periods_since_the_object_stood_still << " periods after it last stood still\n";
     } else {
@@ -252,7 +255,7 @@ void ExpectMissionAccomplished(const MissionRun& run) {
   const BodiesLog bodies = ReadBodies(run.steps);
   const std::vector<Overlap> overlaps = OverlapsBeyondTolerance(bodies);
   const bool all_while_standing_still = std::all_of(overlaps.begin(), overlaps.end(), [](const Overlap& o) {
-    return o.while_the_object_stood_still && o.depth_m <= 0.01;
+    return o.while_the_object_stood_still() && o.depth_m <= 0.01;
   });
   // A caging failure the log shows no overlap for is not explained by one.
   EXPECT_TRUE(success || (only_caging && !overlaps.empty() && all_while_standing_still))
@@ -353,8 +356,10 @@ TEST(Faults, KilledEnvironmentIsRestartedWithTheObjectWhereItWas) {
   // The periods it was down repeat the object as it last measured it, and say so: object_age counts them, 1, 2, ...
   // from the first, which is of the kill; every period held from the kill to the recovery is among them. (A late
   // measurement elsewhere, which a busy host may give, counts too; so may a period held elsewhere for a robot.)
-  const std::vector<double> t = Column(run.steps, "t_s"), age = Column(run.steps, "object_age");
-  const std::vector<double> held = Column(run.steps, "held");
+  const BodiesLog log = ReadBodies(run.steps);
+  const std::vector<double>& t = log.t;
+  const std::vector<double>& age = log.object_age;
+  const std::vector<double>& held = log.held;
   ASSERT_TRUE(fault->recovered_s);
   bool aged_from_the_kill = false;
   for (size_t k = 0; k < age.size(); ++k) {
