@@ -192,6 +192,27 @@
       </qos>
     </data_reader>
 
+    <!-- A reader that only watches: a standby coordinator's of the leader's status, the monitor's, the fault
+         tool's. Best effort, so that no writer waits for its acknowledgements: a watcher killed under a Discovery
+         Server stays matched until its lease (20 s) ends, and a restarted coordinator waiting for its gap's first
+         status to be acknowledged by every reader waited the whole 2 s for it (docs/faults.md). A watcher misses a
+         sample now and then; a standby takes three silent periods for a dead leader. -->
+    <data_reader profile_name="watch">
+      <topic>
+        <historyQos><kind>KEEP_LAST</kind><depth>8</depth></historyQos>
+        <resourceLimitsQos>
+          <max_samples>2400</max_samples>
+          <max_instances>300</max_instances>
+          <max_samples_per_instance>8</max_samples_per_instance>
+        </resourceLimitsQos>
+      </topic>
+      <qos>
+        <reliability><kind>BEST_EFFORT</kind></reliability>
+        <durability><kind>VOLATILE</kind></durability>
+        <data_sharing><kind>OFF</kind></data_sharing>
+      </qos>
+    </data_reader>
+
     <!-- What is kept for late joiners: who is on the bus (Announce), the end of the mission (MissionEnd). -->
     <data_writer profile_name="announce">
       <!-- A late joiner gets the announcement at the next heartbeat: keep it short. -->

@@ -76,7 +76,7 @@ class Coordinator {
         measurements_(bus_, wire::kEnvironmentTopic, wire::ControlProfile(options.mode)),
         status_in_(options.mode == wire::Mode::kRealtime
                        ? std::make_unique<caging::dds::Reader<msg::StepStatusPubSubType>>(bus_, wire::kStatusTopic,
-                                                                                          "control")
+                                                                                          "watch")
                        : nullptr),
         announcements_(bus_, wire::kAnnounceTopic, "announce"),
         faults_(bus_, name_),
@@ -430,8 +430,8 @@ class Coordinator {
       if (result != 1) return result;
       // A restarted process's writer can match the recorder's reader before that reader has matched it, and a
       // volatile reader drops what comes in between: the periods of the gap would go unrecorded. The rest of
-      // the gap waits until the first is acknowledged (up to 2 s; under a Discovery Server the whole 2 s, as the
-      // killed process's reader stays matched until its lease ends and never acknowledges: docs/faults.md).
+      // the gap waits until the first is acknowledged (up to 2 s). The killed process's own status reader, which
+      // a Discovery Server keeps matched until its lease ends, is a best-effort watcher and is not waited for.
       // Not at a takeover: the standby's writer was matched long before.
       if (first && resumed_from_state_file_) status_out_.AwaitAcknowledged();
     }

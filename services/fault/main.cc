@@ -83,7 +83,7 @@ int main(int argc, char** argv) {
   try {
     caging::dds::Bus bus("fault-injector", bus_options);
     caging::dds::Reader<msg::AnnouncePubSubType> announcements(bus, wire::kAnnounceTopic, "announce");
-    caging::dds::Reader<msg::StepStatusPubSubType> status(bus, wire::kStatusTopic, "control");
+    caging::dds::Reader<msg::StepStatusPubSubType> status(bus, wire::kStatusTopic, "watch");
     caging::dds::Writer<msg::FaultCommandPubSubType> commands(bus, wire::kFaultTopic, "control");
     if (fault.at_s && !AwaitMissionTime(bus, status, scene.dt_s, *fault.at_s)) {
       std::cerr << "caging-fault: the mission did not reach t = " << *fault.at_s << " s\n";

@@ -124,10 +124,10 @@ int main(int argc, char** argv) {
     Discovery discovery;
     caging::dds::Bus bus("monitor-" + std::to_string(getpid()), bus_options, &discovery);
     caging::dds::Reader<msg::AnnouncePubSubType> announcements(bus, wire::kAnnounceTopic, "announce");
-    caging::dds::Reader<msg::RobotStatePubSubType> states(bus, wire::kRobotStateTopic, "control");
-    caging::dds::Reader<msg::TeamMeasurementPubSubType> environment(bus, wire::kEnvironmentTopic, "control");
-    caging::dds::Reader<msg::TeamCommandPubSubType> commands(bus, wire::kCommandTopic, "control");
-    caging::dds::Reader<msg::StepStatusPubSubType> status(bus, wire::kStatusTopic, "control");
+    caging::dds::Reader<msg::RobotStatePubSubType> states(bus, wire::kRobotStateTopic, "watch");
+    caging::dds::Reader<msg::TeamMeasurementPubSubType> environment(bus, wire::kEnvironmentTopic, "watch");
+    caging::dds::Reader<msg::TeamCommandPubSubType> commands(bus, wire::kCommandTopic, "watch");
+    caging::dds::Reader<msg::StepStatusPubSubType> status(bus, wire::kStatusTopic, "watch");
 
     std::map<std::string, msg::Announce> who;
     std::map<std::string, TopicFigures> topics;

@@ -396,10 +396,10 @@ TEST(Faults, KilledCoordinatorIsRestartedAndResumesWithThePeriodAfterItsLast) {
 }
 
 // The same through a Discovery Server, as across hosts. Discovery through the server makes the gap some 120
-// periods, and the server hands the restarted coordinator the killed one's status reader too, matched until its
-// lease (20 s) ends: the wait for the gap's first status to be acknowledged runs its full 2 s, and the gap's
-// statuses name samples some 320 periods back by the time the recorder looks for them. The recorder keeps 512
-// periods of samples (it kept 64, and the object jumped 9.5 cm in the log).
+// periods, whose statuses name samples as far back by the time the recorder looks for them; the recorder keeps 512
+// periods of samples (it kept 64, and the object jumped 9.5 cm in the log). The server hands the restarted
+// coordinator the killed one's status reader too, matched until its lease (20 s) ends; that reader is best effort,
+// so the wait for the gap's first status to be acknowledged is not held up by it.
 TEST(Faults, KilledCoordinatorUnderADiscoveryServerIsRestartedAndEveryPeriodIsLogged) {
   const fs::path dir = ScratchDirectory("discovery_server_of_kill_coordinator");
   // The server on UDP only, as on another host of a LAN. On this host with shared memory it would map its clients'
@@ -431,8 +431,9 @@ TEST(Faults, KilledCoordinatorUnderADiscoveryServerIsRestartedAndEveryPeriodIsLo
                                 stop_server);
   const std::optional<Fault> fault = TheOneFaultHandled(run, "kill", "coordinator", kDetectionBound);
   ASSERT_TRUE(fault);
-  // The restart and discovery through the server take about 1.2 s here, and the wait 2 s more.
-  EXPECT_LT(*fault->recovered_s - fault->injected_s, 4.5) << run.summary;
+  // The restart and discovery through the server take about 1.2 s here. The wait for the gap's first status to be
+  // acknowledged took 2 s more while the killed coordinator's status reader was reliable (3.19 s in all).
+  EXPECT_LT(*fault->recovered_s - fault->injected_s, 2.5) << run.summary;
   ExpectNoJump(run.steps, "object");
   ExpectEveryPeriodLogged(run.steps);
 }
