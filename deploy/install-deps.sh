@@ -9,6 +9,7 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev
   python3 python3-matplotlib default-jre-headless
   libfastrtps-dev libfastcdr-dev fastddsgen fastdds-tools
+  iproute2  # ip: the tests' two hosts, network namespaces joined by a link
 )
 
 missing=()

@@ -10,9 +10,11 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
+#include <functional>
 #include <fstream>
 #include <regex>
 #include <set>
@@ -59,23 +61,26 @@ struct Process {
   // One owner per process: a copy destroyed would stop the process the other still waits for.
   Process(const Process&) = delete;
   Process& operator=(const Process&) = delete;
-  Process(Process&& other) noexcept : pid(std::exchange(other.pid, -1)), output(std::move(other.output)) {}
+  Process(Process&& other) noexcept
+      : pid(std::exchange(other.pid, -1)), output(std::move(other.output)), code_(other.code_) {}
   Process& operator=(Process&&) = delete;
   int Wait() {
+    if (pid <= 0) return code_;
     int status = 0;
     waitpid(pid, &status, 0);
-    pid = -1;
-    return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+    return Reaped(status);
+  }
+  // Whether it has ended; Wait and WaitFor then give its exit code.
+  bool Ended() {
+    int status = 0;
+    if (pid > 0 && waitpid(pid, &status, WNOHANG) == pid) Reaped(status);
+    return pid <= 0;
   }
   // Waits up to `timeout`; kills the process if it is still running then (and fails the test).
   int WaitFor(std::chrono::seconds timeout) {
     const auto end = std::chrono::steady_clock::now() + timeout;
     while (std::chrono::steady_clock::now() < end) {
-      int status = 0;
-      if (waitpid(pid, &status, WNOHANG) == pid) {
-        pid = -1;
-        return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-      }
+      if (Ended()) return code_;
       std::this_thread::sleep_for(std::chrono::milliseconds(20));
     }
     ADD_FAILURE() << "process " << pid << " still running after " << timeout.count() << " s";
@@ -98,6 +103,14 @@ struct Process {
       std::this_thread::sleep_for(std::chrono::milliseconds(20));
     }
   }
+
+ private:
+  int Reaped(int status) {
+    pid = -1;
+    code_ = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+    return code_;
+  }
+  int code_ = -1;
 };
 
 inline Process Start(const std::vector<std::string>& args, const fs::path& output) {
@@ -167,6 +180,131 @@ inline double Figure(const std::string& json, const std::string& key) {
   std::smatch m;
   if (!std::regex_search(json, m, std::regex("\"" + key + "\": ([-0-9.e+]+)"))) return std::nan("");
   return std::stod(m[1].str());
+}
+
+// Two hosts of a LAN on this one machine: two network namespaces joined by a veth pair, each with a network stack
+// and an address of its own, so that every sample between processes on the two crosses a link over UDP, as between
+// machines (multicast discovery included). Needs root and iproute2; `why_not()` says what was missing. What still
+// runs in them is killed, and they are removed, when this goes: own it longer than the processes started on them.
+class TwoHosts {
+ public:
+  explicit TwoHosts(const fs::path& dir) : dir_(dir) {
+    const std::string id = std::to_string(getpid());
+    for (int h = 0; h < 2; ++h) {
+      namespace_[h] = "caging-test-" + id + (h == 0 ? "-a" : "-b");
+      link_[h] = "cgt" + id + (h == 0 ? "a" : "b");
+    }
+    if (!fs::exists(kIp)) {
+      why_not_ = std::string(kIp) + " is not there (Debian's iproute2)";
+      return;
+    }
+    RemoveThoseOfTestsThatDied();
+    if (Ip({"netns", "add", namespace_[0]}) != 0) {
+      why_not_ = "ip netns add " + namespace_[0] + " failed (it needs root): " + ReadFile(dir_ / "ip.out");
+      return;
+    }
+    made_[0] = true;
+    made_[1] = Ip({"netns", "add", namespace_[1]}) == 0;
+    const bool linked =
+        made_[1] && Ip({"link", "add", link_[0], "type", "veth", "peer", "name", link_[1]}) == 0 &&
+        Ip({"link", "set", link_[0], "netns", namespace_[0]}) == 0 && Ip({"link", "set", link_[1], "netns", namespace_[1]}) == 0;
+    bool up = linked;
+    for (int h = 0; h < 2 && up; ++h) {
+      up = Ip({"-n", namespace_[h], "addr", "add", Address(h) + "/24", "dev", link_[h]}) == 0 &&
+           Ip({"-n", namespace_[h], "link", "set", link_[h], "up"}) == 0 &&
+           Ip({"-n", namespace_[h], "link", "set", "lo", "up"}) == 0;
+    }
+    if (!up) why_not_ = "the link between " + namespace_[0] + " and " + namespace_[1] + " was not made: " + ReadFile(dir_ / "ip.out");
+  }
+  TwoHosts(const TwoHosts&) = delete;
+  TwoHosts& operator=(const TwoHosts&) = delete;
+  ~TwoHosts() {
+    for (int h = 0; h < 2; ++h) {
+      if (!made_[h]) continue;
+      // A process left in a namespace keeps it (and its link) alive after `ip netns delete`.
+      Ip({"netns", "pids", namespace_[h]});
+      std::istringstream pids(ReadFile(dir_ / "ip.out"));
+      for (pid_t pid; pids >> pid;) kill(pid, SIGKILL);
+      Ip({"netns", "delete", namespace_[h]});
+    }
+    if (made_[0]) Ip({"link", "delete", link_[0]});  // a link not moved into its namespace yet (fails otherwise)
+  }
+
+  const std::string& why_not() const { return why_not_; }
+  bool available() const { return why_not_.empty(); }
+  static std::string Address(int host) { return "10.77.0." + std::to_string(host + 1); }
+  // The command line that runs `args` on `host` (0 or 1). `ip netns exec` becomes the program: signals reach it.
+  std::vector<std::string> On(int host, std::vector<std::string> args) const {
+    args.insert(args.begin(), {kIp, "netns", "exec", namespace_[host]});
+    return args;
+  }
+  // The link goes down on host 0's side: nothing passes either way until it is up again.
+  bool CutLink() { return Ip({"-n", namespace_[0], "link", "set", link_[0], "down"}) == 0; }
+  bool RestoreLink() { return Ip({"-n", namespace_[0], "link", "set", link_[0], "up"}) == 0; }
+
+ private:
+  static constexpr const char* kIp = "/usr/sbin/ip";
+  // A test process that crashed left its namespaces (named by its pid) and their link.
+  void RemoveThoseOfTestsThatDied() {
+    std::error_code error;
+    for (const auto& entry : fs::directory_iterator("/run/netns", error)) {
+      const std::string name = entry.path().filename();
+      std::smatch m;
+      if (!std::regex_match(name, m, std::regex("caging-test-([0-9]+)-[ab]"))) continue;
+      if (kill(std::stoi(m[1]), 0) == 0 || errno != ESRCH) continue;
+      Ip({"netns", "delete", name});
+    }
+  }
+  int Ip(std::vector<std::string> args) {
+    args.insert(args.begin(), kIp);
+    Process ip = Start(args, dir_ / "ip.out");
+    return ip.WaitFor(std::chrono::seconds(10));
+  }
+  fs::path dir_;
+  std::string namespace_[2], link_[2], why_not_;
+  bool made_[2] = {false, false};
+};
+
+// A mission started by hand across TwoHosts, as docs/distributed.md says to across a LAN: the coordinator, the
+// environment and the recorder (caging-launch --record-only, into dir/out) on host 0, the robots on host 1, every
+// process on UDP with the default scene. Each service writes its figures to dir/out/logs/<name>.json and what it says
+// to dir/<name>.log. `while_running` is given the recorder as soon as everything is started. Every service must exit
+// 0; the recorder's exit code is returned.
+struct HandStartedFlags {
+  std::vector<std::string> every;     // beyond --config, --domain and --transport: e.g. --mode realtime
+  std::vector<std::string> agent;     // the coordinator's and the recorder's: --agent, --seed
+  std::vector<std::string> services;  // the services' only: e.g. --realtime-priority
+};
+inline int RunAcrossTwoHosts(const TwoHosts& hosts, int domain, const fs::path& dir, const HandStartedFlags& flags,
+                             const std::function<void(Process& recorder)>& while_running = nullptr) {
+  const fs::path logs = dir / "out" / "logs";
+  fs::create_directories(logs);
+  auto command = [&](const std::string& program, const std::vector<std::string>& own, bool agent, bool service) {
+    std::vector<std::string> args = {Bin(program), "--config", ConfigPath("paper_scene.textproto"), "--domain",
+                                     std::to_string(domain), "--transport", "udp"};
+    args.insert(args.end(), own.begin(), own.end());
+    args.insert(args.end(), flags.every.begin(), flags.every.end());
+    if (agent) args.insert(args.end(), flags.agent.begin(), flags.agent.end());
+    if (service) args.insert(args.end(), flags.services.begin(), flags.services.end());
+    return args;
+  };
+  auto service = [&](int host, const std::string& program, const std::string& name, std::vector<std::string> own) {
+    own.insert(own.end(), {"--stats", (logs / (name + ".json")).string()});
+    return Start(hosts.On(host, command(program, own, program == "caging-coordinator", true)), dir / (name + ".log"));
+  };
+  std::vector<Process> services;
+  services.push_back(service(0, "caging-coordinator", "coordinator", {}));
+  services.push_back(service(0, "caging-environment", "environment", {}));
+  for (int i = 0; i < 3; ++i) {
+    services.push_back(service(1, "caging-robot", "robot-" + std::to_string(i), {"--id", std::to_string(i)}));
+  }
+  Process recorder = Start(
+      hosts.On(0, command("caging-launch", {"--record-only", "--out", (dir / "out").string(), "--quiet"}, true, false)),
+      dir / "recorder.log");
+  if (while_running) while_running(recorder);
+  const int code = recorder.WaitFor(std::chrono::seconds(180));
+  for (Process& p : services) EXPECT_EQ(p.WaitFor(std::chrono::seconds(30)), 0) << p.output << ": " << ReadFile(p.output);
+  return code;
 }
 
 }  // namespace caging::testing

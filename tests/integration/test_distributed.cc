@@ -12,6 +12,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <optional>
 #include <regex>
 #include <set>
 #include <sstream>
@@ -658,6 +659,72 @@ TEST(DiscoveryServer, LockstepMissionDiscoversThroughTheServer) {
   EXPECT_EQ(server.WaitFor(std::chrono::seconds(10)), 0) << ReadFile(dir / "server.out");
   EXPECT_TRUE(ProcessesOnDomain(domain).empty());
   EXPECT_EQ(SharedMemoryFilesAddedSince(shm_before), std::set<std::string>{});
+}
+
+// Across two hosts (TwoHosts: network namespaces joined by a link), the processes started by hand: a lockstep
+// mission gives caging-sim's log byte for byte, as on one host. `discovery_server`: every process a client of a
+// server on host 0's address rather than discovering by multicast. `flapping`: the link goes down for 0.2 s in every
+// 0.5 s while the mission runs; what was lost is sent again, and a tick waits for it.
+void ExpectLockstepAcrossTwoHostsEqualsCagingSim(int domain, const std::string& name, bool discovery_server,
+                                                 bool flapping) {
+  const fs::path dir = ScratchDirectory(name);
+  TwoHosts hosts(dir);
+  if (!hosts.available()) {
+    GTEST_SKIP() << "no two hosts here: " << hosts.why_not();
+  }
+  Process sim = Start({Bin("caging-sim"), "--config", ConfigPath("paper_scene.textproto"), "--out", (dir / "sim").string(),
+                       "--quiet"},
+                      dir / "sim.out");
+  ASSERT_EQ(sim.WaitFor(std::chrono::seconds(60)), 0) << ReadFile(dir / "sim.out");
+  HandStartedFlags flags;
+  std::optional<Process> server;
+  if (discovery_server) {
+    const std::string port = "11913";
+    server.emplace(Start(hosts.On(0, {"/usr/bin/fast-discovery-server", "-i", "0", "-l", TwoHosts::Address(0), "-p", port}),
+                         dir / "server.out"));
+    std::this_thread::sleep_for(std::chrono::milliseconds(500));
+    flags.every = {"--discovery-server", TwoHosts::Address(0) + ":" + port};
+  }
+  int cuts = 0;
+  const int code = RunAcrossTwoHosts(hosts, domain, dir, flags, [&](Process& recorder) {
+    while (flapping && !recorder.Ended()) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(300));
+      ASSERT_TRUE(hosts.CutLink());
+      std::this_thread::sleep_for(std::chrono::milliseconds(200));
+      ASSERT_TRUE(hosts.RestoreLink());
+      ++cuts;
+    }
+  });
+  ASSERT_EQ(code, 0) << ReadFile(dir / "recorder.log") << ReadFile(dir / "coordinator.log");
+  const std::string sim_log = ReadFile(dir / "sim" / "steps.csv"), hosts_log = ReadFile(dir / "out" / "steps.csv");
+  ASSERT_GT(sim_log.size(), 1000u);
+  EXPECT_TRUE(sim_log == hosts_log) << "the log across two hosts differs from caging-sim's";
+  EXPECT_EQ(WithoutWallTime(ReadFile(dir / "sim" / "summary.json")), WithoutWallTime(ReadFile(dir / "out" / "summary.json")));
+  // A mission of some 1.5 s takes 3.5-4 s over such a link: it was cut 7-8 times.
+  if (flapping) {
+    EXPECT_GE(cuts, 3);
+  }
+  for (int i = 0; i < 3; ++i) {
+    const std::string figures = ReadFile(dir / "out" / "logs" / ("robot-" + std::to_string(i) + ".json"));
+    EXPECT_EQ(Figure(figures, "commands_rejected"), 0.0) << figures;
+  }
+  if (server) {
+    kill(server->pid, SIGINT);  // the 2.9.1 server stops on SIGINT only
+    EXPECT_EQ(server->WaitFor(std::chrono::seconds(10)), 0) << ReadFile(dir / "server.out");
+  }
+  EXPECT_TRUE(ProcessesOnDomain(domain).empty());
+}
+
+TEST(TwoHosts, LockstepMissionAcrossALinkEqualsTheOneProcessSimulator) {
+  ExpectLockstepAcrossTwoHostsEqualsCagingSim(57, "two_hosts", false, false);
+}
+
+TEST(TwoHosts, LockstepMissionThroughADiscoveryServerOnTheOtherHostEqualsTheOneProcessSimulator) {
+  ExpectLockstepAcrossTwoHostsEqualsCagingSim(58, "two_hosts_discovery_server", true, false);
+}
+
+TEST(TwoHosts, LockstepMissionOverALinkThatKeepsGoingDownEqualsTheOneProcessSimulator) {
+  ExpectLockstepAcrossTwoHostsEqualsCagingSim(59, "two_hosts_flapping", false, true);
 }
 
 }  // namespace

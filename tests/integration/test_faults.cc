@@ -631,6 +631,56 @@ TEST(Faults, RunawayRobotIsEndedByTheKernelAndRestartedWhereItWas) {
   ExpectEveryPeriodLogged(run.steps);
 }
 
+// The link between two hosts (TwoHosts) down for half a second in the manipulation phase, in a realtime mission
+// started by hand across them: the coordinator, the environment and the recorder on one, the robots on the other.
+// Nothing passes either way. The coordinator holds while the robots are unheard (their states stand still in the
+// measurements); each robot notices its commands missing, works its contact out itself and then stops safely;
+// once the link is back the mission goes on and succeeds. By hand (2026-12-22): 51 periods held, 58 periods of
+// stale commands and 2 of safe stop for a robot, the deepest overlap 6.6 mm.
+TEST(Faults, HalfASecondWithoutTheLinkBetweenTwoHostsIsHeldAndGotOver) {
+  const int domain = 60;
+  const fs::path dir = ScratchDirectory("two_hosts_cut_link");
+  TwoHosts hosts(dir);
+  if (!hosts.available()) {
+    GTEST_SKIP() << "no two hosts here: " << hosts.why_not();
+  }
+  HandStartedFlags flags;
+  flags.every = {"--mode", "realtime"};
+  flags.agent = {"--agent", "fsm", "--seed", "1"};
+  flags.services = {"--realtime-priority", "20"};
+  MissionRun run;
+  run.code = RunAcrossTwoHosts(hosts, domain, dir, flags, [&](Process&) {
+    // The mission starts within a second of the recorder: 31 s on, it is in its manipulation phase (26.9-67.3 s).
+    std::this_thread::sleep_for(std::chrono::seconds(31));
+    ASSERT_TRUE(hosts.CutLink());
+    std::this_thread::sleep_for(std::chrono::milliseconds(500));
+    ASSERT_TRUE(hosts.RestoreLink());
+  });
+  run.out = dir / "out";
+  run.summary = ReadFile(run.out / "summary.json");
+  run.steps = ReadFile(run.out / "steps.csv");
+  run.output = ReadFile(dir / "recorder.log");
+  ExpectMissionAccomplished(run);
+  EXPECT_EQ(run.code, 0) << run.output;
+  ExpectEveryPeriodLogged(run.steps);
+  ExpectNoJump(run.steps, "object");
+  // Held through the cut (and perhaps for a period here and there where the host stalled).
+  const std::vector<double> t = Column(run.steps, "t_s"), held = Column(run.steps, "held");
+  long held_at_the_cut = 0;
+  for (size_t k = 0; k < t.size(); ++k) held_at_the_cut += held[k] == 1.0 && t[k] > 29.5 && t[k] < 33.0;
+  EXPECT_GE(held_at_the_cut, 30) << run.summary;
+  EXPECT_LE(HeldRows(run.steps), 100) << run.summary;
+  const std::string coordinator_log = ReadFile(dir / "coordinator.log");
+  for (int i = 0; i < 3; ++i) {
+    const std::string robot = "robot-" + std::to_string(i);
+    EXPECT_FALSE(HoldsFor(coordinator_log, robot).empty()) << robot << " was never missing\n" << coordinator_log;
+    const std::string figures = ReadFile(run.out / "logs" / (robot + ".json"));
+    EXPECT_GE(Figure(figures, "stale_command_periods"), 30.0) << robot << ": " << figures;
+    EXPECT_EQ(Figure(figures, "commands_rejected"), 0.0) << robot << ": " << figures;
+  }
+  EXPECT_TRUE(ProcessesOnDomain(domain).empty());
+}
+
 // The deploy tool against a running mission: caging-fault delays every sample robot-0 publishes; and, from the
 // launcher, the coordinator loses half of robot-1's states for 3 s (the paper's loss of partial state information)
 // and then sees robot-2's state stuck for 2 s (a sensor that keeps sending an old value). Its verdict is not read,
