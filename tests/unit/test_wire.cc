@@ -14,6 +14,7 @@
 #include <cmath>
 #include <condition_variable>
 #include <cstdint>
+#include <ctime>
 #include <filesystem>
 #include <fstream>
 #include <limits>
@@ -296,17 +297,24 @@ TEST(ParticipantFault, EveryKindIsReadFromItsNameAndRecordedAsAKindOfItsOwn) {
 TEST(MissionCpuTime, CountsTheCpuUsedFromStartToStopAndNothingAfter) {
   wire::MissionCpuTime cpu;
   EXPECT_EQ(cpu.seconds(), 0.0) << "not started";
+  // Spins until this process has used `seconds` of CPU: on a host busy with other tests a spin timed on the wall
+  // clock got only part of a CPU (26 ms of CPU in 50 ms once).
   auto spin = [](double seconds) {
-    const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
-    volatile double sink = 0;
-    while (std::chrono::steady_clock::now() < until) sink = sink + 1;
+    auto cpu_s = [] {
+      timespec now{};
+      clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &now);
+      return static_cast<double>(now.tv_sec) + 1e-9 * static_cast<double>(now.tv_nsec);
+    };
+    const double until = cpu_s() + seconds;
+    while (cpu_s() < until) {
+    }
   };
   spin(0.02);  // before the start: not counted
   cpu.Start();
   spin(0.05);
   cpu.Stop();
   const double counted = cpu.seconds();
-  EXPECT_GT(counted, 0.03);
+  EXPECT_GE(counted, 0.05);
   EXPECT_LT(counted, 0.1);  // the spinner is this process's only thread at work
   spin(0.03);
   EXPECT_EQ(cpu.seconds(), counted) << "stopped";
