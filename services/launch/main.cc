@@ -586,6 +586,8 @@ int main(int argc, char** argv) {
 
     bool observed_initial = false;
     std::optional<std::chrono::steady_clock::time_point> all_ended_at;
+    // Since when the recorder has had no period to write, once the mission's end was heard.
+    std::optional<std::pair<std::uint64_t, std::chrono::steady_clock::time_point>> after_the_end;
     std::string failure;
     // The coordinator and the environment start the mission once the recorder has announced itself and their
     // writers have matched its readers. It announces itself only once its readers have matched those writers too:
@@ -692,6 +694,18 @@ int main(int argc, char** argv) {
         if (std::chrono::steady_clock::now() - *all_ended_at > std::chrono::seconds(2)) {
           failure = "every process ended, but the recorder has periods up to " + std::to_string(next) +
                     " only (the mission's end was " + (finished ? "at " + std::to_string(finished->tick()) : "not heard") + ")";
+          break;
+        }
+      }
+      // The end was heard and no period has come for 2 s since: a sample the recorder needed was lost, and is no
+      // longer in its writer's history (a lockstep tick does not wait for the recorder, so over a lossy link the
+      // writer moves on). Said, not waited for forever: --record-only has no process of its own whose end tells.
+      if (finished) {
+        const auto now = std::chrono::steady_clock::now();
+        if (!after_the_end || after_the_end->first != next) after_the_end.emplace(next, now);
+        if (now - after_the_end->second > std::chrono::seconds(2)) {
+          failure = "the mission ended at tick " + std::to_string(finished->tick()) + ", but the recorder has periods up to " +
+                    std::to_string(next) + " only: a sample it needed never came (lost on the way, and gone from its writer's history)";
           break;
         }
       }

@@ -265,15 +265,16 @@ class TwoHosts {
   bool made_[2] = {false, false};
 };
 
-// A mission started by hand across TwoHosts, as docs/distributed.md says to across a LAN: the coordinator, the
-// environment and the recorder (caging-launch --record-only, into dir/out) on host 0, the robots on host 1, every
-// process on UDP with the default scene. Each service writes its figures to dir/out/logs/<name>.json and what it says
-// to dir/<name>.log. `while_running` is given the recorder as soon as everything is started. Every service must exit
-// 0; the recorder's exit code is returned.
+// A mission started by hand across TwoHosts, as docs/distributed.md says to across a LAN: the coordinator and the
+// environment on host 0, the robots on host 1, and the recorder (caging-launch --record-only, into dir/out) on
+// `recorder_host`; every process on UDP, with the default scene. Each service writes its figures to
+// dir/out/logs/<name>.json and what it says to dir/<name>.log. `while_running` is given the recorder as soon as
+// everything is started. Every service must exit 0; the recorder's exit code is returned.
 struct HandStartedFlags {
   std::vector<std::string> every;     // beyond --config, --domain and --transport: e.g. --mode realtime
   std::vector<std::string> agent;     // the coordinator's and the recorder's: --agent, --seed
   std::vector<std::string> services;  // the services' only: e.g. --realtime-priority
+  int recorder_host = 0;
 };
 inline int RunAcrossTwoHosts(const TwoHosts& hosts, int domain, const fs::path& dir, const HandStartedFlags& flags,
                              const std::function<void(Process& recorder)>& while_running = nullptr) {
@@ -288,19 +289,19 @@ inline int RunAcrossTwoHosts(const TwoHosts& hosts, int domain, const fs::path& 
     if (service) args.insert(args.end(), flags.services.begin(), flags.services.end());
     return args;
   };
+  std::vector<Process> services;
   auto service = [&](int host, const std::string& program, const std::string& name, std::vector<std::string> own) {
     own.insert(own.end(), {"--stats", (logs / (name + ".json")).string()});
-    return Start(hosts.On(host, command(program, own, program == "caging-coordinator", true)), dir / (name + ".log"));
+    services.push_back(Start(hosts.On(host, command(program, own, program == "caging-coordinator", true)),
+                             dir / (name + ".log")));
   };
-  std::vector<Process> services;
-  services.push_back(service(0, "caging-coordinator", "coordinator", {}));
-  services.push_back(service(0, "caging-environment", "environment", {}));
-  for (int i = 0; i < 3; ++i) {
-    services.push_back(service(1, "caging-robot", "robot-" + std::to_string(i), {"--id", std::to_string(i)}));
-  }
-  Process recorder = Start(
-      hosts.On(0, command("caging-launch", {"--record-only", "--out", (dir / "out").string(), "--quiet"}, true, false)),
-      dir / "recorder.log");
+  service(0, "caging-coordinator", "coordinator", {});
+  service(0, "caging-environment", "environment", {});
+  for (int i = 0; i < 3; ++i) service(1, "caging-robot", "robot-" + std::to_string(i), {"--id", std::to_string(i)});
+  Process recorder = Start(hosts.On(flags.recorder_host, command("caging-launch", {"--record-only", "--out",
+                                                                                   (dir / "out").string(), "--quiet"},
+                                                                   true, false)),
+                           dir / "recorder.log");
   if (while_running) while_running(recorder);
   const int code = recorder.WaitFor(std::chrono::seconds(180));
   for (Process& p : services) EXPECT_EQ(p.WaitFor(std::chrono::seconds(30)), 0) << p.output << ": " << ReadFile(p.output);

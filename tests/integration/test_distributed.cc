@@ -727,5 +727,49 @@ TEST(TwoHosts, LockstepMissionOverALinkThatKeepsGoingDownEqualsTheOneProcessSimu
   ExpectLockstepAcrossTwoHostsEqualsCagingSim(59, "two_hosts_flapping", false, true);
 }
 
+// The same link, with the recorder across it, beside the robots. A lockstep tick does not wait for the recorder, so
+// the writers move on past a sample the link lost it, and their history (the last 8) no longer has it when it is
+// asked for again: by hand, 2 of 2 such missions lost one (at periods 88 and 190). The recorder says so once the
+// mission's end has come and no period has for 2 s, exit code 3; with --record-only it waited for ever before.
+// Either way its log never differs from caging-sim's as far as it goes.
+TEST(TwoHosts, ALockstepRecorderAcrossALinkThatKeepsGoingDownSaysWhatItLostRatherThanWaitForever) {
+  const int domain = 56;
+  const fs::path dir = ScratchDirectory("two_hosts_flapping_recorder");
+  TwoHosts hosts(dir);
+  if (!hosts.available()) {
+    GTEST_SKIP() << "no two hosts here: " << hosts.why_not();
+  }
+  Process sim = Start({Bin("caging-sim"), "--config", ConfigPath("paper_scene.textproto"), "--out", (dir / "sim").string(),
+                       "--quiet"},
+                      dir / "sim.out");
+  ASSERT_EQ(sim.WaitFor(std::chrono::seconds(60)), 0) << ReadFile(dir / "sim.out");
+  HandStartedFlags flags;
+  flags.recorder_host = 1;
+  bool ended = false;
+  const int code = RunAcrossTwoHosts(hosts, domain, dir, flags, [&](Process& recorder) {
+    // The mission takes some 6 s over this link; the recorder ends 2 s after it.
+    for (int cuts = 0; cuts < 60 && !(ended = recorder.Ended()); ++cuts) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(300));
+      ASSERT_TRUE(hosts.CutLink());
+      std::this_thread::sleep_for(std::chrono::milliseconds(200));
+      ASSERT_TRUE(hosts.RestoreLink());
+    }
+  });
+  EXPECT_TRUE(ended) << "the recorder was still waiting 30 s on";
+  const std::string summary = ReadFile(dir / "out" / "summary.json");
+  if (code != 0) {
+    EXPECT_EQ(code, 3) << summary;
+    EXPECT_NE(summary.find(", but the recorder has periods up to "), std::string::npos) << summary;
+    EXPECT_NE(summary.find("a sample it needed never came"), std::string::npos) << summary;
+  }
+  const std::string sim_log = ReadFile(dir / "sim" / "steps.csv"), hosts_log = ReadFile(dir / "out" / "steps.csv");
+  ASSERT_GT(hosts_log.size(), 1000u);
+  EXPECT_EQ(sim_log.substr(0, hosts_log.size()), hosts_log) << "the recorder's log is not caging-sim's as far as it goes";
+  if (code == 0) {
+    EXPECT_EQ(sim_log, hosts_log);
+  }
+  EXPECT_TRUE(ProcessesOnDomain(domain).empty());
+}
+
 }  // namespace
 }  // namespace caging::testing
