@@ -189,7 +189,13 @@ class Coordinator {
       last_iteration_ = now;
       if (following_) {
         if (leader_finished_) return 0;  // the leader ended the mission
-        if (!LeaderSilent()) {
+        const bool cut_off = LeaderSilent() && !HearsTheRobots();
+        if (cut_off && !cut_off_) {
+          std::cerr << name_ << ": the leader silent since its tick " << leader_->tick()
+                    << ", and no robot heard: cut off from them, not taking over\n";
+        }
+        cut_off_ = cut_off;
+        if (!LeaderSilent() || cut_off) {
           period.WaitTakingIn(bus_, [&] { Drain(std::nullopt); });
           continue;
         }
@@ -308,6 +314,17 @@ class Coordinator {
   bool LeaderSilent() const {
     if (!leader_) return false;  // nobody to take over from yet
     return Silent(leader_heard_);
+  }
+
+  // Whether the robots are heard without the leader: a measurement more than a period after the leader's last
+  // status, in the last three periods, with a robot's new state in the last three. (The measurement of a period
+  // comes before the leader's status of it: one that came after the last status may be of the same period, the
+  // link cut between the two.) A standby that does not hear them is cut off from them itself (a partition, a stall
+  // of its host), and the leader's silence says nothing of the leader: taking over under a higher term would
+  // outrank the leader the robots still follow, once they are heard again.
+  bool HearsTheRobots() const {
+    if (!have_measurement_ || Silent(environment_heard_) || environment_heard_ - leader_heard_ <= Periods(1)) return false;
+    return std::any_of(rounds_unheard_.begin(), rounds_unheard_.end(), [](int r) { return r < kSilentRounds; });
   }
 
   // Whether one last heard at `heard` has been silent for more than three periods while this process ran.
@@ -591,6 +608,7 @@ class Coordinator {
   bool fresh_measurement_ = false;  // lockstep: the one of this tick has come
   std::vector<std::uint64_t> state_stamp_;
   std::vector<int> rounds_unheard_;  // per robot: the measurements in a row that had its state of before
+  bool cut_off_ = false;             // a standby that last heard neither the leader nor a robot
   Clock::time_point environment_heard_;
   StepRecord record_;
   msg::TeamCommand command_;  // reused: its sequences keep their storage

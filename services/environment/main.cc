@@ -336,6 +336,7 @@ class Environment {
         },
         leader_wait);
     if (heard && leader_measurement_) {
+      cut_off_ = false;
       ++in_step_;
       if (taken()) return;  // in the period before, held up past its boundary (wire::PeriodsBefore)
       AdvanceFromLeader(*leader_measurement_, 0);
@@ -343,6 +344,21 @@ class Environment {
       return;
     }
     if (!leader_measurement_) return;
+    // No robot heard in this period either: this replica is cut off from them itself (a partition, a stall of its
+    // host), and the leader's silence says nothing of the leader. Led from here, under a higher term, the object
+    // would be moved by the robots' last states alone, and would outrank the leader the robots do reach once they
+    // are heard again. It is out of step until it has the leader's object again, as after a stall of its own.
+    const std::vector<bool>& reported = ReportedSince(period_start);
+    const bool hears_no_robot = std::none_of(reported.begin(), reported.end(), [](bool r) { return r; });
+    if (hears_no_robot && !cut_off_) {
+      std::cerr << name_ << ": neither the leader's object nor any robot's state came in tick " << tick_
+                << ": cut off from them, not taking over\n";
+    }
+    cut_off_ = hears_no_robot;
+    if (cut_off_) {
+      in_step_ = 0;
+      return;
+    }
     // Not this period's in time: the object of this period from the leader's newest, advanced over the periods
     // since it was made. Unless the leader has been silent for long and this replica is not in step: then nobody
     // has measured since that newest, and while nobody measures the object stands still, as while an environment
@@ -411,6 +427,7 @@ class Environment {
 
   bool leading_;
   int in_step_ = 0;                               // a standby's periods in a row with the leader's object
+  bool cut_off_ = false;                          // a standby that last heard neither the leader nor a robot
   Clock::time_point leader_heard_ = Clock::now();  // a standby's last new leader measurement (or its own return)
   std::uint32_t term_ = 0;                        // of the leadership it follows or holds; 0 before any
   std::optional<msg::TeamMeasurement> leader_measurement_;  // the leader's newest

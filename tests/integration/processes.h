@@ -16,6 +16,7 @@
 #include <filesystem>
 #include <functional>
 #include <fstream>
+#include <optional>
 #include <regex>
 #include <set>
 #include <sstream>
@@ -266,15 +267,18 @@ class TwoHosts {
 };
 
 // A mission started by hand across TwoHosts, as docs/distributed.md says to across a LAN: the coordinator and the
-// environment on host 0, the robots on host 1, and the recorder (caging-launch --record-only, into dir/out) on
-// `recorder_host`; every process on UDP, with the default scene. Each service writes its figures to
-// dir/out/logs/<name>.json and what it says to dir/<name>.log. `while_running` is given the recorder as soon as
-// everything is started. Every service must exit 0; the recorder's exit code is returned.
+// environment on `leaders_host`, the robots on host 1, the recorder (caging-launch --record-only, into dir/out) on
+// `recorder_host`, and with `standbys_host` the standby coordinator and environment there; every process on UDP,
+// with the default scene. Each service writes its figures to dir/out/logs/<name>.json and what it says to
+// dir/<name>.log. `while_running` is given the recorder as soon as everything is started. Every service must exit
+// 0; the recorder's exit code is returned.
 struct HandStartedFlags {
   std::vector<std::string> every;     // beyond --config, --domain and --transport: e.g. --mode realtime
-  std::vector<std::string> agent;     // the coordinator's and the recorder's: --agent, --seed
+  std::vector<std::string> agent;     // the coordinators' and the recorder's: --agent, --seed
   std::vector<std::string> services;  // the services' only: e.g. --realtime-priority
+  int leaders_host = 0;
   int recorder_host = 0;
+  std::optional<int> standbys_host;
 };
 inline int RunAcrossTwoHosts(const TwoHosts& hosts, int domain, const fs::path& dir, const HandStartedFlags& flags,
                              const std::function<void(Process& recorder)>& while_running = nullptr) {
@@ -295,9 +299,17 @@ inline int RunAcrossTwoHosts(const TwoHosts& hosts, int domain, const fs::path& 
     services.push_back(Start(hosts.On(host, command(program, own, program == "caging-coordinator", true)),
                              dir / (name + ".log")));
   };
-  service(0, "caging-coordinator", "coordinator", {});
-  service(0, "caging-environment", "environment", {});
-  for (int i = 0; i < 3; ++i) service(1, "caging-robot", "robot-" + std::to_string(i), {"--id", std::to_string(i)});
+  service(flags.leaders_host, "caging-coordinator", "coordinator", {});
+  service(flags.leaders_host, "caging-environment", "environment", {});
+  if (flags.standbys_host) {
+    service(*flags.standbys_host, "caging-coordinator", "coordinator-2", {"--id", "2", "--standby"});
+    service(*flags.standbys_host, "caging-environment", "environment-2", {"--replica", "2", "--standby"});
+  }
+  for (int i = 0; i < 3; ++i) {
+    std::vector<std::string> own = {"--id", std::to_string(i)};
+    if (flags.standbys_host) own.insert(own.end(), {"--coordinator-id", "1,2"});
+    service(1, "caging-robot", "robot-" + std::to_string(i), own);
+  }
   Process recorder = Start(hosts.On(flags.recorder_host, command("caging-launch", {"--record-only", "--out",
                                                                                    (dir / "out").string(), "--quiet"},
                                                                    true, false)),

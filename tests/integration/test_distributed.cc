@@ -58,14 +58,20 @@ void ExpectPlacedOver(const std::vector<int>& cpus, const fs::path& logs) {
   }
 }
 
-TEST(Lockstep, MissionSucceedsAndEqualsTheOneProcessSimulatorByteForByte) {
-  const int domain = 71;
-  const std::set<std::string> shm_before = SharedMemoryFiles();
-  const fs::path dir = ScratchDirectory("lockstep");
+// caging-sim on the default scene, into dir/sim: what a lockstep mission's log must equal, byte for byte.
+void RunCagingSim(const fs::path& dir) {
   Process sim = Start({Bin("caging-sim"), "--config", ConfigPath("paper_scene.textproto"), "--out", (dir / "sim").string(),
                        "--quiet"},
                       dir / "sim.out");
   ASSERT_EQ(sim.WaitFor(std::chrono::seconds(60)), 0) << ReadFile(dir / "sim.out");
+}
+
+TEST(Lockstep, MissionSucceedsAndEqualsTheOneProcessSimulatorByteForByte) {
+  const int domain = 71;
+  const std::set<std::string> shm_before = SharedMemoryFiles();
+  const fs::path dir = ScratchDirectory("lockstep");
+  RunCagingSim(dir);
+  if (::testing::Test::HasFatalFailure()) return;
   Process launch = Start({Bin("caging-launch"), "--config", ConfigPath("paper_scene.textproto"), "--out",
                           (dir / "launch").string(), "--domain", std::to_string(domain), "--mode", "lockstep"},
                          dir / "launch.out");
@@ -661,6 +667,19 @@ TEST(DiscoveryServer, LockstepMissionDiscoversThroughTheServer) {
   EXPECT_EQ(SharedMemoryFilesAddedSince(shm_before), std::set<std::string>{});
 }
 
+// The link between TwoHosts down for 0.2 s in every 0.5 s until the recorder has ended, or `max_cuts` times: the
+// cuts made.
+int FlapTheLinkUntilTheRecorderEnds(TwoHosts& hosts, Process& recorder, int max_cuts) {
+  int cuts = 0;
+  for (; cuts < max_cuts && !recorder.Ended(); ++cuts) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    EXPECT_TRUE(hosts.CutLink());
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
+    EXPECT_TRUE(hosts.RestoreLink());
+  }
+  return cuts;
+}
+
 // Across two hosts (TwoHosts: network namespaces joined by a link), the processes started by hand: a lockstep
 // mission gives caging-sim's log byte for byte, as on one host. `discovery_server`: every process a client of a
 // server on host 0's address rather than discovering by multicast. `flapping`: the link goes down for 0.2 s in every
@@ -672,10 +691,8 @@ void ExpectLockstepAcrossTwoHostsEqualsCagingSim(int domain, const std::string& 
   if (!hosts.available()) {
     GTEST_SKIP() << "no two hosts here: " << hosts.why_not();
   }
-  Process sim = Start({Bin("caging-sim"), "--config", ConfigPath("paper_scene.textproto"), "--out", (dir / "sim").string(),
-                       "--quiet"},
-                      dir / "sim.out");
-  ASSERT_EQ(sim.WaitFor(std::chrono::seconds(60)), 0) << ReadFile(dir / "sim.out");
+  RunCagingSim(dir);
+  if (::testing::Test::HasFatalFailure()) return;
   HandStartedFlags flags;
   std::optional<Process> server;
   if (discovery_server) {
@@ -687,13 +704,7 @@ void ExpectLockstepAcrossTwoHostsEqualsCagingSim(int domain, const std::string& 
   }
   int cuts = 0;
   const int code = RunAcrossTwoHosts(hosts, domain, dir, flags, [&](Process& recorder) {
-    while (flapping && !recorder.Ended()) {
-      std::this_thread::sleep_for(std::chrono::milliseconds(300));
-      ASSERT_TRUE(hosts.CutLink());
-      std::this_thread::sleep_for(std::chrono::milliseconds(200));
-      ASSERT_TRUE(hosts.RestoreLink());
-      ++cuts;
-    }
+    if (flapping) cuts = FlapTheLinkUntilTheRecorderEnds(hosts, recorder, 60);
   });
   ASSERT_EQ(code, 0) << ReadFile(dir / "recorder.log") << ReadFile(dir / "coordinator.log");
   const std::string sim_log = ReadFile(dir / "sim" / "steps.csv"), hosts_log = ReadFile(dir / "out" / "steps.csv");
@@ -739,21 +750,15 @@ TEST(TwoHosts, ALockstepRecorderAcrossALinkThatKeepsGoingDownSaysWhatItLostRathe
   if (!hosts.available()) {
     GTEST_SKIP() << "no two hosts here: " << hosts.why_not();
   }
-  Process sim = Start({Bin("caging-sim"), "--config", ConfigPath("paper_scene.textproto"), "--out", (dir / "sim").string(),
-                       "--quiet"},
-                      dir / "sim.out");
-  ASSERT_EQ(sim.WaitFor(std::chrono::seconds(60)), 0) << ReadFile(dir / "sim.out");
+  RunCagingSim(dir);
+  if (::testing::Test::HasFatalFailure()) return;
   HandStartedFlags flags;
   flags.recorder_host = 1;
   bool ended = false;
   const int code = RunAcrossTwoHosts(hosts, domain, dir, flags, [&](Process& recorder) {
     // The mission takes some 6 s over this link; the recorder ends 2 s after it.
-    for (int cuts = 0; cuts < 60 && !(ended = recorder.Ended()); ++cuts) {
-      std::this_thread::sleep_for(std::chrono::milliseconds(300));
-      ASSERT_TRUE(hosts.CutLink());
-      std::this_thread::sleep_for(std::chrono::milliseconds(200));
-      ASSERT_TRUE(hosts.RestoreLink());
-    }
+    FlapTheLinkUntilTheRecorderEnds(hosts, recorder, 60);
+    ended = recorder.Ended();
   });
   EXPECT_TRUE(ended) << "the recorder was still waiting 30 s on";
   const std::string summary = ReadFile(dir / "out" / "summary.json");

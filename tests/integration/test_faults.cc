@@ -631,15 +631,16 @@ TEST(Faults, RunawayRobotIsEndedByTheKernelAndRestartedWhereItWas) {
   ExpectEveryPeriodLogged(run.steps);
 }
 
-// The link between two hosts (TwoHosts) down for half a second in the manipulation phase, in a realtime mission
-// started by hand across them: the coordinator, the environment and the recorder on one, the robots on the other.
-// Nothing passes either way. The coordinator holds while the robots are unheard (their states stand still in the
-// measurements); each robot notices its commands missing, works its contact out itself and then stops safely;
-// once the link is back the mission goes on and succeeds. By hand (2026-12-22): 51 periods held, 58 periods of
-// stale commands and 2 of safe stop for a robot, the deepest overlap 6.6 mm.
-TEST(Faults, HalfASecondWithoutTheLinkBetweenTwoHostsIsHeldAndGotOver) {
+// The link between two hosts (TwoHosts) down for half a second in the manipulation phase of a realtime mission
+// started by hand across them: the coordinator, the environment, the robots and the recorder on one host, and the
+// standby coordinator and environment on the other. Nothing passes either way, and both sides run on. The standbys
+// hear neither their leaders nor the robots: they are the ones cut off, and stay standbys, as a standby that hears
+// no robot does not take over. Before, both took over under term 2 on their side of the cut, the environment
+// moving the object by the robots' last states alone; once the link was back everyone followed the higher term,
+// and the object and the robots came apart (2 of 2 missions by hand: a robot 17 cm into the object, not caged).
+TEST(Faults, StandbysCutOffFromTheRobotsDoNotTakeOver) {
   const int domain = 60;
-  const fs::path dir = ScratchDirectory("two_hosts_cut_link");
+  const fs::path dir = ScratchDirectory("two_hosts_standbys_cut_off");
   TwoHosts hosts(dir);
   if (!hosts.available()) {
     GTEST_SKIP() << "no two hosts here: " << hosts.why_not();
@@ -648,6 +649,9 @@ TEST(Faults, HalfASecondWithoutTheLinkBetweenTwoHostsIsHeldAndGotOver) {
   flags.every = {"--mode", "realtime"};
   flags.agent = {"--agent", "fsm", "--seed", "1"};
   flags.services = {"--realtime-priority", "20"};
+  flags.leaders_host = 1;
+  flags.recorder_host = 1;
+  flags.standbys_host = 0;
   MissionRun run;
   run.code = RunAcrossTwoHosts(hosts, domain, dir, flags, [&](Process&) {
     // The mission starts within a second of the recorder: 31 s on, it is in its manipulation phase (26.9-67.3 s).
@@ -660,24 +664,18 @@ TEST(Faults, HalfASecondWithoutTheLinkBetweenTwoHostsIsHeldAndGotOver) {
   run.summary = ReadFile(run.out / "summary.json");
   run.steps = ReadFile(run.out / "steps.csv");
   run.output = ReadFile(dir / "recorder.log");
+  const std::string logs = ReadFile(dir / "coordinator.log") + ReadFile(dir / "coordinator-2.log") +
+                           ReadFile(dir / "environment.log") + ReadFile(dir / "environment-2.log");
   ExpectMissionAccomplished(run);
-  EXPECT_EQ(run.code, 0) << run.output;
+  EXPECT_EQ(run.code, 0) << run.output << logs;
   ExpectEveryPeriodLogged(run.steps);
   ExpectNoJump(run.steps, "object");
-  // Held through the cut (and perhaps for a period here and there where the host stalled).
-  const std::vector<double> t = Column(run.steps, "t_s"), held = Column(run.steps, "held");
-  long held_at_the_cut = 0;
-  for (size_t k = 0; k < t.size(); ++k) held_at_the_cut += held[k] == 1.0 && t[k] > 29.5 && t[k] < 33.0;
-  EXPECT_GE(held_at_the_cut, 30) << run.summary;
-  EXPECT_LE(HeldRows(run.steps), 100) << run.summary;
-  const std::string coordinator_log = ReadFile(dir / "coordinator.log");
-  for (int i = 0; i < 3; ++i) {
-    const std::string robot = "robot-" + std::to_string(i);
-    EXPECT_FALSE(HoldsFor(coordinator_log, robot).empty()) << robot << " was never missing\n" << coordinator_log;
-    const std::string figures = ReadFile(run.out / "logs" / (robot + ".json"));
-    EXPECT_GE(Figure(figures, "stale_command_periods"), 30.0) << robot << ": " << figures;
-    EXPECT_EQ(Figure(figures, "commands_rejected"), 0.0) << robot << ": " << figures;
-  }
+  EXPECT_LE(HeldRows(run.steps), 20) << run.summary << logs;
+  // The cut was seen, from the side without the robots: by the standby coordinator, and by the standby environment
+  // when it was still a standby then. (Across a link a standby may take over from a live leader whose sample came
+  // late, now and then, by design and handed back by term; then the replica beside the robots is the standby, and
+  // takes over at the cut, as it should.)
+  EXPECT_NE(logs.find("cut off from them, not taking over"), std::string::npos) << logs;
   EXPECT_TRUE(ProcessesOnDomain(domain).empty());
 }
 
