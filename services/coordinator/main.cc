@@ -189,13 +189,14 @@ class Coordinator {
       last_iteration_ = now;
       if (following_) {
         if (leader_finished_) return 0;  // the leader ended the mission
-        const bool cut_off = LeaderSilent() && !HearsTheRobots();
+        const bool leader_silent = LeaderSilent();
+        const bool cut_off = leader_silent && !HearsTheRobots();
         if (cut_off && !cut_off_) {
           std::cerr << name_ << ": the leader silent since its tick " << leader_->tick()
                     << ", and no robot heard: cut off from them, not taking over\n";
         }
         cut_off_ = cut_off;
-        if (!LeaderSilent() || cut_off) {
+        if (!leader_silent || cut_off) {
           period.WaitTakingIn(bus_, [&] { Drain(std::nullopt); });
           continue;
         }
