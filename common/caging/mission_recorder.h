@@ -29,8 +29,19 @@ class MissionRecorder {
   // The verdict after the last period, with the final state.
   MissionSummary Summarize(const MissionOutcome& outcome, const TeamState& team, const ObjectState& object,
                            double wall_time_s) const;
+  // The verdict of a recording that ended after `recorded_steps` periods, before the run did (a sample it needed
+  // never came, a process died, the run was interrupted): the figures of the recorded periods and the failures
+  // they show, never a success. What only the final state or the missing periods could show (the object at its
+  // goal, the robots parked, caged throughout) is not judged, and the first failure says so; the final errors
+  // are not known (NaN, written as null).
+  MissionSummary SummarizeRecordedPart(const MissionOutcome& outcome, int robots, long recorded_steps,
+                                       double wall_time_s) const;
 
  private:
+  MissionSummary Figures(const MissionOutcome& outcome, int robots, double wall_time_s) const;
+  void AddPhaseOrderFailure(const MissionOutcome& outcome, MissionSummary* s) const;
+  void AddClearanceFailures(MissionSummary* s) const;
+
   Scene scene_;
   CagingOracle oracle_;
   double min_obstacle_clearance_, min_robot_clearance_, min_object_clearance_, min_obstacle_margin_;

@@ -88,6 +88,7 @@ struct MissionSummary {
   int robots = 0;
   double sim_time_s = 0;
   long steps = 0;
+  long recorded_steps = 0;           // the periods the verdict covers: all of them but where a recording ended early
   double wall_time_s = 0;
   std::array<std::optional<double>, kPhaseCount + 1> phase_entry_times_s;  // formation .. waiting, then done
   double final_object_error_m = 0;

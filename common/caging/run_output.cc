@@ -72,6 +72,7 @@ std::string SummaryJson(const MissionSummary& s, bool include_wall_time) {
   field("robots", std::to_string(s.robots));
   field("sim_time_s", JsonNumber(s.sim_time_s));
   field("steps", std::to_string(s.steps));
+  field("recorded_steps", std::to_string(s.recorded_steps));
   if (include_wall_time) field("wall_time_s", JsonNumber(s.wall_time_s));
   std::string entries = "{";
   for (int p = 0; p <= kPhaseCount; ++p) {

@@ -220,8 +220,9 @@ void RunRecording::Finish(const MissionSummary& summary) {
   for (const std::string& f : summary.failures) s.add_failures(f);
   s.set_sim_time_s(summary.sim_time_s);
   s.set_steps(summary.steps);
-  s.set_final_object_error_m(summary.final_object_error_m);
-  s.set_final_parking_error_m(summary.final_parking_error_m);
+  s.set_recorded_steps(summary.recorded_steps);
+  if (std::isfinite(summary.final_object_error_m)) s.set_final_object_error_m(summary.final_object_error_m);
+  if (std::isfinite(summary.final_parking_error_m)) s.set_final_parking_error_m(summary.final_parking_error_m);
   s.set_caged_fraction_in_manipulation(summary.caged_fraction_in_manipulation);
   for (const auto& t : summary.phase_entry_times_s) s.add_phase_entry_times_s(t ? *t : -1.0);
   Put(summary_, summary.sim_time_s, s);

@@ -535,12 +535,14 @@ int main(int argc, char** argv) {
     // The record of one period: the coordinator's account of it, the states at its start (`now`) and the torques
     // the robots applied over it (reported with the states of `after`).
     std::optional<PhaseId> last_phase;  // of the last record written
+    std::optional<msg::StepStatus> last_recorded;  // the status of the last record written
     std::optional<std::tuple<std::uint32_t, std::uint32_t, std::uint64_t>> last_round;  // its measurement's
     // `observed`: the state the verdict observes at the period's end, every sample of it of one period (lockstep:
     // `after`; realtime: `now`, as the measurement of the robots' next states is not named yet).
     auto write_record = [&](const msg::StepStatus& status_message, const Tick& now, const Tick& after,
                             const Tick& observed) {
       wire::FromStatus(status_message, &record);
+      last_recorded = status_message;
       record.time_s = static_cast<double>(status_message.tick()) * scene.dt_s;
       team_of(now, &team);
       const ObjectState object = wire::ObjectOf(*now.measurement);
@@ -716,21 +718,27 @@ int main(int argc, char** argv) {
     const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 
     MissionSummary summary;
-    if (finished) {
+    if (finished && next >= finished->tick()) {
       const Tick& last = mode == wire::Mode::kLockstep ? ticks[finished->tick()] : periods.latest();
       TeamState final_team(n);
       team_of(last, &final_team);
       summary = recorder.Summarize(wire::OutcomeFromStatus(*finished, agent, seed, scene.dt_s), final_team,
                                    last.measurement ? wire::ObjectOf(*last.measurement) : ObjectState{}, wall);
     } else {
+      // The recording ends before the mission did: the verdict is of the periods recorded, and says so.
+      // Of the run as far as it is known: to its end, or to the last period recorded (its phase entries so far).
       MissionOutcome outcome;
-      outcome.agent = agent;
-      outcome.seed = seed;
-      outcome.steps = static_cast<long>(next);
-      outcome.time_s = next * scene.dt_s;
-      outcome.parking_slots.resize(n);
-      for (int i = 0; i < n; ++i) outcome.parking_slots[i] = i;
-      summary = recorder.Summarize(outcome, team, ObjectState{}, wall);
+      if (finished) {
+        outcome = wire::OutcomeFromStatus(*finished, agent, seed, scene.dt_s);
+      } else if (last_recorded) {
+        outcome = wire::OutcomeFromStatus(*last_recorded, agent, seed, scene.dt_s);
+        outcome.steps = static_cast<long>(next);
+        outcome.time_s = next * scene.dt_s;
+      } else {
+        outcome.agent = agent;
+        outcome.seed = seed;
+      }
+      summary = recorder.SummarizeRecordedPart(outcome, n, static_cast<long>(next), wall);
     }
     summary.held_steps = held_steps;
     summary.faults = faults.reports();
@@ -764,9 +772,13 @@ int main(int argc, char** argv) {
     }
     recording.Finish(summary);
     if (!quiet) {
-      std::fprintf(stderr, "%s: %s in %.2f s simulated (%ld steps, %.3f s wall, %.0f ticks/s); object %.3f m from goal\n",
+      char object[64] = "object's distance to its goal not known";  // a recording that ended early
+      if (std::isfinite(summary.final_object_error_m)) {
+        std::snprintf(object, sizeof object, "object %.3f m from goal", summary.final_object_error_m);
+      }
+      std::fprintf(stderr, "%s: %s in %.2f s simulated (%ld steps, %.3f s wall, %.0f ticks/s); %s\n",
                    scene.name.c_str(), summary.success ? "SUCCESS" : "FAILURE", summary.sim_time_s, summary.steps,
-                   wall, summary.steps / std::max(wall, 1e-9), summary.final_object_error_m);
+                   wall, summary.steps / std::max(wall, 1e-9), object);
       for (const std::string& f : summary.failures) std::fprintf(stderr, "  failure: %s\n", f.c_str());
     }
     if (exit_code == 0) exit_code = summary.success ? 0 : 1;

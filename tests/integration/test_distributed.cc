@@ -7,6 +7,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
@@ -359,8 +360,14 @@ TEST(Shutdown, InterruptStopsEveryProcessAndLeavesNoSharedMemory) {
   EXPECT_TRUE(ProcessesOnDomain(domain).empty());
   EXPECT_EQ(SharedMemoryFilesAddedSince(shm_before), std::set<std::string>{});
   const std::string summary = ReadFile(dir / "out" / "summary.json");
-  EXPECT_NE(summary.find("interrupted"), std::string::npos) << summary;
+  EXPECT_NE(summary.find("\"failures\": [\"interrupted\", \"the verdict covers only the "), std::string::npos) << summary;
   EXPECT_NE(summary.find("\"success\": false"), std::string::npos);
+  // The verdict is of the periods recorded, and judges nothing of the final state it never saw.
+  const std::string steps = ReadFile(dir / "out" / "steps.csv");
+  const long rows = std::count(steps.begin(), steps.end(), '\n') - 1;
+  EXPECT_NE(summary.find("\"recorded_steps\": " + std::to_string(rows) + ","), std::string::npos) << summary;
+  EXPECT_NE(summary.find("\"final_object_error_m\": null"), std::string::npos) << summary;
+  EXPECT_EQ(summary.find("not at its goal"), std::string::npos) << summary;
 }
 
 TEST(BadInput, RobotWithAnIdNotInTheSceneIsRefused) {
@@ -766,6 +773,8 @@ TEST(TwoHosts, ALockstepRecorderAcrossALinkThatKeepsGoingDownSaysWhatItLostRathe
     EXPECT_EQ(code, 3) << summary;
     EXPECT_NE(summary.find(", but the recorder has periods up to "), std::string::npos) << summary;
     EXPECT_NE(summary.find("a sample it needed never came"), std::string::npos) << summary;
+    EXPECT_NE(summary.find("\"the verdict covers only the "), std::string::npos) << summary;
+    EXPECT_EQ(summary.find("not at its goal"), std::string::npos) << summary;
   }
   const std::string sim_log = ReadFile(dir / "sim" / "steps.csv"), hosts_log = ReadFile(dir / "out" / "steps.csv");
   ASSERT_GT(hosts_log.size(), 1000u);

@@ -1,8 +1,10 @@
 // The per-step log's numbers: the format run_output.h promises ("%.10g"), cell by cell, for values whose
-// shortest form differs from it, so that a faster formatter cannot change a log's bytes.
+// shortest form differs from it, so that a faster formatter cannot change a log's bytes. And the verdict of a
+// recording that ended before its run did.
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -12,7 +14,12 @@
 #include <string>
 #include <vector>
 
+#include "caging/config.h"
+#include "caging/mission_recorder.h"
+#include "caging/obstacles.h"
 #include "caging/run_output.h"
+#include "caging/scene.h"
+#include "test_files.h"
 
 namespace caging {
 namespace {
@@ -95,6 +102,64 @@ TEST(StepLog, WritesEveryNumberAsPrintfPercentPoint10g) {
   EXPECT_EQ(names.back(), "object_age");
   EXPECT_EQ(cells[cells.size() - 2], "1");
   EXPECT_EQ(cells.back(), "12");
+}
+
+// A recorder that saw a robot inside an obstacle in the periods it recorded.
+struct RecordedPeriods {
+  Scene scene = LoadScene(testing::ConfigPath("paper_scene.textproto"));
+  MissionRecorder recorder{scene};
+  TeamState team{scene.robots()};
+  MissionOutcome outcome;
+  RecordedPeriods() {
+    ObstacleField obstacles(scene.obstacles, scene.obstacle_height_m);
+    ProximityTable proximity;
+    proximity.Resize(scene.robots(), static_cast<int>(scene.obstacles.size()));
+    for (int i = 0; i < scene.robots(); ++i) team.q.segment<3>(3 * i) = scene.robot_start[i];
+    team.q.segment<2>(0) = scene.obstacles[0].cylinder.center + Eigen::Vector2d(0.1, 0);  // robot 0 inside the first
+    obstacles.QueryAll(team, &proximity);
+    recorder.ObserveState(team, ObjectState{scene.object_start}, proximity, PhaseId::kFormation);
+    outcome.steps = 500;
+    outcome.time_s = 5;
+    outcome.phase = PhaseId::kDone;
+    outcome.parking_slots = {0, 1, 2};
+  }
+};
+
+bool Has(const std::vector<std::string>& failures, const std::string& text) {
+  return std::any_of(failures.begin(), failures.end(),
+                     [&](const std::string& f) { return f.find(text) != std::string::npos; });
+}
+
+TEST(Summary, ARecordingThatEndedEarlyJudgesOnlyWhatItRecordedAndSaysSo) {
+  RecordedPeriods run;
+  const MissionSummary summary = run.recorder.SummarizeRecordedPart(run.outcome, run.scene.robots(), 10, 1.0);
+  EXPECT_FALSE(summary.success);
+  ASSERT_FALSE(summary.failures.empty());
+  EXPECT_EQ(summary.failures[0],
+            "the verdict covers only the first 10 of the run's 500 periods: whether the object reached its goal, "
+            "the robots parked and the object stayed caged after them is not known");
+  EXPECT_TRUE(Has(summary.failures, "a robot penetrated an obstacle")) << "what the recorded periods show is kept";
+  EXPECT_FALSE(Has(summary.failures, "not at its goal"));
+  EXPECT_FALSE(Has(summary.failures, "parking"));
+  EXPECT_FALSE(Has(summary.failures, "not caged")) << "no manipulation period was recorded, none failed";
+  EXPECT_EQ(summary.steps, 500);
+  EXPECT_EQ(summary.recorded_steps, 10);
+  const std::string json = SummaryJson(summary, false);
+  EXPECT_NE(json.find("\"recorded_steps\": 10,"), std::string::npos) << json;
+  EXPECT_NE(json.find("\"final_object_error_m\": null,"), std::string::npos) << json;
+  EXPECT_NE(json.find("\"final_parking_error_m\": null,"), std::string::npos) << json;
+}
+
+TEST(Summary, AWholeRecordingJudgesTheFinalStateAndCoversEveryPeriod) {
+  RecordedPeriods run;
+  const MissionSummary summary =
+      run.recorder.Summarize(run.outcome, run.team, ObjectState{run.scene.object_start}, 1.0);
+  EXPECT_EQ(summary.recorded_steps, 500);
+  EXPECT_TRUE(Has(summary.failures, "object not at its goal"));
+  EXPECT_TRUE(Has(summary.failures, "robots not at their parking poses"));
+  EXPECT_TRUE(Has(summary.failures, "a robot penetrated an obstacle"));
+  EXPECT_TRUE(Has(summary.failures, "object not caged at every step of the manipulation phase"));
+  EXPECT_TRUE(std::isfinite(summary.final_object_error_m));
 }
 
 }  // namespace
