@@ -43,16 +43,31 @@ inline dds::BusOptions TestBusOptions(int domain) {
 }
 
 
-// The paper scene with one piece of text replaced, written into dir.
-inline fs::path EditedScene(const fs::path& dir, const std::string& find, const std::string& replace) {
+// The paper scene with pieces of its text replaced, in order, written into dir.
+using SceneEdits = std::vector<std::pair<std::string, std::string>>;  // find, replace
+inline fs::path EditedScene(const fs::path& dir, const SceneEdits& edits) {
   std::string text = ReadFile(ConfigPath("paper_scene.textproto"));
-  const size_t at = text.find(find);
-  EXPECT_NE(at, std::string::npos) << "the test's anchor text is gone from paper_scene.textproto: " << find;
-  if (at != std::string::npos) text.replace(at, find.size(), replace);
+  for (const auto& [find, replace] : edits) {
+    const size_t at = text.find(find);
+    EXPECT_NE(at, std::string::npos) << "the test's anchor text is gone from paper_scene.textproto: " << find;
+    if (at != std::string::npos) text.replace(at, find.size(), replace);
+  }
   const fs::path path = dir / "scene.textproto";
   std::ofstream(path) << text;
   return path;
 }
+inline fs::path EditedScene(const fs::path& dir, const std::string& find, const std::string& replace) {
+  return EditedScene(dir, SceneEdits{{find, replace}});
+}
+
+// The paper scene's robots started on the formation circle around the object (2.6 m from its centre, 120 degrees
+// apart), where the scene starts them 6 to 9 m away: the same carrying of the object past the same obstacles, 21 s
+// sooner. A realtime mission with the FSM, seed 1: formation to 6.8 s (the grip's arrangement is already there),
+// manipulation to 47.1 s, done at 51.9 s, against 26.9 s, 67.3 s and 73.2 s from the scene's own start.
+inline const SceneEdits kRobotsStartedAroundTheObject = {
+    {"robot_start { x: 1.0 y: 16.5 theta_rad: 0.0 }", "robot_start { x: 9.0 y: 10.1 theta_rad: 0.0 }"},
+    {"robot_start { x: 1.5 y: 8.0 theta_rad: 0.0 }", "robot_start { x: 6.748 y: 6.2 theta_rad: 0.0 }"},
+    {"robot_start { x: 3.0 y: 1.5 theta_rad: 0.0 }", "robot_start { x: 11.252 y: 6.2 theta_rad: 0.0 }"}};
 
 // A process started from the test, with its output in a file.
 struct Process {
@@ -269,10 +284,11 @@ class TwoHosts {
 // A mission started by hand across TwoHosts, as docs/distributed.md says to across a LAN: the coordinator and the
 // environment on `leaders_host`, the robots on host 1, the recorder (caging-launch --record-only, into dir/out) on
 // `recorder_host`, and with `standbys_host` the standby coordinator and environment there; every process on UDP,
-// with the default scene. Each service writes its figures to dir/out/logs/<name>.json and what it says to
-// dir/<name>.log. `while_running` is given the recorder as soon as everything is started. Every service must exit
-// 0; the recorder's exit code is returned.
+// with the scene of `config` (the default scene unless given). Each service writes its figures to
+// dir/out/logs/<name>.json and what it says to dir/<name>.log. `while_running` is given the recorder as soon as
+// everything is started. Every service must exit 0; the recorder's exit code is returned.
 struct HandStartedFlags {
+  std::string config = ConfigPath("paper_scene.textproto");
   std::vector<std::string> every;     // beyond --config, --domain and --transport: e.g. --mode realtime
   std::vector<std::string> agent;     // the coordinators' and the recorder's: --agent, --seed
   std::vector<std::string> services;  // the services' only: e.g. --realtime-priority
@@ -285,8 +301,8 @@ inline int RunAcrossTwoHosts(const TwoHosts& hosts, int domain, const fs::path& 
   const fs::path logs = dir / "out" / "logs";
   fs::create_directories(logs);
   auto command = [&](const std::string& program, const std::vector<std::string>& own, bool agent, bool service) {
-    std::vector<std::string> args = {Bin(program), "--config", ConfigPath("paper_scene.textproto"), "--domain",
-                                     std::to_string(domain), "--transport", "udp"};
+    std::vector<std::string> args = {Bin(program), "--config", flags.config, "--domain", std::to_string(domain),
+                                     "--transport", "udp"};
     args.insert(args.end(), own.begin(), own.end());
     args.insert(args.end(), flags.every.begin(), flags.every.end());
     if (agent) args.insert(args.end(), flags.agent.begin(), flags.agent.end());

@@ -1,7 +1,10 @@
 // Faults injected into real distributed missions: processes killed with SIGKILL, frozen with SIGSTOP, delayed by
-// their fault hook, while the mission is in its manipulation phase (26.9 s to 67.3 s in a realtime run of the default
-// scene with the FSM). Each test on a domain id of its own; each mission is seeded; nothing may be left behind. The
-// missions run on the default transport, shared memory, except the delayed one, which runs over UDP as across hosts.
+// their fault hook, while the mission is in its manipulation phase. The missions run the default scene with its
+// robots started around the object (kRobotsStartedAroundTheObject: manipulation from 6.8 s to 47.1 s in a realtime
+// run with the FSM, done at 51.9 s, where from the scene's own start they take 73 s), and the faults come 3.2 s
+// into the manipulation phase (kFaultAt), as they came at 30 s from the scene's own start. Each test on a domain
+// id of its own; each mission is seeded; nothing may be left behind. The missions run on the default transport,
+// shared memory, except the delayed one, which runs over UDP as across hosts.
 //
 // The missions whose verdict is read run the FSM. The published DTMC fails about one mission in four on its own
 // (docs/results.md: it leaves the manipulation phase before the object is at its goal), and a fault shifts the
@@ -27,6 +30,17 @@ namespace {
 
 constexpr double kPeriod = 0.01;             // the default scene's dt
 constexpr double kDetectionBound = 5 * kPeriod + 1e-9;
+constexpr double kFaultAt = 10;              // s of mission time: 3.2 s into the manipulation phase
+
+// A fault spec's time, `after` seconds past kFaultAt, as the launcher reads it ("10.05").
+std::string At(double after = 0) {
+  std::ostringstream text;
+  text << kFaultAt + after;
+  return text.str();
+}
+
+// The scene of the missions, into dir.
+fs::path FaultScene(const fs::path& dir) { return EditedScene(dir, kRobotsStartedAroundTheObject); }
 
 struct Fault {
   std::string kind, participant;
@@ -95,8 +109,7 @@ MissionRun Launch(int domain, const std::string& name, const std::vector<std::st
                   const std::string& agent = "fsm", const std::function<void()>& after_exit = nullptr) {
   const std::set<std::string> shm_before = SharedMemoryFiles();
   const fs::path dir = ScratchDirectory(name);
-  Process launch = Start(RealtimeMission(ConfigPath("paper_scene.textproto"), dir / "out", domain, agent, extra),
-                         dir / "launch.out");
+  Process launch = Start(RealtimeMission(FaultScene(dir), dir / "out", domain, agent, extra), dir / "launch.out");
   MissionRun run;
   run.code = launch.WaitFor(std::chrono::seconds(200));
   run.out = dir / "out";
@@ -316,10 +329,10 @@ long HeldRows(const std::string& steps) {
 }
 
 TEST(Faults, KilledRobotIsRestartedWhereItWasAndTheMissionSucceeds) {
-  const MissionRun run = Launch(81, "kill_robot", {"--fault", "kill:robot-1@30"});
+  const MissionRun run = Launch(81, "kill_robot", {"--fault", "kill:robot-1@" + At()});
   const std::optional<Fault> fault = TheOneFaultHandled(run, "kill", "robot-1", kDetectionBound);
   ASSERT_TRUE(fault);
-  EXPECT_NEAR(fault->injected_s, 30.0, 0.05);
+  EXPECT_NEAR(fault->injected_s, kFaultAt, 0.05);
   // While it was missing the periods were held (the others in a safe stop), and the log shows them.
   EXPECT_GT(HeldRows(run.steps), 5);
   EXPECT_NE(ReadFile(run.out / "logs" / "robot-1.log").find("resumed from"), std::string::npos);
@@ -331,14 +344,15 @@ TEST(Faults, KilledRobotIsRestartedWhereItWasAndTheMissionSucceeds) {
 // in a row: a coordinator held up when the robot dies finds it missing as soon as it runs again, from the
 // measurements that came meanwhile. It counted the silence on its own clock before, from its return: a runaway
 // robot at a realtime priority, keeping one of the two CPUs, held the coordinator up often enough that its
-// detection took some 80 ms. The scene ends at 32 s: the detection is what is read, not the verdict.
+// detection took some 80 ms. The scene ends 2 s after the faults: the detection is what is read, not the verdict.
 TEST(Faults, RobotKilledWhileTheCoordinatorIsFrozenIsMissingOnceTheCoordinatorRuns) {
-  const fs::path scene = EditedScene(ScratchDirectory("frozen_coordinator_scene"), "max_sim_time_s: 120",
-                                     "max_sim_time_s: 32");
+  SceneEdits edits = kRobotsStartedAroundTheObject;
+  edits.push_back({"max_sim_time_s: 120", "max_sim_time_s: " + At(2)});
+  const fs::path scene = EditedScene(ScratchDirectory("frozen_coordinator_scene"), edits);
   // The last --config given is the one the launcher reads.
   const MissionRun run = Launch(64, "kill_robot_frozen_coordinator",
-                                {"--config", scene.string(), "--fault", "kill:robot-1@30", "--fault",
-                                 "freeze:coordinator@30+0.03"});
+                                {"--config", scene.string(), "--fault", "kill:robot-1@" + At(), "--fault",
+                                 "freeze:coordinator@" + At() + "+0.03"});
   const std::vector<Fault> faults = Faults(run.summary);
   ASSERT_EQ(faults.size(), 2u) << run.summary;
   EXPECT_EQ(faults[0].participant, "robot-1");
@@ -347,7 +361,7 @@ TEST(Faults, RobotKilledWhileTheCoordinatorIsFrozenIsMissingOnceTheCoordinatorRu
 }
 
 TEST(Faults, KilledEnvironmentIsRestartedWithTheObjectWhereItWas) {
-  const MissionRun run = Launch(82, "kill_environment", {"--fault", "kill:environment@30"});
+  const MissionRun run = Launch(82, "kill_environment", {"--fault", "kill:environment@" + At()});
   const std::optional<Fault> fault = TheOneFaultHandled(run, "kill", "environment", kDetectionBound);
   ASSERT_TRUE(fault);
   EXPECT_NE(ReadFile(run.out / "logs" / "environment.log").find("resumed the object"), std::string::npos);
@@ -380,7 +394,7 @@ TEST(Faults, KilledEnvironmentIsRestartedWithTheObjectWhereItWas) {
 // (It ran that period again before: every robot refused its command, "for another tick", and the mission's clock
 // ran a period behind the wall clock from then on.)
 TEST(Faults, KilledCoordinatorIsRestartedAndResumesWithThePeriodAfterItsLast) {
-  const MissionRun run = Launch(68, "kill_coordinator", {"--fault", "kill:coordinator@30"});
+  const MissionRun run = Launch(68, "kill_coordinator", {"--fault", "kill:coordinator@" + At()});
   const std::optional<Fault> fault = TheOneFaultHandled(run, "kill", "coordinator", kDetectionBound);
   ASSERT_TRUE(fault);
   const std::string coordinator_log = ReadFile(run.out / "logs" / "coordinator.log");
@@ -427,7 +441,7 @@ TEST(Faults, KilledCoordinatorUnderADiscoveryServerIsRestartedAndEveryPeriodIsLo
     EXPECT_EQ(server.WaitFor(std::chrono::seconds(10)), 0) << ReadFile(dir / "server.out");
   };
   const MissionRun run = Launch(65, "kill_coordinator_discovery_server",
-                                {"--discovery-server", "127.0.0.1:11912", "--fault", "kill:coordinator@30"}, "fsm",
+                                {"--discovery-server", "127.0.0.1:11912", "--fault", "kill:coordinator@" + At()}, "fsm",
                                 stop_server);
   const std::optional<Fault> fault = TheOneFaultHandled(run, "kill", "coordinator", kDetectionBound);
   ASSERT_TRUE(fault);
@@ -447,8 +461,8 @@ TEST(Faults, KilledCoordinatorUnderADiscoveryServerIsRestartedAndEveryPeriodIsLo
 // replaces it.
 TEST(Faults, HotStandbyEnvironmentTakesOverWithinThePeriodAndMeasuresOn) {
   const MissionRun run = Launch(88, "standby_environment",
-                                {"--standby", "--fault", "kill:environment@30", "--fault",
-                                 "delay:environment-2@30.05+2=0.011"});
+                                {"--standby", "--fault", "kill:environment@" + At(), "--fault",
+                                 "delay:environment-2@" + At(0.05) + "+2=0.011"});
   ExpectMissionAccomplished(run);
   const std::vector<Fault> faults = Faults(run.summary);
   ASSERT_EQ(faults.size(), 2u) << run.summary;
@@ -472,7 +486,7 @@ TEST(Faults, HotStandbyEnvironmentTakesOverWithinThePeriodAndMeasuresOn) {
   // begins in (its measurement comes in the next one) and one or two of the late leader's, later still while the
   // restarted replica starts and joins (seen 5 ms later than the delay, 0.1 s before the replica's first period). A period computed from the measurement before repeats it in the log: the object and
   // every robot where they were. (Whether the object moved says little: pushed through its cage, it stops under
-  // friction between pushes, in about 200 of the 500 periods before the kill.)
+  // friction between pushes, in about 200 of the 500 periods before a kill at 30 s from the scene's own start.)
   const std::vector<double> t = Column(run.steps, "t_s");
   const std::vector<std::vector<double>> measured = {
       Column(run.steps, "object_x"), Column(run.steps, "object_y"), Column(run.steps, "object_vx"),
@@ -487,7 +501,8 @@ TEST(Faults, HotStandbyEnvironmentTakesOverWithinThePeriodAndMeasuresOn) {
   EXPECT_LE(repeated.size(), 3u) << "periods without a new measurement after the kill, at t = "
                                  << ::testing::PrintToString(repeated);
   // The restarted replica replaced the late leader within half a second of its start (ten periods to come in step).
-  // (Whether a standby or the leader was killed, the other one leads after 30 s: only a standby in step takes over.)
+  // (Whether a standby or the leader was killed, the other one leads after the kill: only a standby in step takes
+  // over.)
   const size_t restart = restarted_log.rfind("standing by as replica");
   ASSERT_NE(restart, std::string::npos) << restarted_log;
   const std::string after_restart = restarted_log.substr(restart);
@@ -505,8 +520,8 @@ TEST(Faults, HotStandbyEnvironmentTakesOverWithinThePeriodAndMeasuresOn) {
 // object: nobody measured meanwhile, and the object stood still (it does not jump on in the log).
 TEST(Faults, StandbyEnvironmentNotInStepTakesOverFromALeaderSilentForTwentyPeriods) {
   const MissionRun run = Launch(69, "standby_not_in_step",
-                                {"--standby", "--fault", "freeze:environment-2@30+0.5", "--fault",
-                                 "kill:environment@30.55"});
+                                {"--standby", "--fault", "freeze:environment-2@" + At() + "+0.5", "--fault",
+                                 "kill:environment@" + At(0.55)});
   ExpectMissionAccomplished(run);
   const std::vector<Fault> faults = Faults(run.summary);
   ASSERT_EQ(faults.size(), 2u) << run.summary;
@@ -556,7 +571,7 @@ std::set<std::uint32_t> TakeoverTerms(const std::string& coordinator_log) {
 // may make a coordinator take over from one that was only stalled: the robots then follow the higher term, as the
 // replaced one does, so no robot ever goes back to a coordinator it left.
 TEST(Faults, HotStandbyTakesOverFromAKilledCoordinatorInTheSamePhase) {
-  const MissionRun run = Launch(83, "kill_coordinator", {"--standby", "--fault", "kill:coordinator@30"});
+  const MissionRun run = Launch(83, "kill_coordinator", {"--standby", "--fault", "kill:coordinator@" + At()});
   const std::optional<Fault> fault = TheOneFaultHandled(run, "kill", "coordinator", kDetectionBound);
   ASSERT_TRUE(fault);
   EXPECT_LE(*fault->recovered_s - fault->injected_s, 10 * kPeriod) << "takeover took too long";
@@ -568,8 +583,8 @@ TEST(Faults, HotStandbyTakesOverFromAKilledCoordinatorInTheSamePhase) {
   const std::map<std::uint32_t, std::set<std::uint32_t>> takeovers = {{1, TakeoverTerms(restarted_log)},
                                                                       {2, TakeoverTerms(standby_log)}};
   // The launcher times the kill from its own start of the mission, and the mission's ticks may run a period or two
-  // behind that: after a kill at 30.010 s (tick 3001 by the launcher's clock) the standby's first command was of
-  // tick 3000. Within ten periods of the kill, either way.
+  // behind that: after a kill at 30.010 s (tick 3001 by the launcher's clock, in a mission from the scene's own
+  // start) the standby's first command was of tick 3000. Within ten periods of the kill, either way.
   const long kill_tick = std::lround(fault->injected_s / kPeriod);
   std::optional<wire::Lead> last_followed;
   for (const char* robot : {"robot-0", "robot-1", "robot-2"}) {
@@ -603,7 +618,7 @@ TEST(Faults, HotStandbyTakesOverFromAKilledCoordinatorInTheSamePhase) {
 }
 
 TEST(Faults, FrozenRobotIsDetectedWithinFivePeriodsAndTheMissionSucceeds) {
-  const MissionRun run = Launch(84, "freeze_robot", {"--fault", "freeze:robot-2@30+1.5"});
+  const MissionRun run = Launch(84, "freeze_robot", {"--fault", "freeze:robot-2@" + At() + "+1.5"});
   const std::optional<Fault> fault = TheOneFaultHandled(run, "freeze", "robot-2", kDetectionBound);
   ASSERT_TRUE(fault);
   EXPECT_GE(*fault->recovered_s - fault->injected_s, 1.4) << "recovered before it was continued";
@@ -615,7 +630,7 @@ TEST(Faults, FrozenRobotIsDetectedWithinFivePeriodsAndTheMissionSucceeds) {
 // it would spin through the fault's 5 s, and an endless loop for good, holding a CPU from every process of the
 // normal scheduler.
 TEST(Faults, RunawayRobotIsEndedByTheKernelAndRestartedWhereItWas) {
-  const MissionRun run = Launch(66, "runaway_robot", {"--fault", "spin:robot-1@30+5"});
+  const MissionRun run = Launch(66, "runaway_robot", {"--fault", "spin:robot-1@" + At() + "+5"});
   const std::optional<Fault> fault = TheOneFaultHandled(run, "spin", "robot-1", kDetectionBound);
   ASSERT_TRUE(fault);
   // Ended at 0.2 s, restarted 0.2 s after, in step again within a few periods: well before the 5 s were over.
@@ -652,10 +667,11 @@ TEST(Faults, StandbysCutOffFromTheRobotsDoNotTakeOver) {
   flags.leaders_host = 1;
   flags.recorder_host = 1;
   flags.standbys_host = 0;
+  flags.config = FaultScene(dir);
   MissionRun run;
   run.code = RunAcrossTwoHosts(hosts, domain, dir, flags, [&](Process&) {
-    // The mission starts within a second of the recorder: 31 s on, it is in its manipulation phase (26.9-67.3 s).
-    std::this_thread::sleep_for(std::chrono::seconds(31));
+    // The mission starts within a second of the recorder: kFaultAt + 1 s on, it is in its manipulation phase.
+    std::this_thread::sleep_for(std::chrono::duration<double>(kFaultAt + 1));
     ASSERT_TRUE(hosts.CutLink());
     std::this_thread::sleep_for(std::chrono::milliseconds(500));
     ASSERT_TRUE(hosts.RestoreLink());
@@ -682,15 +698,17 @@ TEST(Faults, StandbysCutOffFromTheRobotsDoNotTakeOver) {
 // The deploy tool against a running mission: caging-fault delays every sample robot-0 publishes; and, from the
 // launcher, the coordinator loses half of robot-1's states for 3 s (the paper's loss of partial state information)
 // and then sees robot-2's state stuck for 2 s (a sensor that keeps sending an old value). Its verdict is not read,
-// so it runs the published DTMC, the default agent (manipulation from 18.7 s to 56.5 s with seed 1).
+// so it runs the published DTMC, the default agent (manipulation from 3.0 s to 40.0 s with seed 1).
 TEST(Faults, DelayedParticipantAndLostOrStuckMeasurementsAreNoticedByTheCoordinator) {
   const int domain = 85;
   const fs::path dir = ScratchDirectory("delay_tool");
-  Process injector = Start({Bin("caging-fault"), "--config", ConfigPath("paper_scene.textproto"), "--domain",
-                            std::to_string(domain), "--transport", "udp", "--fault", "delay:robot-0@30+2=0.03"},
+  Process injector = Start({Bin("caging-fault"), "--config", FaultScene(dir).string(), "--domain",
+                            std::to_string(domain), "--transport", "udp", "--fault",
+                            "delay:robot-0@" + At(2) + "+2=0.03"},
                            dir / "fault.out");
-  const MissionRun run = Launch(domain, "delay", {"--transport", "udp", "--fault", "drop:robot-1@40+3=0.5", "--fault",
-                                                  "stale:robot-2@48+2"},
+  const MissionRun run = Launch(domain, "delay",
+                                {"--transport", "udp", "--fault", "drop:robot-1@" + At(12) + "+3=0.5", "--fault",
+                                 "stale:robot-2@" + At(20) + "+2"},
                                 "dtmc");
   EXPECT_EQ(injector.WaitFor(std::chrono::seconds(30)), 0) << ReadFile(dir / "fault.out");
   EXPECT_TRUE(run.code == 0 || run.code == 1) << run.output;
