@@ -615,6 +615,20 @@ std::vector<int> AllowedCpus(pid_t thread) {
   return allowed;
 }
 
+bool MoveProcessTo(pid_t pid, const std::vector<int>& cpus) {
+  cpu_set_t set;
+  CPU_ZERO(&set);
+  for (int cpu : cpus) CPU_SET(cpu, &set);
+  const std::string tasks = pid == 0 ? "/proc/self/task" : "/proc/" + std::to_string(pid) + "/task";
+  bool moved = true;
+  std::error_code error;
+  for (const auto& task : std::filesystem::directory_iterator(tasks, error)) {
+    const pid_t thread = static_cast<pid_t>(std::stol(task.path().filename().string()));
+    if (sched_setaffinity(thread, sizeof set, &set) != 0 && errno != ESRCH) moved = false;
+  }
+  return moved;
+}
+
 int PinnedCpu() {
   int pinned = -1;
   std::error_code error;

@@ -248,6 +248,10 @@ void EnterObserverScheduling(const std::string& who);
 
 // The CPUs a thread (0: the calling one) may run on, in order; empty if it is gone.
 std::vector<int> AllowedCpus(pid_t thread = 0);
+// Every thread of process `pid` (0: this one) allowed on `cpus` only: how the launcher moves a running lockstep
+// mission off a CPU that other work took after its start. A thread started meanwhile has its creator's. False if
+// some thread could not be moved (the process gone: true).
+bool MoveProcessTo(pid_t pid, const std::vector<int>& cpus);
 // The CPU every thread of this process is pinned to, or -1 (the figures report it).
 int PinnedCpu();
 

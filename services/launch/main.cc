@@ -11,7 +11,8 @@
 // 0 for the normal scheduler), where the system allows it.
 // --pin-cpus on pins every process to one CPU of those the launcher may run on (CpuPlan; wire::EnterScheduling says
 // why); auto (the default in lockstep) leaves out those that other work holds when it starts (PinnableCpus), and
-// pins nothing where that leaves none. Realtime missions are not pinned unless asked: their processes wake
+// pins nothing where that leaves none; where the mission then slows down for good (TickRateWatch), it probes the
+// CPUs again and moves every process as that finds them. Realtime missions are not pinned unless asked: their processes wake
 // together at every period, and a core that has work is better taken by whichever is free. Pinned lockstep
 // processes also run on SCHED_BATCH (--scheduler batch): woken by a sample, they wait for the process on their CPU
 // that is still delivering or computing, which blocks soon, instead of preempting it; the launcher's recorder runs
@@ -35,9 +36,11 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -52,6 +55,7 @@
 #include "fault_tracker.h"
 #include "faults.h"
 #include "period_matcher.h"
+#include "tick_rate_watch.h"
 #include "wire.h"
 
 namespace {
@@ -81,6 +85,7 @@ struct Child {
   int restarts = 0;
   std::optional<std::chrono::steady_clock::time_point> restart_at;
   bool killed_once = false;  // it died of a signal at some point: it may have left shared-memory files
+  int cpu_index = 0;         // into CpuPlan
 };
 
 // Where the processes of the mission run when they are pinned, by index into the CPUs the launcher may use (taken
@@ -106,12 +111,12 @@ struct CpuPlan {
 // soon), 2-3 % beside a busy loop on SCHED_IDLE (which a woken batch thread preempts: pinned over both the mission
 // took 177-195 us a tick). Work that leaves the CPU free much of the time costs less than leaving the CPU out: a
 // loop busy for 30 % of every 20 ms (the probe waiting 25 %), 0.24 ms a tick pinned over both against 0.30 on the
-// free one; busy for 60 % (45-50 %), 0.42 against 0.31. Load that comes after the start is not seen (--pin-cpus
-// off for a host whose load comes and goes).
+// free one; busy for 60 % (45-50 %), 0.42 against 0.31. Load that comes after the start is seen once it slows the
+// mission down for good (TickRateWatch): the CPUs are probed again then, with the mission running (beside it the
+// probe waited 65-70 % on the CPU a busy loop had taken). `allowed`: the launcher's own CPUs.
 constexpr double kHeldCpuWaitShare = 0.35;
 constexpr std::chrono::milliseconds kCpuProbeWindow{100};
-std::vector<int> PinnableCpus() {
-  const std::vector<int> allowed = wire::AllowedCpus();
+std::vector<int> PinnableCpus(const std::vector<int>& allowed) {
   const std::map<int, double> shares = wire::BatchWaitShares(allowed, kCpuProbeWindow);
   std::vector<int> free;
   std::string held;
@@ -350,9 +355,10 @@ int main(int argc, char** argv) {
     // What earlier missions' kills left that something else still mapped then (a Discovery Server on this host maps
     // its clients' ports) and nothing maps now.
     RemoveSharedMemoryDebris();
+    const std::vector<int> launcher_cpus = wire::AllowedCpus();
     CpuPlan cpu_plan;
-    if (pin == "on") cpu_plan.allowed = wire::AllowedCpus();
-    if (pin == "auto") cpu_plan.allowed = PinnableCpus();
+    if (pin == "on") cpu_plan.allowed = launcher_cpus;
+    if (pin == "auto") cpu_plan.allowed = PinnableCpus(launcher_cpus);
     const std::filesystem::path bin = std::filesystem::read_symlink("/proc/self/exe").parent_path();
     const bool supervised = mode == wire::Mode::kRealtime && !record_only;
     auto spawn = [&](const std::string& name, const std::string& binary, std::vector<std::string> args, int cpu_index) {
@@ -372,6 +378,7 @@ int main(int argc, char** argv) {
       const std::filesystem::path log = out / "logs" / (name + ".log");
       std::filesystem::remove(log);
       children.push_back(Spawn(name, (bin / binary).string(), args, log.string()));
+      children.back().cpu_index = cpu_index;
     };
     if (!record_only) {
       const std::vector<std::string> agent_args = {"--agent", agent_name, "--seed", std::to_string(seed)};
@@ -501,6 +508,7 @@ int main(int argc, char** argv) {
         again.args = c.args;
         again.restarts = c.restarts + 1;
         again.killed_once = c.killed_once;
+        again.cpu_index = c.cpu_index;
         c = again;
         faults.Restarted(c.name, mission_time);
       }
@@ -586,6 +594,33 @@ int main(int argc, char** argv) {
     wire::MissionCpuTime mission_cpu;            // from the first status to the end
     long incomplete_periods = 0;               // recorded with the newest seen for a sample that never came
 
+    // A lockstep mission placed by --pin-cpus auto that slows down for good, other work having come onto a CPU it is
+    // pinned to after the start: the CPUs are probed again, and every process is moved where the new plan places
+    // it, or let run on any CPU where each is held.
+    TickRateWatch rate_watch;
+    const bool watch_rate = mode == wire::Mode::kLockstep && pin == "auto" && !record_only && !cpu_plan.allowed.empty();
+    auto replan_cpus = [&](const TickRateWatch::Slowdown& slow) {
+      std::cerr << "caging-launch: the mission slowed from " << std::lround(slow.fastest_ticks_per_s) << " to "
+                << std::lround(slow.now_ticks_per_s) << " ticks a second by tick " << next
+                << ": other work on a CPU it is pinned to? probing the CPUs again\n";
+      const std::vector<int> before = cpu_plan.allowed;
+      cpu_plan.allowed = PinnableCpus(launcher_cpus);  // says what it leaves out
+      if (cpu_plan.allowed == before) {
+        std::cerr << "caging-launch: no CPU is held by other work: the processes stay where they are\n";
+        return;
+      }
+      auto cpus_for = [&](int index) {
+        const std::optional<int> cpu = cpu_plan.For(index);
+        return cpu ? std::vector<int>{*cpu} : launcher_cpus;
+      };
+      for (const Child& c : children) {
+        if (!c.exited && !wire::MoveProcessTo(c.pid, cpus_for(c.cpu_index))) {
+          std::cerr << "caging-launch: could not move " << c.name << " (" << std::strerror(errno) << ")\n";
+        }
+      }
+      wire::MoveProcessTo(0, cpus_for(1));  // the recorder
+    };
+
     bool observed_initial = false;
     std::optional<std::chrono::steady_clock::time_point> all_ended_at;
     // Since when the recorder has had no period to write, once the mission's end was heard.
@@ -660,6 +695,9 @@ int main(int argc, char** argv) {
           write_record(*now.status, now, after, after);
           ticks.erase(next);
           ++next;
+        }
+        if (watch_rate && observed_initial) {
+          if (const auto slow = rate_watch.Observe(std::chrono::steady_clock::now(), next)) replan_cpus(*slow);
         }
       } else {
         // Realtime: a period is recorded from the samples its status names (PeriodMatcher).

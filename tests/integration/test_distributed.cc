@@ -205,6 +205,51 @@ TEST(Lockstep, ACpuBusyWithSchedIdleWorkIsNotLeftOut) {
   ExpectPinnedBesideABusyLoop(SCHED_IDLE, false, 60);
 }
 
+// Work that comes onto a CPU after a lockstep mission started, where the launcher's probe saw the CPUs free: pinned
+// beside it, every tick waits for its time slice. Once the mission has run at under half its fastest rate for half
+// a second, the launcher probes the CPUs again and moves every process off the one held. The 12-robot scene, for a
+// mission long enough to run unloaded first (some 0.6 ms a tick, 4.5 s in all).
+TEST(Lockstep, ACpuThatOtherWorkTakesAfterTheStartIsLeftOutOnceTheMissionSlows) {
+  const std::vector<int> allowed = wire::AllowedCpus();
+  if (allowed.size() < 2) GTEST_SKIP() << "one CPU to run on: none to leave out";
+  const int domain = 55;
+  const std::set<std::string> shm_before = SharedMemoryFiles();
+  const fs::path dir = ScratchDirectory("lockstep_cpu_taken_later");
+  Process launch = Start({Bin("caging-launch"), "--config", ConfigPath("paper_scene_12_robots.textproto"), "--out",
+                          (dir / "launch").string(), "--domain", std::to_string(domain), "--mode", "lockstep",
+                          "--agent", "fsm"},
+                         dir / "launch.out");
+  // 5 s of the mission's time recorded (500 ticks, some 0.3 s) before the loop starts.
+  const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+  while (ReadFile(dir / "launch.out").find("t=   5.00 s") == std::string::npos &&
+         std::chrono::steady_clock::now() < give_up) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+  Process busy;
+  busy.pid = StartBusyLoop(allowed[1]);
+  ASSERT_GE(busy.pid, 0);
+  const auto loop_start = std::chrono::steady_clock::now();
+  const int code = launch.WaitFor(std::chrono::seconds(180));
+  const double with_the_loop = std::chrono::duration<double>(std::chrono::steady_clock::now() - loop_start).count();
+  EXPECT_EQ(waitpid(busy.pid, nullptr, WNOHANG), 0) << "the busy loop ended before the mission did";
+  kill(busy.pid, SIGKILL);
+  busy.Wait();
+  const std::string said = ReadFile(dir / "launch.out");
+  EXPECT_EQ(code, 0) << said;
+  EXPECT_NE(said.find("caging-launch: the mission slowed from "), std::string::npos) << said;
+  EXPECT_NE(said.find("other work holds CPU " + std::to_string(allowed[1]) + " ("), std::string::npos) << said;
+  const std::string recorder = ReadFile(dir / "launch" / "logs" / "recorder.json");
+  EXPECT_EQ(Figure(recorder, "pinned_cpus"), static_cast<double>(allowed.size() - 1)) << recorder;
+  std::vector<int> used = allowed;
+  used.erase(used.begin() + 1);
+  ExpectPlacedOver(used, dir / "launch" / "logs");
+  // The rest of the mission (some 7000 ticks) on the one CPU took 8.8-9.0 s by hand, and 24-25 s left pinned beside
+  // the loop (3.3-3.4 ms a tick, --pin-cpus on).
+  EXPECT_LT(with_the_loop, 16.0) << said;
+  EXPECT_TRUE(ProcessesOnDomain(domain).empty());
+  EXPECT_EQ(SharedMemoryFilesAddedSince(shm_before), std::set<std::string>{});
+}
+
 // Realtime runs are not deterministic (who waits for whom depends on the scheduler), and the DTMC's decisions
 // follow the run's alphas, so the mission's verdict can differ from the lockstep run's: this test holds what the
 // realtime mode promises (the scene's rate, no missed deadline, no rejected command, a command within its period
