@@ -91,7 +91,9 @@ MissionSummary MissionRecorder::Figures(const MissionOutcome& outcome, int robot
 void MissionRecorder::AddPhaseOrderFailure(const MissionOutcome& outcome, MissionSummary* s) const {
   const auto& entries = outcome.entry_times_s;
   for (int p = 1; p <= kPhaseCount; ++p) {
-    if (entries[p] && entries[p - 1] && *entries[p] < *entries[p - 1]) s->failures.push_back("phases entered out of order");
+    if (entries[p] && entries[p - 1] && *entries[p] < *entries[p - 1]) {
+      s->failures.push_back("phases entered out of order");
+    }
   }
 }
 

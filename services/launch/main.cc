@@ -10,13 +10,13 @@
 // Realtime missions run the coordinator, the environment and the robots on SCHED_RR at priority P (default 20;
 // 0 for the normal scheduler), where the system allows it.
 // --pin-cpus on pins every process to one CPU of those the launcher may run on (CpuPlan; wire::EnterScheduling says
-// why); auto (the default in lockstep) leaves out those that other work holds when it starts (PinnableCpus), and
-// pins nothing where that leaves none; where the mission then slows down for good (TickRateWatch), it probes the
-// CPUs again and moves every process as that finds them. Realtime missions are not pinned unless asked: their processes wake
-// together at every period, and a core that has work is better taken by whichever is free. Pinned lockstep
-// processes also run on SCHED_BATCH (--scheduler batch): woken by a sample, they wait for the process on their CPU
-// that is still delivering or computing, which blocks soon, instead of preempting it; the launcher's recorder runs
-// there at nice 5, behind them.
+// why); auto (the default in lockstep) leaves out those that other work holds when it starts (PinnableCpus), and pins
+// nothing where that leaves none; where the mission then slows down for good (TickRateWatch), it probes the CPUs again
+// and moves every process as that finds them. Realtime missions are not pinned unless asked: their processes wake
+// together at every period, and a core that has work is better taken by whichever is free. Pinned lockstep processes
+// also run on SCHED_BATCH (--scheduler batch): woken by a sample, they wait for the process on their CPU that is still
+// delivering or computing, which blocks soon, instead of preempting it; the launcher's recorder runs there at nice 5,
+// behind them.
 // --cpu-idle poll (the default when it starts the processes) keeps the host's idle CPUs polling while it runs
 // (wire::IdleCpuPolling): waking a halted CPU is the dearest part of a delivery on a virtual machine.
 // --record-only starts no process: it records a mission whose processes were started by hand (across hosts).

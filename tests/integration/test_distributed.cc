@@ -405,7 +405,8 @@ TEST(Shutdown, InterruptStopsEveryProcessAndLeavesNoSharedMemory) {
   EXPECT_TRUE(ProcessesOnDomain(domain).empty());
   EXPECT_EQ(SharedMemoryFilesAddedSince(shm_before), std::set<std::string>{});
   const std::string summary = ReadFile(dir / "out" / "summary.json");
-  EXPECT_NE(summary.find("\"failures\": [\"interrupted\", \"the verdict covers only the "), std::string::npos) << summary;
+  EXPECT_NE(summary.find("\"failures\": [\"interrupted\", \"the verdict covers only the "), std::string::npos)
+      << summary;
   EXPECT_NE(summary.find("\"success\": false"), std::string::npos);
   // The verdict is of the periods recorded, and judges nothing of the final state it never saw.
   const std::string steps = ReadFile(dir / "out" / "steps.csv");
