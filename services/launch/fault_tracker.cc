@@ -64,7 +64,7 @@ FaultTracker::Open FaultTracker::Opened(size_t report, const std::string& partic
   return open;
 }
 
-void FaultTracker::Died(const std::string& participant, double t) {
+void FaultTracker::Died(const std::string& participant, double t, const std::string& how) {
   // A planned kill of it explains the death, as does a runaway (spin) the kernel ended; otherwise it is a fault
   // nobody injected.
   for (const Open& open : open_) {
@@ -77,7 +77,7 @@ void FaultTracker::Died(const std::string& participant, double t) {
   FaultReport report;
   report.kind = ParticipantFault::kCrash;
   report.participant = participant;
-  report.detail = participant + " died";
+  report.detail = how;
   report.injected_s = t;
   report.detected_s = t;
   reports_.push_back(report);

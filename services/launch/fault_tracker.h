@@ -31,8 +31,9 @@ class FaultTracker {
   std::vector<size_t> Due(double t) const;
   const wire::FaultSpec& planned(size_t k) const { return planned_[k]; }
   void Injected(size_t k, double t);
-  // A process that died without a planned kill (or was killed by one) and is restarted.
-  void Died(const std::string& participant, double t);
+  // A process that died without a planned kill (or was killed by one) and is restarted; `how`, as the launcher
+  // says it ("robot-1 exited with code 3"), is the detail of a death nobody planned.
+  void Died(const std::string& participant, double t, const std::string& how);
   void Restarted(const std::string& participant, double t);
 
   void ObserveStatus(const msg::StepStatus& status, double t);

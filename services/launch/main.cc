@@ -484,7 +484,7 @@ int main(int argc, char** argv) {
         dead.killed_once = true;
         RemoveSharedMemoryDebris();  // what of a killed participant's files nobody maps
       }
-      faults.Died(dead.name, mission_time);
+      faults.Died(dead.name, mission_time, Describe(dead));
       const auto backoff = std::chrono::milliseconds(200) * (1 << dead.restarts);
       dead.restart_at = std::chrono::steady_clock::now() + backoff;
       if (!quiet) {

@@ -297,7 +297,12 @@ std::optional<Fault> TheOneFaultHandled(const MissionRun& run, const std::string
   ExpectMissionAccomplished(run);
   const std::vector<Fault> faults = Faults(run.summary);
   if (faults.size() != 1) {
-    ADD_FAILURE() << faults.size() << " faults in the summary, not 1\n" << run.summary;
+    // A death nobody planned: what the process said before it (its log holds every run of it).
+    std::string crashed;
+    for (const Fault& f : faults) {
+      if (f.kind == "crash") crashed += f.participant + ":\n" + ReadFile(run.out / "logs" / (f.participant + ".log"));
+    }
+    ADD_FAILURE() << faults.size() << " faults in the summary, not 1\n" << run.summary << crashed;
     return std::nullopt;
   }
   EXPECT_EQ(faults[0].kind, kind) << run.summary;
