@@ -615,15 +615,25 @@ std::vector<int> AllowedCpus(pid_t thread) {
   return allowed;
 }
 
+namespace {
+// The threads of process `pid` (0: this one) as /proc lists them now; none if it is gone.
+std::vector<pid_t> ThreadsOf(pid_t pid) {
+  const std::string tasks = pid == 0 ? "/proc/self/task" : "/proc/" + std::to_string(pid) + "/task";
+  std::vector<pid_t> threads;
+  std::error_code error;
+  for (const auto& task : std::filesystem::directory_iterator(tasks, error)) {
+    threads.push_back(static_cast<pid_t>(std::stol(task.path().filename().string())));
+  }
+  return threads;
+}
+}  // namespace
+
 bool MoveProcessTo(pid_t pid, const std::vector<int>& cpus) {
   cpu_set_t set;
   CPU_ZERO(&set);
   for (int cpu : cpus) CPU_SET(cpu, &set);
-  const std::string tasks = pid == 0 ? "/proc/self/task" : "/proc/" + std::to_string(pid) + "/task";
   bool moved = true;
-  std::error_code error;
-  for (const auto& task : std::filesystem::directory_iterator(tasks, error)) {
-    const pid_t thread = static_cast<pid_t>(std::stol(task.path().filename().string()));
+  for (pid_t thread : ThreadsOf(pid)) {
     if (sched_setaffinity(thread, sizeof set, &set) != 0 && errno != ESRCH) moved = false;
   }
   return moved;
@@ -631,9 +641,8 @@ bool MoveProcessTo(pid_t pid, const std::vector<int>& cpus) {
 
 int PinnedCpu() {
   int pinned = -1;
-  std::error_code error;
-  for (const auto& task : std::filesystem::directory_iterator("/proc/self/task", error)) {
-    const std::vector<int> cpus = AllowedCpus(static_cast<pid_t>(std::stol(task.path().filename().string())));
+  for (pid_t thread : ThreadsOf(0)) {
+    const std::vector<int> cpus = AllowedCpus(thread);
     if (cpus.empty()) continue;  // the thread ended meanwhile
     if (cpus.size() != 1 || (pinned >= 0 && cpus[0] != pinned)) return -1;
     pinned = cpus[0];

@@ -8,8 +8,8 @@ std::optional<TickRateWatch::Slowdown> TickRateWatch::Observe(Clock::time_point 
     window_start_ticks_ = ticks;
     return std::nullopt;
   }
-  const double elapsed_s = std::chrono::duration<double>(now - *window_start_).count();
   if (now - *window_start_ < kWindow) return std::nullopt;
+  const double elapsed_s = std::chrono::duration<double>(now - *window_start_).count();
   const double rate = static_cast<double>(ticks - window_start_ticks_) / elapsed_s;
   window_start_ = now;
   window_start_ticks_ = ticks;
