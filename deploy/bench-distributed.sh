@@ -39,6 +39,8 @@ bin="$build/bin"
   { echo "bench-distributed.sh: no caging-launch and caging-pingpong in '$bin' (build first, or name the build directory)" >&2; exit 2; }
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
+# Every launch and ping-pong says the same of the host (no cpuidle driver, the DAMON monitor): each line once.
+exec 2> >(awk '!seen[$0]++ { print; fflush() }' >&2)
 cpus=($(python3 -c 'import os; print(*sorted(os.sched_getaffinity(0)))'))
 
 # A ping-pong's round trip p50 and one way p50, in microseconds, as "RTT ONE_WAY": `pingpong CPUS PING_FLAGS...`,
