@@ -66,7 +66,7 @@ class Coordinator {
       : scene_(scene),
         options_(options),
         n_(scene.robots()),
-        name_(options.id == 1 ? "coordinator" : "coordinator-" + std::to_string(options.id)),
+        name_(wire::MemberName("coordinator", options.id)),
         control_(scene, options.agent, options.seed),
         bus_(name_, options.service.bus),
         announce_(bus_, wire::kAnnounceTopic, "announce"),
@@ -659,7 +659,7 @@ int main(int argc, char** argv) {
     if (options.standby && options.mode != wire::Mode::kRealtime) {
       throw UsageError("--standby needs --mode realtime (a lockstep mission stops with any participant)");
     }
-    wire::EnterScheduling(options.mode, options.service, "coordinator-" + std::to_string(options.id));
+    wire::EnterScheduling(options.mode, options.service, wire::MemberName("coordinator", options.id));
   } catch (const std::exception& e) {
     std::cerr << "caging-coordinator: " << e.what() << "\n";
     return 2;

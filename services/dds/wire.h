@@ -150,6 +150,12 @@ ObjectState ObjectOf(const Sample& m) {
   return ObjectState{Eigen::Vector2d(m.object_position()[0], m.object_position()[1]),
                      Eigen::Vector2d(m.object_velocity()[0], m.object_velocity()[1])};
 }
+// The participant name of member `member` of a replicated role: "coordinator" for the first, "coordinator-2" for
+// the second, as caging-launch names their logs and --fault names them.
+inline std::string MemberName(const std::string& role, std::uint32_t member) {
+  return member == 1 ? role : role + "-" + std::to_string(member);
+}
+
 // Who leads among the replicas of one role (the coordinators, the environment's replicas): the one of the highest
 // term, and of one term the lowest member number (the coordinator id, the replica number). A standby that takes over
 // leads under a term one higher than the leader it took over from; a replica that hears one ahead of itself follows

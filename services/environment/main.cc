@@ -77,7 +77,7 @@ class Environment {
         n_(scene.robots()),
         mode_(options.mode),
         replica_(options.replica),
-        name_(options.replica == 1 ? "environment" : "environment-" + std::to_string(options.replica)),
+        name_(wire::MemberName("environment", options.replica)),
         model_(scene.robot),
         obstacles_(scene.obstacles, scene.obstacle_height_m),
         physics_(model_, obstacles_, scene.object, scene.contact),
@@ -473,7 +473,7 @@ int main(int argc, char** argv) {
       throw UsageError("--standby and --replica need --mode realtime (a lockstep mission stops with any participant)");
     }
     scene = wire::LoadServiceScene(options.service.config);
-    wire::EnterScheduling(options.mode, options.service, "environment");
+    wire::EnterScheduling(options.mode, options.service, wire::MemberName("environment", options.replica));
   } catch (const std::exception& e) {
     std::cerr << "caging-environment: " << e.what() << "\n";
     return 2;
