@@ -1,0 +1,155 @@
+#include "child_processes.h"
+
+#include <fcntl.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <map>
+#include <set>
+#include <stdexcept>
+#include <thread>
+
+#include "bus.h"
+#include "wire.h"
+
+namespace caging::launch {
+
+namespace {
+
+constexpr double kHeldCpuWaitShare = 0.35;
+constexpr std::chrono::milliseconds kCpuProbeWindow{100};
+
+}  // namespace
+
+std::vector<int> PinnableCpus(const std::vector<int>& allowed) {
+  const std::map<int, double> shares = wire::BatchWaitShares(allowed, kCpuProbeWindow);
+  std::vector<int> free;
+  std::string held;
+  for (int cpu : allowed) {
+    const auto share = shares.find(cpu);
+    if (share == shares.end() || share->second < kHeldCpuWaitShare) {
+      free.push_back(cpu);
+      continue;
+    }
+    held += (held.empty() ? "" : ", ") + std::string("CPU ") + std::to_string(cpu) + " (a thread woken there for " +
+            std::to_string(kCpuProbeWindow.count()) + " ms waited " + std::to_string(std::lround(100 * share->second)) +
+            " % of the time)";
+  }
+  if (!held.empty()) {
+    std::string used;
+    for (int cpu : free) used += (used.empty() ? "" : ",") + std::to_string(cpu);
+    std::cerr << "caging-launch: other work holds " << held << ": "
+              << (free.empty() ? std::string("the processes are not pinned")
+                               : "the processes are pinned to CPU " + used + " only")
+              << " (--pin-cpus on pins them over every CPU all the same)\n";
+  }
+  return free;
+}
+
+Child Spawn(const std::string& name, const std::string& binary, const std::vector<std::string>& args,
+            const std::string& log_path) {
+  Child child;
+  child.name = name;
+  child.binary = binary;
+  child.args = args;
+  child.log_path = log_path;
+  const pid_t pid = fork();
+  if (pid < 0) throw std::runtime_error("fork failed for " + name);
+  if (pid == 0) {
+    const int fd = open(log_path.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
+    if (fd >= 0) {
+      dup2(fd, STDOUT_FILENO);
+      dup2(fd, STDERR_FILENO);
+      close(fd);
+    }
+    std::vector<char*> argv;
+    argv.push_back(const_cast<char*>(binary.c_str()));
+    for (const std::string& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+    argv.push_back(nullptr);
+    execv(binary.c_str(), argv.data());
+    std::perror(("exec " + binary).c_str());
+    _exit(127);
+  }
+  child.pid = pid;
+  return child;
+}
+
+Child* Reap(std::vector<Child>& children) {
+  Child* failed = nullptr;
+  for (Child& c : children) {
+    if (c.exited || c.restart_at) continue;
+    int status = 0;
+    if (waitpid(c.pid, &status, WNOHANG) == c.pid) {
+      c.exited = true;
+      c.status = status;
+      if (!(WIFEXITED(status) && WEXITSTATUS(status) == 0) && !failed) failed = &c;
+    }
+  }
+  return failed;
+}
+
+void RemoveSharedMemoryDebris() {
+  namespace fs = std::filesystem;
+  const caging::dds::SharedMemoryLock lock;  // no participant is between making its files and mapping them
+  std::set<std::string> mapped;
+  std::error_code error;
+  for (const auto& proc : fs::directory_iterator("/proc", error)) {
+    std::ifstream maps(proc.path() / "maps");
+    std::string line;
+    while (std::getline(maps, line)) {
+      const size_t at = line.find("/dev/shm/");
+      if (at != std::string::npos) mapped.insert(line.substr(at + 9));
+    }
+  }
+  for (const auto& entry : fs::directory_iterator("/dev/shm", error)) {
+    const std::string name = entry.path().filename();
+    if (name.rfind("fastrtps_", 0) != 0 || (name.size() > 3 && name.substr(name.size() - 3) == "_el")) continue;
+    if (mapped.count(name)) continue;
+    fs::remove(entry.path(), error);
+    fs::remove(fs::path("/dev/shm") / (name + "_el"), error);
+    fs::remove(fs::path("/dev/shm") / ("sem." + name + "_mutex"), error);
+  }
+}
+
+void StopAll(std::vector<Child>& children, std::chrono::milliseconds grace) {
+  bool killed = false;
+  for (Child& c : children) {
+    if (!c.exited) kill(c.pid, SIGCONT);  // a frozen one must run to stop
+    if (!c.exited) kill(c.pid, SIGTERM);
+  }
+  const auto deadline = std::chrono::steady_clock::now() + grace;
+  for (Child& c : children) {
+    while (!c.exited) {
+      int status = 0;
+      if (waitpid(c.pid, &status, WNOHANG) == c.pid) {
+        c.exited = true;
+        c.status = status;
+      } else if (std::chrono::steady_clock::now() > deadline) {
+        kill(c.pid, SIGKILL);
+        waitpid(c.pid, &status, 0);
+        c.exited = true;
+        c.status = status;
+        killed = true;
+      } else {
+        std::this_thread::sleep_for(std::chrono::milliseconds(5));
+      }
+    }
+    if (WIFSIGNALED(c.status) && WTERMSIG(c.status) == SIGKILL) killed = true;
+    c.killed_once = c.killed_once || WIFSIGNALED(c.status);
+  }
+  if (killed) RemoveSharedMemoryDebris();
+}
+
+std::string Describe(const Child& c) {
+  if (WIFEXITED(c.status)) return c.name + " exited with code " + std::to_string(WEXITSTATUS(c.status));
+  if (WIFSIGNALED(c.status)) return c.name + " was killed by signal " + std::to_string(WTERMSIG(c.status));
+  return c.name + " ended";
+}
+
+}  // namespace caging::launch

@@ -1,0 +1,73 @@
+// The launcher's child processes: starting them, reaping them, stopping them, and where on the host they run.
+#pragma once
+
+#include <sys/types.h>
+
+#include <chrono>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace caging::launch {
+
+// A process the launcher started: how it is, and what it takes to start it again.
+struct Child {
+  std::string name;
+  pid_t pid = -1;
+  int status = 0;
+  bool exited = false;
+  std::string binary, log_path;
+  std::vector<std::string> args;
+  int restarts = 0;
+  std::optional<std::chrono::steady_clock::time_point> restart_at;
+  bool killed_once = false;  // it died of a signal at some point: it may have left shared-memory files
+  int cpu_index = 0;         // into CpuPlan
+};
+
+// Where the processes of the mission run when they are pinned, by index into the CPUs the launcher may use (taken
+// modulo their number): the environment and the coordinator, whose parts of a tick come one after the other, share
+// index 0, so that the measurement passes between them on one core; robot i runs on index 1 + i, round-robin from
+// the next core on; the recorder and the standbys on index 1. Nowhere in particular when pinning is off. On a
+// single CPU each process is pinned to it all the same, for the SCHED_BATCH that comes with a pinned lockstep
+// process (3 robots on one CPU: 296-325 us a tick against 391-423 on the normal scheduler, 2026-12-22).
+struct CpuPlan {
+  std::vector<int> allowed;
+  std::optional<int> For(int index) const {
+    if (allowed.empty()) return std::nullopt;
+    return allowed[static_cast<size_t>(index) % allowed.size()];
+  }
+};
+
+// --pin-cpus auto: the CPUs the launcher may use, but those where a woken SCHED_BATCH thread pinned there would
+// wait for other work (wire::BatchWaitShares, over a tenth of a second before the processes start), said on
+// stderr. Such a thread waits for whatever runs on its CPU to block or use up its slice, and a CPU that another
+// process holds stretched every tick. A 3-robot mission with a busy loop on the second CPU (2026-12-22): 3.5 ms a
+// tick pinned over both CPUs, 0.29 pinned to the free one, 0.45 not pinned. The probe waited 3-4 % of the time on
+// an idle CPU (for the CPU to wake), 74 % beside that loop, 5-6 % beside another mission (its processes block
+// soon), 2-3 % beside a busy loop on SCHED_IDLE (which a woken batch thread preempts: pinned over both the mission
+// took 177-195 us a tick). Work that leaves the CPU free much of the time costs less than leaving the CPU out: a
+// loop busy for 30 % of every 20 ms (the probe waiting 25 %), 0.24 ms a tick pinned over both against 0.30 on the
+// free one; busy for 60 % (45-50 %), 0.42 against 0.31. Load that comes after the start is seen once it slows the
+// mission down for good (TickRateWatch): the CPUs are probed again then, with the mission running (beside it the
+// probe waited 65-70 % on the CPU a busy loop had taken). `allowed`: the launcher's own CPUs.
+std::vector<int> PinnableCpus(const std::vector<int>& allowed);
+
+// Starts binary with args, its output appended to log_path.
+Child Spawn(const std::string& name, const std::string& binary, const std::vector<std::string>& args,
+            const std::string& log_path);
+
+// Reaps children that exited; returns the first one that failed (non-zero or by a signal), or null.
+Child* Reap(std::vector<Child>& children);
+
+// A killed participant leaves its shared-memory files in /dev/shm (Fast DDS 2.9's `fastdds shm clean` does not
+// recognise them as zombies). A Fast DDS file no live process maps is debris: it is removed with its lock file and
+// semaphore. Files other participants still use, of this mission or any other, are mapped and stay.
+void RemoveSharedMemoryDebris();
+
+// Asks every process still running to stop, and makes sure it does, cleaning after any it had to kill.
+void StopAll(std::vector<Child>& children, std::chrono::milliseconds grace);
+
+// How a child ended, for a person: "robot-2 was killed by signal 9", "environment exited with code 3".
+std::string Describe(const Child& c);
+
+}  // namespace caging::launch
