@@ -8,6 +8,7 @@ include_directories(${CMAKE_CURRENT_SOURCE_DIR})
 add_executable(caging_unit_tests
   unit/test_agents.cc
   unit/test_caging.cc
+  unit/test_command_line.cc
   unit/test_config.cc
   unit/test_hierarchy.cc
   unit/test_mcap_reader.cc

@@ -2,6 +2,9 @@
 
 #include <algorithm>
 #include <cctype>
+#include <cerrno>
+#include <cmath>
+#include <cstdlib>
 
 namespace caging {
 
@@ -53,6 +56,21 @@ std::uint64_t CommandLine::GetUint(const std::string& flag, std::uint64_t fallba
   } catch (const std::exception&) {
     throw UsageError(flag + " is out of range: '" + v + "'");
   }
+}
+
+double CommandLine::GetNumber(const std::string& flag, double fallback) const {
+  const auto it = values_.find(flag);
+  if (it == values_.end()) return fallback;
+  const std::string& v = it->second;
+  char* end = nullptr;
+  errno = 0;
+  // strtod skips leading blanks, and reads "nan" and "inf": none of them is a number of this flag.
+  const bool blank_first = v.empty() || std::isspace(static_cast<unsigned char>(v[0]));
+  const double number = blank_first ? NAN : std::strtod(v.c_str(), &end);
+  if (!std::isfinite(number) || errno == ERANGE || end != v.c_str() + v.size()) {
+    throw UsageError(flag + " must be a finite number, got '" + v + "'");
+  }
+  return number;
 }
 
 }  // namespace caging

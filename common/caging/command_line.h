@@ -27,6 +27,8 @@ class CommandLine {
   std::string Required(const std::string& flag) const;
   // An unsigned integer; throws UsageError naming the flag if it is not one.
   std::uint64_t GetUint(const std::string& flag, std::uint64_t fallback) const;
+  // A finite number ("2", "0.5", "1e-3"); throws UsageError naming the flag if it is not one.
+  double GetNumber(const std::string& flag, double fallback) const;
   // Every value of a flag that may be given more than once ("--fault A --fault B"), in order.
   const std::vector<std::string>& GetAll(const std::string& flag) const;
 

@@ -193,11 +193,10 @@ int main(int argc, char** argv) {
     if (seeds < 1 || seeds > 1000000) throw caging::UsageError("--seeds must lie in 1..1000000");
     threads = static_cast<long>(flags.GetUint("--threads", 2));
     if (threads < 1 || threads > 64) throw caging::UsageError("--threads must lie in 1..64");
-    const std::string grid_text = flags.Get("--grid-dt", "0.5");
-    char* end = nullptr;
-    grid_dt = std::strtod(grid_text.c_str(), &end);
-    if (grid_text.empty() || *end != '\0' || !std::isfinite(grid_dt) || grid_dt <= 0) {
-      throw caging::UsageError("--grid-dt must be a positive number of seconds, got '" + grid_text + "'");
+    grid_dt = flags.GetNumber("--grid-dt", 0.5);
+    if (grid_dt <= 0) {
+      throw caging::UsageError("--grid-dt must be a positive number of seconds, got '" + flags.Get("--grid-dt", "") +
+                               "'");
     }
     for (const std::string& name : Split(flags.Get("--agents", "dtmc,fsm,dtmc-recovering"), ',')) {
       AgentKind kind;

@@ -101,6 +101,175 @@ std::string Hex(std::uint64_t v) {
   return b;
 }
 
+// What the monitor has heard, and its reports of it.
+class Monitor {
+ public:
+  explicit Monitor(const caging::dds::BusOptions& bus_options)
+      : domain_(bus_options.domain),
+        bus_("monitor-" + std::to_string(getpid()), bus_options, &discovery_),
+        announcements_(bus_, wire::kAnnounceTopic, "announce"),
+        states_(bus_, wire::kRobotStateTopic, "watch"),
+        environment_(bus_, wire::kEnvironmentTopic, "watch"),
+        commands_(bus_, wire::kCommandTopic, "watch"),
+        status_(bus_, wire::kStatusTopic, "watch") {}
+
+  // --json: listens for `duration_s`, then reports once.
+  void ReportOnce(double duration_s) {
+    const auto start = std::chrono::steady_clock::now();
+    while (!wire::StopRequested() &&
+           std::chrono::steady_clock::now() - start < std::chrono::duration<double>(duration_s)) {
+      Listen(std::chrono::milliseconds(20));
+    }
+    std::cout << JsonReport(duration_s) << std::flush;
+  }
+
+  // Live: a report every second until Ctrl-C, each of the second before.
+  void ReportLive() {
+    auto window_start = std::chrono::steady_clock::now();
+    while (!wire::StopRequested()) {
+      Listen(std::chrono::milliseconds(50));
+      const double window = std::chrono::duration<double>(std::chrono::steady_clock::now() - window_start).count();
+      if (window >= 1.0) {
+        std::cout << TextReport(window) << std::flush;
+        topics_.clear();
+        window_start = std::chrono::steady_clock::now();
+      }
+    }
+  }
+
+ private:
+  // Waits for anything to arrive, so that latencies are measured at arrival, not at the next poll; then takes it.
+  void Listen(std::chrono::milliseconds at_most) {
+    bus_.WaitUntil(
+        [&] {
+          return !announcements_.queue().empty() || !states_.queue().empty() || !environment_.queue().empty() ||
+                 !commands_.queue().empty() || !status_.queue().empty() || wire::StopRequested();
+        },
+        at_most);
+    std::lock_guard<std::mutex> lock(bus_.mutex());
+    for (auto& q = announcements_.queue(); !q.empty(); q.pop_front()) {
+      who_[q.front().participant().to_string()] = q.front();
+    }
+    for (auto& q = states_.queue(); !q.empty(); q.pop_front()) {
+      topics_[wire::kRobotStateTopic].Add(q.front().stamp_ns());
+      robot_tick_[static_cast<int>(q.front().robot_id())] = q.front().tick();
+    }
+    for (auto& q = environment_.queue(); !q.empty(); q.pop_front()) {
+      topics_[wire::kEnvironmentTopic].Add(q.front().stamp_ns());
+    }
+    for (auto& q = commands_.queue(); !q.empty(); q.pop_front()) topics_[wire::kCommandTopic].Add(q.front().stamp_ns());
+    for (auto& q = status_.queue(); !q.empty(); q.pop_front()) {
+      topics_[wire::kStatusTopic].Add(0);
+      // The leading coordinator's (a replaced one may report on until it hears of its successor, and end a
+      // mission it no longer leads).
+      if (coordinator_lead_.Accept(wire::LeadOf(q.front()))) last_status_ = q.front();
+    }
+  }
+
+  std::string JsonReport(double window_s) {
+    const std::set<std::string> alive = discovery_.alive();
+    std::ostringstream o;
+    o << "{\"domain\": " << domain_ << ", \"window_s\": " << window_s << ", \"participants\": [";
+    bool first = true;
+    std::set<std::string> names(alive.begin(), alive.end());
+    for (const auto& [name, a] : who_) names.insert(name);
+    for (const std::string& name : names) {
+      if (name.rfind("monitor-", 0) == 0) continue;
+      const auto it = who_.find(name);
+      o << (first ? "" : ", ") << "{\"name\": \"" << name << "\", \"alive\": "
+        << (alive.count(name) ? "true" : "false");
+      if (it != who_.end()) {
+        o << ", \"role\": \"" << it->second.role().to_string() << "\", \"pid\": " << it->second.pid()
+          << ", \"robot_id\": " << it->second.robot_id() << ", \"config_digest\": \"" << Hex(it->second.config_digest())
+          << "\"";
+      }
+      o << "}";
+      first = false;
+    }
+    o << "], \"robots\": [";
+    first = true;
+    for (const auto& [id, tick] : robot_tick_) {
+      o << (first ? "" : ", ") << "{\"id\": " << id << ", \"alive\": "
+        << (alive.count("robot-" + std::to_string(id)) ? "true" : "false") << ", \"last_tick\": " << tick << "}";
+      first = false;
+    }
+    o << "], \"phase\": ";
+    if (last_status_) {
+      const msg::StepStatus& s = *last_status_;
+      o << "\"" << PhaseName(static_cast<PhaseId>(s.phase())) << "\", \"alpha\": " << s.alpha()
+        << ", \"tick\": " << s.tick() << ", \"finished\": " << (s.finished() ? "true" : "false")
+        << ", \"coordinator\": " << s.coordinator_id() << ", \"coordinator_term\": " << s.coordinator_term()
+        << ", \"held\": " << (s.held() ? "true" : "false") << ", \"missing_robots\": " << JsonList(s.missing_robots())
+        << ", \"environment_missing\": " << (s.environment_missing() ? "true" : "false")
+        << ", \"late_robots\": " << JsonList(s.late_robots());
+    } else {
+      o << "null";
+    }
+    o << ", \"topics\": {";
+    first = true;
+    for (auto& [name, t] : topics_) {
+      o << (first ? "" : ", ") << "\"" << name << "\": {\"samples\": " << t.samples << ", \"rate_hz\": "
+        << t.samples / window_s << ", \"latency_us_p50\": " << t.Percentile(0.5) << ", \"latency_us_p99\": "
+        << t.Percentile(0.99) << "}";
+      first = false;
+    }
+    o << "}, \"statistics_topics\": {";
+    first = true;
+    for (const auto& [topic, writers] : discovery_.statistics_topics()) {
+      o << (first ? "" : ", ") << "\"" << topic << "\": " << writers;
+      first = false;
+    }
+    o << "}}\n";
+    return o.str();
+  }
+
+  std::string TextReport(double window_s) {
+    const std::set<std::string> alive = discovery_.alive();
+    std::ostringstream o;
+    o << "participants alive: " << alive.size() << "  ";
+    for (const std::string& name : alive) o << name << " ";
+    o << "\n";
+    if (last_status_) {
+      const msg::StepStatus& s = *last_status_;
+      o << "phase " << PhaseName(static_cast<PhaseId>(s.phase())) << "  alpha " << s.alpha() << "  tick " << s.tick()
+        << "  coordinator " << s.coordinator_id() << " (term " << s.coordinator_term() << ")\n";
+      if (s.held()) {
+        o << "  HELD (safe stop): missing robots " << JsonList(s.missing_robots())
+          << (s.environment_missing() ? " and the environment" : "") << "\n";
+      }
+      if (!s.late_robots().empty()) o << "  late robots " << JsonList(s.late_robots()) << "\n";
+    }
+    for (auto& [name, t] : topics_) {
+      char line[200];
+      std::snprintf(line, sizeof line, "  %-22s %8.1f Hz   latency p50 %8.1f us  p99 %8.1f us\n", name.c_str(),
+                    t.samples / window_s, t.Percentile(0.5), t.Percentile(0.99));
+      o << line;
+    }
+    const std::map<std::string, int> statistics = discovery_.statistics_topics();
+    if (!statistics.empty()) {
+      int writers = 0;
+      for (const auto& [topic, count] : statistics) writers += count;
+      o << "  Fast DDS statistics: " << statistics.size() << " topics, " << writers << " writers\n";
+    }
+    return o.str();
+  }
+
+  const int domain_;
+  Discovery discovery_;  // before the bus, whose participant calls it
+  caging::dds::Bus bus_;
+  caging::dds::Reader<msg::AnnouncePubSubType> announcements_;
+  caging::dds::Reader<msg::RobotStatePubSubType> states_;
+  caging::dds::Reader<msg::TeamMeasurementPubSubType> environment_;
+  caging::dds::Reader<msg::TeamCommandPubSubType> commands_;
+  caging::dds::Reader<msg::StepStatusPubSubType> status_;
+
+  std::map<std::string, msg::Announce> who_;       // by participant name, as each announced itself
+  std::map<std::string, TopicFigures> topics_;     // of the window
+  std::map<int, std::uint64_t> robot_tick_;        // each robot's newest state's tick
+  std::optional<msg::StepStatus> last_status_;     // the leading coordinator's newest
+  wire::LeadFilter coordinator_lead_;
+};
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -114,149 +283,20 @@ int main(int argc, char** argv) {
     const CommandLine flags(argc, argv, value_flags, {"--json"});
     bus_options = wire::ReadBusOptions(flags);
     json = flags.has("--json");
-    duration_s = std::stod(flags.Get("--duration", "2"));
-    if (!(duration_s > 0 && duration_s < 3600)) throw UsageError("--duration must lie in (0, 3600) s");
+    duration_s = flags.GetNumber("--duration", 2.0);
+    if (!(duration_s > 0 && duration_s < 3600)) {
+      throw UsageError("--duration must lie in (0, 3600) s, got " + flags.Get("--duration", ""));
+    }
   } catch (const std::exception& e) {
     std::cerr << "caging-monitor: " << e.what() << "\n";
     return 2;
   }
   try {
-    Discovery discovery;
-    caging::dds::Bus bus("monitor-" + std::to_string(getpid()), bus_options, &discovery);
-    caging::dds::Reader<msg::AnnouncePubSubType> announcements(bus, wire::kAnnounceTopic, "announce");
-    caging::dds::Reader<msg::RobotStatePubSubType> states(bus, wire::kRobotStateTopic, "watch");
-    caging::dds::Reader<msg::TeamMeasurementPubSubType> environment(bus, wire::kEnvironmentTopic, "watch");
-    caging::dds::Reader<msg::TeamCommandPubSubType> commands(bus, wire::kCommandTopic, "watch");
-    caging::dds::Reader<msg::StepStatusPubSubType> status(bus, wire::kStatusTopic, "watch");
-
-    std::map<std::string, msg::Announce> who;
-    std::map<std::string, TopicFigures> topics;
-    std::map<int, std::uint64_t> robot_tick;
-    std::optional<msg::StepStatus> last_status;
-    wire::LeadFilter coordinator_lead;
-    auto drain = [&] {
-      std::lock_guard<std::mutex> lock(bus.mutex());
-      for (auto& q = announcements.queue(); !q.empty(); q.pop_front()) who[q.front().participant().to_string()] = q.front();
-      for (auto& q = states.queue(); !q.empty(); q.pop_front()) {
-        topics[wire::kRobotStateTopic].Add(q.front().stamp_ns());
-        robot_tick[static_cast<int>(q.front().robot_id())] = q.front().tick();
-      }
-      for (auto& q = environment.queue(); !q.empty(); q.pop_front()) topics[wire::kEnvironmentTopic].Add(q.front().stamp_ns());
-      for (auto& q = commands.queue(); !q.empty(); q.pop_front()) topics[wire::kCommandTopic].Add(q.front().stamp_ns());
-      for (auto& q = status.queue(); !q.empty(); q.pop_front()) {
-        topics[wire::kStatusTopic].Add(0);
-        // The leading coordinator's (a replaced one may report on until it hears of its successor, and end a
-        // mission it no longer leads).
-        if (coordinator_lead.Accept(wire::LeadOf(q.front()))) last_status = q.front();
-      }
-    };
-    // Wake as soon as anything arrives, so that latencies are measured at arrival, not at the next poll.
-    auto anything = [&] {
-      return !announcements.queue().empty() || !states.queue().empty() || !environment.queue().empty() ||
-             !commands.queue().empty() || !status.queue().empty() || wire::StopRequested();
-    };
-    const auto start = std::chrono::steady_clock::now();
-    auto report = [&](double window_s) {
-      const std::set<std::string> alive = discovery.alive();
-      const std::map<std::string, int> statistics = discovery.statistics_topics();
-      std::ostringstream o;
-      if (json) {
-        o << "{\"domain\": " << bus_options.domain << ", \"window_s\": " << window_s << ", \"participants\": [";
-        bool first = true;
-        std::set<std::string> names(alive.begin(), alive.end());
-        for (const auto& [name, a] : who) names.insert(name);
-        for (const std::string& name : names) {
-          if (name.rfind("monitor-", 0) == 0) continue;
-          const auto it = who.find(name);
-          o << (first ? "" : ", ") << "{\"name\": \"" << name << "\", \"alive\": " << (alive.count(name) ? "true" : "false");
-          if (it != who.end()) {
-            o << ", \"role\": \"" << it->second.role().to_string() << "\", \"pid\": " << it->second.pid()
-              << ", \"robot_id\": " << it->second.robot_id() << ", \"config_digest\": \"" << Hex(it->second.config_digest()) << "\"";
-          }
-          o << "}";
-          first = false;
-        }
-        o << "], \"robots\": [";
-        first = true;
-        for (const auto& [id, tick] : robot_tick) {
-          o << (first ? "" : ", ") << "{\"id\": " << id << ", \"alive\": "
-            << (alive.count("robot-" + std::to_string(id)) ? "true" : "false") << ", \"last_tick\": " << tick << "}";
-          first = false;
-        }
-        o << "], \"phase\": ";
-        if (last_status) {
-          o << "\"" << PhaseName(static_cast<PhaseId>(last_status->phase())) << "\", \"alpha\": " << last_status->alpha()
-            << ", \"tick\": " << last_status->tick() << ", \"finished\": " << (last_status->finished() ? "true" : "false")
-            << ", \"coordinator\": " << last_status->coordinator_id()
-            << ", \"coordinator_term\": " << last_status->coordinator_term() << ", \"held\": " << (last_status->held() ? "true" : "false")
-            << ", \"missing_robots\": " << JsonList(last_status->missing_robots())
-            << ", \"environment_missing\": " << (last_status->environment_missing() ? "true" : "false")
-            << ", \"late_robots\": " << JsonList(last_status->late_robots());
-        } else {
-          o << "null";
-        }
-        o << ", \"topics\": {";
-        first = true;
-        for (auto& [name, t] : topics) {
-          o << (first ? "" : ", ") << "\"" << name << "\": {\"samples\": " << t.samples << ", \"rate_hz\": "
-            << t.samples / window_s << ", \"latency_us_p50\": " << t.Percentile(0.5) << ", \"latency_us_p99\": "
-            << t.Percentile(0.99) << "}";
-          first = false;
-        }
-        o << "}, \"statistics_topics\": {";
-        first = true;
-        for (const auto& [topic, writers] : statistics) {
-          o << (first ? "" : ", ") << "\"" << topic << "\": " << writers;
-          first = false;
-        }
-        o << "}}\n";
-      } else {
-        o << "participants alive: " << alive.size() << "  ";
-        for (const std::string& name : alive) o << name << " ";
-        o << "\n";
-        if (last_status) {
-          o << "phase " << PhaseName(static_cast<PhaseId>(last_status->phase())) << "  alpha " << last_status->alpha()
-            << "  tick " << last_status->tick() << "  coordinator " << last_status->coordinator_id() << " (term "
-            << last_status->coordinator_term() << ")\n";
-          if (last_status->held()) {
-            o << "  HELD (safe stop): missing robots " << JsonList(last_status->missing_robots())
-              << (last_status->environment_missing() ? " and the environment" : "") << "\n";
-          }
-          if (!last_status->late_robots().empty()) o << "  late robots " << JsonList(last_status->late_robots()) << "\n";
-        }
-        for (auto& [name, t] : topics) {
-          char line[200];
-          std::snprintf(line, sizeof line, "  %-22s %8.1f Hz   latency p50 %8.1f us  p99 %8.1f us\n", name.c_str(),
-                        t.samples / window_s, t.Percentile(0.5), t.Percentile(0.99));
-          o << line;
-        }
-        if (!statistics.empty()) {
-          int writers = 0;
-          for (const auto& [topic, count] : statistics) writers += count;
-          o << "  Fast DDS statistics: " << statistics.size() << " topics, " << writers << " writers\n";
-        }
-      }
-      std::cout << o.str() << std::flush;
-    };
-
+    Monitor monitor(bus_options);
     if (json) {
-      while (!wire::StopRequested() && std::chrono::steady_clock::now() - start < std::chrono::duration<double>(duration_s)) {
-        bus.WaitUntil(anything, std::chrono::milliseconds(20));
-        drain();
-      }
-      report(duration_s);
-      return 0;
-    }
-    auto window_start = std::chrono::steady_clock::now();
-    while (!wire::StopRequested()) {
-      bus.WaitUntil(anything, std::chrono::milliseconds(50));
-      drain();
-      const double window = std::chrono::duration<double>(std::chrono::steady_clock::now() - window_start).count();
-      if (window >= 1.0) {
-        report(window);
-        topics.clear();
-        window_start = std::chrono::steady_clock::now();
-      }
+      monitor.ReportOnce(duration_s);
+    } else {
+      monitor.ReportLive();
     }
     return 0;
   } catch (const std::exception& e) {

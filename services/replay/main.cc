@@ -80,12 +80,11 @@ ReplayOptions ParseFlags(int argc, char** argv) {
   }
   ReplayOptions o;
   o.dir = positional[0];
-  const std::string rate = flags.Get("--rate", "1");
-  char* end = nullptr;
-  o.rate = std::strtod(rate.c_str(), &end);
+  o.rate = flags.GetNumber("--rate", 1.0);
   // Faster than 10000 times would put the paper scene's 6246 periods into 6 ms: no player keeps that pace.
-  if (rate.empty() || *end != '\0' || !std::isfinite(o.rate) || o.rate <= 0 || o.rate > 10000) {
-    throw UsageError("--rate must be a number in (0, 10000] (1: as recorded, 2: twice as fast), got '" + rate + "'");
+  if (o.rate <= 0 || o.rate > 10000) {
+    throw UsageError("--rate must be a number in (0, 10000] (1: as recorded, 2: twice as fast), got '" +
+                     flags.Get("--rate", "") + "'");
   }
   o.wait_readers = flags.GetUint("--wait-readers", 0);
   if (o.wait_readers > 1000) throw UsageError("--wait-readers must be at most 1000");
