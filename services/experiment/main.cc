@@ -19,7 +19,9 @@
 #include <iostream>
 #include <map>
 #include <mutex>
+#include <optional>
 #include <sstream>
+#include <stdexcept>
 #include <thread>
 
 #include "caging/command_line.h"
@@ -169,106 +171,108 @@ void WriteAtomically(const std::string& path, const std::string& text) {
   std::filesystem::rename(partial, path);
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
+// What the command line asks for, checked (a UsageError or a ConfigError says what is wrong), and DIR made.
+struct ExperimentOptions {
   caging::Scene scene;
-  std::string out_dir, config_path;
+  std::string out_dir;
   std::vector<AgentKind> agents;
   std::vector<FailureModel> models;
   long seeds = 200, threads = 2;
   double grid_dt = 0.5;
   bool quiet = false;
-  try {
-    const caging::CommandLine flags(argc, argv,
-                                    {"--config", "--out", "--seeds", "--agents", "--faults", "--grid-dt", "--threads"},
-                                    {"--quiet", "--help"});
-    if (flags.has("--help")) {
-      std::cout << kUsage;
-      return 0;
+};
+
+// Nothing for --help.
+std::optional<ExperimentOptions> ParseExperimentOptions(int argc, char** argv) {
+  const caging::CommandLine flags(argc, argv,
+                                  {"--config", "--out", "--seeds", "--agents", "--faults", "--grid-dt", "--threads"},
+                                  {"--quiet", "--help"});
+  if (flags.has("--help")) return std::nullopt;
+  ExperimentOptions o;
+  o.out_dir = flags.Required("--out");
+  const std::string config_path = flags.Required("--config");
+  o.seeds = static_cast<long>(flags.GetUint("--seeds", 200));
+  if (o.seeds < 1 || o.seeds > 1000000) throw caging::UsageError("--seeds must lie in 1..1000000");
+  o.threads = static_cast<long>(flags.GetUint("--threads", 2));
+  if (o.threads < 1 || o.threads > 64) throw caging::UsageError("--threads must lie in 1..64");
+  o.grid_dt = flags.GetNumber("--grid-dt", 0.5);
+  if (o.grid_dt <= 0) {
+    throw caging::UsageError("--grid-dt must be a positive number of seconds, got '" + flags.Get("--grid-dt", "") +
+                             "'");
+  }
+  for (const std::string& name : Split(flags.Get("--agents", "dtmc,fsm,dtmc-recovering"), ',')) {
+    AgentKind kind;
+    if (!caging::ParseAgentName(name, &kind)) {
+      throw caging::UsageError("--agents: '" + name + "' is not one of dtmc, fsm, dtmc-recovering");
     }
-    out_dir = flags.Required("--out");
-    config_path = flags.Required("--config");
-    seeds = static_cast<long>(flags.GetUint("--seeds", 200));
-    if (seeds < 1 || seeds > 1000000) throw caging::UsageError("--seeds must lie in 1..1000000");
-    threads = static_cast<long>(flags.GetUint("--threads", 2));
-    if (threads < 1 || threads > 64) throw caging::UsageError("--threads must lie in 1..64");
-    grid_dt = flags.GetNumber("--grid-dt", 0.5);
-    if (grid_dt <= 0) {
-      throw caging::UsageError("--grid-dt must be a positive number of seconds, got '" + flags.Get("--grid-dt", "") +
-                               "'");
+    if (std::find(o.agents.begin(), o.agents.end(), kind) != o.agents.end()) {
+      throw caging::UsageError("--agents: '" + name + "' given twice");
     }
-    for (const std::string& name : Split(flags.Get("--agents", "dtmc,fsm,dtmc-recovering"), ',')) {
-      AgentKind kind;
-      if (!caging::ParseAgentName(name, &kind)) {
-        throw caging::UsageError("--agents: '" + name + "' is not one of dtmc, fsm, dtmc-recovering");
-      }
-      if (std::find(agents.begin(), agents.end(), kind) != agents.end()) {
-        throw caging::UsageError("--agents: '" + name + "' given twice");
-      }
-      agents.push_back(kind);
+    o.agents.push_back(kind);
+  }
+  o.scene = caging::LoadScene(config_path);
+  for (const std::string& name : Split(flags.Get("--faults", kDefaultFaults), ';')) {
+    FailureModel model{name, {}};
+    for (const FailureModel& other : o.models) {
+      if (other.name == name) throw caging::UsageError("--faults: model '" + name + "' given twice");
     }
-    scene = caging::LoadScene(config_path);
-    for (const std::string& name : Split(flags.Get("--faults", kDefaultFaults), ';')) {
-      FailureModel model{name, {}};
-      for (const FailureModel& other : models) {
-        if (other.name == name) throw caging::UsageError("--faults: model '" + name + "' given twice");
-      }
-      if (name != "none") {
-        for (const std::string& spec : Split(name, '+')) {
-          try {
-            MeasurementFault fault = caging::ParseFaultSpec(spec);
-            caging::ValidateFault(fault, scene.robots());
-            model.faults.push_back(fault);
-          } catch (const caging::FaultSpecError& e) {
-            throw caging::UsageError(std::string("--faults: ") + e.what());
-          }
+    if (name != "none") {
+      for (const std::string& spec : Split(name, '+')) {
+        try {
+          MeasurementFault fault = caging::ParseFaultSpec(spec);
+          caging::ValidateFault(fault, o.scene.robots());
+          model.faults.push_back(fault);
+        } catch (const caging::FaultSpecError& e) {
+          throw caging::UsageError(std::string("--faults: ") + e.what());
         }
       }
-      models.push_back(model);
     }
-    if (grid_dt < scene.dt_s) throw caging::UsageError("--grid-dt must be at least the scene's dt");
-    std::error_code error;
-    std::filesystem::create_directories(out_dir, error);
-    if (error) throw caging::UsageError("--out " + out_dir + ": cannot create the directory: " + error.message());
-    quiet = flags.has("--quiet");
-  } catch (const caging::UsageError& e) {
-    std::cerr << "caging-experiment: " << e.what() << "\n" << kUsage;
-    return 2;
-  } catch (const caging::ConfigError& e) {
-    std::cerr << "caging-experiment: " << e.what() << "\n";
-    return 2;
+    o.models.push_back(model);
   }
+  if (o.grid_dt < o.scene.dt_s) throw caging::UsageError("--grid-dt must be at least the scene's dt");
+  std::error_code error;
+  std::filesystem::create_directories(o.out_dir, error);
+  if (error) throw caging::UsageError("--out " + o.out_dir + ": cannot create the directory: " + error.message());
+  o.quiet = flags.has("--quiet");
+  return o;
+}
 
-  // The time grid, as whole control periods (no rounding drift): t_k = k grid_dt up to the time limit.
-  std::vector<long> grid_steps;
-  std::vector<double> grid_times;
+// The time grid the phases are sampled on, as whole control periods (no rounding drift): t_k = k grid_dt up to the
+// time limit.
+struct TimeGrid {
+  std::vector<long> steps;
+  std::vector<double> times;
+};
+TimeGrid MakeTimeGrid(const caging::Scene& scene, double grid_dt) {
+  TimeGrid grid;
   const long last_step = std::lround(scene.max_sim_time_s / scene.dt_s) - 1;
   for (long k = 0;; ++k) {
     const long step = std::lround(k * grid_dt / scene.dt_s);
     if (step > last_step) break;
-    grid_steps.push_back(step);
-    grid_times.push_back(step * scene.dt_s);
+    grid.steps.push_back(step);
+    grid.times.push_back(step * scene.dt_s);
   }
-  // The FSM's flag as an error norm: alpha < alpha_FSM  <=>  |e_S| < -ln(1 - alpha_FSM).
-  const double premature_norm = -std::log1p(-scene.agent.fsm_alpha_threshold);
+  return grid;
+}
 
-  const long cells = static_cast<long>(agents.size() * models.size());
-  const long total = cells * seeds;
+// Every run of every cell (agent x failure model), seeds 1..N, on `threads` threads; results[cell * seeds + s] is
+// seed s + 1's. A run that throws stops them all: std::runtime_error naming its seed.
+std::vector<RunResult> RunAll(const ExperimentOptions& o, const TimeGrid& grid, double premature_norm) {
+  const long cells = static_cast<long>(o.agents.size() * o.models.size());
+  const long total = cells * o.seeds;
   std::vector<RunResult> results(total);
   std::atomic<long> next{0}, done{0};
   std::atomic<bool> failed{false};
   std::string error_text;
   std::mutex error_mutex;
-  const auto start = std::chrono::steady_clock::now();
   auto worker = [&]() {
     while (!failed) {
       const long index = next++;
       if (index >= total) return;
-      const long cell = index / seeds, seed = index % seeds + 1;
+      const long cell = index / o.seeds, seed = index % o.seeds + 1;
       try {
-        results[index] = RunOne(scene, agents[cell / models.size()], models[cell % models.size()],
-                                static_cast<std::uint64_t>(seed), premature_norm, grid_steps);
+        results[index] = RunOne(o.scene, o.agents[cell / o.models.size()], o.models[cell % o.models.size()],
+                                static_cast<std::uint64_t>(seed), premature_norm, grid.steps);
       } catch (const std::exception& e) {
         std::lock_guard<std::mutex> lock(error_mutex);
         error_text = "seed " + std::to_string(seed) + ": " + e.what();
@@ -276,96 +280,136 @@ int main(int argc, char** argv) {
         return;
       }
       const long finished = ++done;
-      if (!quiet && finished % 100 == 0) std::fprintf(stderr, "caging-experiment: %ld / %ld runs\n", finished, total);
+      if (!o.quiet && finished % 100 == 0) std::fprintf(stderr, "caging-experiment: %ld / %ld runs\n", finished, total);
     }
   };
   std::vector<std::thread> pool;
-  for (long t = 0; t < threads; ++t) pool.emplace_back(worker);
+  for (long t = 0; t < o.threads; ++t) pool.emplace_back(worker);
   for (std::thread& t : pool) t.join();
-  if (failed) {
-    std::cerr << "caging-experiment: a run stopped: " << error_text << "\n";
+  if (failed) throw std::runtime_error(error_text);
+  return results;
+}
+
+// DIR/experiment.json (every figure of every cell, the phase statistics on the grid) and DIR/experiment.md (a
+// table of the cells), each written whole or not at all.
+void WriteReports(const ExperimentOptions& o, const TimeGrid& grid, double premature_norm,
+                  const std::vector<RunResult>& results) {
+  const long cells = static_cast<long>(o.agents.size() * o.models.size());
+  const long seeds = o.seeds;
+  std::ostringstream json, md;
+  json << "{\n  \"tool\": \"caging-experiment\",\n  \"scene\": " << Quoted(o.scene.name)
+       << ",\n  \"seeds\": {\"first\": 1, \"count\": " << seeds
+       << "},\n  \"phase_index\": {\"formation\": 0, \"grip\": 1, \"manipulation\": 2, \"waiting\": 3, \"done\": 4},\n"
+       << "  \"premature_error_norm\": " << Num(premature_norm) << ",\n  \"time_grid_s\": " << Array(grid.times)
+       << ",\n  \"cells\": [\n";
+  md << "| agent | failure model | success | premature transition | premature and failed | completion time (s) | "
+        "back transitions per run | max phase variance |\n|---|---|---|---|---|---|---|---|\n";
+  for (long cell = 0; cell < cells; ++cell) {
+    const AgentKind agent = o.agents[cell / o.models.size()];
+    const FailureModel& model = o.models[cell % o.models.size()];
+    long successes = 0, premature = 0, premature_failed = 0, backs = 0;
+    std::vector<double> times;
+    std::map<std::string, long> causes;
+    for (long s = 0; s < seeds; ++s) {
+      const RunResult& r = results[cell * seeds + s];
+      successes += r.success;
+      premature += r.premature_transitions > 0;
+      premature_failed += r.premature_transitions > 0 && !r.success;
+      backs += r.back_transitions;
+      if (r.success) times.push_back(r.completion_time_s);
+      for (const std::string& f : r.failures) ++causes[f];
+    }
+    const caging::MeanEstimate time = caging::EstimateMean(times);
+    const size_t points = grid.steps.size();
+    std::vector<double> mean(points), var(points), low(points), high(points), column(seeds);
+    double max_var = 0, max_var_high = 0;
+    for (size_t k = 0; k < points; ++k) {
+      for (long s = 0; s < seeds; ++s) column[s] = results[cell * seeds + s].phase[k];
+      const caging::VarianceEstimate v = caging::EstimateVariance(column);
+      mean[k] = v.mean;
+      var[k] = v.variance;
+      low[k] = v.variance_ci95.low;
+      high[k] = v.variance_ci95.high;
+      if (v.variance > max_var) max_var = v.variance, max_var_high = v.variance_ci95.high;
+    }
+    json << "    {\"agent\": " << Quoted(caging::AgentName(agent)) << ", \"failure_model\": " << Quoted(model.name)
+         << ", \"faults\": [";
+    for (size_t f = 0; f < model.faults.size(); ++f) {
+      json << (f ? ", " : "") << Quoted(caging::FaultSpecString(model.faults[f]));
+    }
+    json << "], \"runs\": " << seeds << ",\n     \"success\": " << Rate(successes, seeds)
+         << ",\n     \"premature\": " << Rate(premature, seeds)
+         << ",\n     \"premature_and_failed\": " << Rate(premature_failed, seeds)
+         << ",\n     \"back_transitions_per_run\": " << Num(static_cast<double>(backs) / seeds)
+         << ",\n     \"completion_time_s\": {\"n\": " << time.n << ", \"mean\": " << Num(time.mean) << ", \"ci95\": ["
+         << Num(time.mean_ci95.low) << ", " << Num(time.mean_ci95.high) << "], \"median\": " << Num(time.median)
+         << ", \"median_ci95\": [" << Num(time.median_ci95.low) << ", " << Num(time.median_ci95.high) << "]}"
+         << ",\n     \"failures\": {";
+    bool first = true;
+    for (const auto& [what, count] : causes) {
+      json << (first ? "" : ", ") << Quoted(what) << ": " << count;
+      first = false;
+    }
+    json << "},\n     \"phase_mean\": " << Array(mean) << ",\n     \"phase_variance\": " << Array(var)
+         << ",\n     \"phase_variance_ci95_low\": " << Array(low) << ",\n     \"phase_variance_ci95_high\": "
+         << Array(high) << "}" << (cell + 1 < cells ? "," : "") << "\n";
+    char time_text[96] = "-";
+    if (time.n > 0) {
+      std::snprintf(time_text, sizeof time_text, "%.1f [%.1f, %.1f] (n = %ld)", time.mean, time.mean_ci95.low,
+                    time.mean_ci95.high, time.n);
+    }
+    char tail[96];
+    std::snprintf(tail, sizeof tail, "%.2f | %.3f (CI high %.3f)", static_cast<double>(backs) / seeds, max_var,
+                  max_var_high);
+    md << "| " << caging::AgentName(agent) << " | `" << model.name << "` | " << Percent(successes, seeds) << " | "
+       << Percent(premature, seeds) << " | " << Percent(premature_failed, seeds) << " | " << time_text << " | " << tail
+       << " |\n";
+  }
+  json << "  ]\n}\n";
+  md << "\n" << seeds << " seeds per row (1.." << seeds << "), scene " << o.scene.name
+     << ". Rates with 95 % Wilson intervals, completion time of the successful runs: mean with a 95 % t-interval.\n";
+  WriteAtomically((std::filesystem::path(o.out_dir) / "experiment.json").string(), json.str());
+  WriteAtomically((std::filesystem::path(o.out_dir) / "experiment.md").string(), md.str());
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::optional<ExperimentOptions> options;
+  try {
+    options = ParseExperimentOptions(argc, argv);
+  } catch (const caging::UsageError& e) {
+    std::cerr << "caging-experiment: " << e.what() << "\n" << kUsage;
+    return 2;
+  } catch (const caging::ConfigError& e) {
+    std::cerr << "caging-experiment: " << e.what() << "\n";
+    return 2;
+  }
+  if (!options) {
+    std::cout << kUsage;
+    return 0;
+  }
+  const TimeGrid grid = MakeTimeGrid(options->scene, options->grid_dt);
+  // The FSM's flag as an error norm: alpha < alpha_FSM  <=>  |e_S| < -ln(1 - alpha_FSM).
+  const double premature_norm = -std::log1p(-options->scene.agent.fsm_alpha_threshold);
+  const auto start = std::chrono::steady_clock::now();
+  std::vector<RunResult> results;
+  try {
+    results = RunAll(*options, grid, premature_norm);
+  } catch (const std::exception& e) {
+    std::cerr << "caging-experiment: a run stopped: " << e.what() << "\n";
     return 3;
   }
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-
   try {
-    std::ostringstream json, md;
-    json << "{\n  \"tool\": \"caging-experiment\",\n  \"scene\": " << Quoted(scene.name) << ",\n  \"seeds\": {\"first\": 1, \"count\": "
-         << seeds << "},\n  \"phase_index\": {\"formation\": 0, \"grip\": 1, \"manipulation\": 2, \"waiting\": 3, \"done\": 4},\n"
-         << "  \"premature_error_norm\": " << Num(premature_norm) << ",\n  \"time_grid_s\": " << Array(grid_times)
-         << ",\n  \"cells\": [\n";
-    md << "| agent | failure model | success | premature transition | premature and failed | completion time (s) | "
-          "back transitions per run | max phase variance |\n|---|---|---|---|---|---|---|---|\n";
-    for (long cell = 0; cell < cells; ++cell) {
-      const AgentKind agent = agents[cell / models.size()];
-      const FailureModel& model = models[cell % models.size()];
-      long successes = 0, premature = 0, premature_failed = 0, backs = 0;
-      std::vector<double> times;
-      std::map<std::string, long> causes;
-      for (long s = 0; s < seeds; ++s) {
-        const RunResult& r = results[cell * seeds + s];
-        successes += r.success;
-        premature += r.premature_transitions > 0;
-        premature_failed += r.premature_transitions > 0 && !r.success;
-        backs += r.back_transitions;
-        if (r.success) times.push_back(r.completion_time_s);
-        for (const std::string& f : r.failures) ++causes[f];
-      }
-      const caging::MeanEstimate time = caging::EstimateMean(times);
-      std::vector<double> mean(grid_steps.size()), var(grid_steps.size()), low(grid_steps.size()),
-          high(grid_steps.size()), column(seeds);
-      double max_var = 0, max_var_high = 0;
-      for (size_t k = 0; k < grid_steps.size(); ++k) {
-        for (long s = 0; s < seeds; ++s) column[s] = results[cell * seeds + s].phase[k];
-        const caging::VarianceEstimate v = caging::EstimateVariance(column);
-        mean[k] = v.mean;
-        var[k] = v.variance;
-        low[k] = v.variance_ci95.low;
-        high[k] = v.variance_ci95.high;
-        if (v.variance > max_var) max_var = v.variance, max_var_high = v.variance_ci95.high;
-      }
-      json << "    {\"agent\": " << Quoted(caging::AgentName(agent)) << ", \"failure_model\": " << Quoted(model.name)
-           << ", \"faults\": [";
-      for (size_t f = 0; f < model.faults.size(); ++f) {
-        json << (f ? ", " : "") << Quoted(caging::FaultSpecString(model.faults[f]));
-      }
-      json << "], \"runs\": " << seeds << ",\n     \"success\": " << Rate(successes, seeds)
-           << ",\n     \"premature\": " << Rate(premature, seeds)
-           << ",\n     \"premature_and_failed\": " << Rate(premature_failed, seeds)
-           << ",\n     \"back_transitions_per_run\": " << Num(static_cast<double>(backs) / seeds)
-           << ",\n     \"completion_time_s\": {\"n\": " << time.n << ", \"mean\": " << Num(time.mean) << ", \"ci95\": ["
-           << Num(time.mean_ci95.low) << ", " << Num(time.mean_ci95.high) << "], \"median\": " << Num(time.median)
-           << ", \"median_ci95\": [" << Num(time.median_ci95.low) << ", " << Num(time.median_ci95.high) << "]}"
-           << ",\n     \"failures\": {";
-      bool first = true;
-      for (const auto& [what, count] : causes) {
-        json << (first ? "" : ", ") << Quoted(what) << ": " << count;
-        first = false;
-      }
-      json << "},\n     \"phase_mean\": " << Array(mean) << ",\n     \"phase_variance\": " << Array(var)
-           << ",\n     \"phase_variance_ci95_low\": " << Array(low) << ",\n     \"phase_variance_ci95_high\": "
-           << Array(high) << "}" << (cell + 1 < cells ? "," : "") << "\n";
-      char time_text[96] = "-";
-      if (time.n > 0) {
-        std::snprintf(time_text, sizeof time_text, "%.1f [%.1f, %.1f] (n = %ld)", time.mean, time.mean_ci95.low,
-                      time.mean_ci95.high, time.n);
-      }
-      char tail[96];
-      std::snprintf(tail, sizeof tail, "%.2f | %.3f (CI high %.3f)", static_cast<double>(backs) / seeds, max_var,
-                    max_var_high);
-      md << "| " << caging::AgentName(agent) << " | `" << model.name << "` | " << Percent(successes, seeds) << " | "
-         << Percent(premature, seeds) << " | " << Percent(premature_failed, seeds) << " | " << time_text << " | " << tail
-         << " |\n";
-    }
-    json << "  ]\n}\n";
-    md << "\n" << seeds << " seeds per row (1.." << seeds << "), scene " << scene.name
-       << ". Rates with 95 % Wilson intervals, completion time of the successful runs: mean with a 95 % t-interval.\n";
-    WriteAtomically((std::filesystem::path(out_dir) / "experiment.json").string(), json.str());
-    WriteAtomically((std::filesystem::path(out_dir) / "experiment.md").string(), md.str());
+    WriteReports(*options, grid, premature_norm, results);
   } catch (const std::exception& e) {
     std::cerr << "caging-experiment: " << e.what() << "\n";
     return 3;
   }
-  if (!quiet) std::fprintf(stderr, "caging-experiment: %ld runs in %.1f s wall (%ld threads)\n", total, wall, threads);
+  if (!options->quiet) {
+    std::fprintf(stderr, "caging-experiment: %zu runs in %.1f s wall (%ld threads)\n", results.size(), wall,
+                 options->threads);
+  }
   return 0;
 }
