@@ -8,7 +8,7 @@
 // Latencies are from the publisher's steady-clock stamp to arrival here: meaningful on one host only. Fast DDS
 // statistics topics (_fastdds_statistics_*) that participants publish are listed with their writers, for the DDS
 // tools that read them.
-// Exit code: 0, or 2 for bad flags.
+// Exit code: 0, 2 for bad flags, 3 when it cannot take part in the domain (its participant or a reader not made).
 #include <fastdds/dds/domain/DomainParticipantListener.hpp>
 
 #include <algorithm>
@@ -285,7 +285,7 @@ int main(int argc, char** argv) {
     json = flags.has("--json");
     duration_s = flags.GetNumber("--duration", 2.0);
     if (!(duration_s > 0 && duration_s < 3600)) {
-      throw UsageError("--duration must lie in (0, 3600) s, got " + flags.Get("--duration", ""));
+      throw UsageError("--duration must lie in (0, 3600) s, got '" + flags.Get("--duration", "") + "'");
     }
   } catch (const std::exception& e) {
     std::cerr << "caging-monitor: " << e.what() << "\n";

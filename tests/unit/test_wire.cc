@@ -171,7 +171,6 @@ TEST(TeamCommand, ACommandForAnotherTeamOrWithANumberNotFiniteIsRefusedSayingWhy
   EXPECT_STREQ(wire::WhatIsWrong(c, 2), "not finite");
 }
 
-// Leadership among replicas: the highest term leads, and of one term the lowest member number.
 // The names the launcher gives the logs and --fault takes: a process's own messages must use the same.
 TEST(MemberName, TheFirstMemberHasTheRolesNameAndTheOthersTheirNumber) {
   EXPECT_EQ(wire::MemberName("environment", 1), "environment");
@@ -179,6 +178,7 @@ TEST(MemberName, TheFirstMemberHasTheRolesNameAndTheOthersTheirNumber) {
   EXPECT_EQ(wire::MemberName("coordinator", 2), "coordinator-2");
 }
 
+// Leadership among replicas: the highest term leads, and of one term the lowest member number.
 TEST(Lead, TheHighestTermLeadsAndOfOneTermTheLowestMember) {
   EXPECT_TRUE(wire::Ahead({2, 2}, {1, 1}));   // a standby that took over leads its old leader
   EXPECT_FALSE(wire::Ahead({1, 1}, {2, 2}));
