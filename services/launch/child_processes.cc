@@ -27,7 +27,7 @@ constexpr std::chrono::milliseconds kCpuProbeWindow{100};
 
 }  // namespace
 
-std::vector<int> PinnableCpus(const std::vector<int>& allowed) {
+std::vector<int> PinnableCpus(const std::vector<int>& allowed, bool say_what_is_left_out) {
   const std::map<int, double> shares = wire::BatchWaitShares(allowed, kCpuProbeWindow);
   std::vector<int> free;
   std::string held;
@@ -41,7 +41,7 @@ std::vector<int> PinnableCpus(const std::vector<int>& allowed) {
             std::to_string(kCpuProbeWindow.count()) + " ms waited " + std::to_string(std::lround(100 * share->second)) +
             " % of the time)";
   }
-  if (!held.empty()) {
+  if (!held.empty() && say_what_is_left_out) {
     std::string used;
     for (int cpu : free) used += (used.empty() ? "" : ",") + std::to_string(cpu);
     std::cerr << "caging-launch: other work holds " << held << ": "

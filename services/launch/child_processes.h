@@ -49,8 +49,9 @@ struct CpuPlan {
 // loop busy for 30 % of every 20 ms (the probe waiting 25 %), 0.24 ms a tick pinned over both against 0.30 on the
 // free one; busy for 60 % (45-50 %), 0.42 against 0.31. Load that comes after the start is seen once it slows the
 // mission down for good (TickRateWatch): the CPUs are probed again then, with the mission running (beside it the
-// probe waited 65-70 % on the CPU a busy loop had taken). `allowed`: the launcher's own CPUs.
-std::vector<int> PinnableCpus(const std::vector<int>& allowed);
+// probe waited 65-70 % on the CPU a busy loop had taken), and a CPU left out is probed again every second, to be
+// taken back once it is free. `allowed`: the launcher's own CPUs.
+std::vector<int> PinnableCpus(const std::vector<int>& allowed, bool say_what_is_left_out = true);
 
 // Starts binary with args, its output appended to log_path.
 Child Spawn(const std::string& name, const std::string& binary, const std::vector<std::string>& args,

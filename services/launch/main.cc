@@ -41,6 +41,7 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <iterator>
 #include <iostream>
 #include <map>
 #include <memory>
@@ -257,16 +258,29 @@ class Team {
       std::cerr << "caging-launch: no CPU is held by other work: the processes stay where they are\n";
       return;
     }
-    auto cpus_for = [&](int index) {
-      const std::optional<int> cpu = plan_.For(index);
-      return cpu ? std::vector<int>{*cpu} : launcher_cpus_;
-    };
-    for (const Child& c : children_) {
-      if (!c.exited && !wire::MoveProcessTo(c.pid, cpus_for(c.cpu_index))) {
-        std::cerr << "caging-launch: could not move " << c.name << " (" << std::strerror(errno) << ")\n";
-      }
-    }
-    wire::MoveProcessTo(0, cpus_for(kRecorderCpuIndex));
+    MoveToThePlan();
+  }
+
+  // Whether the plan leaves out some CPU the launcher may use (other work held it when it was probed).
+  bool LeavesCpusOut() const { return plan_.allowed.size() < launcher_cpus_.size(); }
+
+  // Probes the CPUs left out again, quietly, and takes back those free now: every process is moved where the wider
+  // plan places it. Only those: on the CPUs the mission was packed onto, its own processes keep a woken thread
+  // waiting (a 12-robot mission on one CPU looked held to the probe).
+  void TakeBackFreedCpus() {
+    std::vector<int> left_out;
+    std::set_difference(launcher_cpus_.begin(), launcher_cpus_.end(), plan_.allowed.begin(), plan_.allowed.end(),
+                        std::back_inserter(left_out));
+    const std::vector<int> freed = PinnableCpus(left_out, false);
+    if (freed.empty()) return;
+    std::vector<int> wider;
+    std::set_union(plan_.allowed.begin(), plan_.allowed.end(), freed.begin(), freed.end(), std::back_inserter(wider));
+    plan_.allowed = wider;
+    std::string used;
+    for (int cpu : plan_.allowed) used += (used.empty() ? "" : ",") + std::to_string(cpu);
+    std::cerr << "caging-launch: the CPUs left out are free again: the processes are pinned to CPU " << used
+              << " now\n";
+    MoveToThePlan();
   }
 
   void Stop(std::chrono::milliseconds grace) { StopAll(children_, grace); }
@@ -291,6 +305,21 @@ class Team {
   static constexpr int kRecorderCpuIndex = 1;
 
  private:
+  // Moves every process where the plan places it, or lets it run on any of the launcher's CPUs where the plan pins
+  // nothing.
+  void MoveToThePlan() {
+    auto cpus_for = [&](int index) {
+      const std::optional<int> cpu = plan_.For(index);
+      return cpu ? std::vector<int>{*cpu} : launcher_cpus_;
+    };
+    for (const Child& c : children_) {
+      if (!c.exited && !wire::MoveProcessTo(c.pid, cpus_for(c.cpu_index))) {
+        std::cerr << "caging-launch: could not move " << c.name << " (" << std::strerror(errno) << ")\n";
+      }
+    }
+    wire::MoveProcessTo(0, cpus_for(kRecorderCpuIndex));
+  }
+
   void SpawnChild(const std::string& name, const std::string& binary, std::vector<std::string> args, int cpu_index) {
     const std::filesystem::path out(o_.out_dir);
     args.insert(args.end(), o_.common_args.begin(), o_.common_args.end());
@@ -488,12 +517,17 @@ class WireRecorder {
       ++next_;
     }
     if (watch_rate_ && observed_initial_) {
-      if (const auto slow = rate_watch_.Observe(std::chrono::steady_clock::now(), next_)) {
+      const auto now = std::chrono::steady_clock::now();
+      if (const auto slow = rate_watch_.Observe(now, next_)) {
         // Other work came onto a CPU the mission is pinned to after the start (--pin-cpus auto).
         std::cerr << "caging-launch: the mission slowed from " << std::lround(slow->fastest_ticks_per_s) << " to "
                   << std::lround(slow->now_ticks_per_s) << " ticks a second by tick " << next_
                   << ": other work on a CPU it is pinned to? probing the CPUs again\n";
         team_.Replan();
+        last_cpu_probe_ = now;
+      } else if (team_.LeavesCpusOut() && now - last_cpu_probe_ >= kFreedCpuProbeEvery) {
+        team_.TakeBackFreedCpus();
+        last_cpu_probe_ = now;
       }
     }
   }
@@ -765,8 +799,12 @@ class WireRecorder {
   long incomplete_periods_ = 0;       // recorded with the newest seen for a sample that never came
 
   // A lockstep mission placed by --pin-cpus auto that slows down for good: the CPUs are probed again (Team::Replan).
+  // One that leaves a CPU out: it is probed again every second, and taken back once free (Team::TakeBackFreedCpus).
+  // A probe holds this loop for 0.1 s, which the recording makes up (it takes no part in a tick).
   TickRateWatch rate_watch_;
   const bool watch_rate_;
+  static constexpr std::chrono::seconds kFreedCpuProbeEvery{1};
+  std::chrono::steady_clock::time_point last_cpu_probe_ = std::chrono::steady_clock::now();
 
   std::optional<std::chrono::steady_clock::time_point> all_ended_at_;
   // Since when the recorder has had no period to write, once the mission's end was heard.

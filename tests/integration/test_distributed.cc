@@ -250,6 +250,45 @@ TEST(Lockstep, ACpuThatOtherWorkTakesAfterTheStartIsLeftOutOnceTheMissionSlows) 
   EXPECT_EQ(SharedMemoryFilesAddedSince(shm_before), std::set<std::string>{});
 }
 
+// The other way round: work that held a CPU when a lockstep mission started, and ends soon after. The CPU left out
+// at the start is probed again every second and taken back once free: every process is moved where the plan over
+// both CPUs places it. The 12-robot scene, some 5 s of wall time on both CPUs, 9 s on one (by hand).
+TEST(Lockstep, ACpuLeftOutAtTheStartIsTakenBackOnceTheWorkOnItEnds) {
+  const std::vector<int> allowed = wire::AllowedCpus();
+  if (allowed.size() < 2) GTEST_SKIP() << "one CPU to run on: none to leave out";
+  const int domain = 54;
+  const std::set<std::string> shm_before = SharedMemoryFiles();
+  const fs::path dir = ScratchDirectory("lockstep_cpu_freed_later");
+  Process busy;
+  busy.pid = StartBusyLoop(allowed[1]);
+  ASSERT_GE(busy.pid, 0);
+  std::this_thread::sleep_for(std::chrono::milliseconds(20));  // spinning by then
+  Process launch = Start({Bin("caging-launch"), "--config", ConfigPath("paper_scene_12_robots.textproto"), "--out",
+                          (dir / "launch").string(), "--domain", std::to_string(domain), "--mode", "lockstep",
+                          "--agent", "fsm"},
+                         dir / "launch.out");
+  // The loop ends once the mission runs: 5 s of the mission's time recorded.
+  const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+  while (ReadFile(dir / "launch.out").find("t=   5.00 s") == std::string::npos &&
+         std::chrono::steady_clock::now() < give_up) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+  kill(busy.pid, SIGKILL);
+  busy.Wait();
+  const int code = launch.WaitFor(std::chrono::seconds(180));
+  const std::string said = ReadFile(dir / "launch.out");
+  EXPECT_EQ(code, 0) << said;
+  EXPECT_NE(said.find("other work holds CPU " + std::to_string(allowed[1]) + " ("), std::string::npos) << said;
+  EXPECT_NE(said.find("caging-launch: the CPUs left out are free again: the processes are pinned to CPU "),
+            std::string::npos)
+      << said;
+  const std::string recorder = ReadFile(dir / "launch" / "logs" / "recorder.json");
+  EXPECT_EQ(Figure(recorder, "pinned_cpus"), static_cast<double>(allowed.size())) << recorder;
+  ExpectPlacedOver(allowed, dir / "launch" / "logs");
+  EXPECT_TRUE(ProcessesOnDomain(domain).empty());
+  EXPECT_EQ(SharedMemoryFilesAddedSince(shm_before), std::set<std::string>{});
+}
+
 // Realtime runs are not deterministic (who waits for whom depends on the scheduler), and the DTMC's decisions
 // follow the run's alphas, so the mission's verdict can differ from the lockstep run's: this test holds what the
 // realtime mode promises (the scene's rate, no missed deadline, no rejected command, a command within its period
