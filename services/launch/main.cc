@@ -12,7 +12,8 @@
 // --pin-cpus on pins every process to one CPU of those the launcher may run on (CpuPlan; wire::EnterScheduling says
 // why); auto (the default in lockstep) leaves out those that other work holds when it starts (PinnableCpus), and pins
 // nothing where that leaves none; where the mission then slows down for good (TickRateWatch), it probes the CPUs again
-// and moves every process as that finds them. Realtime missions are not pinned unless asked: their processes wake
+// and moves every process as that finds them, and a CPU left out is taken back once it is free (probed every second).
+// Realtime missions are not pinned unless asked: their processes wake
 // together at every period, and a core that has work is better taken by whichever is free. Pinned lockstep processes
 // also run on SCHED_BATCH (--scheduler batch): woken by a sample, they wait for the process on their CPU that is still
 // delivering or computing, which blocks soon, instead of preempting it; the launcher's recorder runs there at nice 5,
