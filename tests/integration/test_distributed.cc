@@ -205,6 +205,14 @@ TEST(Lockstep, ACpuBusyWithSchedIdleWorkIsNotLeftOut) {
   ExpectPinnedBesideABusyLoop(SCHED_IDLE, false, 60);
 }
 
+// Waits, up to a minute, until a process's output says `text` (a launcher's progress line: the mission got so far).
+void WaitUntilSaid(const fs::path& output, const std::string& text) {
+  const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+  while (ReadFile(output).find(text) == std::string::npos && std::chrono::steady_clock::now() < give_up) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+}
+
 // Work that comes onto a CPU after a lockstep mission started, where the launcher's probe saw the CPUs free: pinned
 // beside it, every tick waits for its time slice. Once the mission has run at under half its fastest rate for half
 // a second, the launcher probes the CPUs again and moves every process off the one held. The 12-robot scene, for a
@@ -220,11 +228,7 @@ TEST(Lockstep, ACpuThatOtherWorkTakesAfterTheStartIsLeftOutOnceTheMissionSlows) 
                           "--agent", "fsm"},
                          dir / "launch.out");
   // 5 s of the mission's time recorded (500 ticks, some 0.3 s) before the loop starts.
-  const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(60);
-  while (ReadFile(dir / "launch.out").find("t=   5.00 s") == std::string::npos &&
-         std::chrono::steady_clock::now() < give_up) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(2));
-  }
+  WaitUntilSaid(dir / "launch.out", "t=   5.00 s");
   Process busy;
   busy.pid = StartBusyLoop(allowed[1]);
   ASSERT_GE(busy.pid, 0);
@@ -268,11 +272,7 @@ TEST(Lockstep, ACpuLeftOutAtTheStartIsTakenBackOnceTheWorkOnItEnds) {
                           "--agent", "fsm"},
                          dir / "launch.out");
   // The loop ends once the mission runs: 5 s of the mission's time recorded.
-  const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(60);
-  while (ReadFile(dir / "launch.out").find("t=   5.00 s") == std::string::npos &&
-         std::chrono::steady_clock::now() < give_up) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(2));
-  }
+  WaitUntilSaid(dir / "launch.out", "t=   5.00 s");
   kill(busy.pid, SIGKILL);
   busy.Wait();
   const int code = launch.WaitFor(std::chrono::seconds(180));
