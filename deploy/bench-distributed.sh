@@ -66,13 +66,16 @@ fan_floor() {
   wait
 }
 
+# A ping-pong that printed no figure ends the benchmark, said.
+no_floor() { echo "bench-distributed.sh: run $run: the ping-pong $1 gave no round trip" >&2; exit 3; }
+
 # One JSON object a line: a run's floors ("floor"), and a team's figures in that run ("team").
 rows="$work/rows.jsonl"
 for ((run = 1; run <= runs; run++)); do
   echo "run $run of $runs ..." >&2
-  read -r rtt one_way < <(pingpong "" --cpu-idle poll)
-  read -r halting_rtt _ < <(pingpong "")
-  read -r same_core_rtt _ < <(pingpong "${cpus[0]}" --cpu-idle poll)
+  read -r rtt one_way < <(pingpong "" --cpu-idle poll) || no_floor "with the idle CPUs polling"
+  read -r halting_rtt _ < <(pingpong "") || no_floor "with the idle CPUs halting"
+  read -r same_core_rtt _ < <(pingpong "${cpus[0]}" --cpu-idle poll) || no_floor "on one core"
   echo "{\"kind\": \"floor\", \"run\": $run, \"rtt\": $rtt, \"one_way\": $one_way, \"halting_rtt\": $halting_rtt, \"same_core_rtt\": $same_core_rtt}" >> "$rows"
   domain=91
   for scene in paper_scene paper_scene_6_robots paper_scene_12_robots; do
