@@ -27,6 +27,12 @@ constexpr std::chrono::milliseconds kCpuProbeWindow{100};
 
 }  // namespace
 
+std::string CpuList(const std::vector<int>& cpus) {
+  std::string list;
+  for (int cpu : cpus) list += (list.empty() ? "" : ",") + std::to_string(cpu);
+  return list;
+}
+
 std::vector<int> PinnableCpus(const std::vector<int>& allowed, bool say_what_is_left_out) {
   const std::map<int, double> shares = wire::BatchWaitShares(allowed, kCpuProbeWindow);
   std::vector<int> free;
@@ -42,11 +48,9 @@ std::vector<int> PinnableCpus(const std::vector<int>& allowed, bool say_what_is_
             " % of the time)";
   }
   if (!held.empty() && say_what_is_left_out) {
-    std::string used;
-    for (int cpu : free) used += (used.empty() ? "" : ",") + std::to_string(cpu);
     std::cerr << "caging-launch: other work holds " << held << ": "
               << (free.empty() ? std::string("the processes are not pinned")
-                               : "the processes are pinned to CPU " + used + " only")
+                               : "the processes are pinned to CPU " + CpuList(free) + " only")
               << " (--pin-cpus on pins them over every CPU all the same)\n";
   }
   return free;

@@ -53,6 +53,9 @@ struct CpuPlan {
 // taken back once it is free. `allowed`: the launcher's own CPUs.
 std::vector<int> PinnableCpus(const std::vector<int>& allowed, bool say_what_is_left_out = true);
 
+// CPUs as a person and taskset write them: "0,1".
+std::string CpuList(const std::vector<int>& cpus);
+
 // Starts binary with args, its output appended to log_path.
 Child Spawn(const std::string& name, const std::string& binary, const std::vector<std::string>& args,
             const std::string& log_path);

@@ -277,10 +277,8 @@ class Team {
     std::vector<int> wider;
     std::set_union(plan_.allowed.begin(), plan_.allowed.end(), freed.begin(), freed.end(), std::back_inserter(wider));
     plan_.allowed = wider;
-    std::string used;
-    for (int cpu : plan_.allowed) used += (used.empty() ? "" : ",") + std::to_string(cpu);
-    std::cerr << "caging-launch: the CPUs left out are free again: the processes are pinned to CPU " << used
-              << " now\n";
+    std::cerr << "caging-launch: the CPUs left out are free again: the processes are pinned to CPU "
+              << CpuList(plan_.allowed) << " now\n";
     MoveToThePlan();
   }
 
