@@ -23,7 +23,8 @@ if(CAGING_BUILD_DDS)
     target_link_libraries(caging-${service} PRIVATE caging_dds)
   endforeach()
   # What the launcher records with, apart from DDS (unit tested).
-  add_library(caging_launch_parts STATIC launch/child_processes.cc launch/fault_tracker.cc launch/period_matcher.cc launch/tick_rate_watch.cc)
+  add_library(caging_launch_parts STATIC launch/child_processes.cc launch/fault_tracker.cc launch/mission_clock.cc
+    launch/period_matcher.cc launch/tick_rate_watch.cc)
   target_link_libraries(caging_launch_parts PUBLIC caging_dds)
   target_link_libraries(caging-launch PRIVATE caging_launch_parts)
 endif()

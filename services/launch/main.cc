@@ -56,6 +56,7 @@
 #include "fault_tracker.h"
 #include "faults.h"
 #include "period_matcher.h"
+#include "mission_clock.h"
 #include "tick_rate_watch.h"
 #include "wire.h"
 
@@ -377,6 +378,7 @@ class WireRecorder {
         faults_(options.planned_faults, scene_.dt_s),
         // The recording is made from what crosses the wire, as the log is.
         recording_(options.out_dir, scene_, {options.service.config, options.agent(), options.seed, "caging-launch"}),
+        mission_clock_(scene_.dt_s),
         recorder_(scene_),
         log_(options.out_dir, n_),
         team_state_(n_),
@@ -619,39 +621,24 @@ class WireRecorder {
     recorder_.ObserveState(team_state_, wire::ObjectOf(*t.measurement), proximity_, phase);
   }
 
-  // The faults' clock starts with the first status; faults are read from the statuses as they come.
+  // Faults are read from the statuses as they come, on the clock the statuses start (MissionClock).
   void ObserveRealtimeStatus(const msg::StepStatus& s) {
     if (s.tick() < next_observed_) return;  // a coordinator that was away reporting a period again
     next_observed_ = s.tick() + 1;
-    if (!mission_start_) {
-      mission_start_ = std::chrono::steady_clock::now() -
-                       std::chrono::nanoseconds(static_cast<long long>(s.tick() * scene_.dt_s * 1e9));
-    }
+    mission_clock_.ObserveStatus(s.tick(), std::chrono::steady_clock::now());
     TickClock();
-    mission_running_ = true;
     faults_.ObserveStatus(s, SentAt(s.stamp_ns()));
   }
 
-  // The faults' clock: wall-clock time since the mission's first period, which a realtime mission keeps to (the
-  // periods nobody controlled are logged as held). Injection, detection and recovery are all read on it, as they
-  // happen here; the tick of a status would put a takeover's back-filled periods at the wrong time.
-  void TickClock() {
-    if (mission_start_) {
-      mission_time_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - *mission_start_).count();
-    }
-  }
+  void TickClock() { mission_time_ = mission_clock_.At(std::chrono::steady_clock::now()); }
   // When a sample stamped on this host's steady clock was sent, on the mission's clock: what the system knew then,
   // not when this loop got to it.
-  double SentAt(std::uint64_t stamp_ns) const {
-    if (!mission_start_ || stamp_ns == 0) return mission_time_;
-    const auto start_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(mission_start_->time_since_epoch());
-    return (static_cast<double>(stamp_ns) - static_cast<double>(start_ns.count())) * 1e-9;
-  }
+  double SentAt(std::uint64_t stamp_ns) const { return mission_clock_.SentAt(stamp_ns).value_or(mission_time_); }
 
   // Injects the faults that are due: signals from here, the others through the participants' fault hooks; and
   // continues the frozen processes whose time is up.
   void InjectDueFaults() {
-    for (size_t k : faults_.Due(mission_running_ ? mission_time_ : -1.0)) {
+    for (size_t k : faults_.Due(mission_clock_.started() ? mission_time_ : -1.0)) {
       const wire::FaultSpec& f = faults_.planned(k);
       Child* target = team_.Named(f.participant);
       if (wire::IsSignalFault(f)) {
@@ -768,9 +755,8 @@ class WireRecorder {
 
   FaultTracker faults_;
   RunRecording recording_;
-  std::optional<std::chrono::steady_clock::time_point> mission_start_;  // the faults' clock
-  double mission_time_ = 0;
-  bool mission_running_ = false;
+  MissionClock mission_clock_;  // the faults'
+  double mission_time_ = 0;     // on it, as of the last TickClock
   std::vector<std::pair<std::chrono::steady_clock::time_point, pid_t>> to_continue_;  // frozen, until then
   long held_steps_ = 0;
 
