@@ -6,7 +6,12 @@ void MissionClock::ObserveStatus(std::uint64_t tick, Clock::time_point arrival) 
   const auto since_start = std::chrono::duration_cast<Clock::duration>(
       std::chrono::duration<double>(static_cast<double>(tick) * period_s_));
   const Clock::time_point bound = arrival - since_start;
-  if (!start_ || bound < *start_) start_ = bound;
+  if (!start_) {
+    start_ = bound;
+    first_arrival_ = arrival;
+  } else if (bound < *start_ && arrival - first_arrival_ <= kSettling) {
+    start_ = bound;
+  }
 }
 
 double MissionClock::At(Clock::time_point t) const {

@@ -4,10 +4,12 @@
 // time.
 //
 // The start is read from the statuses as they arrive: a status of tick k is sent k periods after the start at the
-// earliest, so each one bounds the start from above, and the clock starts at the tightest bound so far. Taken from
-// the first status alone, a start read where that status came late (the launcher not run for 70 ms at the start)
-// put the whole mission's faults that late on the mission: a coordinator killed "at 10 s" was killed at its tick
-// 1008.
+// earliest, so each one bounds the start from above, and the clock starts at the tightest bound of the statuses of
+// its first second. Taken from the first status alone, a start read where that status came late (the launcher
+// stopped for 150 ms at the start) put the whole mission's faults that late on the mission: a coordinator killed
+// "at 2 s" was killed at its tick 214. Later statuses leave it: a coordinator restarted from its state file counts
+// its ticks from the system clock (a step of it would move the faults' clock with them), and a takeover rounds the
+// periods it holds.
 #pragma once
 
 #include <chrono>
@@ -22,7 +24,10 @@ class MissionClock {
 
   explicit MissionClock(double period_s) : period_s_(period_s) {}
 
-  // A status of `tick` that arrived at `arrival`: the start moves earlier where it bounds it tighter.
+  static constexpr std::chrono::seconds kSettling{1};
+
+  // A status of `tick` that arrived at `arrival`: in the first kSettling after the first status, the start moves
+  // earlier where it bounds it tighter.
   void ObserveStatus(std::uint64_t tick, Clock::time_point arrival);
 
   bool started() const { return start_.has_value(); }
@@ -35,6 +40,7 @@ class MissionClock {
  private:
   double period_s_;
   std::optional<Clock::time_point> start_;
+  Clock::time_point first_arrival_;
 };
 
 }  // namespace caging

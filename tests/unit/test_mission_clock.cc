@@ -45,6 +45,15 @@ TEST(MissionClock, LateStatusesDoNotMoveIt) {
   EXPECT_NEAR(clock.At(kStart + milliseconds(2001)), 2.0, 1e-9);
 }
 
+// A coordinator restarted from its state file counts its ticks from the system clock: after a step of that clock
+// its ticks may run ahead of the wall. Past the first second the faults' clock keeps to the wall's.
+TEST(MissionClock, StatusesAheadOfTheWallAfterTheFirstSecondDoNotMoveIt) {
+  MissionClock clock(kPeriod);
+  for (std::uint64_t tick = 0; tick <= 100; ++tick) clock.ObserveStatus(tick, kStart + milliseconds(10 * tick + 1));
+  clock.ObserveStatus(1300, kStart + milliseconds(3001));  // 10 s ahead
+  EXPECT_NEAR(clock.At(kStart + milliseconds(5001)), 5.0, 1e-9);
+}
+
 TEST(MissionClock, ASamplesStampIsReadOnIt) {
   MissionClock clock(kPeriod);
   clock.ObserveStatus(0, kStart);
