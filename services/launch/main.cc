@@ -55,8 +55,8 @@
 #include "child_processes.h"
 #include "fault_tracker.h"
 #include "faults.h"
-#include "period_matcher.h"
 #include "mission_clock.h"
+#include "period_matcher.h"
 #include "tick_rate_watch.h"
 #include "wire.h"
 
