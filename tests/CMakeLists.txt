@@ -34,7 +34,7 @@ gtest_discover_tests(caging_allocation_tests PROPERTIES LABELS unit)
 # End to end: caging-sim run as a user runs it, on every shipped scene, with both agents; bad input refused; its
 # recording; caging-experiment on a handful of seeds.
 add_executable(caging_e2e_tests e2e/test_sim_missions.cc e2e/test_sim_bad_input.cc e2e/test_sim_recording.cc
-  e2e/test_experiment.cc)
+  e2e/test_experiment.cc e2e/test_priority_on_recordings.cc bench/two_pass_baseline.cc)
 target_link_libraries(caging_e2e_tests PRIVATE caging_io GTest::gtest_main)
 target_compile_definitions(caging_e2e_tests PRIVATE
   CAGING_SIM_BINARY="$<TARGET_FILE:caging-sim>"
@@ -50,7 +50,7 @@ add_subdirectory(figures)
 
 if(CAGING_BUILD_BENCHMARKS)
   find_package(benchmark REQUIRED)
-  add_executable(caging-bench bench/bench_control_step.cc)
+  add_executable(caging-bench bench/bench_control_step.cc bench/two_pass_baseline.cc)
   target_link_libraries(caging-bench PRIVATE caging_io benchmark::benchmark)
   target_compile_definitions(caging-bench PRIVATE CAGING_CONFIG_DIR="${PROJECT_SOURCE_DIR}/config")
 endif()

@@ -58,6 +58,16 @@ std::uint64_t CommandLine::GetUint(const std::string& flag, std::uint64_t fallba
   }
 }
 
+AgentKind CommandLine::GetAgent(const std::string& flag, AgentKind fallback) const {
+  const auto it = values_.find(flag);
+  if (it == values_.end()) return fallback;
+  AgentKind kind = fallback;
+  if (!ParseAgentName(it->second, &kind)) {
+    throw UsageError(flag + " must be one of dtmc, fsm, dtmc-recovering, got '" + it->second + "'");
+  }
+  return kind;
+}
+
 double CommandLine::GetNumber(const std::string& flag, double fallback) const {
   const auto it = values_.find(flag);
   if (it == values_.end()) return fallback;

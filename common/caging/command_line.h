@@ -9,6 +9,8 @@
 #include <string>
 #include <vector>
 
+#include "caging/agents.h"
+
 namespace caging {
 
 class UsageError : public std::runtime_error {
@@ -29,6 +31,8 @@ class CommandLine {
   std::uint64_t GetUint(const std::string& flag, std::uint64_t fallback) const;
   // A finite number ("2", "0.5", "1e-3"); throws UsageError naming the flag if it is not one.
   double GetNumber(const std::string& flag, double fallback) const;
+  // An agent's name (agents.h: dtmc, fsm, dtmc-recovering); throws UsageError naming the flag if it is not one.
+  AgentKind GetAgent(const std::string& flag, AgentKind fallback) const;
   // Every value of a flag that may be given more than once ("--fault A --fault B"), in order.
   const std::vector<std::string>& GetAll(const std::string& flag) const;
 

@@ -9,12 +9,26 @@ namespace caging {
 
 namespace {
 
-int MaxInequalityRows(int robots, const std::vector<PhaseStack>& phases, const TaskContext& context) {
+// The most rows of one equality or inequality level (identity levels are solved without rows), and the most
+// inequality rows of one phase's levels together.
+int MaxLevelRows(int robots, const std::vector<PhaseStack>& phases, const TaskContext& context) {
   int rows = 0;
   for (const PhaseStack& phase : phases) {
     for (const auto& task : phase.levels) {
-      if (task->kind() == Task::Kind::kInequality) rows = std::max(rows, task->MaxRows(robots, context));
+      if (!task->identity_jacobian()) rows = std::max(rows, task->MaxRows(robots, context));
     }
+  }
+  return rows;
+}
+
+int MaxInequalityRows(int robots, const std::vector<PhaseStack>& phases, const TaskContext& context) {
+  int rows = 0;
+  for (const PhaseStack& phase : phases) {
+    int in_phase = 0;
+    for (const auto& task : phase.levels) {
+      if (task->kind() == Task::Kind::kInequality) in_phase += task->MaxRows(robots, context);
+    }
+    rows = std::max(rows, in_phase);
   }
   return rows;
 }
@@ -32,35 +46,47 @@ TaskStackController::TaskStackController(const RobotinoModel& model, int robots,
                                          const std::vector<PhaseStack>& phases, const TaskContext& context_for_sizes)
     : model_(model),
       robots_(robots),
-      cascade_(3 * robots, MaxInequalityRows(robots, phases, context_for_sizes), params) {
+      hierarchy_(3 * robots, std::max(kLimitRowsPerRobot * robots, MaxLevelRows(robots, phases, context_for_sizes)),
+                 kLimitRowsPerRobot * robots + MaxInequalityRows(robots, phases, context_for_sizes), params) {
   const int dof = 3 * robots;
   int max_levels = 0;
   for (const PhaseStack& phase : phases) max_levels = std::max<int>(max_levels, phase.levels.size());
   std::vector<int> max_rows(max_levels, 0);
-  int widest = 0;
   for (const PhaseStack& phase : phases) {
     for (size_t l = 0; l < phase.levels.size(); ++l) {
       max_rows[l] = std::max(max_rows[l], phase.levels[l]->MaxRows(robots, context_for_sizes));
-      widest = std::max(widest, max_rows[l]);
     }
   }
-  bound_.setZero(widest);
-  lock_.setZero(widest);
   rows_.resize(max_levels);
   drift_.resize(max_levels);
   edot_.resize(max_levels);
   free_.resize(max_levels);
+  asked_.resize(max_levels);
   for (int l = 0; l < max_levels; ++l) {
     rows_[l].Reserve(max_rows[l], dof);
     drift_[l].setZero(max_rows[l]);
     edot_[l].setZero(max_rows[l]);
     free_[l].setZero(max_rows[l]);
+    asked_[l].setZero(max_rows[l]);
   }
   inertia_.resize(dof);
   for (int i = 0; i < robots; ++i) inertia_.segment<3>(3 * i) = model.inertia();
   external_acceleration_.setZero(dof);
   wrench_world_.setZero(dof);
-  identity_target_.setZero(std::max(dof, widest));
+  limit_J_.setZero(kLimitRowsPerRobot * robots, dof);
+  limit_drift_.setZero(kLimitRowsPerRobot * robots);
+  limit_bound_.setConstant(kLimitRowsPerRobot * robots, -model.params().max_wheel_torque_nm);
+  for (int k = 0; k < 3; ++k) wheel_from_wrench_.col(k) = model.WheelTorquesFromWrench(Eigen::Vector3d::Unit(k));
+}
+
+void TaskStackController::LoadWheelLimits(const TeamState& state) {
+  // Wheel torques tau_phi = W tau_B = W R^T F_i = W R^T M_i qddot_i; each asks -limit <= tau_phi_w <= limit.
+  for (int i = 0; i < robots_; ++i) {
+    const Eigen::Matrix3d G =
+        wheel_from_wrench_ * Rotation(state.heading(i)).transpose() * inertia_.segment<3>(3 * i).asDiagonal();
+    limit_J_.block<3, 3>(kLimitRowsPerRobot * i, 3 * i) = G;
+    limit_J_.block<3, 3>(kLimitRowsPerRobot * i + 3, 3 * i) = -G;
+  }
 }
 
 void TaskStackController::AddLevels(const PhaseStack& phase, bool with_inequalities) {
@@ -68,25 +94,24 @@ void TaskStackController::AddLevels(const PhaseStack& phase, bool with_inequalit
     const Task& task = *phase.levels[l];
     const TaskRows& rows = rows_[l];
     const int m = rows.count;
+    Eigen::VectorXd& asked = asked_[l];
     if (task.kind() == Task::Kind::kInequality) {
       if (!with_inequalities) continue;
-      // Lower bound b = f u + (1 - f) min(free, u): the plain bound u where the free solution keeps it, a blend
-      // that fades in with the activation where it would not; those rows are locked at what they get.
+      // Lower bound b = f u + (1 - f) min(free, u): the plain bound u where the equality levels alone keep it, a
+      // blend that fades in with the activation where they would not.
       for (int r = 0; r < m; ++r) {
         const double u = task.gains().Reference(rows.e(r), edot_[l](r));
-        const double free = free_[l](r);
         const double f = rows.activation(r);
-        bound_(r) = f * u + (1.0 - f) * std::min(free, u);
-        lock_(r) = free < u ? 1 : 0;
+        asked(r) = f * u + (1.0 - f) * std::min(free_[l](r), u);
       }
-      cascade_.AddInequalityLevel(rows.J.topRows(m), drift_[l].head(m), bound_.head(m), lock_.head(m));
-    } else if (task.identity_jacobian()) {
-      for (int r = 0; r < m; ++r) identity_target_(r) = task.gains().Reference(rows.e(r), edot_[l](r));
-      cascade_.AddIdentityLevel(identity_target_.head(m), drift_[l].head(m));
+      hierarchy_.AddInequalityLevel(rows.J.topRows(m), drift_[l].head(m), asked.head(m));
+      continue;
+    }
+    for (int r = 0; r < m; ++r) asked(r) = task.gains().Reference(rows.e(r), edot_[l](r));
+    if (task.identity_jacobian()) {
+      hierarchy_.AddIdentityLevel(asked.head(m), drift_[l].head(m));
     } else {
-      for (int r = 0; r < m; ++r) {
-        cascade_.AddRow(rows.J.row(r), drift_[l](r), task.gains().Reference(rows.e(r), edot_[l](r)));
-      }
+      hierarchy_.AddEqualityLevel(rows.J.topRows(m), drift_[l].head(m), asked.head(m));
     }
   }
 }
@@ -99,7 +124,7 @@ void TaskStackController::Compute(const PhaseStack& phase, const TeamState& stat
   } else {
     external_acceleration_.setZero();
   }
-  const double min_activation = cascade_.params().min_activation;
+  const double min_activation = hierarchy_.params().min_activation;
   double error_sq = 0;
   for (int l = 0; l < levels_; ++l) {
     const Task& task = *phase.levels[l];
@@ -113,16 +138,18 @@ void TaskStackController::Compute(const PhaseStack& phase, const TeamState& stat
   }
 
   // Pass 1: the equality levels alone, and what they would do to each inequality row.
-  cascade_.Start(inertia_);
+  hierarchy_.Start(inertia_);
   AddLevels(phase, false);
   for (int l = 0; l < levels_; ++l) {
     if (phase.levels[l]->kind() != Task::Kind::kInequality) continue;
-    for (int r = 0; r < rows_[l].count; ++r) free_[l](r) = cascade_.Predict(rows_[l].J.row(r), drift_[l](r));
+    for (int r = 0; r < rows_[l].count; ++r) free_[l](r) = hierarchy_.Predict(rows_[l].J.row(r), drift_[l](r));
   }
-  // Pass 2: the whole stack.
-  cascade_.Start(inertia_);
+  // Pass 2: the wheels' limits above the whole stack.
+  hierarchy_.Start(inertia_);
+  LoadWheelLimits(state);
+  hierarchy_.AddInequalityLevel(limit_J_, limit_drift_, limit_bound_);
   AddLevels(phase, true);
-  cascade_.Wrench(&wrench_world_);
+  hierarchy_.Wrench(&wrench_world_);
 
   out->wrench_body.resize(3 * robots_);
   out->wheel_torques.resize(3 * robots_);
@@ -133,7 +160,7 @@ void TaskStackController::Compute(const PhaseStack& phase, const TeamState& stat
   }
   out->phase_error_norm = std::sqrt(error_sq);
   out->alpha = PhaseMeasure(out->phase_error_norm);
-  out->rank = cascade_.rank();
+  out->rank = hierarchy_.rank();
 }
 
 }  // namespace caging

@@ -1,19 +1,16 @@
-// One control step: the active phase's tasks through the priority cascade to every robot's wheel torques.
+// One control step: the active phase's tasks through the hierarchical QP (hierarchy.h) to every robot's wheel
+// torques.
 //
 // Inequality tasks (obstacle and collision avoidance, permissible region) keep d >= d_M. Their PD reference u
-// (Gains::Reference on e = d - d_M) is used as a lower bound on the row's acceleration, dd/dt2 >= u, so a
-// constraint pushes but never pulls, and the bound holds d above d_M with a damped approach. Two passes:
-//   1. solve the equality levels alone; read off the acceleration each inequality row would get ("free");
-//   2. solve the whole stack; an inequality level is a small QP (hierarchy.h) with the bounds
-//      b = f u + (1 - f) min(free, u), f the paper's tanh activation (eq. 15). Rows the free solution would
-//      violate (free < u) are locked at what their level gives them (>= b), so that the lower levels that wanted
-//      to violate them cannot.
-// The bound is continuous where the free solution starts to violate a row (free = u) and where the activation fades
-// (f -> 0 gives a bound the free solution meets). What is not continuous is the lock itself: when a row becomes
-// needed, lower levels stop acting along it, so its acceleration changes from about `free` to what the levels
-// above it leave it, at least b. Holding locked rows at exactly b instead would be continuous, but it also holds
-// a robot at a constraint it could leave, and deadlocks the formation (seen in the grip phase with 4 robots).
-// See docs/mathematics.md.
+// (Gains::Reference on e = d - d_M) is a lower bound on the row's acceleration, dd/dt2 >= b, so a constraint
+// pushes but never pulls, and the bound holds d above d_M with a damped approach. The bound fades in with the
+// paper's tanh activation f (eq. 15), from what the equality levels alone would give the row ("free") to u:
+//   1. solve the equality levels alone; read off each inequality row's acceleration, `free`;
+//   2. solve the whole stack, each inequality level with b = f u + (1 - f) min(free, u).
+// A row that the equality levels already keep (free >= u) gets b = u. The bound is continuous where the free
+// solution starts to violate a row (free = u) and where the activation fades (f -> 0 gives a bound the free
+// solution meets). The hierarchy then keeps every row of a level at least at what its level reached: no lower
+// level can push a higher inequality below its bound. See docs/mathematics.md, section 6.
 //
 // The measured contact forces on the robots can be fed forward in the drift (Scene::compensate_contact_forces).
 // Each robot's wheel torques are scaled uniformly into the per-wheel limit, which keeps the wrench's direction.
@@ -52,27 +49,41 @@ class TaskStackController {
   void Compute(const PhaseStack& phase, const TeamState& state, const TaskContext& context,
                const Eigen::VectorXd& external_force, bool feed_forward, ControlOutput* out);
 
-  // The rows of the last Compute, level by level (for logs and tests).
+  // The rows of the last Compute, level by level (for logs and tests), with the drift of each row and what the
+  // hierarchy was asked: an equality row's target acceleration, an inequality row's lower bound b.
   const TaskRows& rows(int level) const { return rows_[level]; }
+  const Eigen::VectorXd& drift(int level) const { return drift_[level]; }
+  const Eigen::VectorXd& asked(int level) const { return asked_[level]; }
   int levels() const { return levels_; }
+  // The wheels' torque limits of the last Compute, the highest inequality level (in qddot, drift 0).
+  const Eigen::MatrixXd& limit_rows() const { return limit_J_; }
+  const Eigen::VectorXd& limit_bound() const { return limit_bound_; }
+  // The world-frame wrench of the last Compute, before the wheel torques are scaled into their limit.
+  const Eigen::VectorXd& wrench_world() const { return wrench_world_; }
+  const Eigen::VectorXd& inertia() const { return inertia_; }
+  const HierarchicalQp& hierarchy() const { return hierarchy_; }
 
  private:
   void AddLevels(const PhaseStack& phase, bool with_inequalities);
+  void LoadWheelLimits(const TeamState& state);
+  static constexpr int kLimitRowsPerRobot = 6;  // each wheel's torque from above and from below
 
   const RobotinoModel& model_;
   int robots_;
-  PriorityCascade cascade_;
+  HierarchicalQp hierarchy_;
   std::vector<TaskRows> rows_;            // per level
   std::vector<Eigen::VectorXd> drift_;    // per level: Jdot qdot + J M^-1 F_ext
   std::vector<Eigen::VectorXd> edot_;     // per level: J qdot
   std::vector<Eigen::VectorXd> free_;     // per level: pass-1 acceleration of inequality rows
+  std::vector<Eigen::VectorXd> asked_;    // per level: target (equality) or lower bound (inequality)
   int levels_ = 0;
   Eigen::VectorXd inertia_;               // 3n diagonal
   Eigen::VectorXd external_acceleration_; // M^-1 F_ext
   Eigen::VectorXd wrench_world_;
-  Eigen::VectorXd identity_target_;       // 3n
-  Eigen::VectorXd bound_;                 // an inequality level's lower bounds
-  Eigen::VectorXi lock_;                  // and which of its rows take their directions regardless
+  // The wheels' torque limits as the highest inequality level, rows in qddot: 6 a robot, its block only.
+  Eigen::MatrixXd limit_J_;
+  Eigen::VectorXd limit_drift_, limit_bound_;
+  Eigen::Matrix3d wheel_from_wrench_;  // tau_phi = W tau_B
 };
 
 }  // namespace caging

@@ -2,249 +2,503 @@
 
 #include <algorithm>
 #include <cmath>
-#include <limits>
 #include <stdexcept>
 #include <string>
 
 namespace caging {
 
-PriorityCascade::PriorityCascade(int dof, int max_inequality_rows, HierarchyParams params)
-    : params_(params),
-      sqrt_inertia_(Eigen::VectorXd::Ones(std::max(dof, 1))),
-      inv_sqrt_inertia_(Eigen::VectorXd::Ones(std::max(dof, 1))),
-      z_(Eigen::VectorXd::Zero(std::max(dof, 1))),
-      basis_(Eigen::MatrixXd::Zero(std::max(dof, 1), std::max(dof, 1))),
-      a_(Eigen::VectorXd::Zero(std::max(dof, 1))),
-      coefficients_(Eigen::VectorXd::Zero(std::max(dof, 1))),
-      projected_(Eigen::MatrixXd::Zero(std::max(dof, 1), std::max(max_inequality_rows, 1))),
-      multiplier_(Eigen::VectorXd::Zero(std::max(max_inequality_rows, 1))),
-      residual_(Eigen::VectorXd::Zero(std::max(max_inequality_rows, 1))),
-      norm_sq_(Eigen::VectorXd::Zero(std::max(max_inequality_rows, 1))),
-      row_norm_sq_(Eigen::VectorXd::Zero(std::max(max_inequality_rows, 1))),
-      step_(Eigen::VectorXd::Zero(std::max(dof, 1))),
-      gram_(Eigen::MatrixXd::Zero(std::max(max_inequality_rows, 1), std::max(max_inequality_rows, 1))),
-      chol_(Eigen::MatrixXd::Zero(std::max(max_inequality_rows, 1), std::max(max_inequality_rows, 1))),
-      gradient_(Eigen::VectorXd::Zero(std::max(max_inequality_rows, 1))),
-      candidate_(Eigen::VectorXd::Zero(std::max(max_inequality_rows, 1))),
-      active_(Eigen::VectorXi::Zero(std::max(max_inequality_rows, 1))),
-      in_active_(Eigen::VectorXi::Zero(std::max(max_inequality_rows, 1))),
-      has_column_(Eigen::VectorXi::Zero(std::max(max_inequality_rows, 1))) {
-  if (dof <= 0) throw std::invalid_argument("PriorityCascade: dof must be positive, got " + std::to_string(dof));
-  if (max_inequality_rows < 0) throw std::invalid_argument("PriorityCascade: max_inequality_rows must be >= 0");
-  if (!(params.rank_tolerance > 0) || !(params.damping >= 0)) {
-    throw std::invalid_argument("PriorityCascade: rank_tolerance must be positive and damping non-negative");
+namespace {
+
+// A constraint blocks a step only if the step decreases it by more than this, relative to |c| |y|; a constraint
+// enters the face only if this much of it is left off the face. The two agree, so a constraint that blocks can
+// always enter; one nearly dependent on the face changes by less than this along any step in it.
+constexpr double kDependent = 1e-10;
+// A row of an inequality level left short by more than this (relative to 1 + |target|) is locked at what it got.
+constexpr double kShort = 1e-10;
+
+int AtLeastOne(int n) { return std::max(n, 1); }
+
+}  // namespace
+
+HierarchicalQp::HierarchicalQp(int dof, int max_level_rows, int max_inequality_rows, HierarchyParams params)
+    : params_(params) {
+  if (dof <= 0) throw std::invalid_argument("HierarchicalQp: dof must be positive, got " + std::to_string(dof));
+  if (max_level_rows < 0 || max_inequality_rows < 0) {
+    throw std::invalid_argument("HierarchicalQp: row capacities must be >= 0");
   }
+  if (!(params.rank_tolerance > 0 && params.rank_tolerance < 1) || !(params.damping >= 0 && params.damping < 1)) {
+    throw std::invalid_argument("HierarchicalQp: rank_tolerance must be in (0, 1) and damping in [0, 1)");
+  }
+  const int d = dof, L = AtLeastOne(max_level_rows), H = AtLeastOne(max_inequality_rows);
+  sqrt_inertia_.setOnes(d);
+  inv_sqrt_inertia_.setOnes(d);
+  z_.setZero(d);
+  locked_.setZero(d, d);
+  constraint_.setZero(d, H);
+  constraint_bound_.setZero(H);
+  constraint_norm_.setZero(H);
+  constraint_value_.setZero(H);
+  constraint_step_.setZero(H);
+  working_.setZero(d);
+  in_working_.setZero(H);
+  skip_.setZero(H);
+  face_.setZero(d, d);
+  face_r_.setZero(d, d);
+  rows_.setZero(d, L);
+  target_.setZero(L);
+  row_norm_.setZero(L);
+  row_value_.setZero(L);
+  row_step_.setZero(L);
+  identity_target_.setZero(d);
+  in_objective_.setZero(L);
+  entered_.setZero(L);
+  damped_.setZero(L);
+  level_start_.setZero(d);
+  damping_dir_.setZero(d, L);  // at most one damping term a row
+  level_dir_.setZero(d, d);
+  damping_weight_.setZero(L);
+  ls_dir_.setZero(d, d);
+  ls_coef_.setZero(2 * L, d);
+  ls_q_.setZero(2 * L, d);
+  ls_t_.setZero(d, d);
+  ls_rhs_.setZero(2 * L);
+  ls_v_.setZero(d);
+  x_.setZero(d);
+  coef_.setZero(d);
+  step_.setZero(d);
+  gradient_.setZero(d);
+  lambda_.setZero(d);
 }
 
-void PriorityCascade::Start(const Eigen::VectorXd& inertia) {
-  if (inertia.size() != z_.size() || !(inertia.array() > 0).all()) {
-    throw std::invalid_argument("PriorityCascade::Start: inertia needs " + std::to_string(z_.size()) +
-                                " positive entries, got " + std::to_string(inertia.size()));
+void HierarchicalQp::Start(const Eigen::VectorXd& inertia) {
+  if (inertia.size() != z_.size() || !(inertia.array() > 0).all() || !inertia.allFinite()) {
+    throw std::invalid_argument("HierarchicalQp::Start: inertia needs " + std::to_string(z_.size()) +
+                                " positive finite entries, got " + std::to_string(inertia.size()));
   }
   sqrt_inertia_ = inertia.cwiseSqrt();
   inv_sqrt_inertia_ = sqrt_inertia_.cwiseInverse();
   z_.setZero();
   rank_ = 0;
   exhausted_ = false;
+  constraints_ = 0;
+  last_iterations_ = 0;
+  cut_off_levels_ = 0;
 }
 
-bool PriorityCascade::ProjectOffBasis() {
-  // The second pass removes what round-off left of the basis directions.
+void HierarchicalQp::ProjectOffLocked(Eigen::Ref<Eigen::VectorXd> x) {
   for (int pass = 0; pass < 2 && rank_ > 0; ++pass) {
-    coefficients_.head(rank_).noalias() = basis_.leftCols(rank_).transpose() * a_;
-    a_.noalias() -= basis_.leftCols(rank_) * coefficients_.head(rank_);
+    coef_.head(rank_).noalias() = locked_.leftCols(rank_).transpose() * x;
+    x.noalias() -= locked_.leftCols(rank_) * coef_.head(rank_);
   }
-  return a_.squaredNorm() > 0;
 }
 
-void PriorityCascade::TakeDirection() { basis_.col(rank_++) = a_ / a_.norm(); }
+void HierarchicalQp::ProjectOffFace(Eigen::Ref<Eigen::VectorXd> x) {
+  const int w = working_count_;
+  for (int pass = 0; pass < 2; ++pass) {
+    if (rank_ > 0) {
+      coef_.head(rank_).noalias() = locked_.leftCols(rank_).transpose() * x;
+      x.noalias() -= locked_.leftCols(rank_) * coef_.head(rank_);
+    }
+    if (w > 0) {
+      coef_.head(w).noalias() = face_.leftCols(w).transpose() * x;
+      x.noalias() -= face_.leftCols(w) * coef_.head(w);
+    }
+  }
+}
 
-bool PriorityCascade::AddRow(const JacobianRow& J_row, double drift, double target_eddot) {
-  if (exhausted_) return false;
-  a_ = J_row.transpose().cwiseProduct(inv_sqrt_inertia_);
-  const double row_norm_sq = a_.squaredNorm();
-  if (!(row_norm_sq > 0)) return false;
-  const double residual = target_eddot - drift - a_.dot(z_);
-  ProjectOffBasis();
-  const double projected_sq = a_.squaredNorm();
-  const double relative_sq = projected_sq / row_norm_sq;
-  if (relative_sq < params_.rank_tolerance * params_.rank_tolerance || rank_ == dof()) return false;
-  // Damping only where the row is close to dependent: gain = min(1, s^2 / damping^2), s = |a_proj| / |a|. The step
-  // is then at most |residual| / (damping |a|), and a well-conditioned row gets exactly its target.
-  const double gain = relative_sq / (relative_sq + params_.damping * params_.damping);
-  // a . (a_proj t) = |a_proj|^2 t: the step meets the residual (times the damping gain) along a_proj only.
-  z_ += a_ * (gain * residual / projected_sq);
-  TakeDirection();
+void HierarchicalQp::Lock(const Eigen::Ref<const Eigen::VectorXd>& a) {
+  if (rank_ == dof()) return;
+  x_ = a;
+  ProjectOffLocked(x_);
+  const double norm = x_.norm();
+  if (norm > params_.rank_tolerance * a.norm()) locked_.col(rank_++) = x_ / norm;
+}
+
+void HierarchicalQp::AddConstraint(const Eigen::Ref<const Eigen::VectorXd>& a, double bound) {
+  x_ = a;
+  ProjectOffLocked(x_);
+  const double norm = a.norm();
+  if (!(x_.norm() > kDependent * norm)) return;  // the locked directions fix it already
+  if (constraints_ == constraint_.cols()) {
+    throw std::logic_error("HierarchicalQp: more inequality rows than the capacity of " +
+                           std::to_string(constraint_.cols()));
+  }
+  constraint_.col(constraints_) = a;
+  constraint_bound_(constraints_) = bound;
+  constraint_norm_(constraints_) = norm;
+  ++constraints_;
+}
+
+bool HierarchicalQp::AppendFace(int k) {
+  const int w = working_count_;
+  if (rank_ + w == dof()) return false;
+  x_ = constraint_.col(k);
+  ProjectOffLocked(x_);
+  face_r_.col(w).head(w).setZero();
+  for (int pass = 0; pass < 2 && w > 0; ++pass) {
+    coef_.head(w).noalias() = face_.leftCols(w).transpose() * x_;
+    x_.noalias() -= face_.leftCols(w) * coef_.head(w);
+    face_r_.col(w).head(w) += coef_.head(w);
+  }
+  const double norm = x_.norm();
+  if (!(norm > kDependent * constraint_norm_(k))) return false;
+  face_.col(w) = x_ / norm;
+  face_r_(w, w) = norm;
+  working_(w) = k;
+  in_working_(k) = 1;
+  ++working_count_;
   return true;
 }
 
-int PriorityCascade::AddInequalityLevel(const Eigen::Ref<const Eigen::MatrixXd>& J,
-                                        const Eigen::Ref<const Eigen::VectorXd>& drift,
-                                        const Eigen::Ref<const Eigen::VectorXd>& lower_bound,
-                                        const Eigen::Ref<const Eigen::VectorXi>& lock) {
+void HierarchicalQp::RebuildFace() {
+  const int kept = working_count_;
+  working_count_ = 0;
+  for (int p = 0; p < kept; ++p) {
+    const int k = working_(p);
+    in_working_(k) = 0;
+    // A subset of independent constraints is independent: this cannot fail but for round-off.
+    if (!AppendFace(k)) skip_(k) = 1;
+  }
+}
+
+void HierarchicalQp::LoadRows(const Eigen::Ref<const Eigen::MatrixXd>& J, const Eigen::Ref<const Eigen::VectorXd>& drift,
+                              const Eigen::Ref<const Eigen::VectorXd>& target) {
   const int m = static_cast<int>(J.rows());
-  if (m > projected_.cols()) {
-    throw std::invalid_argument("PriorityCascade::AddInequalityLevel: " + std::to_string(m) + " rows, capacity " +
-                                std::to_string(projected_.cols()));
+  if (m > rows_.cols() || J.cols() != dof() || drift.size() != m || target.size() != m) {
+    throw std::invalid_argument("HierarchicalQp: a level of " + std::to_string(m) + " x " +
+                                std::to_string(J.cols()) + " rows for capacity " + std::to_string(rows_.cols()) +
+                                " x " + std::to_string(dof()) + ", or drift and target of other lengths");
   }
-  if (exhausted_ || m == 0) return 0;
-  const double tol_sq = params_.rank_tolerance * params_.rank_tolerance;
-  // Regularisation of the dual: it makes rows that conflict share the shortfall (and keeps the dual's matrix
-  // positive definite); a feasible row at its bound falls short by about reg times its residual.
-  // The floor keeps it positive definite with no damping at all.
-  const double reg = 1e-4 * params_.damping * params_.damping + 1e-12;
-  double scale = 0;
   for (int j = 0; j < m; ++j) {
-    a_ = J.row(j).transpose().cwiseProduct(inv_sqrt_inertia_);
-    row_norm_sq_(j) = a_.squaredNorm();
-    residual_(j) = lower_bound(j) - drift(j) - a_.dot(z_);  // need projected_j . step >= residual_j
-    ProjectOffBasis();
-    projected_.col(j) = a_;
-    norm_sq_(j) = a_.squaredNorm();
-    multiplier_(j) = 0;
-    scale = std::max(scale, std::abs(residual_(j)));
+    rows_.col(j) = J.row(j).transpose().cwiseProduct(inv_sqrt_inertia_);
+    target_(j) = target(j) - drift(j);
+    row_norm_(j) = rows_.col(j).norm();
   }
-  SolveDual(m, tol_sq, reg, 1e-12 * (1.0 + scale));
-  step_.noalias() = projected_.leftCols(m) * multiplier_.head(m);
-  z_ += step_;
-  int at_bound = 0;
+}
+
+void HierarchicalQp::AddEqualityLevel(const Eigen::Ref<const Eigen::MatrixXd>& J,
+                                      const Eigen::Ref<const Eigen::VectorXd>& drift,
+                                      const Eigen::Ref<const Eigen::VectorXd>& target) {
+  LoadRows(J, drift, target);
+  if (exhausted_ || J.rows() == 0) return;
+  SolveLevel(LevelKind::kEquality, static_cast<int>(J.rows()));
+}
+
+int HierarchicalQp::AddInequalityLevel(const Eigen::Ref<const Eigen::MatrixXd>& J,
+                                       const Eigen::Ref<const Eigen::VectorXd>& drift,
+                                       const Eigen::Ref<const Eigen::VectorXd>& lower_bound) {
+  LoadRows(J, drift, lower_bound);
+  const int m = static_cast<int>(J.rows());
+  if (!exhausted_ && m > 0) SolveLevel(LevelKind::kInequality, m);
+  int at_or_below = 0;
   for (int j = 0; j < m; ++j) {
-    const bool active = multiplier_(j) > 0;
-    at_bound += active ? 1 : 0;
-    if (!(active || lock(j)) || rank_ == dof()) continue;
-    a_ = projected_.col(j);
-    ProjectOffBasis();  // against the directions this level has already taken
-    if (a_.squaredNorm() > tol_sq * row_norm_sq_(j)) TakeDirection();
+    const double value = rows_.col(j).dot(z_);
+    const double shortfall = target_(j) - value;
+    if (shortfall >= -kShort * (1 + std::abs(target_(j)))) ++at_or_below;
+    if (exhausted_) continue;
+    if (shortfall > kShort * (1 + std::abs(target_(j)))) {
+      Lock(rows_.col(j));  // short of its bound: any lower solution must keep it exactly there
+    } else {
+      AddConstraint(rows_.col(j), std::min(target_(j), value));
+    }
   }
-  return at_bound;
+  return at_or_below;
 }
 
-// Minimises 1/2 l^T H l - l^T r over l >= 0 (H = P^T P + reg diag(|a_j|^2), P the projected rows, r = residual_),
-// exactly, by the active-set method of Lawson and Hanson: add the row whose bound is most violated to the active
-// set, solve the active rows as equalities (Cholesky of H restricted to them), and step back to the feasible
-// boundary whenever a multiplier would turn negative. H is positive definite, so it ends after finitely many
-// changes of the set; the cap only guards against round-off cycling.
-//
-// Only rows in the set have non-zero multipliers, so only their columns of H are ever needed: each is computed
-// (into gram_) when its row first enters. In the benchmark's twelve-robot manipulation step a level has 39 rows on
-// average, and 6 of them end in the set after 8.5 changes. The whole of H cost O(m^2 dof), and the gradient over
-// every row O(m^2) a change; this costs O(m dof) a row that enters and O(m k) a change with k rows in the set.
-void PriorityCascade::SolveDual(int m, double tol_sq, double reg, double tolerance) {
-  const int max_changes = 3 * m + 10;
-  active_count_ = 0;
-  factored_count_ = 0;
-  for (int j = 0; j < m; ++j) in_active_(j) = 0;
-  for (int j = 0; j < m; ++j) has_column_(j) = 0;
-  for (int change = 0; change < max_changes; ++change) {
-    // Negative gradient w = r - H l, from the set's columns; the most violated row outside the set enters it.
-    gradient_.head(m) = residual_.head(m);
-    for (int k = 0; k < active_count_; ++k) {
-      const int j = active_(k);
-      gradient_.head(m).noalias() -= gram_.col(j).head(m) * multiplier_(j);
-    }
-    int entering = -1;
-    double most = tolerance;
-    for (int j = 0; j < m; ++j) {
-      if (in_active_(j) || norm_sq_(j) <= tol_sq * row_norm_sq_(j)) continue;
-      if (gradient_(j) > most) {
-        most = gradient_(j);
-        entering = j;
-      }
-    }
-    if (entering < 0) return;
-    if (!has_column_(entering)) {
-      gram_.col(entering).head(m).noalias() = projected_.leftCols(m).transpose() * projected_.col(entering);
-      gram_(entering, entering) += reg * row_norm_sq_(entering);
-      has_column_(entering) = 1;
-    }
-    in_active_(entering) = 1;
-    active_(active_count_++) = entering;
-    for (;;) {
-      SolveActive();  // candidate_ on the active rows
-      double alpha = 1.0;
-      int blocking = -1;  // the row whose multiplier reaches zero first
-      for (int k = 0; k < active_count_; ++k) {
-        const int j = active_(k);
-        if (candidate_(k) > 0) continue;
-        const double ratio = multiplier_(j) / (multiplier_(j) - candidate_(k));
-        if (ratio < alpha) {
-          alpha = ratio;
-          blocking = j;
-        }
-      }
-      for (int k = 0; k < active_count_; ++k) {
-        const int j = active_(k);
-        multiplier_(j) += alpha * (candidate_(k) - multiplier_(j));
-      }
-      if (blocking < 0) break;
-      // Exactly zero: in round-off the step can leave it a hair above, and the row would never leave the set
-      // (the loop would step by nothing for ever). One row leaves per pass, so the pass count is bounded.
-      multiplier_(blocking) = 0;
-      // Rows whose multiplier reached zero leave the set.
-      int kept = 0;
-      for (int k = 0; k < active_count_; ++k) {
-        const int j = active_(k);
-        if (multiplier_(j) > 0) {
-          active_(kept++) = j;
-        } else {
-          multiplier_(j) = 0;
-          in_active_(j) = 0;
-          factored_count_ = std::min(factored_count_, kept);  // the factor's rows from here on are stale
-        }
-      }
-      active_count_ = kept;
-      if (active_count_ == 0) break;
-    }
+void HierarchicalQp::AddIdentityLevel(const Eigen::Ref<const Eigen::VectorXd>& target,
+                                      const Eigen::Ref<const Eigen::VectorXd>& drift) {
+  if (target.size() != dof() || drift.size() != dof()) {
+    throw std::invalid_argument("HierarchicalQp::AddIdentityLevel: target and drift need " + std::to_string(dof()) +
+                                " entries");
   }
-}
-
-// candidate_ = H_AA^{-1} r_A by Cholesky of the active block into chol_ (in place, no allocation). Row a of the
-// factor depends only on rows before it, so only the rows after the last change are computed: appending a row to
-// the set costs O(k^2), not O(k^3). H_AA is read from the set's columns of gram_ (b <= a: column active_(b)).
-void PriorityCascade::SolveActive() {
-  const int k = active_count_;
-  for (int a = factored_count_; a < k; ++a) {
-    for (int b = 0; b <= a; ++b) {
-      double sum = gram_(active_(a), active_(b));
-      for (int c = 0; c < b; ++c) sum -= chol_(a, c) * chol_(b, c);
-      if (a == b) {
-        chol_(a, a) = std::sqrt(std::max(sum, std::numeric_limits<double>::min()));
-      } else {
-        chol_(a, b) = sum / chol_(b, b);
-      }
-    }
-  }
-  factored_count_ = k;
-  for (int a = 0; a < k; ++a) {  // forward: L y = r_A
-    double sum = residual_(active_(a));
-    for (int c = 0; c < a; ++c) sum -= chol_(a, c) * candidate_(c);
-    candidate_(a) = sum / chol_(a, a);
-  }
-  for (int a = k - 1; a >= 0; --a) {  // back: L^T x = y
-    double sum = candidate_(a);
-    for (int c = a + 1; c < k; ++c) sum -= chol_(c, a) * candidate_(c);
-    candidate_(a) = sum / chol_(a, a);
-  }
-}
-
-void PriorityCascade::AddIdentityLevel(const Eigen::Ref<const Eigen::VectorXd>& target_eddot,
-                                       const Eigen::Ref<const Eigen::VectorXd>& drift) {
   if (exhausted_) return;
-  // In z coordinates the target is z* = M^{1/2} (target - drift); the closest point of z + null(B) is reached by
-  // the step (I - B B^T)(z* - z).
-  a_ = sqrt_inertia_.cwiseProduct(target_eddot - drift) - z_;
-  ProjectOffBasis();
-  z_ += a_;
+  identity_target_ = sqrt_inertia_.cwiseProduct(target - drift);
+  SolveLevel(LevelKind::kIdentity, 0);
   rank_ = dof();
   exhausted_ = true;
 }
 
-double PriorityCascade::Predict(const JacobianRow& J_row, double drift) const {
+void HierarchicalQp::EnterObjective(int j) {
+  in_objective_(j) = 1;
+  if (entered_(j)) return;
+  entered_(j) = 1;
+  MeasureDependence(j);
+}
+
+// How much of row j is left off the locked directions, the face and the level's rows measured before it:
+// a row close to dependent (s < damping) gets a damping term along what is left, once per level.
+void HierarchicalQp::MeasureDependence(int j) {
+  const double norm = row_norm_(j);
+  if (!(norm > 0) || damped_(j)) return;
+  x_ = rows_.col(j);
+  ProjectOffFace(x_);
+  const int c = level_dir_count_;
+  for (int pass = 0; pass < 2 && c > 0; ++pass) {
+    coef_.head(c).noalias() = level_dir_.leftCols(c).transpose() * x_;
+    x_.noalias() -= level_dir_.leftCols(c) * coef_.head(c);
+  }
+  const double left = x_.norm();
+  const double s = left / norm;
+  if (!(s > params_.rank_tolerance) || rank_ + working_count_ + c >= dof()) return;  // depends on the others
+  level_dir_.col(level_dir_count_++) = x_ / left;
+  const double lambda = params_.damping;
+  if (s < lambda && damping_count_ < damping_dir_.cols()) {
+    damping_dir_.col(damping_count_) = x_ / left;
+    damping_weight_(damping_count_) = norm * std::sqrt(lambda * lambda - s * s);
+    ++damping_count_;
+    damped_(j) = 1;
+  }
+}
+
+// A constraint entered the face: rows that were well conditioned may now be close to dependent on it.
+void HierarchicalQp::MeasureDependenceOnFace(int m) {
+  if (!(params_.damping > 0)) return;
+  level_dir_count_ = 0;
+  for (int j = 0; j < m; ++j) {
+    if (entered_(j)) MeasureDependence(j);
+  }
+}
+
+void HierarchicalQp::SolveFace(LevelKind kind, int m) {
+  if (kind == LevelKind::kIdentity) {
+    step_ = identity_target_ - z_;
+    ProjectOffFace(step_);
+    return;
+  }
+  // The objective's rows, projected off the face, decomposed by Gram-Schmidt: row i = sum_c L(i, c) U_c.
+  const int capacity_dirs = dof() - rank_ - working_count_;
+  int rows = 0, dirs = 0;
+  auto add_row = [&](double norm, double rhs) {
+    // x_ holds the row, already projected off the face.
+    ls_coef_.row(rows).head(dirs).setZero();
+    for (int pass = 0; pass < 2 && dirs > 0; ++pass) {
+      coef_.head(dirs).noalias() = ls_dir_.leftCols(dirs).transpose() * x_;
+      x_.noalias() -= ls_dir_.leftCols(dirs) * coef_.head(dirs);
+      ls_coef_.row(rows).head(dirs) += coef_.head(dirs).transpose();
+    }
+    const double left = x_.norm();
+    if (left > params_.rank_tolerance * norm && dirs < capacity_dirs) {
+      ls_dir_.col(dirs) = x_ / left;
+      ls_coef_.col(dirs).head(rows).setZero();
+      ls_coef_(rows, dirs) = left;
+      ++dirs;
+    }
+    ls_rhs_(rows) = rhs;
+    ++rows;
+  };
+  for (int j = 0; j < m; ++j) {
+    if (!in_objective_(j)) continue;
+    x_ = rows_.col(j);
+    ProjectOffFace(x_);
+    add_row(row_norm_(j), target_(j) - row_value_(j));
+  }
+  for (int g = 0; g < damping_count_; ++g) {
+    const double w = damping_weight_(g);
+    x_ = w * damping_dir_.col(g);
+    ProjectOffFace(x_);
+    add_row(w, w * damping_dir_.col(g).dot(level_start_ - z_));
+  }
+  if (dirs == 0) {
+    step_.setZero();
+    return;
+  }
+  if (dirs == rows) {
+    // Every row took a direction: L is lower triangular, and the rows are met exactly.
+    for (int i = 0; i < rows; ++i) {
+      double sum = ls_rhs_(i);
+      for (int c = 0; c < i; ++c) sum -= ls_coef_(i, c) * ls_v_(c);
+      ls_v_(i) = sum / ls_coef_(i, i);
+    }
+  } else {
+    // Dependent rows: min |L v - rhs| by a QR of L's columns (modified Gram-Schmidt, twice); L has full column
+    // rank, each column having its own leading row.
+    for (int c = 0; c < dirs; ++c) {
+      auto q = ls_q_.col(c).head(rows);
+      q = ls_coef_.col(c).head(rows);
+      ls_t_.col(c).head(dirs).setZero();
+      for (int pass = 0; pass < 2; ++pass) {
+        for (int p = 0; p < c; ++p) {
+          const double r = ls_q_.col(p).head(rows).dot(q);
+          q -= r * ls_q_.col(p).head(rows);
+          ls_t_(p, c) += r;
+        }
+      }
+      const double norm = q.norm();
+      ls_t_(c, c) = norm;
+      q /= norm;
+    }
+    for (int c = dirs - 1; c >= 0; --c) {
+      double sum = ls_q_.col(c).head(rows).dot(ls_rhs_.head(rows));
+      for (int p = c + 1; p < dirs; ++p) sum -= ls_t_(c, p) * ls_v_(p);
+      ls_v_(c) = sum / ls_t_(c, c);
+    }
+  }
+  step_.noalias() = ls_dir_.leftCols(dirs) * ls_v_.head(dirs);
+}
+
+int HierarchicalQp::FindRelease(LevelKind kind, int m) {
+  // The objective's gradient at z, and the size of its terms (the gradient itself vanishes at a minimiser
+  // without constraints, so it cannot be its own scale).
+  double scale = 0;
+  if (kind == LevelKind::kIdentity) {
+    gradient_ = z_ - identity_target_;
+    scale = gradient_.norm();
+  } else {
+    gradient_.setZero();
+    for (int j = 0; j < m; ++j) {
+      if (!in_objective_(j)) continue;
+      const double residual = row_value_(j) - target_(j);
+      gradient_ += rows_.col(j) * residual;
+      scale += row_norm_(j) * std::abs(residual);
+    }
+    for (int g = 0; g < damping_count_; ++g) {
+      const double w = damping_weight_(g);
+      const double pull = w * w * damping_dir_.col(g).dot(z_ - level_start_);
+      gradient_ += damping_dir_.col(g) * pull;
+      scale += std::abs(pull);
+    }
+  }
+  int release = -1;
+  const int w = working_count_;
+  if (w > 0) {
+    // P_locked grad = sum_k lambda_k P_locked c_k: Q^T grad = R lambda. A constraint c^T z >= h may stay in the
+    // face only with lambda >= 0.
+    x_ = gradient_;
+    ProjectOffLocked(x_);
+    lambda_.head(w).noalias() = face_.leftCols(w).transpose() * x_;
+    for (int a = w - 1; a >= 0; --a) {
+      double sum = lambda_(a);
+      for (int b = a + 1; b < w; ++b) sum -= face_r_(a, b) * lambda_(b);
+      lambda_(a) = sum / face_r_(a, a);
+    }
+    double most = -kDependent * scale;
+    for (int a = 0; a < w; ++a) {
+      const double weighted = lambda_(a) * constraint_norm_(working_(a));
+      if (weighted < most) {
+        most = weighted;
+        release = a;
+      }
+    }
+    if (release >= 0) return release;
+  }
+  if (kind != LevelKind::kInequality) return -1;
+  // A row in the objective held above its bound: its shortfall, the multiplier of a_j^T z + w_j >= t_j, is
+  // negative, and it leaves the objective.
+  double most = 0;
+  for (int j = 0; j < m; ++j) {
+    if (!in_objective_(j)) continue;
+    const double shortfall = target_(j) - row_value_(j);
+    if (shortfall < -kShort * (1 + std::abs(target_(j))) && shortfall < most) {
+      most = shortfall;
+      release = j;
+    }
+  }
+  return release < 0 ? -1 : static_cast<int>(constraint_.cols()) + release;
+}
+
+void HierarchicalQp::SolveLevel(LevelKind kind, int m) {
+  last_iterations_ = 0;
+  if (rank_ == dof()) return;
+  level_start_ = z_;
+  damping_count_ = 0;
+  level_dir_count_ = 0;
+  working_count_ = 0;
+  const int h = constraints_;
+  if (h > 0) {
+    in_working_.head(h).setZero();
+    skip_.head(h).setZero();
+    constraint_value_.head(h).noalias() = constraint_.leftCols(h).transpose() * z_;
+  }
+  if (m > 0) {
+    in_objective_.head(m).setZero();
+    entered_.head(m).setZero();
+    damped_.head(m).setZero();
+    row_value_.head(m).noalias() = rows_.leftCols(m).transpose() * z_;
+  }
+  for (int j = 0; j < m; ++j) {
+    // An equality level's rows are all in the objective; an inequality level's rows that are short of their
+    // bound start in it (the others are met, with no shortfall).
+    if (kind == LevelKind::kEquality || row_value_(j) < target_(j)) EnterObjective(j);
+  }
+  const int max_iterations = 2 * (m + h) + 2 * dof() + 10;
+  const int row_code = static_cast<int>(constraint_.cols());
+  bool optimal = false;
+  for (int it = 0; it < max_iterations; ++it) {
+    last_iterations_ = it + 1;
+    SolveFace(kind, m);
+    // A step of round-off is no step: it would let a constraint of zero slack block it for ever.
+    const double step_norm = step_.norm();
+    double alpha = 1.0;
+    int blocking = -1;
+    if (step_norm > 1e-14 * z_.norm()) {
+      if (h > 0) {
+        constraint_step_.head(h).noalias() = constraint_.leftCols(h).transpose() * step_;
+        for (int k = 0; k < h; ++k) {
+          if (in_working_(k) || skip_(k)) continue;
+          const double cy = constraint_step_(k);
+          if (!(cy < -kDependent * constraint_norm_(k) * step_norm)) continue;
+          const double ratio = std::max(0.0, constraint_value_(k) - constraint_bound_(k)) / -cy;
+          if (ratio < alpha) {
+            alpha = ratio;
+            blocking = k;
+          }
+        }
+      }
+      if (m > 0) row_step_.head(m).noalias() = rows_.leftCols(m).transpose() * step_;
+      if (kind == LevelKind::kInequality) {
+        for (int j = 0; j < m; ++j) {
+          if (in_objective_(j)) continue;
+          const double ay = row_step_(j);
+          if (!(ay < -kDependent * row_norm_(j) * step_norm)) continue;
+          const double ratio = std::max(0.0, row_value_(j) - target_(j)) / -ay;
+          if (ratio < alpha) {
+            alpha = ratio;
+            blocking = row_code + j;
+          }
+        }
+      }
+      z_.noalias() += alpha * step_;
+      if (h > 0) constraint_value_.head(h) += alpha * constraint_step_.head(h);
+      if (m > 0) row_value_.head(m) += alpha * row_step_.head(m);
+    }
+    if (blocking >= row_code) {
+      EnterObjective(blocking - row_code);  // a met row reached its bound: from here on it is held by the objective
+      continue;
+    }
+    if (blocking >= 0) {
+      if (AppendFace(blocking)) {
+        MeasureDependenceOnFace(m);
+      } else {
+        skip_(blocking) = 1;
+      }
+      continue;
+    }
+    const int release = FindRelease(kind, m);
+    if (release < 0) {
+      optimal = true;
+      break;
+    }
+    if (release >= row_code) {
+      in_objective_(release - row_code) = 0;
+    } else {
+      in_working_(working_(release)) = 0;
+      for (int p = release; p + 1 < working_count_; ++p) working_(p) = working_(p + 1);
+      --working_count_;
+      RebuildFace();  // rare: a release follows a full step
+    }
+  }
+  if (!optimal) ++cut_off_levels_;
+  if (kind == LevelKind::kEquality) {
+    for (int j = 0; j < m; ++j) Lock(rows_.col(j));  // the rows keep what they reached
+  }
+}
+
+double HierarchicalQp::Predict(const JacobianRow& J_row, double drift) const {
   return J_row.dot(inv_sqrt_inertia_.cwiseProduct(z_).transpose()) + drift;
 }
 
-void PriorityCascade::Wrench(Eigen::VectorXd* F) const { *F = sqrt_inertia_.cwiseProduct(z_); }
+void HierarchicalQp::Wrench(Eigen::VectorXd* F) const { *F = sqrt_inertia_.cwiseProduct(z_); }
 
-void PriorityCascade::Acceleration(Eigen::VectorXd* qddot) const { *qddot = inv_sqrt_inertia_.cwiseProduct(z_); }
+void HierarchicalQp::Acceleration(Eigen::VectorXd* qddot) const { *qddot = inv_sqrt_inertia_.cwiseProduct(z_); }
 
 }  // namespace caging

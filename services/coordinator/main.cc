@@ -3,7 +3,7 @@
 // every robot's wheel torques, broadcasts them, and publishes the phase and what the controller computed for each
 // period.
 //
-//   caging-coordinator --config FILE [--agent dtmc|fsm] [--seed N] [--id ID] [--standby] [--state-file PATH]
+//   caging-coordinator --config FILE [--agent dtmc|fsm|dtmc-recovering] [--seed N] [--id ID] [--standby] [--state-file PATH]
 //                      [--mode lockstep|realtime] [--domain D] [--transport shm|udp]
 //                      [--discovery-server IP:PORT] [--profiles FILE] [--stats FILE]
 //
@@ -646,11 +646,7 @@ int main(int argc, char** argv) {
     const CommandLine flags(argc, argv, value_flags, {"--standby"});
     options.service = wire::ReadServiceOptions(flags);
     scene = wire::LoadServiceScene(options.service.config);
-    const std::string agent_name = flags.Get("--agent", "dtmc");
-    if (agent_name != "dtmc" && agent_name != "fsm") {
-      throw UsageError("--agent must be 'dtmc' or 'fsm', got '" + agent_name + "'");
-    }
-    options.agent = agent_name == "dtmc" ? AgentKind::kDtmc : AgentKind::kFsm;
+    options.agent = flags.GetAgent("--agent", AgentKind::kDtmc);
     options.seed = flags.GetUint("--seed", scene.agent.default_seed);
     options.id = static_cast<std::uint32_t>(flags.GetUint("--id", 1));
     options.mode = wire::ParseMode(flags.Get("--mode", "lockstep"));

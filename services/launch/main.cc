@@ -2,7 +2,7 @@
 // process per robot of the scene, records the mission from the wire (a recorder participant of its own), shows
 // progress, and writes the same summary.json and steps.csv as caging-sim, plus every process's figures.
 //
-//   caging-launch --config FILE --out DIR [--mode lockstep|realtime] [--agent dtmc|fsm] [--seed N] [--domain D]
+//   caging-launch --config FILE --out DIR [--mode lockstep|realtime] [--agent dtmc|fsm|dtmc-recovering] [--seed N] [--domain D]
 //                 [--transport shm|udp] [--discovery-server IP:PORT] [--profiles FILE] [--quiet] [--record-only]
 //                 [--standby] [--fault SPEC]... [--max-restarts N] [--realtime-priority P]
 //                 [--pin-cpus auto|on|off] [--cpu-idle poll|halt]
@@ -70,7 +70,7 @@ using namespace caging::launch;
 constexpr int kDefaultRealtimePriority = 20;
 
 constexpr const char* kUsage =
-    "usage: caging-launch --config FILE --out DIR [--mode lockstep|realtime] [--agent dtmc|fsm] [--seed N]\n"
+    "usage: caging-launch --config FILE --out DIR [--mode lockstep|realtime] [--agent dtmc|fsm|dtmc-recovering] [--seed N]\n"
     "                     [--domain D]\n"
     "                     [--transport shm|udp] [--discovery-server IP:PORT] [--profiles FILE] [--quiet]\n"
     "                     [--record-only] [--standby] [--fault SPEC]... [--max-restarts N]\n"
@@ -83,7 +83,8 @@ using Tick = PeriodSamples;
 struct LaunchOptions {
   wire::ServiceOptions service;
   Scene scene;
-  std::string out_dir, agent_name, mode_name;
+  std::string out_dir, mode_name;
+  AgentKind agent = AgentKind::kDtmc;
   wire::Mode mode = wire::Mode::kLockstep;
   std::uint64_t seed = 0;
   bool quiet = false;
@@ -96,7 +97,6 @@ struct LaunchOptions {
   std::vector<std::string> common_args;
 
   bool supervised() const { return mode == wire::Mode::kRealtime && !record_only; }
-  AgentKind agent() const { return agent_name == "dtmc" ? AgentKind::kDtmc : AgentKind::kFsm; }
 };
 
 // Reads and checks the command line (a UsageError says what is wrong), and makes DIR/logs and DIR/state. Nothing
@@ -114,10 +114,7 @@ std::optional<LaunchOptions> ParseLaunchOptions(int argc, char** argv) {
   o.out_dir = flags.Required("--out");
   o.mode_name = flags.Get("--mode", "lockstep");
   o.mode = wire::ParseMode(o.mode_name);
-  o.agent_name = flags.Get("--agent", "dtmc");
-  if (o.agent_name != "dtmc" && o.agent_name != "fsm") {
-    throw UsageError("--agent must be 'dtmc' or 'fsm', got '" + o.agent_name + "'");
-  }
+  o.agent = flags.GetAgent("--agent", AgentKind::kDtmc);
   o.scene = wire::LoadServiceScene(o.service.config);
   o.seed = flags.GetUint("--seed", o.scene.agent.default_seed);
   o.quiet = flags.has("--quiet");
@@ -184,7 +181,7 @@ class Team {
   // --record-only).
   void Start() {
     if (o_.record_only) return;
-    const std::vector<std::string> agent_args = {"--agent", o_.agent_name, "--seed", std::to_string(o_.seed)};
+    const std::vector<std::string> agent_args = {"--agent", AgentName(o_.agent), "--seed", std::to_string(o_.seed)};
     SpawnChild("coordinator", "caging-coordinator", agent_args, 0);
     if (o_.standby) {
       std::vector<std::string> args = agent_args;
@@ -377,7 +374,7 @@ class WireRecorder {
         fault_out_(bus_, wire::kFaultTopic, "control"),
         faults_(options.planned_faults, scene_.dt_s),
         // The recording is made from what crosses the wire, as the log is.
-        recording_(options.out_dir, scene_, {options.service.config, options.agent(), options.seed, "caging-launch"}),
+        recording_(options.out_dir, scene_, {options.service.config, options.agent, options.seed, "caging-launch"}),
         mission_clock_(scene_.dt_s),
         recorder_(scene_),
         log_(options.out_dir, n_),
@@ -674,7 +671,7 @@ class WireRecorder {
   // The verdict: of the whole mission when it was recorded to its end, else of the periods recorded, and it says
   // so.
   MissionSummary Summarize(double wall) {
-    const AgentKind agent = o_.agent();
+    const AgentKind agent = o_.agent;
     MissionSummary summary;
     if (finished_ && next_ >= finished_->tick()) {
       const Tick& last = o_.mode == wire::Mode::kLockstep ? ticks_[finished_->tick()] : periods_.latest();

@@ -1,6 +1,6 @@
 // caging-sim: the whole caging mission in one process.
 //
-//   caging-sim --config FILE --out DIR [--agent dtmc|fsm] [--seed N] [--quiet]
+//   caging-sim --config FILE --out DIR [--agent dtmc|fsm|dtmc-recovering] [--seed N] [--quiet]
 //
 // Writes DIR/summary.json, DIR/steps.csv and the recording DIR/run.mcap (docs/recording.md). Exit code: 0 the
 // mission succeeded, 1 it failed, 2 bad input (flags, config or an output directory that cannot be made; nothing is
@@ -20,7 +20,7 @@
 namespace {
 
 constexpr const char* kUsage =
-    "usage: caging-sim --config FILE --out DIR [--agent dtmc|fsm] [--seed N] [--quiet]\n";
+    "usage: caging-sim --config FILE --out DIR [--agent dtmc|fsm|dtmc-recovering] [--seed N] [--quiet]\n";
 
 struct SimOptions {
   caging::Scene scene;
@@ -33,11 +33,7 @@ struct SimOptions {
 // Throws UsageError or ConfigError.
 SimOptions ParseFlags(const caging::CommandLine& flags) {
   SimOptions o;
-  const std::string agent_name = flags.Get("--agent", "dtmc");
-  if (agent_name != "dtmc" && agent_name != "fsm") {
-    throw caging::UsageError("--agent must be 'dtmc' or 'fsm', got '" + agent_name + "'");
-  }
-  o.agent = agent_name == "dtmc" ? caging::AgentKind::kDtmc : caging::AgentKind::kFsm;
+  o.agent = flags.GetAgent("--agent", caging::AgentKind::kDtmc);
   o.out_dir = flags.Required("--out");
   o.config_path = flags.Required("--config");
   o.scene = caging::LoadScene(o.config_path);

@@ -2,8 +2,10 @@
 //   build/bin/caging-bench --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
 // and read the medians. Figures are recorded in docs/benchmarks.md.
 //
-// - ControlStep: one control period's controller work (every task of the phase, both cascade passes, wheel
-//   torques) for n robots caging an object, in the formation and the manipulation phase.
+// - ControlStep: one control period's controller work (every task of the phase, both passes of the hierarchical
+//   QP, wheel torques) for n robots caging an object, in the formation and the manipulation phase.
+// - ControlStepTwoPass: the same with the projection cascade the hierarchical QP replaced (two_pass_baseline.h),
+//   for comparison in the same run.
 // - ObstacleQueries: the FCL nearest-point queries of one step (every robot against every obstacle).
 // - PlantStep: one control period of the plant (10 contact sub-steps).
 // - WholeScene: config/paper_scene.textproto from start to done in one process, DTMC, no log.
@@ -11,12 +13,14 @@
 
 #include <cmath>
 #include <random>
+#include <vector>
 
 #include "caging/config.h"
 #include "caging/controller.h"
 #include "caging/mission.h"
 #include "caging/phases.h"
 #include "caging/physics.h"
+#include "two_pass_baseline.h"
 
 namespace caging {
 namespace {
@@ -59,6 +63,7 @@ struct Bench {
         proximity(MakeTable(n, obstacles.size())),
         context{&proximity, scene.object_start, scene.object.radius_m},
         controller(model, n, scene.hierarchy, phases, context),
+        two_pass(model, n, scene.hierarchy, phases, context),
         physics(model, obstacles, scene.object, scene.contact),
         team(n),
         contact(Eigen::VectorXd::Zero(3 * n)) {
@@ -84,6 +89,7 @@ struct Bench {
   ProximityTable proximity;
   TaskContext context;
   TaskStackController controller;
+  baseline::TwoPassController two_pass;
   PhysicsWorld physics;
   TeamState team;
   ObjectState object;
@@ -91,20 +97,28 @@ struct Bench {
   ControlOutput out;
 };
 
-void ControlStep(benchmark::State& state) {
+// One control period of n = range(0) robots in phase range(1), by the controller `member` of the bench.
+template <typename Controller>
+void RunControlStep(benchmark::State& state, Controller Bench::*member) {
   Bench b(static_cast<int>(state.range(0)));
   const PhaseStack& phase = b.phases[state.range(1)];
+  Controller& controller = b.*member;
   for (auto _ : state) {
     b.obstacles.QueryAll(b.team, &b.proximity);  // the step's FCL queries, as the environment makes them
-    b.controller.Compute(phase, b.team, b.context, b.contact, true, &b.out);
+    controller.Compute(phase, b.team, b.context, b.contact, true, &b.out);
     benchmark::DoNotOptimize(b.out.wheel_torques.data());
   }
   state.SetLabel(PhaseName(phase.id));
   state.counters["rank"] = b.out.rank;
 }
-BENCHMARK(ControlStep)
-    ->ArgsProduct({{3, 6, 12, 24, 48}, {static_cast<int>(PhaseId::kFormation), static_cast<int>(PhaseId::kManipulation)}})
-    ->Unit(benchmark::kMicrosecond);
+
+void ControlStep(benchmark::State& state) { RunControlStep(state, &Bench::controller); }
+void ControlStepTwoPass(benchmark::State& state) { RunControlStep(state, &Bench::two_pass); }
+
+const std::vector<std::vector<int64_t>> kControlStepArgs = {
+    {3, 6, 12, 24, 48}, {static_cast<int>(PhaseId::kFormation), static_cast<int>(PhaseId::kManipulation)}};
+BENCHMARK(ControlStep)->ArgsProduct(kControlStepArgs)->Unit(benchmark::kMicrosecond);
+BENCHMARK(ControlStepTwoPass)->ArgsProduct(kControlStepArgs)->Unit(benchmark::kMicrosecond);
 
 void ObstacleQueries(benchmark::State& state) {
   Bench b(static_cast<int>(state.range(0)));

@@ -77,7 +77,7 @@ TEST(BadFlags, AreRefusedWithUsage) {
   for (const FlagCase& c : {FlagCase{"--out " + out.string(), "--config is required"},
                             FlagCase{"--config " + config, "--out is required"},
                             FlagCase{"--config " + config + " --out " + out.string() + " --agent markov",
-                                     "--agent must be 'dtmc' or 'fsm'"},
+                                     "--agent must be one of dtmc, fsm, dtmc-recovering"},
                             FlagCase{"--config " + config + " --out " + out.string() + " --seed -3",
                                      "--seed must be a non-negative integer"},
                             FlagCase{"--config " + config + " --out " + out.string() + " --speed 2",

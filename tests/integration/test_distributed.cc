@@ -60,9 +60,9 @@ void ExpectPlacedOver(const std::vector<int>& cpus, const fs::path& logs) {
 }
 
 // caging-sim on the default scene, into dir/sim: what a lockstep mission's log must equal, byte for byte.
-void RunCagingSim(const fs::path& dir) {
+void RunCagingSim(const fs::path& dir, const std::string& agent = "dtmc") {
   Process sim = Start({Bin("caging-sim"), "--config", ConfigPath("paper_scene.textproto"), "--out", (dir / "sim").string(),
-                       "--quiet"},
+                       "--agent", agent, "--quiet"},
                       dir / "sim.out");
   ASSERT_EQ(sim.WaitFor(std::chrono::seconds(60)), 0) << ReadFile(dir / "sim.out");
 }
@@ -126,6 +126,24 @@ TEST(Lockstep, MissionSucceedsAndEqualsTheOneProcessSimulatorByteForByte) {
   // Nothing left behind.
   EXPECT_TRUE(ProcessesOnDomain(domain).empty());
   EXPECT_EQ(SharedMemoryFilesAddedSince(shm_before), std::set<std::string>{});
+}
+
+TEST(Lockstep, TheRecoveringDtmcRunsTheSameMissionAsInOneProcess) {
+  // The agent that may go back a phase, named to the launcher as to caging-sim: the same log and verdict.
+  const int domain = 90;
+  const fs::path dir = ScratchDirectory("lockstep_recovering");
+  RunCagingSim(dir, "dtmc-recovering");
+  if (::testing::Test::HasFatalFailure()) return;
+  Process launch = Start({Bin("caging-launch"), "--config", ConfigPath("paper_scene.textproto"), "--out",
+                          (dir / "launch").string(), "--domain", std::to_string(domain), "--mode", "lockstep",
+                          "--agent", "dtmc-recovering", "--quiet"},
+                         dir / "launch.out");
+  ASSERT_EQ(launch.WaitFor(std::chrono::seconds(120)), 0) << ReadFile(dir / "launch.out");
+  EXPECT_TRUE(ReadFile(dir / "sim" / "steps.csv") == ReadFile(dir / "launch" / "steps.csv"));
+  const std::string summary = ReadFile(dir / "launch" / "summary.json");
+  EXPECT_EQ(WithoutWallTime(ReadFile(dir / "sim" / "summary.json")), WithoutWallTime(summary));
+  EXPECT_NE(summary.find("\"agent\": \"dtmc-recovering\""), std::string::npos) << summary;
+  EXPECT_TRUE(ProcessesOnDomain(domain).empty());
 }
 
 // A host busy with other work: a busy loop on the second CPU the launcher may use, where the recorder runs beside
