@@ -54,6 +54,8 @@ HierarchicalQp::HierarchicalQp(int dof, int max_level_rows, int max_inequality_r
   entered_.setZero(L);
   damped_.setZero(L);
   level_start_.setZero(d);
+  projected_.setZero(d, L);
+  projected_damping_.setZero(d, L);
   damping_dir_.setZero(d, L);  // at most one damping term a row
   level_dir_.setZero(d, d);
   damping_weight_.setZero(L);
@@ -65,6 +67,7 @@ HierarchicalQp::HierarchicalQp(int dof, int max_level_rows, int max_inequality_r
   ls_v_.setZero(d);
   x_.setZero(d);
   coef_.setZero(d);
+  row_coef_.setZero(L);
   step_.setZero(d);
   gradient_.setZero(d);
   lambda_.setZero(d);
@@ -222,7 +225,34 @@ void HierarchicalQp::EnterObjective(int j) {
   in_objective_(j) = 1;
   if (entered_(j)) return;
   entered_(j) = 1;
+  projected_.col(j) = rows_.col(j);
+  ProjectOffFace(projected_.col(j));
   MeasureDependence(j);
+}
+
+void HierarchicalQp::ProjectCachedOff(const Eigen::Ref<const Eigen::VectorXd>& q, int m) {
+  // The cached rows are orthogonal to the locked directions and the face before q: removing q's component once
+  // keeps them projected off the new face.
+  if (m > 0) {
+    row_coef_.head(m).noalias() = projected_.leftCols(m).transpose() * q;
+    projected_.leftCols(m).noalias() -= q * row_coef_.head(m).transpose();
+  }
+  if (damping_count_ > 0) {
+    row_coef_.head(damping_count_).noalias() = projected_damping_.leftCols(damping_count_).transpose() * q;
+    projected_damping_.leftCols(damping_count_).noalias() -= q * row_coef_.head(damping_count_).transpose();
+  }
+}
+
+void HierarchicalQp::ProjectCachedAfresh(int m) {
+  for (int j = 0; j < m; ++j) {
+    if (!entered_(j)) continue;
+    projected_.col(j) = rows_.col(j);
+    ProjectOffFace(projected_.col(j));
+  }
+  for (int g = 0; g < damping_count_; ++g) {
+    projected_damping_.col(g) = damping_weight_(g) * damping_dir_.col(g);
+    ProjectOffFace(projected_damping_.col(g));
+  }
 }
 
 // How much of row j is left off the locked directions, the face and the level's rows measured before it:
@@ -230,8 +260,7 @@ void HierarchicalQp::EnterObjective(int j) {
 void HierarchicalQp::MeasureDependence(int j) {
   const double norm = row_norm_(j);
   if (!(norm > 0) || damped_(j)) return;
-  x_ = rows_.col(j);
-  ProjectOffFace(x_);
+  x_ = projected_.col(j);
   const int c = level_dir_count_;
   for (int pass = 0; pass < 2 && c > 0; ++pass) {
     coef_.head(c).noalias() = level_dir_.leftCols(c).transpose() * x_;
@@ -245,6 +274,8 @@ void HierarchicalQp::MeasureDependence(int j) {
   if (s < lambda && damping_count_ < damping_dir_.cols()) {
     damping_dir_.col(damping_count_) = x_ / left;
     damping_weight_(damping_count_) = norm * std::sqrt(lambda * lambda - s * s);
+    projected_damping_.col(damping_count_) = damping_weight_(damping_count_) * damping_dir_.col(damping_count_);
+    ProjectOffFace(projected_damping_.col(damping_count_));
     ++damping_count_;
     damped_(j) = 1;
   }
@@ -255,7 +286,7 @@ void HierarchicalQp::MeasureDependenceOnFace(int m) {
   if (!(params_.damping > 0)) return;
   level_dir_count_ = 0;
   for (int j = 0; j < m; ++j) {
-    if (entered_(j)) MeasureDependence(j);
+    if (in_objective_(j)) MeasureDependence(j);
   }
 }
 
@@ -288,14 +319,12 @@ void HierarchicalQp::SolveFace(LevelKind kind, int m) {
   };
   for (int j = 0; j < m; ++j) {
     if (!in_objective_(j)) continue;
-    x_ = rows_.col(j);
-    ProjectOffFace(x_);
+    x_ = projected_.col(j);
     add_row(row_norm_(j), target_(j) - row_value_(j));
   }
   for (int g = 0; g < damping_count_; ++g) {
     const double w = damping_weight_(g);
-    x_ = w * damping_dir_.col(g);
-    ProjectOffFace(x_);
+    x_ = projected_damping_.col(g);
     add_row(w, w * damping_dir_.col(g).dot(level_start_ - z_));
   }
   if (dirs == 0) {
@@ -467,6 +496,7 @@ void HierarchicalQp::SolveLevel(LevelKind kind, int m) {
     }
     if (blocking >= 0) {
       if (AppendFace(blocking)) {
+        ProjectCachedOff(face_.col(working_count_ - 1), m);
         MeasureDependenceOnFace(m);
       } else {
         skip_(blocking) = 1;
@@ -485,6 +515,7 @@ void HierarchicalQp::SolveLevel(LevelKind kind, int m) {
       for (int p = release; p + 1 < working_count_; ++p) working_(p) = working_(p + 1);
       --working_count_;
       RebuildFace();  // rare: a release follows a full step
+      ProjectCachedAfresh(m);
     }
   }
   if (!optimal) ++cut_off_levels_;

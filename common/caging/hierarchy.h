@@ -91,6 +91,9 @@ class HierarchicalQp {
   void EnterObjective(int row);
   void MeasureDependence(int row);
   void MeasureDependenceOnFace(int m);
+  // The entered rows and the damping terms projected off the face, kept as the face changes.
+  void ProjectCachedOff(const Eigen::Ref<const Eigen::VectorXd>& q, int m);
+  void ProjectCachedAfresh(int m);
   // The step y (into step_) from z_ to the minimiser of the level's objective on the current face.
   void SolveFace(LevelKind kind, int m);
   // Multipliers at the face's minimiser; returns the working constraint or row to release, or -1 (optimal).
@@ -134,6 +137,7 @@ class HierarchicalQp {
   // Damping terms mu_g u_g^T (z - level_start) of the rows close to dependent, and the orthonormal directions
   // the level's entered rows span (to measure how close to dependent a row is).
   Eigen::MatrixXd damping_dir_, level_dir_;
+  Eigen::MatrixXd projected_, projected_damping_;  // P a_j of the entered rows, P mu_g u_g of the damping terms
   Eigen::VectorXd damping_weight_;
   int damping_count_ = 0, level_dir_count_ = 0;
 
@@ -141,7 +145,7 @@ class HierarchicalQp {
   // L's QR (P, T) for dependent rows.
   Eigen::MatrixXd ls_dir_, ls_coef_, ls_q_, ls_t_;
   Eigen::VectorXd ls_rhs_, ls_v_;
-  Eigen::VectorXd x_, coef_, step_, gradient_, lambda_;
+  Eigen::VectorXd x_, coef_, row_coef_, step_, gradient_, lambda_;
 };
 
 }  // namespace caging
