@@ -28,10 +28,13 @@ namespace {
 Scene PaperScene() { return LoadScene(std::string(CAGING_CONFIG_DIR) + "/paper_scene.textproto"); }
 
 // The paper's scene with n robots on their formation circle around the object, the circle widened where n robots
-// would not fit on 2.5 m, and the object sized into the caging band.
+// would not fit on 2.5 m, and the object sized into the caging band. The grip and manipulation phases' collision
+// distances, which the scene file gives in chords, are those of n robots (as config/paper_scene_12_robots.textproto
+// has them): with three robots' 4.24 m, every pair of n robots 1 m apart would violate it.
 Scene SceneWithRobots(int n) {
   Scene scene = PaperScene();
   const double r = scene.robot.body_radius_m;
+  const double three_robots_chord = scene.chord_m();
   scene.formation_radius_m = std::max(2.5, 1.0 / (2 * std::sin(M_PI / n)));  // chord >= 1 m
   scene.object.radius_m = scene.formation_radius_m - r - 0.05;
   scene.manipulation.permissible_radius_m = scene.formation_radius_m;
@@ -43,6 +46,11 @@ Scene SceneWithRobots(int n) {
     scene.robot_start.emplace_back(on_circle.x(), on_circle.y(), 0.0);
     const Eigen::Vector2d parked = scene.object_goal + (scene.formation_radius_m + 2) * Eigen::Vector2d(std::cos(angle), std::sin(angle));
     scene.parking.emplace_back(parked.x(), parked.y(), angle);
+  }
+  const double per_chord = scene.chord_m() / three_robots_chord;
+  for (InequalityParams* collision : {&scene.grip.collision.params, &scene.manipulation.collision.params}) {
+    collision->min_distance_m *= per_chord;
+    collision->activation_distance_m *= per_chord;
   }
   return scene;
 }
