@@ -78,6 +78,28 @@ class Where {
 
 [[noreturn]] void Fail(const std::string& where, const std::string& what) { throw ConfigError(where + what); }
 
+// A number as a person writes it: "0.01", "1e+06", "3".
+std::string Quote(double v) {
+  std::ostringstream out;
+  out << v;
+  return out.str();
+}
+
+// What is wrong with a text that goes into the outputs (summary.json, the recording), or "" if nothing: it must be
+// UTF-8 and hold no control character.
+std::string TextProblem(const std::string& text) {
+  for (size_t k = 0; k < text.size();) {
+    const unsigned char c = static_cast<unsigned char>(text[k]);
+    if (c < 0x20 || c == 0x7f) return "holds a control character (byte " + std::to_string(c) + " at " + Quote(k) + ")";
+    const int length = c < 0x80 ? 1 : (c >> 5) == 0x6 ? 2 : (c >> 4) == 0xe ? 3 : (c >> 3) == 0x1e ? 4 : 0;
+    bool valid = length > 0 && k + length <= text.size();
+    for (int b = 1; valid && b < length; ++b) valid = (static_cast<unsigned char>(text[k + b]) >> 6) == 0x2;
+    if (!valid) return "is not valid UTF-8 (at byte " + Quote(k) + ")";
+    k += length;
+  }
+  return "";
+}
+
 void Require(bool ok, const Where& w, const std::string& field, const std::string& what, int index = -1) {
   if (!ok) Fail(w.At(field, index), field + (index >= 0 ? "[" + std::to_string(index) + "]" : "") + ": " + what);
 }
@@ -108,8 +130,9 @@ void RequireFinite(const Where& w, const Message& m, const std::string& path) {
   }
 }
 
-Gains ReadGains(const Where& parent, const std::string& field, const pb::Gains& g) {
-  RequireSection(parent, field, "");
+// `context` names the section the field is in ("phases.formation"), for a missing section's message.
+Gains ReadGains(const Where& parent, const std::string& field, const pb::Gains& g, const std::string& context) {
+  RequireSection(parent, field, context);
   const Where w = parent.Sub(field);
   Require(g.kp() > 0, w, "kp", "must be positive");
   Require(g.kd() > 0, w, "kd", "must be positive");
@@ -125,8 +148,8 @@ double ReadDistance(const Where& parent, const std::string& field, const pb::Dis
 }
 
 InequalitySpec ReadInequality(const Where& parent, const std::string& field, const pb::Inequality& q, double chord,
-                              bool allow_zero_minimum) {
-  RequireSection(parent, field, "");
+                              bool allow_zero_minimum, const std::string& context) {
+  RequireSection(parent, field, context);
   const Where w = parent.Sub(field);
   InequalitySpec spec;
   spec.params.min_distance_m = ReadDistance(w, "min_distance", q.min_distance(), chord);
@@ -137,15 +160,16 @@ InequalitySpec ReadInequality(const Where& parent, const std::string& field, con
   Require(spec.params.activation_distance_m > spec.params.min_distance_m, w, "activation_distance",
           "must exceed min_distance (" + std::to_string(spec.params.min_distance_m) + " m)");
   Require(q.gamma_per_m() < 0, w, "gamma_per_m", "must be negative (activation ~1 inside the activation distance)");
-  spec.gains = ReadGains(w, "gains", q.gains());
+  spec.gains = ReadGains(w, "gains", q.gains(), context + "." + field);
   return spec;
 }
 
 Eigen::Vector2d ReadVec2(const pb::Vec2& v) { return {v.x(), v.y()}; }
 Eigen::Vector3d ReadPose(const pb::Pose2& p) { return {p.x(), p.y(), p.theta_rad()}; }
 
-InequalityParams ReadObjectClearance(const Where& parent, const pb::ObjectClearance& c, const InequalitySpec& obstacle) {
-  RequireSection(parent, "object_avoidance", "");
+InequalityParams ReadObjectClearance(const Where& parent, const pb::ObjectClearance& c, const InequalitySpec& obstacle,
+                                     const std::string& context) {
+  RequireSection(parent, "object_avoidance", context);
   const Where w = parent.Sub("object_avoidance");
   Require(c.min_distance_m() > 0, w, "min_distance_m", "must be positive");
   Require(c.activation_distance_m() > c.min_distance_m(), w, "activation_distance_m", "must exceed min_distance_m");
@@ -156,11 +180,12 @@ FormationPhaseParams ReadFormation(const Where& phases, const std::string& field
                                    double chord) {
   RequireSection(phases, field, "phases");
   const Where w = phases.Sub(field);
+  const std::string context = "phases." + field;
   FormationPhaseParams out;
-  out.obstacle = ReadInequality(w, "obstacle_avoidance", p.obstacle_avoidance(), chord, false);
-  out.object = ReadObjectClearance(w, p.object_avoidance(), out.obstacle);
-  out.collision = ReadInequality(w, "collision_avoidance", p.collision_avoidance(), chord, false);
-  out.circle = ReadGains(w, "circle", p.circle());
+  out.obstacle = ReadInequality(w, "obstacle_avoidance", p.obstacle_avoidance(), chord, false, context);
+  out.object = ReadObjectClearance(w, p.object_avoidance(), out.obstacle, context);
+  out.collision = ReadInequality(w, "collision_avoidance", p.collision_avoidance(), chord, false, context);
+  out.circle = ReadGains(w, "circle", p.circle(), context);
   return out;
 }
 
@@ -179,6 +204,12 @@ void ValidatePlacement(const Scene& s, const Where& root) {
     const int k = inside_obstacle(p, r);
     Require(k < 0, root, "robot_start", "robot " + std::to_string(i) + " starts inside obstacle '" +
                                             (k >= 0 ? s.obstacles[k].name : "") + "'", i);
+    // Inside the avoidance distance the first period's constraint is already violated.
+    const double avoid = s.formation.obstacle.params.min_distance_m;
+    const int near = inside_obstacle(p, avoid);
+    Require(near < 0, root, "robot_start",
+            "robot " + std::to_string(i) + " starts within the formation phase's obstacle avoidance distance (" +
+                Quote(avoid) + " m) of obstacle '" + (near >= 0 ? s.obstacles[near].name : "") + "'", i);
     for (int j = 0; j < i; ++j) {
       Require((p - s.robot_start[j].head<2>()).norm() >= 2 * r, root, "robot_start",
               "robot " + std::to_string(i) + " starts overlapping robot " + std::to_string(j), i);
@@ -186,9 +217,23 @@ void ValidatePlacement(const Scene& s, const Where& root) {
     Require((p - s.object_start).norm() >= r + R, root, "robot_start",
             "robot " + std::to_string(i) + " starts overlapping the object", i);
   }
+  // A robot can only reach a parking pose the waiting phase's own constraints allow.
+  const double park_avoid = s.waiting.obstacle.params.min_distance_m;
+  const double park_apart = s.waiting.collision.params.min_distance_m;
   for (int i = 0; i < static_cast<int>(s.parking.size()); ++i) {
-    const int k = inside_obstacle(s.parking[i].head<2>(), r);
-    Require(k < 0, root, "parking", "parking pose inside obstacle '" + (k >= 0 ? s.obstacles[k].name : "") + "'", i);
+    const int k = inside_obstacle(s.parking[i].head<2>(), std::max(r, park_avoid));
+    Require(k < 0, root, "parking",
+            "parking pose inside obstacle '" + (k >= 0 ? s.obstacles[k].name : "") +
+                "' or within the waiting phase's obstacle avoidance distance (" + Quote(park_avoid) + " m) of it",
+            i);
+    for (int j = 0; j < i; ++j) {
+      const double apart = (s.parking[i].head<2>() - s.parking[j].head<2>()).norm();
+      Require(apart >= park_apart, root, "parking",
+              "parking pose " + std::to_string(i) + " is " + Quote(apart) + " m from parking pose " +
+                  std::to_string(j) + ", closer than the waiting phase's collision avoidance distance (" +
+                  Quote(park_apart) + " m)",
+              i);
+    }
     Require((s.parking[i].head<2>() - s.object_goal).norm() >= r + R, root, "parking",
             "parking pose overlaps the object at its goal", i);
   }
@@ -204,6 +249,8 @@ void ValidatePlacement(const Scene& s, const Where& root) {
 Scene Convert(const pb::Scene& m, const Where& root) {
   RequireFinite(root, m, "");
   Scene s;
+  const std::string name_problem = TextProblem(m.name());
+  Require(name_problem.empty(), root, "name", name_problem);
   s.name = m.name();
   for (const char* section : {"mission", "robot", "object", "contact", "phases", "hierarchy", "agent"}) {
     RequireSection(root, section, "the scene");
@@ -213,6 +260,13 @@ Scene Convert(const pb::Scene& m, const Where& root) {
   const pb::Mission& mi = m.mission();
   Require(mi.dt_s() > 0, mission, "dt_s", "must be positive");
   Require(mi.max_sim_time_s() > 0, mission, "max_sim_time_s", "must be positive");
+  Require(mi.dt_s() <= mi.max_sim_time_s(), mission, "dt_s",
+          "must not exceed max_sim_time_s (" + Quote(mi.max_sim_time_s()) + " s): the run would have no period");
+  const double periods = mi.max_sim_time_s() / mi.dt_s();
+  Require(periods <= kMaxScenePeriods, mission, "max_sim_time_s",
+          (std::isfinite(periods) ? "asks for " + Quote(periods) + " control periods"
+                                  : std::string("asks for more control periods than a number holds")) +
+              " (max_sim_time_s / dt_s), more than the " + Quote(kMaxScenePeriods) + " a run may have");
   Require(mi.formation_radius_m() > 0, mission, "formation_radius_m", "must be positive");
   Require(mi.parking_tolerance_m() > 0, mission, "parking_tolerance_m", "must be positive");
   Require(mi.parking_heading_tolerance_rad() > 0, mission, "parking_heading_tolerance_rad", "must be positive");
@@ -240,6 +294,9 @@ Scene Convert(const pb::Scene& m, const Where& root) {
 
   Require(m.robot_start_size() >= 3, root, "robot_start",
           "at least 3 robots are needed to cage an object, the file has " + std::to_string(m.robot_start_size()));
+  Require(m.robot_start_size() <= kMaxSceneRobots, root, "robot_start",
+          "at most " + std::to_string(kMaxSceneRobots) + " robots (the controller's memory grows as robots^3), the "
+          "file has " + std::to_string(m.robot_start_size()), kMaxSceneRobots);
   for (const auto& p : m.robot_start()) s.robot_start.push_back(ReadPose(p));
   Require(m.parking_size() == m.robot_start_size(), root, "parking",
           "needs one pose per robot: " + std::to_string(m.robot_start_size()) + " robots, " +
@@ -259,6 +316,12 @@ Scene Convert(const pb::Scene& m, const Where& root) {
   s.object_goal = ReadVec2(ob.goal());
   s.goal_tolerance_m = ob.goal_tolerance_m();
   const int n = s.robots();
+  // The robots must fit on the formation circle side by side before any object can be caged there.
+  const double chord = 2 * s.formation_radius_m * std::sin(M_PI / n);
+  Require(chord >= 2 * s.robot.body_radius_m, root.Sub("robot"), "body_radius_m",
+          Quote(n) + " robots of radius " + Quote(s.robot.body_radius_m) + " m do not fit side by side on the "
+          "formation circle of radius " + Quote(s.formation_radius_m) + " m (neighbours " + Quote(chord) +
+              " m apart, centre to centre)");
   if (!CircleFormationCages(s.formation_radius_m, s.object.radius_m, s.robot.body_radius_m, n)) {
     const double r = s.robot.body_radius_m, rho = s.formation_radius_m;
     std::ostringstream what;
@@ -275,6 +338,8 @@ Scene Convert(const pb::Scene& m, const Where& root) {
     const Where w = root.Sub("obstacle", k);
     ObstacleSpec spec;
     spec.name = o.name().empty() ? "obstacle " + std::to_string(k) : o.name();
+    const std::string name_problem = TextProblem(o.name());
+    Require(name_problem.empty(), w, "name", name_problem);
     if (o.has_cylinder()) {
       const Where c = w.Sub("cylinder");
       Require(o.cylinder().radius_m() > 0, c, "radius_m", "must be positive (obstacle '" + spec.name + "')");
@@ -304,25 +369,30 @@ Scene Convert(const pb::Scene& m, const Where& root) {
 
   const Where phases = root.Sub("phases");
   const pb::Phases& ph = m.phases();
-  const double chord = s.chord_m();
-  s.formation = ReadFormation(phases, "formation", ph.formation(), chord);
-  s.grip = ReadFormation(phases, "grip", ph.grip(), chord);
+  const double phase_chord = s.chord_m();
+  s.formation = ReadFormation(phases, "formation", ph.formation(), phase_chord);
+  s.grip = ReadFormation(phases, "grip", ph.grip(), phase_chord);
   RequireSection(phases, "manipulation", "phases");
   const Where manip = phases.Sub("manipulation");
   const pb::ManipulationPhase& mp = ph.manipulation();
-  s.manipulation.obstacle = ReadInequality(manip, "obstacle_avoidance", mp.obstacle_avoidance(), chord, false);
-  s.manipulation.collision = ReadInequality(manip, "collision_avoidance", mp.collision_avoidance(), chord, false);
+  const std::string in_manip = "phases.manipulation";
+  s.manipulation.obstacle =
+      ReadInequality(manip, "obstacle_avoidance", mp.obstacle_avoidance(), phase_chord, false, in_manip);
+  s.manipulation.collision =
+      ReadInequality(manip, "collision_avoidance", mp.collision_avoidance(), phase_chord, false, in_manip);
   Require(mp.permissible_radius_m() > 0, manip, "permissible_radius_m", "must be positive");
   s.manipulation.permissible_radius_m = mp.permissible_radius_m();
-  s.manipulation.permissible = ReadInequality(manip, "permissible_region", mp.permissible_region(), chord, true);
-  s.manipulation.cooperative = ReadGains(manip, "cooperative_regulation", mp.cooperative_regulation());
+  s.manipulation.permissible =
+      ReadInequality(manip, "permissible_region", mp.permissible_region(), phase_chord, true, in_manip);
+  s.manipulation.cooperative = ReadGains(manip, "cooperative_regulation", mp.cooperative_regulation(), in_manip);
   RequireSection(phases, "waiting", "phases");
   const Where wait = phases.Sub("waiting");
   const pb::WaitingPhase& wp = ph.waiting();
-  s.waiting.obstacle = ReadInequality(wait, "obstacle_avoidance", wp.obstacle_avoidance(), chord, false);
-  s.waiting.object = ReadObjectClearance(wait, wp.object_avoidance(), s.waiting.obstacle);
-  s.waiting.collision = ReadInequality(wait, "collision_avoidance", wp.collision_avoidance(), chord, false);
-  s.waiting.regulation = ReadGains(wait, "individual_regulation", wp.individual_regulation());
+  const std::string in_wait = "phases.waiting";
+  s.waiting.obstacle = ReadInequality(wait, "obstacle_avoidance", wp.obstacle_avoidance(), phase_chord, false, in_wait);
+  s.waiting.object = ReadObjectClearance(wait, wp.object_avoidance(), s.waiting.obstacle, in_wait);
+  s.waiting.collision = ReadInequality(wait, "collision_avoidance", wp.collision_avoidance(), phase_chord, false, in_wait);
+  s.waiting.regulation = ReadGains(wait, "individual_regulation", wp.individual_regulation(), in_wait);
   Require(ph.null_space_damping_per_s() >= 0, phases, "null_space_damping_per_s", "must not be negative");
   s.null_space_damping_per_s = ph.null_space_damping_per_s();
   s.compensate_contact_forces = ph.compensate_contact_forces();
@@ -348,6 +418,9 @@ Scene Convert(const pb::Scene& m, const Where& root) {
 }  // namespace
 
 Scene ParseScene(const std::string& text, const std::string& file) {
+  if (text.rfind("\xEF\xBB\xBF", 0) == 0) {
+    throw ConfigError(file + ":1:1: the file starts with a UTF-8 byte-order mark; save it without one");
+  }
   pb::Scene message;
   TextFormat::Parser parser;
   FirstErrorCollector errors(file);

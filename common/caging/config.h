@@ -5,6 +5,10 @@
 // robots, robots not starting inside obstacles, each other or the object, and an object the formation can cage.
 // The first problem found is reported as "FILE:LINE:COLUMN: what is wrong" (or "FILE: ..." when the problem has
 // no single line, such as a missing section).
+//
+// Bounds on what a scene may ask, so that no run is without end or fills the disk or the memory: at most
+// kMaxSceneRobots robots and kMaxScenePeriods control periods (max_sim_time_s / dt_s). A run's outputs grow with
+// periods x robots (steps.csv some 200 bytes a robot a period); its memory as robots^3 (the collision rows).
 #pragma once
 
 #include <stdexcept>
@@ -13,6 +17,9 @@
 #include "caging/scene.h"
 
 namespace caging {
+
+constexpr int kMaxSceneRobots = 64;
+constexpr double kMaxScenePeriods = 1e6;
 
 class ConfigError : public std::runtime_error {
  public:

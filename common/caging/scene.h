@@ -98,6 +98,9 @@ struct Scene {
   int robots() const { return static_cast<int>(robot_start.size()); }
   // 2 rho sin(pi / n): neighbours' distance on the formation circle.
   double chord_m() const;
+  // The control periods in one simulated second, rounded, at least 1 (for a progress line once a second; a step
+  // too small to count in a long stays a huge number, not an overflow).
+  long periods_per_second() const;
 };
 
 }  // namespace caging

@@ -159,11 +159,12 @@ std::set<std::uint32_t> ParseIdList(const std::string& flag, const std::string& 
 Scene LoadServiceScene(const std::string& path) {
   Scene scene = LoadScene(path);
   if (scene.robots() > kMaxRobots) {
-    throw ConfigError(path + ": the distributed system carries at most " + std::to_string(kMaxRobots) + " robots");
+    throw ConfigError(path + ": the distributed system carries at most " + std::to_string(kMaxRobots) +
+                      " robots, this scene has " + std::to_string(scene.robots()));
   }
   if (static_cast<int>(scene.obstacles.size()) > kMaxObstacles) {
     throw ConfigError(path + ": the distributed system carries at most " + std::to_string(kMaxObstacles) +
-                      " obstacles");
+                      " obstacles, this scene has " + std::to_string(scene.obstacles.size()));
   }
   if (scene.robots() * static_cast<int>(scene.obstacles.size()) > kMaxProximities) {
     throw ConfigError(path + ": the distributed system measures at most " + std::to_string(kMaxProximities) +

@@ -381,7 +381,7 @@ class WireRecorder {
         team_state_(n_),
         contact_(Eigen::VectorXd::Zero(3 * n_)),
         start_(std::chrono::steady_clock::now()),
-        progress_every_(std::max<std::uint64_t>(1, std::llround(1.0 / scene_.dt_s))),
+        progress_every_(static_cast<std::uint64_t>(scene_.periods_per_second())),
         // Realtime: a period waits up to five periods after its status for the samples it names.
         periods_(n_, std::chrono::nanoseconds(static_cast<long long>(5 * scene_.dt_s * 1e9))),
         watch_rate_(options.mode == wire::Mode::kLockstep && options.pin == "auto" && !options.record_only &&

@@ -64,7 +64,7 @@ int RunMission(const SimOptions& o) {
   caging::StepLogWriter log(o.out_dir, scene.robots());
   caging::RunRecording recording(o.out_dir, scene, {o.config_path, o.agent, o.seed, "caging-sim"});
   const auto start = std::chrono::steady_clock::now();
-  const long progress_every = std::max(1L, std::lround(1.0 / scene.dt_s));  // once per simulated second
+  const long progress_every = scene.periods_per_second();  // once per simulated second
   std::string fault;
   try {
     while (!mission.finished()) {

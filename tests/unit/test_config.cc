@@ -289,6 +289,95 @@ TEST(Config, MissingSection) {
   const std::string nested_message = ErrorOf(nested);
   EXPECT_NE(nested_message.find(kName), std::string::npos) << nested_message;
   EXPECT_NE(nested_message.find("circle"), std::string::npos) << nested_message;
+  // It names the phase it is missing from.
+  EXPECT_NE(nested_message.find("phases.formation"), std::string::npos) << nested_message;
+  const std::string object_avoidance = LineStartingWith(paper, "    object_avoidance {", 0) + "\n";
+  const size_t first = paper.find(object_avoidance);
+  ASSERT_NE(first, std::string::npos);
+  const std::string without = paper.substr(0, first) + paper.substr(first + object_avoidance.size());
+  EXPECT_NE(ErrorOf(without).find("'object_avoidance' in phases.formation"), std::string::npos) << ErrorOf(without);
+}
+
+// --- Scenes that are valid field by field but cannot run to an end, or cannot succeed ---
+
+TEST(Config, TimeStepLongerThanTheMission) {
+  const std::string text = SetField(PaperText(), "mission {", "dt_s:", "500");
+  ExpectError(text, LineOf(text, "dt_s: 500"), "must not exceed max_sim_time_s");
+}
+
+TEST(Config, MorePeriodsThanARunMayHave) {
+  // A tiny step never finishes (it would write tens of MB a second until the disk fills); so does a huge time.
+  const std::string tiny = SetField(PaperText(), "mission {", "dt_s:", "1e-9");
+  ExpectError(tiny, LineOf(tiny, "max_sim_time_s:"), "control periods");
+  const std::string tinier = SetField(PaperText(), "mission {", "dt_s:", "1e-300");
+  EXPECT_NE(ErrorOf(tinier).find("control periods"), std::string::npos) << ErrorOf(tinier);
+  const std::string forever = SetField(PaperText(), "mission {", "max_sim_time_s:", "1e308");
+  ExpectError(forever, LineOf(forever, "max_sim_time_s: 1e308"), "more control periods than a number holds");
+  const std::string long_run = SetField(PaperText(), "mission {", "max_sim_time_s:", "1e5");
+  ExpectError(long_run, LineOf(long_run, "max_sim_time_s: 1e5"), "asks for 1e+07 control periods");
+}
+
+std::string WithRobots(int n) {
+  // n robots in a column (2 m apart, clear of the obstacles), parking poses likewise, the object caged by them.
+  std::string text = PaperText();
+  for (int k = 2; k >= 0; --k) text = Replace(text, LineStartingWith(text, "robot_start", k) + "\n", "");
+  for (int k = 2; k >= 0; --k) text = Replace(text, LineStartingWith(text, "parking", k) + "\n", "");
+  for (int i = 0; i < n; ++i) {
+    text += "robot_start { x: " + std::to_string(-10.0 - 2.0 * (i % 10)) + " y: " + std::to_string(2.0 * (i / 10)) +
+            " theta_rad: 0 }\n";
+    text += "parking { x: " + std::to_string(40.0 + 2.0 * (i % 10)) + " y: " + std::to_string(2.0 * (i / 10)) +
+            " theta_rad: 0 }\n";
+  }
+  return text;
+}
+
+TEST(Config, MoreRobotsThanTheLimit) {
+  const std::string text = WithRobots(kMaxSceneRobots + 1);
+  const std::string message = ErrorOf(text);
+  EXPECT_NE(message.find("at most " + std::to_string(kMaxSceneRobots) + " robots"), std::string::npos) << message;
+  EXPECT_NE(message.find("has " + std::to_string(kMaxSceneRobots + 1)), std::string::npos) << message;
+}
+
+TEST(Config, RobotsThatDoNotFitOnTheFormationCircle) {
+  // 40 robots of 0.2 m on the 2.5 m circle: neighbours 0.39 m apart, closer than two radii.
+  const std::string text = WithRobots(40);
+  ExpectError(text, LineOf(text, "body_radius_m:"), "40 robots of radius 0.2 m do not fit side by side");
+  // A huge body is reported at its own line, with numbers a person can read.
+  const std::string huge = SetField(PaperText(), "robot {", "body_radius_m:", "1e308");
+  ExpectError(huge, LineOf(huge, "body_radius_m: 1e308"), "radius 1e+308 m do not fit");
+}
+
+TEST(Config, RobotStartingWithinTheObstacleAvoidanceDistance) {
+  // C2 is a cylinder of 3 m at (20, 0); the formation's avoidance distance is 0.3 m: 0.25 m from its surface.
+  const std::string paper = PaperText();
+  const std::string text =
+      Replace(paper, LineStartingWith(paper, "robot_start", 1), "robot_start { x: 23.25 y: 0.0 theta_rad: 0.0 }");
+  ExpectError(text, LineOf(text, "x: 23.25"), "obstacle avoidance distance (0.3 m) of obstacle 'C2'");
+}
+
+TEST(Config, ParkingPosesTooCloseToEachOther) {
+  const std::string paper = PaperText();
+  const std::string first = LineStartingWith(paper, "parking", 0);
+  // Parking pose 1 on parking pose 0.
+  const std::string text = Replace(paper, LineStartingWith(paper, "parking", 1), first);
+  const std::string message = ErrorOf(text);
+  EXPECT_NE(message.find("parking pose 1 is 0 m from parking pose 0"), std::string::npos) << message;
+  EXPECT_NE(message.find("collision avoidance distance"), std::string::npos) << message;
+}
+
+TEST(Config, ANameThatWouldBreakTheOutputs) {
+  const std::string tab = Replace(PaperText(), "name: \"paper_scene\"", "name: \"tab\\there\"");
+  ExpectError(tab, LineOf(tab, "name: \"tab"), "control character (byte 9");
+  const std::string bad_utf8 = Replace(PaperText(), "name: \"paper_scene\"", "name: \"bad\\377name\"");
+  ExpectError(bad_utf8, LineOf(bad_utf8, "name: \"bad"), "not valid UTF-8");
+  const std::string accents = Replace(PaperText(), "name: \"paper_scene\"", "name: \"sc\xc3\xa8ne\"");
+  EXPECT_NO_THROW(ParseScene(accents, kName));
+}
+
+TEST(Config, AByteOrderMarkIsNamed) {
+  const std::string message = ErrorOf("\xEF\xBB\xBF" + PaperText());
+  EXPECT_EQ(message.rfind(std::string(kName) + ":1:1: ", 0), 0u) << message;
+  EXPECT_NE(message.find("byte-order mark"), std::string::npos) << message;
 }
 
 TEST(Config, MissingFile) {

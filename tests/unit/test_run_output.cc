@@ -164,3 +164,20 @@ TEST(Summary, AWholeRecordingJudgesTheFinalStateAndCoversEveryPeriod) {
 
 }  // namespace
 }  // namespace caging
+
+namespace caging {
+namespace {
+
+TEST(Summary, ControlCharactersAreEscapedAsJsonSays) {
+  MissionSummary summary;
+  summary.scene = std::string("tab\there, bell\a, quote\" and backslash\\, delete\x7f");
+  summary.failures = {"line\nbreak"};
+  const std::string json = SummaryJson(summary, false);
+  EXPECT_NE(json.find(R"("scene": "tab\u0009here, bell\u0007, quote\" and backslash\\, delete\u007f")"),
+            std::string::npos)
+      << json;
+  EXPECT_NE(json.find(R"(["line\u000abreak"])"), std::string::npos) << json;
+}
+
+}  // namespace
+}  // namespace caging
