@@ -15,6 +15,9 @@
 #include <cerrno>
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
+#include <set>
+#include <string>
 #include <iostream>
 #include <optional>
 #include <utility>
@@ -87,6 +90,30 @@ SharedMemoryLock::SharedMemoryLock() : fd_(open("/dev/shm", O_RDONLY | O_DIRECTO
 SharedMemoryLock::~SharedMemoryLock() {
   if (fd_ >= 0) close(fd_);  // releases the lock
 }
+
+void RemoveSharedMemoryDebris() {
+  namespace fs = std::filesystem;
+  const SharedMemoryLock lock;  // no participant is between making its files and mapping them
+  std::set<std::string> mapped;
+  std::error_code error;
+  for (const auto& proc : fs::directory_iterator("/proc", error)) {
+    std::ifstream maps(proc.path() / "maps");
+    std::string line;
+    while (std::getline(maps, line)) {
+      const size_t at = line.find("/dev/shm/");
+      if (at != std::string::npos) mapped.insert(line.substr(at + 9));
+    }
+  }
+  for (const auto& entry : fs::directory_iterator("/dev/shm", error)) {
+    const std::string name = entry.path().filename();
+    if (name.rfind("fastrtps_", 0) != 0 || (name.size() > 3 && name.substr(name.size() - 3) == "_el")) continue;
+    if (mapped.count(name)) continue;
+    fs::remove(entry.path(), error);
+    fs::remove(fs::path("/dev/shm") / (name + "_el"), error);
+    fs::remove(fs::path("/dev/shm") / ("sem." + name + "_mutex"), error);
+  }
+}
+
 
 Bus::Bus(const std::string& name, const BusOptions& options, fdds::DomainParticipantListener* listener) {
   if (options.transport != "shm" && options.transport != "udp") {

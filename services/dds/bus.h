@@ -69,6 +69,11 @@ class SharedMemoryLock {
   int fd_;
 };
 
+// A killed participant leaves its shared-memory files in /dev/shm (Fast DDS 2.9's `fastdds shm clean` does not
+// recognise them as zombies). A Fast DDS file no live process maps is debris: it is removed with its lock file and
+// semaphore. Files other participants still use, of this mission or any other, are mapped and stay.
+void RemoveSharedMemoryDebris();
+
 // The steady clock in nanoseconds, for latency stamps.
 std::uint64_t NowNs();
 

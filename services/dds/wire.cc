@@ -79,9 +79,21 @@ bool AllFinite(const Numbers& numbers) {
 
 }  // namespace
 
+bool LauncherGone() {
+  const char* launcher = std::getenv(kLauncherPidVariable);
+  return launcher != nullptr && std::to_string(getppid()) != launcher;
+}
+
 void InstallStopSignals() {
   std::signal(SIGINT, OnStopSignal);
   std::signal(SIGTERM, OnStopSignal);
+  if (std::getenv(kLauncherPidVariable) == nullptr) return;
+  std::atexit([] {
+    if (!LauncherGone()) return;
+    std::cerr << "the launcher (pid " << std::getenv(kLauncherPidVariable)
+              << ") is gone: stopped, and removed the shared memory no process maps\n";
+    dds::RemoveSharedMemoryDebris();
+  });
 }
 
 bool StopRequested() { return stop_requested != 0; }

@@ -34,8 +34,14 @@ inline const char* kMissionEndTopic = "caging/mission_end";
 inline const char* kFaultTopic = "caging/fault";
 
 // SIGINT and SIGTERM ask a service to stop: its loops look at StopRequested() and end cleanly, so that its
-// participant leaves the bus and its shared memory properly.
+// participant leaves the bus and its shared memory properly. A process caging-launch started (it finds the
+// launcher's pid in kLauncherPidVariable) is sent SIGTERM by the kernel when the launcher dies, however it died;
+// on its way out it then removes the shared-memory files no process maps (the launcher's own), so that the last
+// of them to end leaves nothing behind.
 void InstallStopSignals();
+inline const char* kLauncherPidVariable = "CAGING_LAUNCHER_PID";
+// Whether this process was started by a caging-launch that has since ended.
+bool LauncherGone();
 bool StopRequested();
 
 // How long a service waits for its peers to appear, and for one lockstep period's inputs.

@@ -121,8 +121,9 @@ class Environment {
     if (code != 0) return code;
     // The recorder may not have taken the last measurement in yet (it runs behind the mission's processes): once
     // this participant is gone, a reader drops what it has of it not yet taken, and the last period goes unrecorded
-    // (1 lockstep mission in 34 so; test Lockstep.ABusyLoopOnTheRecordersCpuSlowsTheMissionButNoPeriodGoesUnrecorded).
-    measurement_out_.AwaitAcknowledged();
+    // (test Lockstep.ABusyLoopOnTheRecordersCpuSlowsTheMissionButNoPeriodGoesUnrecorded). Asked to stop, nobody
+    // waits for that period: a launcher that died has no recorder to acknowledge it.
+    if (!wire::StopRequested()) measurement_out_.AwaitAcknowledged();
     WriteFigures();
     return 0;
   }

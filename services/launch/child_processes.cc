@@ -2,11 +2,13 @@
 
 #include <fcntl.h>
 #include <signal.h>
+#include <sys/prctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -63,21 +65,35 @@ Child Spawn(const std::string& name, const std::string& binary, const std::vecto
   child.binary = binary;
   child.args = args;
   child.log_path = log_path;
+  // Everything the child needs is made before the fork: between fork and exec only async-signal-safe calls.
+  const pid_t launcher = getpid();
+  std::vector<char*> argv;
+  argv.push_back(const_cast<char*>(binary.c_str()));
+  for (const std::string& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+  argv.push_back(nullptr);
+  const std::string launcher_entry = std::string(wire::kLauncherPidVariable) + "=" + std::to_string(launcher);
+  std::vector<char*> envp;
+  for (char** e = environ; *e != nullptr; ++e) {
+    if (std::strncmp(*e, wire::kLauncherPidVariable, std::strlen(wire::kLauncherPidVariable)) != 0) envp.push_back(*e);
+  }
+  envp.push_back(const_cast<char*>(launcher_entry.c_str()));
+  envp.push_back(nullptr);
   const pid_t pid = fork();
   if (pid < 0) throw std::runtime_error("fork failed for " + name);
   if (pid == 0) {
+    // However the launcher ends, SIGKILL included, the kernel asks the child to stop as SIGINT or SIGTERM does;
+    // a launcher that died before this line is caught by the parent's pid.
+    prctl(PR_SET_PDEATHSIG, SIGTERM);
+    if (getppid() != launcher) _exit(126);
     const int fd = open(log_path.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
     if (fd >= 0) {
       dup2(fd, STDOUT_FILENO);
       dup2(fd, STDERR_FILENO);
       close(fd);
     }
-    std::vector<char*> argv;
-    argv.push_back(const_cast<char*>(binary.c_str()));
-    for (const std::string& a : args) argv.push_back(const_cast<char*>(a.c_str()));
-    argv.push_back(nullptr);
-    execv(binary.c_str(), argv.data());
-    std::perror(("exec " + binary).c_str());
+    execve(binary.c_str(), argv.data(), envp.data());
+    static const char failed[] = "exec failed\n";
+    (void)!write(STDERR_FILENO, failed, sizeof failed - 1);
     _exit(127);
   }
   child.pid = pid;
@@ -96,29 +112,6 @@ Child* Reap(std::vector<Child>& children) {
     }
   }
   return failed;
-}
-
-void RemoveSharedMemoryDebris() {
-  namespace fs = std::filesystem;
-  const caging::dds::SharedMemoryLock lock;  // no participant is between making its files and mapping them
-  std::set<std::string> mapped;
-  std::error_code error;
-  for (const auto& proc : fs::directory_iterator("/proc", error)) {
-    std::ifstream maps(proc.path() / "maps");
-    std::string line;
-    while (std::getline(maps, line)) {
-      const size_t at = line.find("/dev/shm/");
-      if (at != std::string::npos) mapped.insert(line.substr(at + 9));
-    }
-  }
-  for (const auto& entry : fs::directory_iterator("/dev/shm", error)) {
-    const std::string name = entry.path().filename();
-    if (name.rfind("fastrtps_", 0) != 0 || (name.size() > 3 && name.substr(name.size() - 3) == "_el")) continue;
-    if (mapped.count(name)) continue;
-    fs::remove(entry.path(), error);
-    fs::remove(fs::path("/dev/shm") / (name + "_el"), error);
-    fs::remove(fs::path("/dev/shm") / ("sem." + name + "_mutex"), error);
-  }
 }
 
 void StopAll(std::vector<Child>& children, std::chrono::milliseconds grace) {
@@ -147,7 +140,7 @@ void StopAll(std::vector<Child>& children, std::chrono::milliseconds grace) {
     if (WIFSIGNALED(c.status) && WTERMSIG(c.status) == SIGKILL) killed = true;
     c.killed_once = c.killed_once || WIFSIGNALED(c.status);
   }
-  if (killed) RemoveSharedMemoryDebris();
+  if (killed) caging::dds::RemoveSharedMemoryDebris();
 }
 
 std::string Describe(const Child& c) {

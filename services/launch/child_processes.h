@@ -63,11 +63,6 @@ Child Spawn(const std::string& name, const std::string& binary, const std::vecto
 // Reaps children that exited; returns the first one that failed (non-zero or by a signal), or null.
 Child* Reap(std::vector<Child>& children);
 
-// A killed participant leaves its shared-memory files in /dev/shm (Fast DDS 2.9's `fastdds shm clean` does not
-// recognise them as zombies). A Fast DDS file no live process maps is debris: it is removed with its lock file and
-// semaphore. Files other participants still use, of this mission or any other, are mapped and stay.
-void RemoveSharedMemoryDebris();
-
 // Asks every process still running to stop, and makes sure it does, cleaning after any it had to kill.
 void StopAll(std::vector<Child>& children, std::chrono::milliseconds grace);
 

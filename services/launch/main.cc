@@ -215,7 +215,7 @@ class Team {
     if (!o_.supervised() || dead.restarts >= o_.max_restarts) return false;
     if (WIFSIGNALED(dead.status)) {
       dead.killed_once = true;
-      RemoveSharedMemoryDebris();  // what of a killed participant's files nobody maps
+      caging::dds::RemoveSharedMemoryDebris();  // what of a killed participant's files nobody maps
     }
     faults.Died(dead.name, mission_time, Describe(dead));
     const auto backoff = std::chrono::milliseconds(200) * (1 << dead.restarts);
@@ -294,7 +294,7 @@ class Team {
   // participant the last) kept mapped: with every participant gone they are debris.
   void RemoveWhatKillsLeft() const {
     if (std::any_of(children_.begin(), children_.end(), [](const Child& c) { return c.killed_once; })) {
-      RemoveSharedMemoryDebris();
+      caging::dds::RemoveSharedMemoryDebris();
     }
   }
 
@@ -809,7 +809,7 @@ int Launch(const LaunchOptions& options) {
     }
     // What earlier missions' kills left that something else still mapped then (a Discovery Server on this host maps
     // its clients' ports) and nothing maps now.
-    RemoveSharedMemoryDebris();
+    caging::dds::RemoveSharedMemoryDebris();
     team.PlanCpus();
     team.Start();
     // The recorder's CPU and scheduler are set before its bus is made, so that its Fast DDS threads get them too,

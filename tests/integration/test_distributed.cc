@@ -473,6 +473,48 @@ TEST(Shutdown, InterruptStopsEveryProcessAndLeavesNoSharedMemory) {
   EXPECT_EQ(summary.find("not at its goal"), std::string::npos) << summary;
 }
 
+TEST(Shutdown, AKilledLauncherTakesEveryProcessItStartedWithIt) {
+  // kill -9 of caging-launch mid-mission, hot standbys running: the kernel asks each of its processes to stop
+  // (their parent-death signal), they stop within some periods, the last of them removes the launcher's shared
+  // memory, and the domain is free for the next mission.
+  const int domain = 91;
+  const std::set<std::string> shm_before = SharedMemoryFiles();
+  const fs::path dir = ScratchDirectory("killed_launcher");
+  Process launch = Start({Bin("caging-launch"), "--config", ConfigPath("paper_scene.textproto"), "--out",
+                          (dir / "out").string(), "--domain", std::to_string(domain), "--mode", "realtime",
+                          "--standby"},
+                         dir / "launch.out");
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+  while (ReadFile(dir / "launch.out").find("phase=") == std::string::npos && std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  ASSERT_EQ(ProcessesOnDomain(domain).size(), 8u) << "launcher, coordinator and environment with their standbys, "
+                                                     "three robots";
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  kill(launch.pid, SIGKILL);
+  launch.Wait();
+  const auto killed = std::chrono::steady_clock::now();
+  while (!ProcessesOnDomain(domain).empty() && std::chrono::steady_clock::now() - killed < std::chrono::seconds(5)) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  const double took_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - killed).count();
+  EXPECT_TRUE(ProcessesOnDomain(domain).empty()) << "still running 5 s after the launcher was killed";
+  EXPECT_LT(took_s, 1.0) << "the mission's processes took " << took_s << " s to stop";
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));  // the last one's clean-up, after it left /proc
+  EXPECT_EQ(SharedMemoryFilesAddedSince(shm_before), std::set<std::string>{});
+  for (const char* who : {"coordinator", "environment", "robot-0"}) {
+    EXPECT_NE(ReadFile(dir / "out" / "logs" / (std::string(who) + ".log")).find("the launcher (pid "),
+              std::string::npos)
+        << who;
+  }
+  // The next mission on that domain runs as if nothing happened.
+  Process next = Start({Bin("caging-launch"), "--config", ConfigPath("paper_scene.textproto"), "--out",
+                        (dir / "next").string(), "--domain", std::to_string(domain), "--quiet"},
+                       dir / "next.out");
+  EXPECT_EQ(next.WaitFor(std::chrono::seconds(120)), 0) << ReadFile(dir / "next.out");
+  std::cout << "the mission's processes stopped " << took_s << " s after their launcher was killed\n";
+}
+
 TEST(BadInput, RobotWithAnIdNotInTheSceneIsRefused) {
   const fs::path dir = ScratchDirectory("bad_id");
   ExpectRefused({Bin("caging-robot"), "--id", "7", "--config", ConfigPath("paper_scene.textproto"), "--domain", "73"},
