@@ -74,14 +74,16 @@ void FaultTracker::Died(const std::string& participant, double t, const std::str
       return;
     }
   }
+  // The death is its injection: the system has noticed it only when what crosses the wire says so (as for a
+  // planned kill), a standby's only when the supervisor reaps it.
   FaultReport report;
   report.kind = ParticipantFault::kCrash;
   report.participant = participant;
   report.detail = how;
   report.injected_s = t;
-  report.detected_s = t;
   reports_.push_back(report);
   open_.push_back(Opened(reports_.size() - 1, participant, RobotOf(participant), t, kForever, false));
+  if (open_.back().standby) reports_.back().detected_s = t;
 }
 
 void FaultTracker::Restarted(const std::string& participant, double t) {

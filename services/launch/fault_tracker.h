@@ -8,9 +8,10 @@
 // status listing the environment missing; a coordinator fault at the first robot state holding a safe stop, or
 // the first status of another coordinator. Recovered: at the first status after that which was not held and lists
 // the participant neither missing nor late (for drop and stale, not before their window ends). A stale state (a
-// stuck sensor that keeps sending) is not noticed by the coordinator: it stays undetected. A standby's death
+// stuck sensor that keeps sending) is not noticed by the coordinator: it stays undetected. A death nobody injected
+// (kind crash) is injected when the supervisor reaps it and detected and recovered as a kill is. A standby's death
 // (coordinator-2, or an environment replica that was not leading) is detected when the supervisor reaps it, and is
-// over when it runs again.
+// over when it runs again. Every report has injected_s <= detected_s < recovered_s.
 #pragma once
 
 #include <string>
