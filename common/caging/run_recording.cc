@@ -229,4 +229,16 @@ void RunRecording::Finish(const MissionSummary& summary) {
   writer_->Close();
 }
 
+recording::FaultEvent NumericalFaultEvent(const NumericalFault& fault, double time_s, const std::string& program,
+                                          std::uint32_t id) {
+  recording::FaultEvent event;
+  event.set_id(id);
+  event.set_kind(recording::FaultEvent::KIND_NUMERICAL);
+  event.set_participant(program);
+  event.set_detail(fault.what());
+  event.set_injected_time_s(time_s);
+  event.set_detected_time_s(time_s);
+  return event;
+}
+
 }  // namespace caging

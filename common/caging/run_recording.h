@@ -72,4 +72,8 @@ class RunRecording {
   std::string buffer_;
 };
 
+// A numerical fault as the recording keeps it, found the moment it arose, by `program` (the one that stopped).
+recording::FaultEvent NumericalFaultEvent(const NumericalFault& fault, double time_s, const std::string& program,
+                                          std::uint32_t id);
+
 }  // namespace caging

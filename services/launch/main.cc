@@ -391,12 +391,25 @@ class WireRecorder {
 
   // Records the mission to its end, or until it cannot go on, and writes its summary: the launcher's exit code.
   int Run() {
-    std::string failure = RecordToTheEnd();
+    std::string failure;
+    std::optional<NumericalFault> numerical;
+    try {
+      failure = RecordToTheEnd();
+    } catch (const NumericalFault& e) {
+      // As caging-sim stops at one: the mission cannot go on, and the verdict is of the state it arose in.
+      numerical = e;
+      failure = std::string("numerical fault: ") + e.what();
+      std::cerr << "caging-launch: stopped: " << e.what() << "\n";
+    }
     if (wire::StopRequested() && failure.empty()) failure = "interrupted";
     log_.Close();
     team_.Stop(failure.empty() ? std::chrono::milliseconds(5000) : std::chrono::milliseconds(3000));
     const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
-    MissionSummary summary = Summarize(wall);
+    MissionSummary summary = numerical ? SummarizeAtFault(*numerical, wall) : Summarize(wall);
+    if (numerical) {
+      recording_.AddFault(NumericalFaultEvent(*numerical, numerical->step() * scene_.dt_s, "caging-launch",
+                                              static_cast<std::uint32_t>(summary.faults.size() + 1)));
+    }
     int exit_code = 0;
     if (!failure.empty()) {
       summary.success = false;
@@ -592,8 +605,10 @@ class WireRecorder {
     for (const auto& [i, s] : after.states) {
       for (int k = 0; k < 3; ++k) record_.wheel_torques(3 * i + k) = s.applied_wheel_torques()[k];
     }
-    recorder_.ObservePeriod(team_state_, object, record_.phase);
+    // Nothing non-finite reaches the recorder or the log: the verdict is then of the state it arose in.
+    fault_object_ = object;
     CheckRecordFinite(record_);
+    recorder_.ObservePeriod(team_state_, object, record_.phase);
     log_.Append(record_);
     // A phase change shows as a record in another phase than the one before: a period's decision (its status's
     // next_phase) takes effect as the next period begins, and the waiting phase ends only there.
@@ -666,6 +681,18 @@ class WireRecorder {
       kill(it->second, SIGCONT);
       it = to_continue_.erase(it);
     }
+  }
+
+  // The verdict of a mission stopped by a numerical fault in the period of `last_recorded_`: as caging-sim's, of the
+  // state that period began in, with the periods before it done.
+  MissionSummary SummarizeAtFault(const NumericalFault& fault, double wall) {
+    MissionOutcome outcome = wire::OutcomeFromStatus(*last_recorded_, o_.agent, o_.seed, scene_.dt_s);
+    outcome.steps = fault.step();
+    outcome.time_s = fault.step() * scene_.dt_s;
+    MissionSummary summary = recorder_.Summarize(outcome, team_state_, fault_object_, wall);
+    summary.held_steps = held_steps_;
+    summary.faults = faults_.reports();
+    return summary;
   }
 
   // The verdict: of the whole mission when it was recorded to its end, else of the periods recorded, and it says
@@ -770,7 +797,8 @@ class WireRecorder {
   const std::uint64_t progress_every_;
   bool observed_initial_ = false;
   std::optional<PhaseId> last_phase_;                // of the last record written
-  std::optional<msg::StepStatus> last_recorded_;    // the status of the last record written
+  std::optional<msg::StepStatus> last_recorded_;     // the status of the last record written
+  ObjectState fault_object_;  // the object of the period being recorded, for the verdict at a numerical fault
   std::optional<std::tuple<std::uint32_t, std::uint32_t, std::uint64_t>> last_round_;  // its measurement's
 
   wire::LeadFilter environment_lead_;  // the leading environment replica's samples only

@@ -45,17 +45,6 @@ SimOptions ParseFlags(const caging::CommandLine& flags) {
   return o;
 }
 
-// A numerical fault as the recording keeps it: found the moment it arose.
-caging::recording::FaultEvent NumericalFaultEvent(const caging::NumericalFault& e, double time_s) {
-  caging::recording::FaultEvent event;
-  event.set_id(1);
-  event.set_kind(caging::recording::FaultEvent::KIND_NUMERICAL);
-  event.set_participant("caging-sim");
-  event.set_detail(e.what());
-  event.set_injected_time_s(time_s);
-  event.set_detected_time_s(time_s);
-  return event;
-}
 
 // Runs the mission to its end, writing the log, the recording and the summary. Returns the exit code.
 int RunMission(const SimOptions& o) {
@@ -81,7 +70,7 @@ int RunMission(const SimOptions& o) {
   } catch (const caging::NumericalFault& e) {
     fault = e.what();
     std::cerr << "caging-sim: stopped: " << fault << "\n";
-    recording.AddFault(NumericalFaultEvent(e, mission.time_s()));
+    recording.AddFault(caging::NumericalFaultEvent(e, mission.time_s(), "caging-sim", 1));
   }
   log.Close();
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();

@@ -128,6 +128,32 @@ TEST(Lockstep, MissionSucceedsAndEqualsTheOneProcessSimulatorByteForByte) {
   EXPECT_EQ(SharedMemoryFilesAddedSince(shm_before), std::set<std::string>{});
 }
 
+TEST(Lockstep, ANumericalFaultEndsTheMissionWithCagingSimsVerdict) {
+  // A robot that starts at x = 1e154: the phase error overflows in the first period. The distributed mission stops
+  // there as caging-sim does, with the same log and the same verdict naming the fault, and leaves no partial file.
+  const int domain = 92;
+  const fs::path dir = ScratchDirectory("lockstep_numerical_fault");
+  std::string scene = ReadFile(ConfigPath("paper_scene.textproto"));
+  const std::string first_robot = "robot_start { x: 1.0 y: 16.5";
+  ASSERT_NE(scene.find(first_robot), std::string::npos);
+  scene.replace(scene.find(first_robot), first_robot.size(), "robot_start { x: 1e154 y: 16.5");
+  const fs::path config = dir / "far.textproto";
+  std::ofstream(config) << scene;
+  Process sim = Start({Bin("caging-sim"), "--config", config.string(), "--out", (dir / "sim").string(), "--quiet"},
+                      dir / "sim.out");
+  EXPECT_EQ(sim.WaitFor(std::chrono::seconds(60)), 3) << ReadFile(dir / "sim.out");
+  Process launch = Start({Bin("caging-launch"), "--config", config.string(), "--out", (dir / "launch").string(),
+                          "--domain", std::to_string(domain), "--quiet"},
+                         dir / "launch.out");
+  EXPECT_EQ(launch.WaitFor(std::chrono::seconds(60)), 3) << ReadFile(dir / "launch.out");
+  const std::string summary = ReadFile(dir / "launch" / "summary.json");
+  EXPECT_NE(summary.find("\"failures\": [\"numerical fault: non-finite"), std::string::npos) << summary;
+  EXPECT_EQ(WithoutWallTime(ReadFile(dir / "sim" / "summary.json")), WithoutWallTime(summary));
+  EXPECT_TRUE(ReadFile(dir / "sim" / "steps.csv") == ReadFile(dir / "launch" / "steps.csv"));
+  EXPECT_FALSE(fs::exists(dir / "launch" / "steps.csv.partial"));
+  EXPECT_TRUE(ProcessesOnDomain(domain).empty());
+}
+
 TEST(Lockstep, TheRecoveringDtmcRunsTheSameMissionAsInOneProcess) {
   // The agent that may go back a phase, named to the launcher as to caging-sim: the same log and verdict.
   const int domain = 90;
