@@ -47,6 +47,8 @@ gtest_discover_tests(caging_e2e_tests PROPERTIES LABELS e2e DISCOVERY_TIMEOUT 30
 add_subdirectory(mcap_reader)
 # The paper's figures from a run (deploy/caging-figures).
 add_subdirectory(figures)
+# Mutated scene files through caging-sim.
+add_subdirectory(fuzz)
 
 if(CAGING_BUILD_BENCHMARKS)
   find_package(benchmark REQUIRED)
