@@ -105,10 +105,16 @@ Child* Reap(std::vector<Child>& children) {
   for (Child& c : children) {
     if (c.exited || c.restart_at) continue;
     int status = 0;
-    if (waitpid(c.pid, &status, WNOHANG) == c.pid) {
+    while (waitpid(c.pid, &status, WNOHANG | WUNTRACED | WCONTINUED) == c.pid) {
+      if (WIFSTOPPED(status) || WIFCONTINUED(status)) {
+        c.stopped = WIFSTOPPED(status);
+        c.stop_changed = true;
+        continue;
+      }
       c.exited = true;
       c.status = status;
       if (!(WIFEXITED(status) && WEXITSTATUS(status) == 0) && !failed) failed = &c;
+      break;
     }
   }
   return failed;

@@ -22,6 +22,8 @@ struct Child {
   std::optional<std::chrono::steady_clock::time_point> restart_at;
   bool killed_once = false;  // it died of a signal at some point: it may have left shared-memory files
   int cpu_index = 0;         // into CpuPlan
+  bool stopped = false;      // stopped by a signal (SIGSTOP, from here or anyone), as the kernel last reported
+  bool stop_changed = false; // stopped or continued since the supervisor last looked
 };
 
 // Where the processes of the mission run when they are pinned, by index into the CPUs the launcher may use (taken
@@ -60,7 +62,8 @@ std::string CpuList(const std::vector<int>& cpus);
 Child Spawn(const std::string& name, const std::string& binary, const std::vector<std::string>& args,
             const std::string& log_path);
 
-// Reaps children that exited; returns the first one that failed (non-zero or by a signal), or null.
+// Reaps children that exited, and notes those the kernel reports stopped or continued; returns the first one that
+// failed (non-zero or by a signal), or null.
 Child* Reap(std::vector<Child>& children);
 
 // Asks every process still running to stop, and makes sure it does, cleaning after any it had to kill.

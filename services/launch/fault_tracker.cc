@@ -2,6 +2,8 @@
 
 #include <algorithm>
 
+#include "wire.h"
+
 namespace caging {
 
 namespace {
@@ -36,12 +38,18 @@ std::vector<size_t> FaultTracker::Due(double t) const {
   return due;
 }
 
-void FaultTracker::Injected(size_t k, double t) {
+std::string FaultTracker::Leading(const std::string& participant) const {
+  if (participant == "environment") return wire::MemberName("environment", leading_environment_);
+  if (participant == "coordinator") return wire::MemberName("coordinator", leading_coordinator_);
+  return participant;
+}
+
+void FaultTracker::Injected(size_t k, double t, const std::string& participant) {
   injected_[k] = true;
   const wire::FaultSpec& spec = planned_[k];
   FaultReport report;
   report.kind = spec.kind;
-  report.participant = spec.participant;
+  report.participant = participant;
   report.detail = spec.text;
   report.injected_s = t;
   reports_.push_back(report);
@@ -51,8 +59,38 @@ void FaultTracker::Injected(size_t k, double t) {
   const bool late_counts = spec.kind == ParticipantFault::kDelay || wire::IsMeasurementFault(spec);
   const bool may_end_early = spec.kind == ParticipantFault::kDelay || spec.kind == ParticipantFault::kSpin;
   const double detect_before_s = spec.kind == ParticipantFault::kKill ? kForever : t + spec.duration_s + 5 * dt_s_;
-  open_.push_back(Opened(reports_.size() - 1, spec.participant, spec.robot, may_end_early ? t : t + spec.duration_s,
+  open_.push_back(Opened(reports_.size() - 1, participant, spec.robot, may_end_early ? t : t + spec.duration_s,
                          detect_before_s, late_counts));
+}
+
+void FaultTracker::Stopped(const std::string& participant, double t) {
+  for (const Open& open : open_) {
+    FaultReport& report = reports_[open.report];
+    if (open.participant == participant && open.standby && report.kind == ParticipantFault::kFreeze &&
+        !report.detected_s) {
+      report.detected_s = std::max(t, report.injected_s);
+    }
+  }
+}
+
+void FaultTracker::Continued(const std::string& participant, double t) {
+  for (auto it = open_.begin(); it != open_.end();) {
+    FaultReport& report = reports_[it->report];
+    if (it->participant == participant && it->standby && report.kind == ParticipantFault::kFreeze &&
+        report.detected_s) {
+      report.recovered_s = std::max(t, *report.detected_s);
+      it = open_.erase(it);
+    } else {
+      ++it;
+    }
+  }
+}
+
+// The faults of a participant that now leads are seen on the wire from here on, as a leader's are.
+void FaultTracker::Leads(const std::string& participant) {
+  for (Open& open : open_) {
+    if (open.participant == participant) open.standby = false;
+  }
 }
 
 FaultTracker::Open FaultTracker::Opened(size_t report, const std::string& participant, int robot,
@@ -106,6 +144,10 @@ bool FaultTracker::Affected(const Open& fault, const msg::StepStatus& s) const {
 }
 
 void FaultTracker::ObserveStatus(const msg::StepStatus& s, double t) {
+  if (s.coordinator_id() != leading_coordinator_ && (s.coordinator_id() == 1 || s.coordinator_id() == 2)) {
+    leading_coordinator_ = s.coordinator_id();
+    Leads(wire::MemberName("coordinator", leading_coordinator_));
+  }
   for (auto it = open_.begin(); it != open_.end();) {
     FaultReport& report = reports_[it->report];
     if (it->standby) {
@@ -143,6 +185,7 @@ void FaultTracker::ObserveRobotState(const msg::RobotState& state, double t) {
 void FaultTracker::ObserveMeasurement(const msg::TeamMeasurement& measurement, double t) {
   if (measurement.replica() == leading_environment_) return;
   leading_environment_ = measurement.replica();
+  Leads(wire::MemberName("environment", leading_environment_));
   // Another replica leads: the one that led before was noticed gone.
   for (const Open& open : open_) {
     FaultReport& report = reports_[open.report];

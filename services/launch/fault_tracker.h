@@ -11,7 +11,11 @@
 // stuck sensor that keeps sending) is not noticed by the coordinator: it stays undetected. A death nobody injected
 // (kind crash) is injected when the supervisor reaps it and detected and recovered as a kill is. A standby's death
 // (coordinator-2, or an environment replica that was not leading) is detected when the supervisor reaps it, and is
-// over when it runs again. Every report has injected_s <= detected_s < recovered_s.
+// over when it runs again. A standby's freeze is detected when the kernel tells the supervisor it stopped, and
+// over when it is continued; a standby publishes nothing, so a delay of one shows only once it leads: a standby that
+// takes over becomes a leader for its open faults, detected and recovered from the wire from then on. Faults named
+// "environment" or "coordinator" are done to the one leading at the time. Every report has injected_s <=
+// detected_s < recovered_s.
 #pragma once
 
 #include <string>
@@ -31,11 +35,19 @@ class FaultTracker {
   // The planned faults due at mission time t that were not injected yet, by index.
   std::vector<size_t> Due(double t) const;
   const wire::FaultSpec& planned(size_t k) const { return planned_[k]; }
-  void Injected(size_t k, double t);
+  // The participant a fault names, as the one leading now: "environment" is the leading environment replica's
+  // name and "coordinator" the leading coordinator's (after a takeover, those that took over); others as named.
+  std::string Leading(const std::string& participant) const;
+  // Fault k was done to `participant` (planned(k).participant, resolved by Leading).
+  void Injected(size_t k, double t, const std::string& participant);
   // A process that died without a planned kill (or was killed by one) and is restarted; `how`, as the launcher
   // says it ("robot-1 exited with code 3"), is the detail of a death nobody planned.
   void Died(const std::string& participant, double t, const std::string& how);
   void Restarted(const std::string& participant, double t);
+  // The supervisor heard from the kernel that a process stopped (SIGSTOP) or continued: how a standby's freeze,
+  // which nothing on the wire shows, is detected and is over.
+  void Stopped(const std::string& participant, double t);
+  void Continued(const std::string& participant, double t);
 
   void ObserveStatus(const msg::StepStatus& status, double t);
   void ObserveRobotState(const msg::RobotState& state, double t);
@@ -58,6 +70,7 @@ class FaultTracker {
   Open Opened(size_t report, const std::string& participant, int robot, double recover_after_s,
               double detect_before_s, bool late_counts) const;
   bool Affected(const Open& fault, const msg::StepStatus& status) const;
+  void Leads(const std::string& participant);
 
   std::vector<wire::FaultSpec> planned_;
   double dt_s_;
@@ -65,6 +78,7 @@ class FaultTracker {
   std::vector<FaultReport> reports_;
   std::vector<Open> open_;
   std::uint32_t leading_environment_ = 1;  // the replica whose measurements are of the highest term
+  std::uint32_t leading_coordinator_ = 1;  // the coordinator whose statuses come
 };
 
 }  // namespace caging

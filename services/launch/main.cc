@@ -204,6 +204,18 @@ class Team {
     return nullptr;
   }
   Child* ReapFailed() { return Reap(children_); }
+  // Tells the tracker of the children the kernel reported stopped or continued since the last call.
+  void ReportStops(FaultTracker& faults, double mission_time) {
+    for (Child& c : children_) {
+      if (!c.stop_changed) continue;
+      c.stop_changed = false;
+      if (c.stopped) {
+        faults.Stopped(c.name, mission_time);
+      } else {
+        faults.Continued(c.name, mission_time);
+      }
+    }
+  }
   bool AllEnded() const {
     return !children_.empty() &&
            std::all_of(children_.begin(), children_.end(), [](const Child& c) { return c.exited; });
@@ -450,7 +462,9 @@ class WireRecorder {
       TickClock();
       InjectDueFaults();
       team_.RestartDue(faults_, mission_time_);
-      if (Child* dead = team_.ReapFailed()) {
+      Child* dead = team_.ReapFailed();
+      team_.ReportStops(faults_, mission_time_);
+      if (dead) {
         if (team_.Supervise(*dead, faults_, mission_time_)) continue;
         return Describe(*dead) + " before the mission ended (see " + (out_ / "logs" / (dead->name + ".log")).string() +
                ")";
@@ -651,7 +665,9 @@ class WireRecorder {
   // continues the frozen processes whose time is up.
   void InjectDueFaults() {
     for (size_t k : faults_.Due(mission_clock_.started() ? mission_time_ : -1.0)) {
-      const wire::FaultSpec& f = faults_.planned(k);
+      // "environment" and "coordinator" are the ones leading now (after a takeover, the replica that took over).
+      wire::FaultSpec f = faults_.planned(k);
+      f.participant = faults_.Leading(f.participant);
       Child* target = team_.Named(f.participant);
       if (wire::IsSignalFault(f)) {
         if (!target || target->exited || target->restart_at) continue;  // not running now: when it is
@@ -668,7 +684,7 @@ class WireRecorder {
           fault_out_.Write(command);
         }
       }
-      faults_.Injected(k, mission_time_);
+      faults_.Injected(k, mission_time_, f.participant);
       recording_.AddFault(ToFaultEvent(faults_.reports().back(), static_cast<std::uint32_t>(faults_.reports().size())));
       if (!o_.quiet) std::fprintf(stderr, "caging-launch: t=%.2f s: injected %s\n", mission_time_, f.text.c_str());
     }

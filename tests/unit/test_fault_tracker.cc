@@ -50,7 +50,7 @@ TEST(FaultTracker, ADeathNobodyInjectedIsRecoveredOnlyAfterTheSystemNoticedIt) {
 TEST(FaultTracker, APlannedKillIsDetectedAtTheFirstStatusMissingIt) {
   FaultTracker tracker({wire::ParseFaultSpec("kill:robot-1@10", 3, false)}, kDt);
   ASSERT_EQ(tracker.Due(10.0).size(), 1u);
-  tracker.Injected(0, 10.0);
+  tracker.Injected(0, 10.0, "robot-1");
   tracker.Died("robot-1", 10.002, "robot-1 was killed by signal 9");  // explained by the kill: no second report
   tracker.ObserveStatus(Status(1001), 10.01);
   tracker.ObserveStatus(Status(1002, {1}, {}, true), 10.02);
@@ -73,13 +73,63 @@ TEST(FaultTracker, AStandbysDeathIsSeenByItsSupervisorAndOverWhenItRunsAgain) {
 
 TEST(FaultTracker, AFrozenRobotIsOverOnlyAfterItsWindow) {
   FaultTracker tracker({wire::ParseFaultSpec("freeze:robot-0@2+1", 3, false)}, kDt);
-  tracker.Injected(0, 2.0);
+  tracker.Injected(0, 2.0, "robot-0");
   tracker.ObserveStatus(Status(205, {0}, {}, true), 2.05);
   tracker.ObserveStatus(Status(250), 2.5);  // not listed for a moment, inside the window: not over
   EXPECT_FALSE(tracker.reports()[0].recovered_s);
   tracker.ObserveStatus(Status(301), 3.01);
   ExpectOrdered(tracker.reports()[0]);
   EXPECT_DOUBLE_EQ(*tracker.reports()[0].recovered_s, 3.01);
+}
+
+msg::TeamMeasurement Measurement(std::uint32_t replica, std::uint32_t term, std::uint64_t tick) {
+  msg::TeamMeasurement m;
+  m.replica(replica);
+  m.term(term);
+  m.tick(tick);
+  return m;
+}
+
+TEST(FaultTracker, AStandbysFreezeIsDetectedWhenTheKernelSaysItStoppedAndOverWhenItContinues) {
+  FaultTracker tracker({wire::ParseFaultSpec("freeze:coordinator-2@4+0.5", 3, true)}, kDt);
+  tracker.Injected(0, 4.0, tracker.Leading("coordinator-2"));
+  tracker.ObserveStatus(Status(401), 4.01);  // the leader's statuses say nothing of a standby
+  EXPECT_FALSE(tracker.reports()[0].detected_s);
+  tracker.Stopped("coordinator-2", 4.0001);
+  tracker.ObserveStatus(Status(420), 4.2);
+  EXPECT_FALSE(tracker.reports()[0].recovered_s);
+  tracker.Continued("coordinator-2", 4.5);
+  ExpectOrdered(tracker.reports()[0]);
+  EXPECT_DOUBLE_EQ(*tracker.reports()[0].detected_s, 4.0001);
+  EXPECT_DOUBLE_EQ(*tracker.reports()[0].recovered_s, 4.5);
+}
+
+TEST(FaultTracker, TheEnvironmentAndTheCoordinatorAreTheOnesLeading) {
+  FaultTracker tracker({}, kDt);
+  EXPECT_EQ(tracker.Leading("environment"), "environment");
+  EXPECT_EQ(tracker.Leading("coordinator"), "coordinator");
+  tracker.ObserveMeasurement(Measurement(2, 2, 1000), 10.0);  // environment-2 took over
+  tracker.ObserveStatus(Status(1001, {}, {}, false, 2), 10.01);  // and so did coordinator-2
+  EXPECT_EQ(tracker.Leading("environment"), "environment-2");
+  EXPECT_EQ(tracker.Leading("coordinator"), "coordinator-2");
+  EXPECT_EQ(tracker.Leading("environment-2"), "environment-2");
+  EXPECT_EQ(tracker.Leading("robot-1"), "robot-1");
+}
+
+TEST(FaultTracker, ADelayedStandbyThatTakesOverIsDetectedAsALeaderIs) {
+  FaultTracker tracker({wire::ParseFaultSpec("delay:environment-2@5+2=0.011", 3, true)}, kDt);
+  tracker.Injected(0, 5.0, tracker.Leading("environment-2"));
+  tracker.ObserveStatus(Status(501), 5.01);
+  tracker.ObserveMeasurement(Measurement(2, 2, 520), 5.2);  // the leader died: the delayed standby leads
+  EXPECT_FALSE(tracker.reports()[0].detected_s);
+  tracker.ObserveStatus(Status(521, {}, {}, false), 5.21);
+  EXPECT_FALSE(tracker.reports()[0].detected_s);
+  msg::StepStatus missing = Status(522, {}, {}, true);
+  missing.environment_missing(true);  // its measurements come late
+  tracker.ObserveStatus(missing, 5.22);
+  EXPECT_DOUBLE_EQ(*tracker.reports()[0].detected_s, 5.22);
+  tracker.ObserveStatus(Status(700), 7.0);
+  ExpectOrdered(tracker.reports()[0]);
 }
 
 }  // namespace
