@@ -42,6 +42,38 @@ double PhaseErrorShare(const Task& task, const TaskRows& rows) {
   return rows.e.head(m).squaredNorm();
 }
 
+double EvaluateLevels(const PhaseStack& phase, const TeamState& state, const TaskContext& context,
+                      double min_activation, const Eigen::VectorXd& external_acceleration, std::vector<TaskRows>* rows,
+                      std::vector<Eigen::VectorXd>* edot, std::vector<Eigen::VectorXd>* drift) {
+  double error_sq = 0;
+  for (size_t l = 0; l < phase.levels.size(); ++l) {
+    const Task& task = *phase.levels[l];
+    TaskRows& level = (*rows)[l];
+    task.Evaluate(state, context, min_activation, &level);
+    const int m = level.count;
+    (*edot)[l].head(m).noalias() = level.J.topRows(m) * state.qdot;
+    (*drift)[l].head(m).noalias() = level.Jdot.topRows(m) * state.qdot;
+    (*drift)[l].head(m).noalias() += level.J.topRows(m) * external_acceleration;
+    error_sq += PhaseErrorShare(task, level);
+  }
+  return error_sq;
+}
+
+void FillControlOutput(const RobotinoModel& model, const TeamState& state, const Eigen::VectorXd& wrench_world,
+                       double error_sq, int rank, ControlOutput* out) {
+  const int n = state.robots();
+  out->wrench_body.resize(3 * n);
+  out->wheel_torques.resize(3 * n);
+  for (int i = 0; i < n; ++i) {
+    const Eigen::Vector3d tau_B = Rotation(state.heading(i)).transpose() * wrench_world.segment<3>(3 * i);
+    out->wrench_body.segment<3>(3 * i) = tau_B;
+    out->wheel_torques.segment<3>(3 * i) = model.ScaleWheelTorques(model.WheelTorquesFromWrench(tau_B));
+  }
+  out->phase_error_norm = std::sqrt(error_sq);
+  out->alpha = PhaseMeasure(out->phase_error_norm);
+  out->rank = rank;
+}
+
 TaskStackController::TaskStackController(const RobotinoModel& model, int robots, HierarchyParams params,
                                          const std::vector<PhaseStack>& phases, const TaskContext& context_for_sizes)
     : model_(model),
@@ -124,18 +156,8 @@ void TaskStackController::Compute(const PhaseStack& phase, const TeamState& stat
   } else {
     external_acceleration_.setZero();
   }
-  const double min_activation = hierarchy_.params().min_activation;
-  double error_sq = 0;
-  for (int l = 0; l < levels_; ++l) {
-    const Task& task = *phase.levels[l];
-    TaskRows& rows = rows_[l];
-    task.Evaluate(state, context, min_activation, &rows);
-    const int m = rows.count;
-    edot_[l].head(m).noalias() = rows.J.topRows(m) * state.qdot;
-    drift_[l].head(m).noalias() = rows.Jdot.topRows(m) * state.qdot;
-    drift_[l].head(m).noalias() += rows.J.topRows(m) * external_acceleration_;
-    error_sq += PhaseErrorShare(task, rows);
-  }
+  const double error_sq = EvaluateLevels(phase, state, context, hierarchy_.params().min_activation,
+                                         external_acceleration_, &rows_, &edot_, &drift_);
 
   // Pass 1: the equality levels alone, and what they would do to each inequality row.
   hierarchy_.Start(inertia_);
@@ -150,17 +172,7 @@ void TaskStackController::Compute(const PhaseStack& phase, const TeamState& stat
   hierarchy_.AddInequalityLevel(limit_J_, limit_drift_, limit_bound_);
   AddLevels(phase, true);
   hierarchy_.Wrench(&wrench_world_);
-
-  out->wrench_body.resize(3 * robots_);
-  out->wheel_torques.resize(3 * robots_);
-  for (int i = 0; i < robots_; ++i) {
-    const Eigen::Vector3d tau_B = Rotation(state.heading(i)).transpose() * wrench_world_.segment<3>(3 * i);
-    out->wrench_body.segment<3>(3 * i) = tau_B;
-    out->wheel_torques.segment<3>(3 * i) = model_.ScaleWheelTorques(model_.WheelTorquesFromWrench(tau_B));
-  }
-  out->phase_error_norm = std::sqrt(error_sq);
-  out->alpha = PhaseMeasure(out->phase_error_norm);
-  out->rank = hierarchy_.rank();
+  FillControlOutput(model_, state, wrench_world_, error_sq, hierarchy_.rank(), out);
 }
 
 }  // namespace caging

@@ -39,6 +39,15 @@ struct ControlOutput {
 // min(e, 0), tasks outside the phase error (the damping level) nothing.
 double PhaseErrorShare(const Task& task, const TaskRows& rows);
 
+// Every level of `phase` evaluated at `state` into rows[l], with edot[l] = J qdot and drift[l] = Jdot qdot +
+// J external_acceleration (all reserved for the phase's largest rows); returns |e_S|^2 (eq. 32). No allocation.
+double EvaluateLevels(const PhaseStack& phase, const TeamState& state, const TaskContext& context,
+                      double min_activation, const Eigen::VectorXd& external_acceleration, std::vector<TaskRows>* rows,
+                      std::vector<Eigen::VectorXd>* edot, std::vector<Eigen::VectorXd>* drift);
+// out's body wrenches and wheel torques (scaled into the limit) of the world-frame wrench, its phase error and alpha.
+void FillControlOutput(const RobotinoModel& model, const TeamState& state, const Eigen::VectorXd& wrench_world,
+                       double error_sq, int rank, ControlOutput* out);
+
 class TaskStackController {
  public:
   // Reserves the workspace for every phase so that no step allocates.

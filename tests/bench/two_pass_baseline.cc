@@ -332,25 +332,15 @@ void TwoPassController::AddLevels(const PhaseStack& phase, bool with_inequalitie
 }
 
 void TwoPassController::Compute(const PhaseStack& phase, const TeamState& state, const TaskContext& context,
-                                  const Eigen::VectorXd& external_force, bool feed_forward, ControlOutput* out) {
+                                const Eigen::VectorXd& external_force, bool feed_forward, ControlOutput* out) {
   levels_ = static_cast<int>(phase.levels.size());
   if (feed_forward) {
     external_acceleration_ = external_force.cwiseQuotient(inertia_);
   } else {
     external_acceleration_.setZero();
   }
-  const double min_activation = cascade_.params().min_activation;
-  double error_sq = 0;
-  for (int l = 0; l < levels_; ++l) {
-    const Task& task = *phase.levels[l];
-    TaskRows& rows = rows_[l];
-    task.Evaluate(state, context, min_activation, &rows);
-    const int m = rows.count;
-    edot_[l].head(m).noalias() = rows.J.topRows(m) * state.qdot;
-    drift_[l].head(m).noalias() = rows.Jdot.topRows(m) * state.qdot;
-    drift_[l].head(m).noalias() += rows.J.topRows(m) * external_acceleration_;
-    error_sq += PhaseErrorShare(task, rows);
-  }
+  const double error_sq = EvaluateLevels(phase, state, context, cascade_.params().min_activation,
+                                         external_acceleration_, &rows_, &edot_, &drift_);
 
   // Pass 1: the equality levels alone, and what they would do to each inequality row.
   cascade_.Start(inertia_);
@@ -363,17 +353,7 @@ void TwoPassController::Compute(const PhaseStack& phase, const TeamState& state,
   cascade_.Start(inertia_);
   AddLevels(phase, true);
   cascade_.Wrench(&wrench_world_);
-
-  out->wrench_body.resize(3 * robots_);
-  out->wheel_torques.resize(3 * robots_);
-  for (int i = 0; i < robots_; ++i) {
-    const Eigen::Vector3d tau_B = Rotation(state.heading(i)).transpose() * wrench_world_.segment<3>(3 * i);
-    out->wrench_body.segment<3>(3 * i) = tau_B;
-    out->wheel_torques.segment<3>(3 * i) = model_.ScaleWheelTorques(model_.WheelTorquesFromWrench(tau_B));
-  }
-  out->phase_error_norm = std::sqrt(error_sq);
-  out->alpha = PhaseMeasure(out->phase_error_norm);
-  out->rank = cascade_.rank();
+  FillControlOutput(model_, state, wrench_world_, error_sq, cascade_.rank(), out);
 }
 
 }  // namespace caging::baseline
