@@ -57,13 +57,15 @@ HierarchicalQp::HierarchicalQp(int dof, int max_level_rows, int max_inequality_r
   projected_.setZero(d, L);
   projected_damping_.setZero(d, L);
   damping_dir_.setZero(d, L);  // at most one damping term a row
-  level_dir_.setZero(d, d);
   damping_weight_.setZero(L);
   ls_dir_.setZero(d, d);
   ls_coef_.setZero(2 * L, d);
   ls_q_.setZero(2 * L, d);
   ls_t_.setZero(d, d);
   ls_rhs_.setZero(2 * L);
+  ls_lc_.setZero(2 * L);
+  ls_source_.setZero(2 * L);
+  ls_last_left_.setZero(d);
   ls_v_.setZero(d);
   x_.setZero(d);
   coef_.setZero(d);
@@ -223,11 +225,31 @@ void HierarchicalQp::AddIdentityLevel(const Eigen::Ref<const Eigen::VectorXd>& t
 
 void HierarchicalQp::EnterObjective(int j) {
   in_objective_(j) = 1;
-  if (entered_(j)) return;
-  entered_(j) = 1;
-  projected_.col(j) = rows_.col(j);
-  ProjectOffFace(projected_.col(j));
-  MeasureDependence(j);
+  if (!entered_(j)) {
+    entered_(j) = 1;
+    projected_.col(j) = rows_.col(j);
+    ProjectOffFace(projected_.col(j));
+  }
+  if (!ls_valid_) return;  // the next face solve builds the objective anew, this row with it
+  // Its free part off the face and the objective's rows before it: how close to dependent it is.
+  const double left = LsAppend(j);
+  const double norm = row_norm_(j);
+  if (norm > 0 && !damped_(j)) MaybeDamp(j, left / norm, /*direction=*/ls_last_left_);
+}
+
+// A row with s = |free part| / |a| in (rank_tolerance, damping) gets a damping term along its free part, once a
+// level: mu = |a| sqrt(damping^2 - s^2) (hierarchy.h).
+void HierarchicalQp::MaybeDamp(int j, double s, const Eigen::Ref<const Eigen::VectorXd>& free_part) {
+  const double lambda = params_.damping;
+  if (!(s > params_.rank_tolerance && s < lambda) || damping_count_ == damping_dir_.cols()) return;
+  const double norm = free_part.norm();
+  if (!(norm > 0)) return;
+  const int g = damping_count_++;
+  damping_dir_.col(g) = free_part / norm;
+  damping_weight_(g) = row_norm_(j) * std::sqrt(lambda * lambda - s * s);
+  projected_damping_.col(g) = damping_weight_(g) * damping_dir_.col(g);  // free_part is off the face already
+  damped_(j) = 1;
+  if (ls_valid_) LsAppend(-(g + 1));
 }
 
 void HierarchicalQp::ProjectCachedOff(const Eigen::Ref<const Eigen::VectorXd>& q, int m) {
@@ -255,39 +277,76 @@ void HierarchicalQp::ProjectCachedAfresh(int m) {
   }
 }
 
-// How much of row j is left off the locked directions, the face and the level's rows measured before it:
-// a row close to dependent (s < damping) gets a damping term along what is left, once per level.
-void HierarchicalQp::MeasureDependence(int j) {
-  const double norm = row_norm_(j);
-  if (!(norm > 0) || damped_(j)) return;
-  x_ = projected_.col(j);
-  const int c = level_dir_count_;
-  for (int pass = 0; pass < 2 && c > 0; ++pass) {
-    coef_.head(c).noalias() = level_dir_.leftCols(c).transpose() * x_;
-    x_.noalias() -= level_dir_.leftCols(c) * coef_.head(c);
-  }
-  const double left = x_.norm();
-  const double s = left / norm;
-  if (!(s > params_.rank_tolerance) || rank_ + working_count_ + c >= dof()) return;  // depends on the others
-  level_dir_.col(level_dir_count_++) = x_ / left;
-  const double lambda = params_.damping;
-  if (s < lambda && damping_count_ < damping_dir_.cols()) {
-    damping_dir_.col(damping_count_) = x_ / left;
-    damping_weight_(damping_count_) = norm * std::sqrt(lambda * lambda - s * s);
-    projected_damping_.col(damping_count_) = damping_weight_(damping_count_) * damping_dir_.col(damping_count_);
-    ProjectOffFace(projected_damping_.col(damping_count_));
-    ++damping_count_;
-    damped_(j) = 1;
+// A constraint entered the face: rows that were well conditioned may now be close to dependent on it. Their free
+// part off the locked directions and the face is the cached projection.
+void HierarchicalQp::MeasureDependenceOnFace(int m) {
+  if (!(params_.damping > 0)) return;
+  for (int j = 0; j < m; ++j) {
+    if (!in_objective_(j) || damped_(j) || !(row_norm_(j) > 0)) continue;
+    MaybeDamp(j, projected_.col(j).norm() / row_norm_(j), projected_.col(j));
   }
 }
 
-// A constraint entered the face: rows that were well conditioned may now be close to dependent on it.
-void HierarchicalQp::MeasureDependenceOnFace(int m) {
-  if (!(params_.damping > 0)) return;
-  level_dir_count_ = 0;
-  for (int j = 0; j < m; ++j) {
-    if (in_objective_(j)) MeasureDependence(j);
+// The objective's rows (level rows in it, then damping terms) decomposed as X = U L^T, U orthonormal in the free
+// space off the face. Appending a row costs O(directions x dof); the face growing by one direction is a rank-one
+// update of U and L (below); a row leaving the objective or a constraint leaving the face rebuilds it.
+double HierarchicalQp::LsAppend(int source) {
+  const int rows = ls_rows_, dirs = ls_dirs_;
+  x_ = source >= 0 ? projected_.col(source) : projected_damping_.col(-source - 1);
+  const double norm = source >= 0 ? row_norm_(source) : damping_weight_(-source - 1);
+  ls_coef_.row(rows).head(dirs).setZero();
+  for (int pass = 0; pass < 2 && dirs > 0; ++pass) {
+    coef_.head(dirs).noalias() = ls_dir_.leftCols(dirs).transpose() * x_;
+    x_.noalias() -= ls_dir_.leftCols(dirs) * coef_.head(dirs);
+    ls_coef_.row(rows).head(dirs) += coef_.head(dirs).transpose();
   }
+  ls_last_left_ = x_;
+  const double left = x_.norm();
+  if (left > params_.rank_tolerance * norm && dirs < dof() - rank_ - working_count_) {
+    ls_dir_.col(dirs) = x_ / left;
+    ls_coef_.col(dirs).head(rows).setZero();
+    ls_coef_(rows, dirs) = left;
+    ++ls_dirs_;
+  } else {
+    ls_triangular_ = false;
+  }
+  ls_source_(rows) = source;
+  ++ls_rows_;
+  return left;
+}
+
+void HierarchicalQp::LsRebuild(int m) {
+  ls_rows_ = ls_dirs_ = 0;
+  ls_triangular_ = true;
+  ls_valid_ = true;
+  for (int j = 0; j < m; ++j) {
+    if (in_objective_(j)) LsAppend(j);
+  }
+  for (int g = 0; g < damping_count_; ++g) LsAppend(-(g + 1));
+}
+
+// The face took the unit direction q (orthogonal to the locked directions and the face before): every row loses
+// its q component, X' = (I - q q^T) U L^T. With c = U^T q and t = sqrt(1 - |c|^2), U' = (U - q c^T)(I + b c c^T),
+// b = 1 / (t (1 + t)), is orthonormal, and L' = L (I - e c c^T), e = 1 / (1 + t), gives X' = U' L'^T. When q lies in
+// span(U) (t ~ 0) a direction is lost: rebuilt instead.
+void HierarchicalQp::LsFaceGrew(const Eigen::Ref<const Eigen::VectorXd>& q) {
+  if (!ls_valid_ || ls_dirs_ == 0) return;
+  const int rows = ls_rows_, dirs = ls_dirs_;
+  coef_.head(dirs).noalias() = ls_dir_.leftCols(dirs).transpose() * q;
+  const double c2 = coef_.head(dirs).squaredNorm();
+  if (!(c2 > 0)) return;
+  if (c2 > 1 - 1e-8) {
+    ls_valid_ = false;
+    return;
+  }
+  const double t = std::sqrt(1 - c2);
+  const double b = 1 / (t * (1 + t)), e = 1 / (1 + t);
+  x_.noalias() = ls_dir_.leftCols(dirs) * coef_.head(dirs);
+  x_ = b * x_ - (1 + b * c2) * q;
+  ls_dir_.leftCols(dirs).noalias() += x_ * coef_.head(dirs).transpose();
+  ls_lc_.head(rows).noalias() = ls_coef_.topLeftCorner(rows, dirs) * coef_.head(dirs);
+  ls_coef_.topLeftCorner(rows, dirs).noalias() -= (e * ls_lc_.head(rows)) * coef_.head(dirs).transpose();
+  ls_triangular_ = false;
 }
 
 void HierarchicalQp::SolveFace(LevelKind kind, int m) {
@@ -296,51 +355,31 @@ void HierarchicalQp::SolveFace(LevelKind kind, int m) {
     ProjectOffFace(step_);
     return;
   }
-  // The objective's rows, projected off the face, decomposed by Gram-Schmidt: row i = sum_c L(i, c) U_c.
-  const int capacity_dirs = dof() - rank_ - working_count_;
-  int rows = 0, dirs = 0;
-  auto add_row = [&](double norm, double rhs) {
-    // x_ holds the row, already projected off the face.
-    ls_coef_.row(rows).head(dirs).setZero();
-    for (int pass = 0; pass < 2 && dirs > 0; ++pass) {
-      coef_.head(dirs).noalias() = ls_dir_.leftCols(dirs).transpose() * x_;
-      x_.noalias() -= ls_dir_.leftCols(dirs) * coef_.head(dirs);
-      ls_coef_.row(rows).head(dirs) += coef_.head(dirs).transpose();
+  if (!ls_valid_) LsRebuild(m);
+  const int rows = ls_rows_, dirs = ls_dirs_;
+  for (int i = 0; i < rows; ++i) {
+    const int source = ls_source_(i);
+    if (source >= 0) {
+      ls_rhs_(i) = target_(source) - row_value_(source);
+    } else {
+      const int g = -source - 1;
+      ls_rhs_(i) = damping_weight_(g) * damping_dir_.col(g).dot(level_start_ - z_);
     }
-    const double left = x_.norm();
-    if (left > params_.rank_tolerance * norm && dirs < capacity_dirs) {
-      ls_dir_.col(dirs) = x_ / left;
-      ls_coef_.col(dirs).head(rows).setZero();
-      ls_coef_(rows, dirs) = left;
-      ++dirs;
-    }
-    ls_rhs_(rows) = rhs;
-    ++rows;
-  };
-  for (int j = 0; j < m; ++j) {
-    if (!in_objective_(j)) continue;
-    x_ = projected_.col(j);
-    add_row(row_norm_(j), target_(j) - row_value_(j));
-  }
-  for (int g = 0; g < damping_count_; ++g) {
-    const double w = damping_weight_(g);
-    x_ = projected_damping_.col(g);
-    add_row(w, w * damping_dir_.col(g).dot(level_start_ - z_));
   }
   if (dirs == 0) {
     step_.setZero();
     return;
   }
-  if (dirs == rows) {
-    // Every row took a direction: L is lower triangular, and the rows are met exactly.
+  if (ls_triangular_ && dirs == rows) {
+    // Every row took a direction in order: L is lower triangular, and the rows are met exactly.
     for (int i = 0; i < rows; ++i) {
       double sum = ls_rhs_(i);
       for (int c = 0; c < i; ++c) sum -= ls_coef_(i, c) * ls_v_(c);
       ls_v_(i) = sum / ls_coef_(i, i);
     }
   } else {
-    // Dependent rows: min |L v - rhs| by a QR of L's columns (modified Gram-Schmidt, twice); L has full column
-    // rank, each column having its own leading row.
+    // min |L v - rhs| by a QR of L's columns (modified Gram-Schmidt, twice); L has full column rank (each column
+    // had its own leading row when it was made, and the face's updates multiply L by an invertible matrix).
     for (int c = 0; c < dirs; ++c) {
       auto q = ls_q_.col(c).head(rows);
       q = ls_coef_.col(c).head(rows);
@@ -430,8 +469,11 @@ void HierarchicalQp::SolveLevel(LevelKind kind, int m) {
   if (rank_ == dof()) return;
   level_start_ = z_;
   damping_count_ = 0;
-  level_dir_count_ = 0;
   working_count_ = 0;
+  // An empty objective, grown as rows enter (each measured against the rows before it as it does).
+  ls_valid_ = true;
+  ls_triangular_ = true;
+  ls_rows_ = ls_dirs_ = 0;
   const int h = constraints_;
   if (h > 0) {
     in_working_.head(h).setZero();
@@ -497,6 +539,7 @@ void HierarchicalQp::SolveLevel(LevelKind kind, int m) {
     if (blocking >= 0) {
       if (AppendFace(blocking)) {
         ProjectCachedOff(face_.col(working_count_ - 1), m);
+        LsFaceGrew(face_.col(working_count_ - 1));
         MeasureDependenceOnFace(m);
       } else {
         skip_(blocking) = 1;
@@ -510,12 +553,14 @@ void HierarchicalQp::SolveLevel(LevelKind kind, int m) {
     }
     if (release >= row_code) {
       in_objective_(release - row_code) = 0;
+      ls_valid_ = false;
     } else {
       in_working_(working_(release)) = 0;
       for (int p = release; p + 1 < working_count_; ++p) working_(p) = working_(p + 1);
       --working_count_;
       RebuildFace();  // rare: a release follows a full step
       ProjectCachedAfresh(m);
+      ls_valid_ = false;
     }
   }
   if (!optimal) ++cut_off_levels_;

@@ -87,10 +87,16 @@ class HierarchicalQp {
   void LoadRows(const Eigen::Ref<const Eigen::MatrixXd>& J, const Eigen::Ref<const Eigen::VectorXd>& drift,
                 const Eigen::Ref<const Eigen::VectorXd>& target);
   void SolveLevel(LevelKind kind, int m);
-  // Puts a level row into the objective; the first time, measures how close to dependent it is.
+  // Puts a level row into the objective, measuring how close to dependent it is.
   void EnterObjective(int row);
-  void MeasureDependence(int row);
+  void MaybeDamp(int row, double s, const Eigen::Ref<const Eigen::VectorXd>& free_part);
   void MeasureDependenceOnFace(int m);
+  // The objective's least squares, kept across the iterations of a level: a row (source j >= 0) or damping term
+  // (source -(g + 1)) appended (returns the norm of its part left off the rows before), rebuilt, or updated when
+  // the face took direction q.
+  double LsAppend(int source);
+  void LsRebuild(int m);
+  void LsFaceGrew(const Eigen::Ref<const Eigen::VectorXd>& q);
   // The entered rows and the damping terms projected off the face, kept as the face changes.
   void ProjectCachedOff(const Eigen::Ref<const Eigen::VectorXd>& q, int m);
   void ProjectCachedAfresh(int m);
@@ -141,10 +147,13 @@ class HierarchicalQp {
   Eigen::VectorXd damping_weight_;
   int damping_count_ = 0, level_dir_count_ = 0;
 
-  // The face's least squares: projected objective rows, their Gram-Schmidt directions U and coefficients L,
-  // L's QR (P, T) for dependent rows.
+  // The face's least squares: the objective rows off the face as X = U L^T (ls_dir_ U, ls_coef_ L, row i from
+  // ls_source_(i)), L's QR (ls_q_, ls_t_) when L is not lower triangular.
   Eigen::MatrixXd ls_dir_, ls_coef_, ls_q_, ls_t_;
-  Eigen::VectorXd ls_rhs_, ls_v_;
+  Eigen::VectorXd ls_rhs_, ls_v_, ls_lc_, ls_last_left_;
+  Eigen::VectorXi ls_source_;
+  int ls_rows_ = 0, ls_dirs_ = 0;
+  bool ls_valid_ = false, ls_triangular_ = true;
   Eigen::VectorXd x_, coef_, row_coef_, step_, gradient_, lambda_;
 };
 
