@@ -68,7 +68,8 @@ if(CAGING_BUILD_DDS)
   add_dependencies(caging_integration_tests caging-sim caging-launch caging-robot caging-environment
     caging-coordinator caging-monitor caging-fault caging-replay caging-pingpong)
   # The launcher's recording parts, without DDS traffic.
-  add_executable(caging_launch_unit_tests unit/test_mission_clock.cc unit/test_period_matcher.cc unit/test_fault_tracker.cc
+  add_executable(caging_launch_unit_tests unit/test_mission_clock.cc unit/test_period_matcher.cc
+    unit/test_fault_tracker.cc
     unit/test_tick_rate_watch.cc)
   target_link_libraries(caging_launch_unit_tests PRIVATE caging_launch_parts GTest::gtest_main)
   target_include_directories(caging_launch_unit_tests PRIVATE ${PROJECT_SOURCE_DIR}/services/launch)

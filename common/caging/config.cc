@@ -391,7 +391,8 @@ Scene Convert(const pb::Scene& m, const Where& root) {
   const std::string in_wait = "phases.waiting";
   s.waiting.obstacle = ReadInequality(wait, "obstacle_avoidance", wp.obstacle_avoidance(), phase_chord, false, in_wait);
   s.waiting.object = ReadObjectClearance(wait, wp.object_avoidance(), s.waiting.obstacle, in_wait);
-  s.waiting.collision = ReadInequality(wait, "collision_avoidance", wp.collision_avoidance(), phase_chord, false, in_wait);
+  s.waiting.collision =
+      ReadInequality(wait, "collision_avoidance", wp.collision_avoidance(), phase_chord, false, in_wait);
   s.waiting.regulation = ReadGains(wait, "individual_regulation", wp.individual_regulation(), in_wait);
   Require(ph.null_space_damping_per_s() >= 0, phases, "null_space_damping_per_s", "must not be negative");
   s.null_space_damping_per_s = ph.null_space_damping_per_s();

@@ -166,7 +166,8 @@ void HierarchicalQp::RebuildFace() {
   }
 }
 
-void HierarchicalQp::LoadRows(const Eigen::Ref<const Eigen::MatrixXd>& J, const Eigen::Ref<const Eigen::VectorXd>& drift,
+void HierarchicalQp::LoadRows(const Eigen::Ref<const Eigen::MatrixXd>& J,
+                              const Eigen::Ref<const Eigen::VectorXd>& drift,
                               const Eigen::Ref<const Eigen::VectorXd>& target) {
   const int m = static_cast<int>(J.rows());
   if (m > rows_.cols() || J.cols() != dof() || drift.size() != m || target.size() != m) {

@@ -24,8 +24,9 @@
 //
 // Damping only where needed: a row whose part left free by the higher levels (the locked directions and the higher
 // constraints the level's solve holds at their bound) and by the earlier rows of its level, relative to its own
-// norm, is s < damping, is damped along that free part with a Tikhonov weight mu = |a| sqrt(damping^2 - s^2). Alone, such a row gets the fraction s^2 / damping^2 of what it lacks, with a step
-// of at most |residual| / (damping |a|); a row with s >= damping gets exactly its target. A row with
+// norm, is s < damping, is damped along that free part with a Tikhonov weight mu = |a| sqrt(damping^2 - s^2).
+// Alone, such a row gets the fraction s^2 / damping^2 of what it lacks, with a step of at most
+// |residual| / (damping |a|); a row with s >= damping gets exactly its target. A row with
 // s < rank_tolerance adds no direction (it depends on higher rows or on earlier rows of its level) and is met in
 // the least-squares sense only. With damping = 0 each level is the exact lexicographic optimum.
 //
@@ -67,7 +68,8 @@ class HierarchicalQp {
   int AddInequalityLevel(const Eigen::Ref<const Eigen::MatrixXd>& J, const Eigen::Ref<const Eigen::VectorXd>& drift,
                          const Eigen::Ref<const Eigen::VectorXd>& lower_bound);
   // A level with J = I on every coordinate, asking qddot + drift = target. It leaves no direction free.
-  void AddIdentityLevel(const Eigen::Ref<const Eigen::VectorXd>& target, const Eigen::Ref<const Eigen::VectorXd>& drift);
+  void AddIdentityLevel(const Eigen::Ref<const Eigen::VectorXd>& target,
+                        const Eigen::Ref<const Eigen::VectorXd>& drift);
 
   // The task acceleration the current solution gives a row: J M^{-1} F + drift.
   double Predict(const JacobianRow& J_row, double drift) const;

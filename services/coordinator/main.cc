@@ -3,7 +3,8 @@
 // every robot's wheel torques, broadcasts them, and publishes the phase and what the controller computed for each
 // period.
 //
-//   caging-coordinator --config FILE [--agent dtmc|fsm|dtmc-recovering] [--seed N] [--id ID] [--standby] [--state-file PATH]
+//   caging-coordinator --config FILE [--agent dtmc|fsm|dtmc-recovering] [--seed N] [--id ID] [--standby]
+//                      [--state-file PATH]
 //                      [--mode lockstep|realtime] [--domain D] [--transport shm|udp]
 //                      [--discovery-server IP:PORT] [--profiles FILE] [--stats FILE]
 //

@@ -2,8 +2,9 @@
 // process per robot of the scene, records the mission from the wire (a recorder participant of its own), shows
 // progress, and writes the same summary.json and steps.csv as caging-sim, plus every process's figures.
 //
-//   caging-launch --config FILE --out DIR [--mode lockstep|realtime] [--agent dtmc|fsm|dtmc-recovering] [--seed N] [--domain D]
-//                 [--transport shm|udp] [--discovery-server IP:PORT] [--profiles FILE] [--quiet] [--record-only]
+//   caging-launch --config FILE --out DIR [--mode lockstep|realtime] [--agent dtmc|fsm|dtmc-recovering]
+//                 [--seed N] [--domain D] [--transport shm|udp] [--discovery-server IP:PORT] [--profiles FILE]
+//                 [--quiet] [--record-only]
 //                 [--standby] [--fault SPEC]... [--max-restarts N] [--realtime-priority P]
 //                 [--pin-cpus auto|on|off] [--cpu-idle poll|halt]
 //
@@ -70,8 +71,8 @@ using namespace caging::launch;
 constexpr int kDefaultRealtimePriority = 20;
 
 constexpr const char* kUsage =
-    "usage: caging-launch --config FILE --out DIR [--mode lockstep|realtime] [--agent dtmc|fsm|dtmc-recovering] [--seed N]\n"
-    "                     [--domain D]\n"
+    "usage: caging-launch --config FILE --out DIR [--mode lockstep|realtime] [--agent dtmc|fsm|dtmc-recovering]\n"
+    "                     [--seed N] [--domain D]\n"
     "                     [--transport shm|udp] [--discovery-server IP:PORT] [--profiles FILE] [--quiet]\n"
     "                     [--record-only] [--standby] [--fault SPEC]... [--max-restarts N]\n"
     "                     [--realtime-priority P] [--pin-cpus auto|on|off] [--cpu-idle poll|halt]\n";

@@ -511,7 +511,8 @@ TEST(Shutdown, AKilledLauncherTakesEveryProcessItStartedWithIt) {
                           "--standby"},
                          dir / "launch.out");
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
-  while (ReadFile(dir / "launch.out").find("phase=") == std::string::npos && std::chrono::steady_clock::now() < deadline) {
+  while (ReadFile(dir / "launch.out").find("phase=") == std::string::npos &&
+         std::chrono::steady_clock::now() < deadline) {
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
   ASSERT_EQ(ProcessesOnDomain(domain).size(), 8u) << "launcher, coordinator and environment with their standbys, "

@@ -534,7 +534,9 @@ TEST(Faults, StandbyEnvironmentNotInStepTakesOverFromALeaderSilentForTwentyPerio
   // is over when it is continued.
   EXPECT_EQ(faults[0].participant, "environment-2");
   ExpectDetectedAndRecovered(run, faults[0], 2 * kPeriod);
-  if (faults[0].recovered_s) EXPECT_GE(*faults[0].recovered_s - faults[0].injected_s, 0.49) << run.summary;
+  if (faults[0].recovered_s) {
+    EXPECT_GE(*faults[0].recovered_s - faults[0].injected_s, 0.49) << run.summary;
+  }
   EXPECT_EQ(faults[1].participant, "environment");
   ExpectDetectedAndRecovered(run, faults[1], kDetectionBound);
   const std::string standby_log = ReadFile(run.out / "logs" / "environment-2.log");

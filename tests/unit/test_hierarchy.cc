@@ -199,7 +199,8 @@ std::vector<Eigen::VectorXd> SolveByEnumeration(const Problem& p) {
   for (const Level& l : p.levels) {
     // An identity level is measured in the kinetic metric: |z - M^{1/2} (target - drift)|.
     const bool identity = l.kind == Kind::kIdentity;
-    const Eigen::MatrixXd A = identity ? Eigen::MatrixXd::Identity(dof, dof) : Eigen::MatrixXd(l.J * inv_sqrt.asDiagonal());
+    const Eigen::MatrixXd A =
+        identity ? Eigen::MatrixXd::Identity(dof, dof) : Eigen::MatrixXd(l.J * inv_sqrt.asDiagonal());
     const Eigen::VectorXd t = identity ? Eigen::VectorXd(p.inertia.cwiseSqrt().cwiseProduct(l.target - l.drift))
                                        : Eigen::VectorXd(l.target - l.drift);
     const Eigen::VectorXd z = ReferenceLevel(l.kind, A, t, h);
@@ -418,8 +419,11 @@ TEST(Hierarchy, DampingActsOnlyAsARowApproachesDependence) {
       const NearlyDependent r = SolveAtAngle(std::asin(s), lambda, inequality);
       EXPECT_NEAR(r.lower_value, target * s * s / (lambda * lambda), 1e-9) << "s = " << s;
       EXPECT_LE(r.qddot.norm(), 1.0 / lambda + 1e-9) << "s = " << s;
-      if (inequality) EXPECT_GE(r.qddot(0), -1e-12);  // the higher inequality still holds
-      if (!inequality) EXPECT_NEAR(r.qddot(0), 0.0, 1e-12);
+      if (inequality) {
+        EXPECT_GE(r.qddot(0), -1e-12);  // the higher inequality still holds
+      } else {
+        EXPECT_NEAR(r.qddot(0), 0.0, 1e-12);
+      }
     }
     // Without damping the same rows are met exactly, whatever it costs.
     const NearlyDependent exact = SolveAtAngle(std::asin(1e-3), 0.0, inequality);
