@@ -235,7 +235,7 @@ void HierarchicalQp::EnterObjective(int j) {
   // Its free part off the face and the objective's rows before it: how close to dependent it is.
   const double left = LsAppend(j);
   const double norm = row_norm_(j);
-  if (norm > 0 && !damped_(j)) MaybeDamp(j, left / norm, /*direction=*/ls_last_left_);
+  if (norm > 0 && !damped_(j)) MaybeDamp(j, left / norm, /*free_part=*/ls_last_left_);
 }
 
 // A row with s = |free part| / |a| in (rank_tolerance, damping) gets a damping term along its free part, once a

@@ -71,10 +71,11 @@ Child Spawn(const std::string& name, const std::string& binary, const std::vecto
   argv.push_back(const_cast<char*>(binary.c_str()));
   for (const std::string& a : args) argv.push_back(const_cast<char*>(a.c_str()));
   argv.push_back(nullptr);
-  const std::string launcher_entry = std::string(wire::kLauncherPidVariable) + "=" + std::to_string(launcher);
-  std::vector<char*> envp;
+  const std::string launcher_name = std::string(wire::kLauncherPidVariable) + "=";
+  const std::string launcher_entry = launcher_name + std::to_string(launcher);
+  std::vector<char*> envp;  // this environment, less any launcher's pid of its own (a launcher started by one)
   for (char** e = environ; *e != nullptr; ++e) {
-    if (std::strncmp(*e, wire::kLauncherPidVariable, std::strlen(wire::kLauncherPidVariable)) != 0) envp.push_back(*e);
+    if (std::strncmp(*e, launcher_name.c_str(), launcher_name.size()) != 0) envp.push_back(*e);
   }
   envp.push_back(const_cast<char*>(launcher_entry.c_str()));
   envp.push_back(nullptr);
