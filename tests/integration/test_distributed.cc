@@ -948,11 +948,17 @@ TEST(TwoHosts, ALockstepRecorderAcrossALinkThatKeepsGoingDownSaysWhatItLostRathe
     EXPECT_NE(summary.find("\"the verdict covers only the "), std::string::npos) << summary;
     EXPECT_EQ(summary.find("not at its goal"), std::string::npos) << summary;
   }
+  // The link may take the very first period's sample: then the log is its header alone (seen once in CI).
   const std::string sim_log = ReadFile(dir / "sim" / "steps.csv"), hosts_log = ReadFile(dir / "out" / "steps.csv");
-  ASSERT_GT(hosts_log.size(), 1000u);
+  const std::size_t header_size = sim_log.find('\n') + 1;
+  ASSERT_GT(header_size, 1u) << "caging-sim's log has no header line";
+  ASSERT_GE(hosts_log.size(), header_size) << "the recorder's log lacks even the header: " << hosts_log;
+  EXPECT_EQ(hosts_log.back(), '\n') << "the recorder's log ends in a torn line";
   EXPECT_EQ(sim_log.substr(0, hosts_log.size()), hosts_log) << "the recorder's log is not caging-sim's as far as it goes";
   if (code == 0) {
     EXPECT_EQ(sim_log, hosts_log);
+  } else {
+    EXPECT_LT(hosts_log.size(), sim_log.size()) << "the recorder said it lost a sample but logged every period";
   }
   EXPECT_TRUE(ProcessesOnDomain(domain).empty());
 }
