@@ -3,30 +3,31 @@ include(GoogleTest)
 # What the tests of every kind share (test_files.h).
 include_directories(${CMAKE_CURRENT_SOURCE_DIR})
 
-# Unit tests of the core: each derivative against finite differences, the invariants of the model, the cascade
-# and the agents, the caging oracle, the config loader, the MCAP writer and reader and a run's recording.
+# Unit tests of the core, in the core's folders (common/caging/<folder> -> unit/<folder>): each derivative against
+# finite differences, the invariants of the model, the hierarchy and the agents, the caging oracle, the config
+# loader, the MCAP writer and reader and a run's recording.
 add_executable(caging_unit_tests
-  unit/test_agents.cc
-  unit/test_caging.cc
-  unit/test_command_line.cc
-  unit/test_config.cc
-  unit/test_hierarchy.cc
-  unit/test_mcap_reader.cc
-  unit/test_mcap_writer.cc
-  unit/test_measurement_faults.cc
-  unit/test_obstacles.cc
-  unit/test_phases.cc
-  unit/test_physics.cc
-  unit/test_robot_model.cc
-  unit/test_run_output.cc
-  unit/test_statistics.cc
-  unit/test_tasks.cc)
+  unit/model/test_caging.cc
+  unit/model/test_obstacles.cc
+  unit/model/test_robot_model.cc
+  unit/control/test_hierarchy.cc
+  unit/control/test_tasks.cc
+  unit/plant/test_physics.cc
+  unit/decision/test_agents.cc
+  unit/decision/test_phases.cc
+  unit/mission/test_measurement_faults.cc
+  unit/mission/test_statistics.cc
+  unit/io/test_command_line.cc
+  unit/io/test_config.cc
+  unit/io/test_run_output.cc
+  unit/recording/test_mcap_reader.cc
+  unit/recording/test_mcap_writer.cc)
 target_link_libraries(caging_unit_tests PRIVATE caging_io GTest::gtest_main)
 target_compile_definitions(caging_unit_tests PRIVATE CAGING_CONFIG_DIR="${PROJECT_SOURCE_DIR}/config")
 gtest_discover_tests(caging_unit_tests PROPERTIES LABELS unit)
 
 # The control step and the plant step must not touch the heap: malloc and operator new are counted.
-add_executable(caging_allocation_tests unit/test_no_allocation.cc)
+add_executable(caging_allocation_tests unit/mission/test_no_allocation.cc)
 target_link_libraries(caging_allocation_tests PRIVATE caging_io GTest::gtest)
 target_compile_definitions(caging_allocation_tests PRIVATE CAGING_CONFIG_DIR="${PROJECT_SOURCE_DIR}/config")
 gtest_discover_tests(caging_allocation_tests PROPERTIES LABELS unit)
@@ -49,6 +50,8 @@ add_subdirectory(mcap_reader)
 add_subdirectory(figures)
 # Mutated scene files through caging-sim.
 add_subdirectory(fuzz)
+# The core's folders and what each may include.
+add_subdirectory(layering)
 
 if(CAGING_BUILD_BENCHMARKS)
   find_package(benchmark REQUIRED)
@@ -68,15 +71,15 @@ if(CAGING_BUILD_DDS)
   add_dependencies(caging_integration_tests caging-sim caging-launch caging-robot caging-environment
     caging-coordinator caging-monitor caging-fault caging-replay caging-pingpong)
   # The launcher's recording parts, without DDS traffic.
-  add_executable(caging_launch_unit_tests unit/test_mission_clock.cc unit/test_period_matcher.cc
-    unit/test_fault_tracker.cc
-    unit/test_tick_rate_watch.cc)
+  add_executable(caging_launch_unit_tests unit/launch/test_mission_clock.cc unit/launch/test_period_matcher.cc
+    unit/launch/test_fault_tracker.cc
+    unit/launch/test_tick_rate_watch.cc)
   target_link_libraries(caging_launch_unit_tests PRIVATE caging_launch_parts GTest::gtest_main)
   target_include_directories(caging_launch_unit_tests PRIVATE ${PROJECT_SOURCE_DIR}/services/launch)
   gtest_discover_tests(caging_launch_unit_tests PROPERTIES LABELS unit)
   # The team samples' conversions and checks, without DDS traffic.
-  add_library(caging_syscall_seen_by_a_library SHARED unit/syscall_seen_by_a_library.cc)
-  add_executable(caging_wire_unit_tests unit/test_wire.cc unit/test_thread_id.cc)
+  add_library(caging_syscall_seen_by_a_library SHARED unit/dds/syscall_seen_by_a_library.cc)
+  add_executable(caging_wire_unit_tests unit/dds/test_wire.cc unit/dds/test_thread_id.cc)
   target_link_libraries(caging_wire_unit_tests PRIVATE caging_dds caging_syscall_seen_by_a_library GTest::gtest_main)
   # Those that hold a CPU (a realtime spinner, a pinned busy loop) one at a time: beside another test they would
   # slow it, and what they measure of the scheduler would not be theirs alone.

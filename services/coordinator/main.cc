@@ -32,8 +32,8 @@
 #include <optional>
 #include <sstream>
 
-#include "caging/measurement_faults.h"
-#include "caging/mission_control.h"
+#include "caging/mission/measurement_faults.h"
+#include "caging/mission/mission_control.h"
 #include "wire.h"
 
 namespace {
@@ -458,7 +458,7 @@ class Coordinator {
     const TeamState& measured = Measured();
     stuck_.Observe(measured, scene_.dt_s);
     const ControlOutput& out = control_.Control(measured, object_, proximity_, contact_, &record_);
-    if (!out.wheel_torques.allFinite() || !out.wrench_body.allFinite() || !std::isfinite(out.alpha)) {
+    if (!out.wheel_torques.allFinite() || !out.wrench_body.allFinite() || !std::isfinite(out.phase_error_norm)) {
       std::cerr << name_ << ": " << NumericalFault(record_.step, record_.time_s, "controller output").what() << "\n";
       return 3;
     }

@@ -3,7 +3,7 @@
 #include <cmath>
 #include <cstdlib>
 
-#include "caging/command_line.h"
+#include "caging/io/command_line.h"
 
 namespace caging::wire {
 

@@ -20,7 +20,7 @@
 #include <vector>
 
 #include "caging/messagesPubSubTypes.h"
-#include "caging/mission_types.h"
+#include "caging/mission/mission_types.h"
 
 namespace caging::wire {
 

@@ -18,7 +18,7 @@
 #include <iostream>
 #include <limits>
 
-#include "caging/config.h"
+#include "caging/io/config.h"
 #include "faults.h"
 
 namespace caging::wire {

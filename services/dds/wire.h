@@ -15,12 +15,12 @@
 #include <vector>
 
 #include "bus.h"
-#include "caging/command_line.h"
+#include "caging/io/command_line.h"
 #include "caging/messagesPubSubTypes.h"
-#include "caging/mission_types.h"
-#include "caging/obstacles.h"
-#include "caging/scene.h"
-#include "caging/team_state.h"
+#include "caging/mission/mission_types.h"
+#include "caging/model/obstacles.h"
+#include "caging/scene/scene.h"
+#include "caging/model/team_state.h"
 
 namespace caging::wire {
 

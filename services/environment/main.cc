@@ -30,8 +30,8 @@
 #include <memory>
 #include <optional>
 
-#include "caging/obstacles.h"
-#include "caging/physics.h"
+#include "caging/model/obstacles.h"
+#include "caging/plant/physics.h"
 #include "wire.h"
 
 namespace {

@@ -24,11 +24,11 @@
 #include <stdexcept>
 #include <thread>
 
-#include "caging/command_line.h"
-#include "caging/config.h"
-#include "caging/measurement_faults.h"
-#include "caging/mission.h"
-#include "caging/statistics.h"
+#include "caging/io/command_line.h"
+#include "caging/io/config.h"
+#include "caging/mission/measurement_faults.h"
+#include "caging/mission/mission.h"
+#include "caging/mission/statistics.h"
 
 namespace {
 

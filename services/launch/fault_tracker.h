@@ -22,7 +22,7 @@
 #include <vector>
 
 #include "caging/messagesPubSubTypes.h"
-#include "caging/mission_types.h"
+#include "caging/mission/mission_types.h"
 #include "faults.h"
 
 namespace caging {

@@ -50,9 +50,9 @@
 #include <optional>
 #include <tuple>
 
-#include "caging/mission_recorder.h"
-#include "caging/run_output.h"
-#include "caging/run_recording.h"
+#include "caging/mission/mission_recorder.h"
+#include "caging/io/run_output.h"
+#include "caging/recording/run_recording.h"
 #include "child_processes.h"
 #include "fault_tracker.h"
 #include "faults.h"

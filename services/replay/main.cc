@@ -25,10 +25,10 @@
 #include <iostream>
 #include <thread>
 
-#include "caging/mcap_reader.h"
-#include "caging/robot_model.h"
-#include "caging/run_playback.h"
-#include "caging/run_recording.h"
+#include "caging/recording/mcap_reader.h"
+#include "caging/model/robot_model.h"
+#include "caging/recording/run_playback.h"
+#include "caging/recording/run_recording.h"
 #include "wire.h"
 
 namespace {

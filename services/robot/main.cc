@@ -27,8 +27,8 @@
 #include <optional>
 #include <set>
 
-#include "caging/obstacles.h"
-#include "caging/physics.h"
+#include "caging/model/obstacles.h"
+#include "caging/plant/physics.h"
 #include "wire.h"
 
 namespace {

@@ -11,11 +11,11 @@
 #include <filesystem>
 #include <iostream>
 
-#include "caging/command_line.h"
-#include "caging/config.h"
-#include "caging/mission.h"
-#include "caging/run_output.h"
-#include "caging/run_recording.h"
+#include "caging/io/command_line.h"
+#include "caging/io/config.h"
+#include "caging/mission/mission.h"
+#include "caging/io/run_output.h"
+#include "caging/recording/run_recording.h"
 
 namespace {
 

@@ -15,11 +15,11 @@
 #include <random>
 #include <vector>
 
-#include "caging/config.h"
-#include "caging/controller.h"
-#include "caging/mission.h"
-#include "caging/phases.h"
-#include "caging/physics.h"
+#include "caging/io/config.h"
+#include "caging/control/controller.h"
+#include "caging/mission/mission.h"
+#include "caging/decision/phases.h"
+#include "caging/plant/physics.h"
 #include "two_pass_baseline.h"
 
 namespace caging {
@@ -70,8 +70,8 @@ struct Bench {
         phases(BuildPhases(scene)),
         proximity(MakeTable(n, obstacles.size())),
         context{&proximity, scene.object_start, scene.object.radius_m},
-        controller(model, n, scene.hierarchy, phases, context),
-        two_pass(model, n, scene.hierarchy, phases, context),
+        controller(model, n, scene.hierarchy, TaskStacksOf(phases), context),
+        two_pass(model, n, scene.hierarchy, TaskStacksOf(phases), context),
         physics(model, obstacles, scene.object, scene.contact),
         team(n),
         contact(Eigen::VectorXd::Zero(3 * n)) {
@@ -113,7 +113,7 @@ void RunControlStep(benchmark::State& state, Controller Bench::*member) {
   Controller& controller = b.*member;
   for (auto _ : state) {
     b.obstacles.QueryAll(b.team, &b.proximity);  // the step's FCL queries, as the environment makes them
-    controller.Compute(phase, b.team, b.context, b.contact, true, &b.out);
+    controller.Compute(phase.levels, b.team, b.context, b.contact, true, &b.out);
     benchmark::DoNotOptimize(b.out.wheel_torques.data());
   }
   state.SetLabel(PhaseName(phase.id));

@@ -6,7 +6,7 @@
 #include <stdexcept>
 #include <string>
 
-#include "caging/agents.h"
+#include "caging/decision/agents.h"
 
 namespace caging::baseline {
 
@@ -251,10 +251,10 @@ void PriorityCascade::Acceleration(Eigen::VectorXd* qddot) const { *qddot = inv_
 
 namespace {
 
-int MaxInequalityRows(int robots, const std::vector<PhaseStack>& phases, const TaskContext& context) {
+int MaxInequalityRows(int robots, const std::vector<const TaskStack*>& stacks, const TaskContext& context) {
   int rows = 0;
-  for (const PhaseStack& phase : phases) {
-    for (const auto& task : phase.levels) {
+  for (const TaskStack* stack : stacks) {
+    for (const auto& task : *stack) {
       if (task->kind() == Task::Kind::kInequality) rows = std::max(rows, task->MaxRows(robots, context));
     }
   }
@@ -264,18 +264,18 @@ int MaxInequalityRows(int robots, const std::vector<PhaseStack>& phases, const T
 }  // namespace
 
 TwoPassController::TwoPassController(const RobotinoModel& model, int robots, HierarchyParams params,
-                                         const std::vector<PhaseStack>& phases, const TaskContext& context_for_sizes)
+                                         const std::vector<const TaskStack*>& stacks, const TaskContext& context_for_sizes)
     : model_(model),
       robots_(robots),
-      cascade_(3 * robots, MaxInequalityRows(robots, phases, context_for_sizes), params) {
+      cascade_(3 * robots, MaxInequalityRows(robots, stacks, context_for_sizes), params) {
   const int dof = 3 * robots;
   int max_levels = 0;
-  for (const PhaseStack& phase : phases) max_levels = std::max<int>(max_levels, phase.levels.size());
+  for (const TaskStack* stack : stacks) max_levels = std::max<int>(max_levels, stack->size());
   std::vector<int> max_rows(max_levels, 0);
   int widest = 0;
-  for (const PhaseStack& phase : phases) {
-    for (size_t l = 0; l < phase.levels.size(); ++l) {
-      max_rows[l] = std::max(max_rows[l], phase.levels[l]->MaxRows(robots, context_for_sizes));
+  for (const TaskStack* stack : stacks) {
+    for (size_t l = 0; l < stack->size(); ++l) {
+      max_rows[l] = std::max(max_rows[l], (*stack)[l]->MaxRows(robots, context_for_sizes));
       widest = std::max(widest, max_rows[l]);
     }
   }
@@ -300,9 +300,9 @@ TwoPassController::TwoPassController(const RobotinoModel& model, int robots, Hie
   identity_target_.setZero(std::max(dof, widest));
 }
 
-void TwoPassController::AddLevels(const PhaseStack& phase, bool with_inequalities) {
+void TwoPassController::AddLevels(const TaskStack& stack, bool with_inequalities) {
   for (int l = 0; l < levels_; ++l) {
-    const Task& task = *phase.levels[l];
+    const Task& task = *stack[l];
     const TaskRows& rows = rows_[l];
     const int m = rows.count;
     if (task.kind() == Task::Kind::kInequality) {
@@ -331,27 +331,27 @@ void TwoPassController::AddLevels(const PhaseStack& phase, bool with_inequalitie
   }
 }
 
-void TwoPassController::Compute(const PhaseStack& phase, const TeamState& state, const TaskContext& context,
+void TwoPassController::Compute(const TaskStack& stack, const TeamState& state, const TaskContext& context,
                                 const Eigen::VectorXd& external_force, bool feed_forward, ControlOutput* out) {
-  levels_ = static_cast<int>(phase.levels.size());
+  levels_ = static_cast<int>(stack.size());
   if (feed_forward) {
     external_acceleration_ = external_force.cwiseQuotient(inertia_);
   } else {
     external_acceleration_.setZero();
   }
-  const double error_sq = EvaluateLevels(phase, state, context, cascade_.params().min_activation,
+  const double error_sq = EvaluateLevels(stack, state, context, cascade_.params().min_activation,
                                          external_acceleration_, &rows_, &edot_, &drift_);
 
   // Pass 1: the equality levels alone, and what they would do to each inequality row.
   cascade_.Start(inertia_);
-  AddLevels(phase, false);
+  AddLevels(stack, false);
   for (int l = 0; l < levels_; ++l) {
-    if (phase.levels[l]->kind() != Task::Kind::kInequality) continue;
+    if (stack[l]->kind() != Task::Kind::kInequality) continue;
     for (int r = 0; r < rows_[l].count; ++r) free_[l](r) = cascade_.Predict(rows_[l].J.row(r), drift_[l](r));
   }
   // Pass 2: the whole stack.
   cascade_.Start(inertia_);
-  AddLevels(phase, true);
+  AddLevels(stack, true);
   cascade_.Wrench(&wrench_world_);
   FillControlOutput(model_, state, wrench_world_, error_sq, cascade_.rank(), out);
 }

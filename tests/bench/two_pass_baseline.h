@@ -8,11 +8,11 @@
 #include <Eigen/Core>
 #include <vector>
 
-#include "caging/controller.h"
-#include "caging/hierarchy.h"
-#include "caging/phases.h"
-#include "caging/robot_model.h"
-#include "caging/team_state.h"
+#include "caging/control/controller.h"
+#include "caging/control/hierarchy.h"
+#include "caging/control/tasks.h"
+#include "caging/model/robot_model.h"
+#include "caging/model/team_state.h"
 
 namespace caging::baseline {
 
@@ -74,12 +74,12 @@ class PriorityCascade {
 
 class TwoPassController {
  public:
-  // Reserves the workspace for every phase so that no step allocates.
+  // Reserves the workspace for every stack it will be given so that no step allocates.
   TwoPassController(const RobotinoModel& model, int robots, HierarchyParams params,
-                      const std::vector<PhaseStack>& phases, const TaskContext& context_for_sizes);
+                      const std::vector<const TaskStack*>& stacks, const TaskContext& context_for_sizes);
 
   // external_force: the world-frame contact force on each robot (3n), used only if feed_forward is set.
-  void Compute(const PhaseStack& phase, const TeamState& state, const TaskContext& context,
+  void Compute(const TaskStack& stack, const TeamState& state, const TaskContext& context,
                const Eigen::VectorXd& external_force, bool feed_forward, ControlOutput* out);
 
   // The rows of the last Compute, level by level (for logs and tests).
@@ -90,7 +90,7 @@ class TwoPassController {
   int levels() const { return levels_; }
 
  private:
-  void AddLevels(const PhaseStack& phase, bool with_inequalities);
+  void AddLevels(const TaskStack& stack, bool with_inequalities);
 
   const RobotinoModel& model_;
   int robots_;

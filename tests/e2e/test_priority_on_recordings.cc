@@ -11,12 +11,12 @@
 #include <vector>
 
 #include "../bench/two_pass_baseline.h"
-#include "caging/config.h"
-#include "caging/controller.h"
-#include "caging/obstacles.h"
-#include "caging/phases.h"
-#include "caging/physics.h"
-#include "caging/run_playback.h"
+#include "caging/io/config.h"
+#include "caging/control/controller.h"
+#include "caging/model/obstacles.h"
+#include "caging/decision/phases.h"
+#include "caging/plant/physics.h"
+#include "caging/recording/run_playback.h"
 #include "sim_runner.h"
 
 namespace caging::testing {
@@ -117,8 +117,8 @@ Verdict CheckRecording(const std::filesystem::path& mcap) {
   ProximityTable proximity;
   proximity.Resize(n, obstacles.size());
   TaskContext context{&proximity, scene.object_start, scene.object.radius_m};
-  TaskStackController controller(model, n, scene.hierarchy, phases, context);
-  baseline::TwoPassController two_pass(model, n, scene.hierarchy, phases, context);
+  TaskStackController controller(model, n, scene.hierarchy, TaskStacksOf(phases), context);
+  baseline::TwoPassController two_pass(model, n, scene.hierarchy, TaskStacksOf(phases), context);
   Eigen::VectorXd contact = Eigen::VectorXd::Zero(3 * n);
   Eigen::Vector2d push;
   ControlOutput out, baseline_out;
@@ -141,7 +141,7 @@ Verdict CheckRecording(const std::filesystem::path& mcap) {
     obstacles.QueryAll(p.team, &proximity);
     physics.ComputeContacts(p.team, p.object, &contact, &push);
     context.object_position = p.object.position;
-    controller.Compute(stack, p.team, context, contact, scene.compensate_contact_forces, &out);
+    controller.Compute(stack.levels, p.team, context, contact, scene.compensate_contact_forces, &out);
     double mismatch = 0;
     for (int i = 0; i < n; ++i) {
       const recording::BodyWrench& w = recorded.robots.robots(i).wrench_requested();
@@ -155,7 +155,7 @@ Verdict CheckRecording(const std::filesystem::path& mcap) {
     v.worst = std::max(v.worst, WorstShortfall(controller, stack, controller.inertia(), controller.limit_rows(),
                                                controller.limit_bound(), qddot, scene.hierarchy, &v.rows_short));
     // The cascade it replaced, on the same state: its wrench as it asked it (it scales into the limit after).
-    two_pass.Compute(stack, p.team, context, contact, scene.compensate_contact_forces, &baseline_out);
+    two_pass.Compute(stack.levels, p.team, context, contact, scene.compensate_contact_forces, &baseline_out);
     Eigen::VectorXd baseline_qddot(3 * n);
     for (int i = 0; i < n; ++i) {
       baseline_qddot.segment<3>(3 * i) =

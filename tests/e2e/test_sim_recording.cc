@@ -8,7 +8,7 @@
 #include <chrono>
 #include <thread>
 
-#include "../unit/mcap_test_reader.h"
+#include "unit/recording/mcap_test_reader.h"
 #include "caging/recording.pb.h"
 #include "sim_runner.h"
 

@@ -24,9 +24,9 @@
 #include "bus.h"
 #include "busy_loop.h"
 #include "processes.h"
-#include "caging/config.h"
-#include "caging/mcap_reader.h"
-#include "caging/physics.h"
+#include "caging/io/config.h"
+#include "caging/recording/mcap_reader.h"
+#include "caging/plant/physics.h"
 #include "wire.h"
 
 namespace caging::testing {

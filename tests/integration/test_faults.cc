@@ -20,8 +20,8 @@
 #include <set>
 #include <sstream>
 
-#include "caging/caging.h"
-#include "caging/config.h"
+#include "caging/model/caging.h"
+#include "caging/io/config.h"
 #include "processes.h"
 #include "wire.h"
 

@@ -14,11 +14,11 @@
 #include <vector>
 
 #include "bus.h"
-#include "caging/config.h"
-#include "caging/mcap_writer.h"
+#include "caging/io/config.h"
+#include "caging/recording/mcap_writer.h"
 #include "caging/recording.pb.h"
-#include "caging/robot_model.h"
-#include "caging/run_recording.h"
+#include "caging/model/robot_model.h"
+#include "caging/recording/run_recording.h"
 #include "processes.h"
 #include "wire.h"
 

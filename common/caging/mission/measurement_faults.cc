@@ -1,0 +1,246 @@
+#include "caging/mission/measurement_faults.h"
+
+#include <algorithm>
+
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <map>
+#include <utility>
+
+namespace caging {
+
+namespace {
+
+double ParseNumber(const std::string& text, const std::string& key, const std::string& spec) {
+  const char* begin = text.c_str();
+  char* end = nullptr;
+  errno = 0;
+  const double value = std::strtod(begin, &end);
+  if (text.empty() || end != begin + text.size() || errno == ERANGE || !std::isfinite(value)) {
+    throw FaultSpecError("fault '" + spec + "': " + key + " must be a finite number, got '" + text + "'");
+  }
+  return value;
+}
+
+std::string Number(double value) {
+  char buffer[32];
+  std::snprintf(buffer, sizeof buffer, "%.17g", value);
+  return buffer;
+}
+
+bool InScope(const MeasurementFault& fault, int robot) { return fault.robot < 0 || fault.robot == robot; }
+
+bool InWindow(const MeasurementFault& fault, double t) { return t >= fault.t0_s && t < fault.t1_s; }
+
+}  // namespace
+
+const char* FaultKindName(FaultKind kind) {
+  switch (kind) {
+    case FaultKind::kDrop: return "drop";
+    case FaultKind::kFreeze: return "freeze";
+    case FaultKind::kSpurious: return "spurious";
+  }
+  return "?";
+}
+
+namespace {
+
+// What is wrong with a fault for a team of `robots`, or "" if nothing is.
+std::string Problem(const MeasurementFault& fault, int robots) {
+  if (fault.robot < -1 || fault.robot >= robots) {
+    return "robot must be 'all' or an index below the team's " + std::to_string(robots) + " robots";
+  }
+  if (!std::isfinite(fault.t0_s) || !std::isfinite(fault.t1_s) || !(fault.t0_s >= 0) || !(fault.t1_s > fault.t0_s)) {
+    return "needs finite times 0 <= t0 < t1";
+  }
+  if (!(fault.probability >= 0 && fault.probability <= 1)) return "p must lie in [0, 1]";
+  if (!std::isfinite(fault.sigma_xy_m) || !std::isfinite(fault.sigma_theta_rad) || fault.sigma_xy_m < 0 ||
+      fault.sigma_theta_rad < 0) {
+    return "sigma_xy and sigma_theta must be finite and >= 0";
+  }
+  return "";
+}
+
+}  // namespace
+
+void ValidateFault(const MeasurementFault& fault, int robots) {
+  const std::string problem = Problem(fault, robots);
+  if (!problem.empty()) throw FaultSpecError("fault '" + FaultSpecString(fault) + "': " + problem);
+}
+
+MeasurementFault ParseFaultSpec(const std::string& spec) {
+  const size_t colon = spec.find(':');
+  const std::string kind = spec.substr(0, colon);
+  MeasurementFault fault;
+  if (kind == "drop") {
+    fault.kind = FaultKind::kDrop;
+  } else if (kind == "freeze") {
+    fault.kind = FaultKind::kFreeze;
+  } else if (kind == "spurious") {
+    fault.kind = FaultKind::kSpurious;
+  } else {
+    throw FaultSpecError("fault '" + spec + "': the kind must be drop, freeze or spurious, got '" + kind + "'");
+  }
+  std::map<std::string, std::string> values;
+  if (colon != std::string::npos) {
+    const std::string body = spec.substr(colon + 1);
+    size_t start = 0;
+    while (start <= body.size()) {
+      size_t comma = body.find(',', start);
+      if (comma == std::string::npos) comma = body.size();
+      const std::string item = body.substr(start, comma - start);
+      const size_t equals = item.find('=');
+      if (equals == std::string::npos || equals == 0) {
+        throw FaultSpecError("fault '" + spec + "': expected key=value, got '" + item + "'");
+      }
+      const std::string key = item.substr(0, equals);
+      if (!values.emplace(key, item.substr(equals + 1)).second) {
+        throw FaultSpecError("fault '" + spec + "': " + key + " given twice");
+      }
+      start = comma + 1;
+    }
+  }
+  // The keys each kind takes; every one is required except robot (default: every robot).
+  std::vector<std::string> keys = {"robot", "t0", "t1"};
+  if (fault.kind != FaultKind::kFreeze) keys.push_back("p");
+  if (fault.kind == FaultKind::kSpurious) {
+    keys.push_back("sigma_xy");
+    keys.push_back("sigma_theta");
+  }
+  for (const auto& [key, value] : values) {
+    bool known = false;
+    for (const std::string& k : keys) known = known || k == key;
+    if (!known) throw FaultSpecError("fault '" + spec + "': unknown key '" + key + "' for " + kind);
+  }
+  for (const std::string& k : keys) {
+    if (k != "robot" && values.count(k) == 0) throw FaultSpecError("fault '" + spec + "': missing " + k);
+  }
+  if (values.count("robot") && values["robot"] != "all") {
+    const std::string& text = values["robot"];
+    char* end = nullptr;
+    const long robot = std::strtol(text.c_str(), &end, 10);
+    if (text.empty() || *end != '\0' || robot < 0 || robot > 1000000) {
+      throw FaultSpecError("fault '" + spec + "': robot must be 'all' or a non-negative index, got '" + text + "'");
+    }
+    fault.robot = static_cast<int>(robot);
+  }
+  fault.t0_s = ParseNumber(values["t0"], "t0", spec);
+  fault.t1_s = ParseNumber(values["t1"], "t1", spec);
+  if (values.count("p")) fault.probability = ParseNumber(values["p"], "p", spec);
+  if (values.count("sigma_xy")) fault.sigma_xy_m = ParseNumber(values["sigma_xy"], "sigma_xy", spec);
+  if (values.count("sigma_theta")) fault.sigma_theta_rad = ParseNumber(values["sigma_theta"], "sigma_theta", spec);
+  // Ranges that need no team size (the robot index is checked against the team by the channel).
+  const std::string problem = Problem(fault, 1000001);
+  if (!problem.empty()) throw FaultSpecError("fault '" + spec + "': " + problem);
+  return fault;
+}
+
+std::string FaultSpecString(const MeasurementFault& fault) {
+  std::string s = FaultKindName(fault.kind);
+  s += ":robot=" + (fault.robot < 0 ? std::string("all") : std::to_string(fault.robot));
+  s += ",t0=" + Number(fault.t0_s) + ",t1=" + Number(fault.t1_s);
+  if (fault.kind != FaultKind::kFreeze) s += ",p=" + Number(fault.probability);
+  if (fault.kind == FaultKind::kSpurious) {
+    s += ",sigma_xy=" + Number(fault.sigma_xy_m) + ",sigma_theta=" + Number(fault.sigma_theta_rad);
+  }
+  return s;
+}
+
+MeasurementChannel::MeasurementChannel(int robots, std::vector<MeasurementFault> faults, std::uint64_t seed)
+    : faults_(std::move(faults)),
+      rng_(seed),
+      observed_(robots),
+      held_(robots),
+      frozen_(robots * static_cast<int>(faults_.size())),
+      frozen_taken_(faults_.size(), 0),
+      faulted_(robots, 0) {
+  for (const MeasurementFault& fault : faults_) ValidateFault(fault, robots);
+}
+
+double MeasurementChannel::Uniform() { return static_cast<double>(rng_() >> 11) * 0x1.0p-53; }
+
+double MeasurementChannel::Gaussian() {
+  // Box-Muller with one of its two outputs: u1 in (0, 1] keeps the logarithm finite.
+  const double u1 = 1.0 - Uniform();
+  const double u2 = Uniform();
+  return std::sqrt(-2.0 * std::log(u1)) * std::cos(2.0 * M_PI * u2);
+}
+
+const TeamState& MeasurementChannel::Observe(long step, double t, const TeamState& truth) {
+  if (faults_.empty()) return truth;
+  if (step == last_step_) return observed_;
+  if (step < last_step_) throw std::logic_error("MeasurementChannel::Observe: steps went backwards");
+  const int n = truth.robots();
+  if (n != observed_.robots()) throw std::invalid_argument("MeasurementChannel::Observe: team size changed");
+  // The robots' start poses are known: before the first period the last sample "received" is the truth.
+  if (last_step_ < 0) held_ = truth;
+  last_step_ = step;
+  observed_.q = truth.q;
+  observed_.qdot = truth.qdot;
+  for (int i = 0; i < n; ++i) faulted_[i] = 0;
+
+  // Faults apply in their order to the measurement built so far.
+  for (size_t f = 0; f < faults_.size(); ++f) {
+    const MeasurementFault& fault = faults_[f];
+    if (!InWindow(fault, t)) continue;
+    for (int i = 0; i < n; ++i) {
+      if (!InScope(fault, i)) continue;
+      switch (fault.kind) {
+        case FaultKind::kDrop:
+          if (Uniform() < fault.probability) {
+            observed_.q.segment<3>(3 * i) = held_.q.segment<3>(3 * i);
+            observed_.qdot.segment<3>(3 * i) = held_.qdot.segment<3>(3 * i);
+            faulted_[i] = 1;
+          }
+          break;
+        case FaultKind::kFreeze: {
+          const int slot = static_cast<int>(f) * n + i;
+          if (!frozen_taken_[f]) {
+            frozen_.q.segment<3>(3 * slot) = observed_.q.segment<3>(3 * i);
+            frozen_.qdot.segment<3>(3 * slot) = observed_.qdot.segment<3>(3 * i);
+          }
+          observed_.q.segment<3>(3 * i) = frozen_.q.segment<3>(3 * slot);
+          observed_.qdot.segment<3>(3 * i) = frozen_.qdot.segment<3>(3 * slot);
+          faulted_[i] = 1;
+          break;
+        }
+        case FaultKind::kSpurious: {
+          const double u = Uniform();
+          const double gx = Gaussian(), gy = Gaussian(), gt = Gaussian();  // drawn whatever u is
+          if (u < fault.probability) {
+            observed_.q(3 * i) += fault.sigma_xy_m * gx;
+            observed_.q(3 * i + 1) += fault.sigma_xy_m * gy;
+            observed_.q(3 * i + 2) += fault.sigma_theta_rad * gt;
+            faulted_[i] = 1;
+          }
+          break;
+        }
+      }
+    }
+    if (fault.kind == FaultKind::kFreeze) frozen_taken_[f] = 1;
+  }
+  // What was received this period is what a later dropped sample falls back on.
+  held_.q = observed_.q;
+  held_.qdot = observed_.qdot;
+  return observed_;
+}
+
+void StuckMeasurementCheck::Observe(const TeamState& measured, double dt_s) {
+  constexpr double kMoved = 1e-9;  // m or rad over a period: far below any motion the controller commands
+  for (int i = 0; i < measured.robots(); ++i) {
+    const bool same_pose = have_previous_ && measured.q.segment<3>(3 * i) == previous_.q.segment<3>(3 * i);
+    const bool says_it_moves = measured.qdot.segment<3>(3 * i).cwiseAbs().maxCoeff() * dt_s > kMoved;
+    stuck_[i] = same_pose && says_it_moves;
+  }
+  previous_ = measured;
+  have_previous_ = true;
+}
+
+void StuckMeasurementCheck::Forget() {
+  std::fill(stuck_.begin(), stuck_.end(), 0);
+  have_previous_ = false;
+}
+
+}  // namespace caging

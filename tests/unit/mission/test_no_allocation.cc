@@ -1,0 +1,155 @@
+// The control step (every task, both cascade passes, the wheel torques) and the plant step must not allocate:
+// they are what runs at 100 Hz on a robot. This binary replaces malloc, calloc and realloc (which operator new
+// uses too) with counting versions, and counts only inside the scopes under test.
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+
+#include "caging/io/config.h"
+#include "caging/control/controller.h"
+#include "caging/mission/measurement_faults.h"
+#include "caging/decision/phases.h"
+#include "caging/plant/physics.h"
+#include "test_files.h"
+
+extern "C" {
+void* __libc_malloc(size_t size);
+void* __libc_calloc(size_t count, size_t size);
+void* __libc_realloc(void* ptr, size_t size);
+}
+
+namespace {
+std::atomic<bool> counting{false};
+std::atomic<long> allocations{0};
+}  // namespace
+
+extern "C" {
+void* malloc(size_t size) {
+  if (counting.load(std::memory_order_relaxed)) allocations.fetch_add(1, std::memory_order_relaxed);
+  return __libc_malloc(size);
+}
+void* calloc(size_t count, size_t size) {
+  if (counting.load(std::memory_order_relaxed)) allocations.fetch_add(1, std::memory_order_relaxed);
+  return __libc_calloc(count, size);
+}
+void* realloc(void* ptr, size_t size) {
+  if (counting.load(std::memory_order_relaxed)) allocations.fetch_add(1, std::memory_order_relaxed);
+  return __libc_realloc(ptr, size);
+}
+}
+
+namespace caging {
+namespace {
+
+using testing::ConfigPath;
+
+// Counts the heap allocations made while it lives.
+class AllocationCounter {
+ public:
+  AllocationCounter() {
+    allocations = 0;
+    counting = true;
+  }
+  ~AllocationCounter() { counting = false; }
+  long count() const { return allocations.load(); }
+};
+
+TEST(AllocationCounterTest, SeesAnAllocation) {
+  // The counter itself must work, or the tests below prove nothing.
+  long seen = 0;
+  {
+    AllocationCounter counter;
+    auto* volatile p = new std::vector<double>(100);
+    seen = counter.count();
+    delete p;
+  }
+  EXPECT_GE(seen, 2);
+}
+
+class NoAllocationTest : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(NoAllocationTest, ControlAndPlantStepsDoNotAllocate) {
+  const Scene scene = LoadScene(ConfigPath(GetParam()));
+  const RobotinoModel model(scene.robot);
+  const ObstacleField obstacles(scene.obstacles, scene.obstacle_height_m);
+  std::vector<PhaseStack> phases = BuildPhases(scene);
+  ProximityTable proximity;
+  proximity.Resize(scene.robots(), obstacles.size());
+  TaskContext context;
+  context.proximity = &proximity;
+  context.object_position = scene.object_start;
+  context.object_radius_m = scene.object.radius_m;
+  TaskStackController controller(model, scene.robots(), scene.hierarchy, TaskStacksOf(phases), context);
+  PhysicsWorld physics(model, obstacles, scene.object, scene.contact);
+
+  TeamState team(scene.robots());
+  for (int i = 0; i < scene.robots(); ++i) team.q.segment<3>(3 * i) = scene.robot_start[i];
+  ObjectState object;
+  object.position = scene.object_start;
+  const int dof = 3 * scene.robots();
+  Eigen::VectorXd contact = Eigen::VectorXd::Zero(dof);
+  ControlOutput out;
+  out.wrench_body.setZero(dof);
+  out.wheel_torques.setZero(dof);
+
+  // Every phase, for long enough that inequality rows come and go (robots meet obstacles and each other).
+  int most_inequality_rows = 0;
+  for (const PhaseStack& phase : phases) {
+    long seen = 0;
+    for (int step = 0; step < 400; ++step) {
+      context.object_position = object.position;
+      AllocationCounter counter;
+      obstacles.QueryAll(team, &proximity);
+      controller.Compute(phase.levels, team, context, contact, scene.compensate_contact_forces, &out);
+      physics.Step(scene.dt_s, out.wheel_torques, &team, &object, &contact);
+      seen += counter.count();
+      for (int l = 0; l < controller.levels(); ++l) {
+        if (phase.levels[l]->kind() == Task::Kind::kInequality) {
+          most_inequality_rows = std::max(most_inequality_rows, controller.rows(l).count);
+        }
+      }
+    }
+    EXPECT_EQ(seen, 0) << "phase " << PhaseName(phase.id) << " allocated " << seen << " times in 400 steps";
+    ASSERT_TRUE(team.q.allFinite());
+  }
+  // The steps measured must have exercised the inequality levels, or this test would prove less than it says.
+  EXPECT_GT(most_inequality_rows, 0);
+}
+
+TEST(NoAllocation, MeasurementChannelObserveDoesNotAllocate) {
+  // Every model, inside and outside its window, on a 6-robot team.
+  std::vector<MeasurementFault> faults = {ParseFaultSpec("drop:robot=all,t0=0.1,t1=0.5,p=0.5"),
+                                          ParseFaultSpec("freeze:robot=2,t0=0.2,t1=0.4"),
+                                          ParseFaultSpec("spurious:robot=all,t0=0,t1=0.6,p=0.5,sigma_xy=0.1,sigma_theta=0.1")};
+  MeasurementChannel channel(6, faults, 3);
+  TeamState truth(6);
+  long seen = 0;
+  double checksum = 0;
+  for (int k = 0; k < 100; ++k) {
+    truth.q.setConstant(0.01 * k);
+    AllocationCounter counter;
+    checksum += channel.Observe(k, 0.01 * k, truth).q.sum();
+    seen += counter.count();
+  }
+  EXPECT_EQ(seen, 0);
+  EXPECT_TRUE(std::isfinite(checksum));
+}
+
+INSTANTIATE_TEST_SUITE_P(Scenes, NoAllocationTest,
+                         ::testing::Values("paper_scene.textproto", "shelves_scene.textproto",
+                                           "paper_scene_6_robots.textproto"),
+                         [](const auto& info) {
+                           std::string name = info.param.substr(0, info.param.find('.'));
+                           return name;
+                         });
+
+}  // namespace
+}  // namespace caging
+
+int main(int argc, char** argv) {
+  ::testing::InitGoogleTest(&argc, argv);
+  return RUN_ALL_TESTS();
+}
