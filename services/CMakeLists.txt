@@ -6,11 +6,17 @@ find_package(Threads REQUIRED)
 add_executable(caging-experiment experiment/main.cc)
 target_link_libraries(caging-experiment PRIVATE caging_io Threads::Threads)
 
+# Who is who in a mission (participant ids), who leads among a role's replicas, and the replicas' state machines:
+# plain values and an injected clock, no transport (unit tested).
+add_library(caging_replication STATIC replication/coordinator_leadership.cc replication/environment_replica.cc
+  replication/participant.cc)
+target_include_directories(caging_replication PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+
 if(CAGING_BUILD_DDS)
   # The DDS layer: a thin RAII wrapper, the wire conversions, and the processes.
   add_library(caging_dds STATIC dds/bus.cc dds/faults.cc dds/wire.cc)
   target_include_directories(caging_dds PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/dds)
-  target_link_libraries(caging_dds PUBLIC caging_msgs caging_io)
+  target_link_libraries(caging_dds PUBLIC caging_msgs caging_io caging_replication)
   # Fast DDS's thread-id system calls answered per thread (dds/thread_id.cc). Only Fast DDS's library refers to
   # it, and the linker takes no archive member for a shared library's references: so every program of caging_dds
   # links it as an object of its own.

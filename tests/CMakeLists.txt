@@ -26,6 +26,12 @@ target_link_libraries(caging_unit_tests PRIVATE caging_io GTest::gtest_main)
 target_compile_definitions(caging_unit_tests PRIVATE CAGING_CONFIG_DIR="${PROJECT_SOURCE_DIR}/config")
 gtest_discover_tests(caging_unit_tests PROPERTIES LABELS unit)
 
+# Participant ids, and the replicas' leadership state machines on the tests' own clock.
+add_executable(caging_replication_unit_tests unit/replication/test_coordinator_leadership.cc
+  unit/replication/test_environment_replica.cc unit/replication/test_lead.cc unit/replication/test_participant.cc)
+target_link_libraries(caging_replication_unit_tests PRIVATE caging_replication GTest::gtest_main)
+gtest_discover_tests(caging_replication_unit_tests PROPERTIES LABELS unit)
+
 # The control step and the plant step must not touch the heap: malloc and operator new are counted.
 add_executable(caging_allocation_tests unit/mission/test_no_allocation.cc)
 target_link_libraries(caging_allocation_tests PRIVATE caging_io GTest::gtest)

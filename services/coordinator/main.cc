@@ -34,22 +34,25 @@
 
 #include "caging/mission/measurement_faults.h"
 #include "caging/mission/mission_control.h"
+#include "replication/coordinator_leadership.h"
 #include "wire.h"
 
 namespace {
 
 using namespace caging;
 using Clock = std::chrono::steady_clock;
+using replication::CoordinatorLeadership;
 
-// The environment, or a leading coordinator, silent for more than three periods is missing: inputs come on the
-// period boundaries, so one that stops is noticed in the fourth or fifth period after its last sample (with a
-// period to spare for a slow host).
-constexpr int kSilentPeriods = 3;
 // A robot is missing once its state is the same in this many of the environment's measurements in a row: it has
 // missed three rounds. Counted in rounds, not in this process's time, so that a stall of this process (or of the
 // environment) does not postpone it (a robot that ran away at a realtime priority, keeping one of two CPUs, held
 // this loop up and its detection with it, to some 80 ms), nor makes a robot look silent that was not.
 constexpr int kSilentRounds = 3;
+
+replication::ParticipantId Self(std::uint32_t id) {
+  return replication::ParticipantId::Member(replication::Role::kCoordinator, id);
+}
+replication::ParticipantId Environment() { return replication::ParticipantId::Member(replication::Role::kEnvironment, 1); }
 
 struct Options {
   wire::ServiceOptions service;
@@ -67,7 +70,7 @@ class Coordinator {
       : scene_(scene),
         options_(options),
         n_(scene.robots()),
-        name_(wire::MemberName("coordinator", options.id)),
+        name_(Self(options.id).Name()),
         control_(scene, options.agent, options.seed),
         bus_(name_, options.service.bus),
         announce_(bus_, wire::kAnnounceTopic, "announce"),
@@ -86,10 +89,10 @@ class Coordinator {
         contact_(Eigen::VectorXd::Zero(3 * scene.robots())),
         state_stamp_(n_, 0),
         rounds_unheard_(n_, 0),
-        lead_{options.standby ? 0u : 1u, options.id},
-        following_(options.standby) {
+        leadership_(options.id, options.standby, scene.dt_s, Clock::now()) {
     proximity_.Resize(n_, static_cast<int>(scene.obstacles.size()));
-    wire::Announce(announce_, name_, "coordinator", -1, scene.digest);
+    record_.errors.Resize(n_);  // no period's record allocates
+    wire::Announce(announce_, Self(options.id), scene.digest);
   }
 
   // Waits for every robot, the environment and the recorder, all with our scene. 0 ready, 2 a participant with
@@ -111,7 +114,12 @@ class Coordinator {
                << "): not starting the mission";
           mismatch = what.str();
         }
-        if (who.rfind("robot-", 0) == 0 || who == "environment" || who == "recorder") ++expected;
+        // The robots, the first environment replica and the recorder (a standby environment is not waited for).
+        const std::optional<replication::ParticipantId> id = replication::ParticipantId::Parse(who);
+        if (id && (id->role == replication::Role::kRobot || id->role == replication::Role::kRecorder ||
+                   (id->role == replication::Role::kEnvironment && id->number == 1))) {
+          ++expected;
+        }
       }
       return expected >= n_ + 2;
     };
@@ -125,8 +133,9 @@ class Coordinator {
       // The status is read by the recorder and, in realtime, this coordinator itself (status_in_, for a
       // standby's sake): without the recorder's reader matched its first periods would go unrecorded. The
       // environment reads the mission's end only.
-      const bool end_and_status_read = participants_.SomeMatchedBy(mission_end_out_, "environment") &&
-                                       participants_.SomeMatchedBy(status_out_, "recorder") &&
+      const bool end_and_status_read =
+          participants_.SomeMatchedBy(mission_end_out_, replication::Role::kEnvironment) &&
+          participants_.SomeMatchedBy(status_out_, replication::Role::kRecorder) &&
                                        (!status_in_ || wire::MatchedHere(status_out_));
       if (announced && participants_.EveryRobotMatchedBy(command_out_, n_) && end_and_status_read) {
         std::cerr << name_ << ": all " << n_ + 2 << " participants matched after "
@@ -171,7 +180,7 @@ class Coordinator {
       PollFaults();
       // A measurement is the period's when it came after the period's boundary. One that came before missed its
       // own period; taken as this one's it would keep the control a period behind from then on. It is the newest,
-      // not a fresh one. (Between periods the samples are taken in as they come: WaitTakingIn.)
+      // not a fresh one. (When a sample came is its arrival stamp: wire::Period.)
       auto fresh = [&] { return have_measurement_ && environment_heard_ >= period.start(); };
       bus_.WaitUntil(
           [&] {
@@ -179,29 +188,26 @@ class Coordinator {
             return wire::StopRequested() || fresh();
           },
           period.NextAt(0.5) - Clock::now());
-      if (wire::StopRequested()) return following_ ? 0 : 3;  // a standby is stopped with the mission
+      if (wire::StopRequested()) return leadership_.following() ? 0 : 3;  // a standby is stopped with the mission
       // What the period is computed from if it is: the newest, which is not this period's when one did not come.
       const bool fresh_measurement = fresh();
       const bool fresh_states = state_tick_ != used_state_tick_;
       // This process itself was held up (descheduled on a busy host, or the whole host stopped): what looks
       // silent may only not have been taken in yet, or its sender held up alike. Silence is counted from now.
       const auto now = Clock::now();
-      if (now - last_iteration_ > Periods(2)) awake_since_ = now;
-      last_iteration_ = now;
-      if (following_) {
-        if (leader_finished_) return 0;  // the leader ended the mission
-        const bool leader_silent = LeaderSilent();
-        const bool cut_off = leader_silent && !HearsTheRobots();
-        if (cut_off && !cut_off_) {
+      leadership_.Iteration(now);
+      if (leadership_.following()) {
+        const CoordinatorLeadership::StandbyDecision d = leadership_.StandbyPeriod(EnvironmentAsHeard(), now);
+        if (d.step == CoordinatorLeadership::Step::kEnd) return 0;  // the leader ended the mission
+        if (d.entered_cut_off) {
           std::cerr << name_ << ": the leader silent since its tick " << leader_->tick()
                     << ", and no robot heard: cut off from them, not taking over\n";
         }
-        cut_off_ = cut_off;
-        if (!leader_silent || cut_off) {
-          period.WaitTakingIn(bus_, [&] { Drain(std::nullopt); });
+        if (d.step != CoordinatorLeadership::Step::kTakeOver) {
+          period.Wait();
           continue;
         }
-        TakeOver();
+        TakeOver(d.leader_silent_for);
       }
       if (have_measurement_) {  // else the first measurement is still on its way
         const std::vector<int> missing = Missing();
@@ -214,7 +220,7 @@ class Coordinator {
         if (result != 1) return result == 3 ? 3 : Finish();
       }
       // Once per period: the mission's clock is the control periods.
-      period.WaitTakingIn(bus_, [&] { Drain(std::nullopt); });
+      period.Wait();
     }
   }
 
@@ -225,7 +231,7 @@ class Coordinator {
                         {"samples_received", static_cast<double>(received_)},
                         {"measurements_rejected", static_cast<double>(rejected_measurements_)},
                         {"held_periods", static_cast<double>(held_periods_)},
-                        {"takeovers", static_cast<double>(takeovers_)},
+                        {"takeovers", static_cast<double>(leadership_.takeovers())},
                         {"late_robot_periods", static_cast<double>(late_periods_)},
                         // Realtime: periods controlled, at the middle of the period, with the newest measurement
                         // rather than one of this period; and periods whose measurement had a robot's state of the
@@ -242,16 +248,12 @@ class Coordinator {
 
  private:
   long Misses() const { return measurements_.deadline_misses(); }
-  Clock::duration Periods(int k) const {
-    return std::chrono::nanoseconds(static_cast<long long>(k * scene_.dt_s * 1e9));
-  }
 
   // Under the bus's lock: takes the measurement, of `wanted` in lockstep, the newest in realtime; and other
   // coordinators' statuses.
   void Drain(std::optional<std::uint64_t> wanted) {
-    const auto now = Clock::now();
     for (auto& q = measurements_.queue(); !q.empty(); q.pop_front()) {
-      const msg::TeamMeasurement& m = q.front();
+      const auto& m = q.front();
       ++received_;
       if (wanted && (m.tick() != *wanted || fresh_measurement_)) continue;
       if (const char* wrong = wire::WhatIsWrong(m, n_, proximity_.obstacles())) {
@@ -273,30 +275,26 @@ class Coordinator {
       object_ = wire::ObjectOf(m);
       measurement_stamp_ns_ = m.stamp_ns();
       environment_round_ = {m.term(), m.tick()};
-      environment_heard_ = now;
+      environment_heard_ = m.arrived;
       have_measurement_ = true;
       fresh_measurement_ = true;
     }
     if (!status_in_) return;
     for (auto& q = status_in_->queue(); !q.empty(); q.pop_front()) {
-      const msg::StepStatus& s = q.front();
+      const auto& s = q.front();
       if (s.coordinator_id() == options_.id) continue;
       const wire::Lead theirs = wire::LeadOf(s);
-      // One behind the coordinator followed (a leader replaced, reporting on until it hears of it) says nothing of
-      // whether the one followed is alive, and does not end the mission.
-      if (leader_ && wire::Ahead(wire::LeadOf(*leader_), theirs)) continue;
-      if (s.finished()) {
-        leader_finished_ = true;
-        continue;
-      }
-      if (!leader_ || wire::Ahead(theirs, wire::LeadOf(*leader_)) || s.tick() >= leader_->tick()) leader_ = s;
-      leader_heard_ = now;
-      // Another coordinator leads under a higher term: it took over while this one was away (frozen, stalled, cut
-      // off). Step back, whatever the ticks.
-      if (!following_ && wire::Ahead(theirs, lead_)) {
-        following_ = true;
-        std::cerr << name_ << ": coordinator " << s.coordinator_id() << " leads under term " << theirs.term
-                  << " (this one's " << lead_.term << ") at tick " << s.tick() << ": stepping back to standby\n";
+      switch (leadership_.HearStatus(theirs, s.tick(), s.finished(), s.arrived)) {
+        case CoordinatorLeadership::Heard::kBehind:
+        case CoordinatorLeadership::Heard::kEnd:
+        case CoordinatorLeadership::Heard::kHeard: break;
+        case CoordinatorLeadership::Heard::kNewest: leader_ = s; break;
+        case CoordinatorLeadership::Heard::kSteppedBack:
+          leader_ = s;
+          std::cerr << name_ << ": coordinator " << s.coordinator_id() << " leads under term " << theirs.term
+                    << " (this one's " << leadership_.lead().term << ") at tick " << s.tick()
+                    << ": stepping back to standby\n";
+          break;
       }
     }
   }
@@ -305,7 +303,7 @@ class Coordinator {
   // periods, a robot unheard in the last kSilentRounds measurements. The robots are heard through the
   // environment's measurements: while it is silent nothing is known of them.
   std::vector<int> Missing() const {
-    if (Silent(environment_heard_)) return {-1};
+    if (leadership_.Silent(environment_heard_, Clock::now())) return {-1};
     std::vector<int> missing;
     for (int i = 0; i < n_; ++i) {
       if (rounds_unheard_[i] >= kSilentRounds) missing.push_back(i);
@@ -313,25 +311,14 @@ class Coordinator {
     return missing;
   }
 
-  bool LeaderSilent() const {
-    if (!leader_) return false;  // nobody to take over from yet
-    return Silent(leader_heard_);
-  }
-
-  // Whether the robots are heard without the leader: a measurement more than a period after the leader's last
-  // status, in the last three periods, with a robot's new state in the last three. (The measurement of a period
-  // comes before the leader's status of it: one that came after the last status may be of the same period, the
-  // link cut between the two.) A standby that does not hear them is cut off from them itself (a partition, a stall
-  // of its host), and the leader's silence says nothing of the leader: taking over under a higher term would
-  // outrank the leader the robots still follow, once they are heard again.
-  bool HearsTheRobots() const {
-    if (!have_measurement_ || Silent(environment_heard_) || environment_heard_ - leader_heard_ <= Periods(1)) return false;
-    return std::any_of(rounds_unheard_.begin(), rounds_unheard_.end(), [](int r) { return r < kSilentRounds; });
-  }
-
-  // Whether one last heard at `heard` has been silent for more than three periods while this process ran.
-  bool Silent(Clock::time_point heard) const {
-    return Clock::now() - std::max(heard, awake_since_) > Periods(kSilentPeriods);
+  // What the coordinator's leadership needs to know of the environment: when its newest measurement came, and
+  // whether a robot's state in the last kSilentRounds was new.
+  CoordinatorLeadership::EnvironmentHeard EnvironmentAsHeard() const {
+    CoordinatorLeadership::EnvironmentHeard heard;
+    if (have_measurement_) heard.measurement = environment_heard_;
+    heard.robots_heard =
+        std::any_of(rounds_unheard_.begin(), rounds_unheard_.end(), [](int r) { return r < kSilentRounds; });
+    return heard;
   }
 
   // The mission as it was left (the leader's last status, or this process's state file) resumes here: the period
@@ -344,19 +331,17 @@ class Coordinator {
     gap_periods_ = gap;
   }
 
-  void TakeOver() {
-    following_ = false;
-    ++takeovers_;
-    lead_.term = leader_->coordinator_term() + 1;
+  // Once the leadership said to: the mission resumes from the leader's last status.
+  void TakeOver(Clock::duration leader_silent_for) {
     const MissionOutcome outcome = wire::OutcomeFromStatus(*leader_, options_.agent, options_.seed, scene_.dt_s);
-    Resume(outcome, static_cast<PhaseId>(leader_->next_phase()), Clock::now() - leader_heard_);
+    Resume(outcome, static_cast<PhaseId>(leader_->next_phase()), leader_silent_for);
     std::cerr << name_ << ": coordinator " << leader_->coordinator_id() << " silent; taking over at tick " << tick_
-              << " in phase " << PhaseName(control_.phase()) << " under term " << lead_.term << " (" << gap_periods_
+              << " in phase " << PhaseName(control_.phase()) << " under term " << leadership_.lead().term << " (" << gap_periods_
               << " periods held)\n";
   }
 
   void ResumeFromStateFile() {
-    if (following_) return;  // a standby resumes from the leader
+    if (leadership_.following()) return;  // a standby resumes from the leader
     // The layout SaveState writes: steps, phase, decided phase, entry times, parking slots, term, wall-clock time
     // of the save.
     const size_t size = 3 + kPhaseCount + 1 + static_cast<size_t>(n_) + 2;
@@ -371,7 +356,7 @@ class Coordinator {
     }
     for (int i = 0; i < n_; ++i) outcome.parking_slots.push_back(static_cast<int>((*saved)[4 + kPhaseCount + i]));
     resumed_from_state_file_ = true;
-    lead_.term = static_cast<std::uint32_t>((*saved)[size - 2]);  // the robots follow it still
+    leadership_.ResumeTerm(static_cast<std::uint32_t>((*saved)[size - 2]));  // the robots follow it still
     const double saved_unix_s = (*saved)[size - 1];
     const double now_unix_s = std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
     const std::chrono::duration<double> since(std::max(0.0, now_unix_s - saved_unix_s));
@@ -390,7 +375,7 @@ class Coordinator {
                    static_cast<double>(static_cast<int>(control_.decided_phase()))});
     for (int p = 0; p <= kPhaseCount; ++p) saved_.push_back(outcome.entry_times_s[p] ? *outcome.entry_times_s[p] : -1.0);
     for (int slot : outcome.parking_slots) saved_.push_back(slot);
-    saved_.push_back(lead_.term);
+    saved_.push_back(leadership_.lead().term);
     saved_.push_back(std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count());
     state_file_.Save(saved_);
   }
@@ -458,7 +443,9 @@ class Coordinator {
     const TeamState& measured = Measured();
     stuck_.Observe(measured, scene_.dt_s);
     const ControlOutput& out = control_.Control(measured, object_, proximity_, contact_, &record_);
-    if (!out.wheel_torques.allFinite() || !out.wrench_body.allFinite() || !std::isfinite(out.phase_error_norm)) {
+    // Nothing non-finite is sent to a robot. The record's own figures (the phase error) go out in the status, where
+    // the recorder stops the mission on them as caging-sim does (CheckRecordFinite), with the same verdict.
+    if (!out.wheel_torques.allFinite() || !out.wrench_body.allFinite()) {
       std::cerr << name_ << ": " << NumericalFault(record_.step, record_.time_s, "controller output").what() << "\n";
       return 3;
     }
@@ -477,7 +464,9 @@ class Coordinator {
     if (held_periods_ == 0 || missing != last_missing_) {
       std::cerr << name_ << ": holding at tick " << tick_
                 << (missing.empty() ? ": periods nobody controlled (the mission resumes after them)" : ": missing");
-      for (int who : missing) std::cerr << " " << (who < 0 ? "environment" : "robot-" + std::to_string(who));
+      for (int who : missing) {
+        std::cerr << " " << (who < 0 ? Environment() : replication::ParticipantId::Robot(who)).Name();
+      }
       std::cerr << "\n";
     }
     last_missing_ = missing;
@@ -493,8 +482,8 @@ class Coordinator {
   // The team's wheel torques (3 per robot), one sample for all robots.
   void SendCommand(const Eigen::VectorXd& wheel_torques, bool safe_stop, bool finished = false) {
     command_.tick(tick_);
-    command_.coordinator_id(lead_.member);
-    command_.coordinator_term(lead_.term);
+    command_.coordinator_id(leadership_.lead().member);
+    command_.coordinator_term(leadership_.lead().term);
     command_.wheel_torques().assign(wheel_torques.data(), wheel_torques.data() + wheel_torques.size());
     command_.state_stamps_ns(state_stamp_);
     wire::SetWorld(object_, contact_, &command_);  // the robots' dynamics need it: they read no measurement
@@ -508,7 +497,7 @@ class Coordinator {
   // periods_ago: the period reported is that many before the one the newest samples are of (a period nobody
   // controlled, reported after a restart or a takeover).
   void PublishStatus(const std::vector<int>& missing, std::uint64_t periods_ago = 0) {
-    msg::StepStatus s = wire::ToStatus(tick_, lead_, record_, control_.decided_phase(), control_.Outcome());
+    msg::StepStatus s = wire::ToStatus(tick_, leadership_.lead(), record_, control_.decided_phase(), control_.Outcome());
     for (int who : missing) {
       if (who < 0) {
         s.environment_missing(true);
@@ -554,15 +543,15 @@ class Coordinator {
     if (first_period_) mission_wall_s_ = std::chrono::duration<double>(Clock::now() - *first_period_).count();
     mission_cpu_.Stop();
     misses_during_mission_ = Misses() - misses_at_start_;  // before the others stop on the end below
-    msg::StepStatus end = wire::ToStatus(tick_, lead_, record_, control_.phase(), control_.Outcome());
+    msg::StepStatus end = wire::ToStatus(tick_, leadership_.lead(), record_, control_.phase(), control_.Outcome());
     end.finished(true);
     end.phase(static_cast<uint8_t>(control_.phase()));
     status_out_.Write(end);
     SendCommand(Eigen::VectorXd::Zero(3 * n_), true, true);  // the robots learn of the end from the commands
     msg::MissionEnd mission_end;
     mission_end.tick(tick_);
-    mission_end.coordinator_id(lead_.member);
-    mission_end.coordinator_term(lead_.term);
+    mission_end.coordinator_id(leadership_.lead().member);
+    mission_end.coordinator_term(leadership_.lead().term);
     mission_end_out_.Write(mission_end);
     // Let the reliable end-of-mission samples reach every reader before the participant goes.
     status_out_.AwaitAcknowledged();
@@ -610,7 +599,6 @@ class Coordinator {
   bool fresh_measurement_ = false;  // lockstep: the one of this tick has come
   std::vector<std::uint64_t> state_stamp_;
   std::vector<int> rounds_unheard_;  // per robot: the measurements in a row that had its state of before
-  bool cut_off_ = false;             // a standby that last heard neither the leader nor a robot
   Clock::time_point environment_heard_;
   StepRecord record_;
   msg::TeamCommand command_;  // reused: its sequences keep their storage
@@ -618,16 +606,11 @@ class Coordinator {
   long gap_periods_ = 0;
   bool resumed_from_state_file_ = false;  // this process was restarted mid-mission
 
-  wire::Lead lead_;                         // this coordinator's term (0 for a standby that never led) and id
-  bool following_;                          // standby: another coordinator leads
+  CoordinatorLeadership leadership_;
   std::optional<msg::StepStatus> leader_;   // the newest status of the one ahead of all others heard
-  Clock::time_point leader_heard_;
-  Clock::time_point last_iteration_ = Clock::now();
-  Clock::time_point awake_since_;           // the end of this process's last stall: silence counts from there
-  bool leader_finished_ = false;
   std::vector<int> last_missing_;
 
-  long received_ = 0, sent_ = 0, held_periods_ = 0, takeovers_ = 0, late_periods_ = 0, rejected_measurements_ = 0;
+  long received_ = 0, sent_ = 0, held_periods_ = 0, late_periods_ = 0, rejected_measurements_ = 0;
   long stale_measurement_periods_ = 0, stale_state_periods_ = 0;
   long misses_at_start_ = 0, misses_during_mission_ = 0;
   std::optional<Clock::time_point> first_period_;
@@ -656,7 +639,7 @@ int main(int argc, char** argv) {
     if (options.standby && options.mode != wire::Mode::kRealtime) {
       throw UsageError("--standby needs --mode realtime (a lockstep mission stops with any participant)");
     }
-    wire::EnterScheduling(options.mode, options.service, wire::MemberName("coordinator", options.id));
+    wire::EnterScheduling(options.mode, options.service, Self(options.id).Name());
   } catch (const std::exception& e) {
     std::cerr << "caging-coordinator: " << e.what() << "\n";
     return 2;

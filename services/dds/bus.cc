@@ -241,20 +241,11 @@ void DelayLine::Stop() {
   if (thread_.joinable()) thread_.join();
 }
 
-void Bus::Notify() {
+void Bus::Wake() {
   {
     std::lock_guard<std::mutex> lock(mutex_);
-    // The waiting loop's condition is checked here, on the thread the sample came in on, and the loop is woken
-    // once, when it holds: not for every sample. Waking a thread on the other core is the dearest part of a
-    // delivery on this machine (a lockstep tick wakes some forty).
-    if (!waiting_for_ || satisfied_) return;
-    try {
-      satisfied_ = (*waiting_for_)();
-    } catch (...) {  // not into Fast DDS's thread: the loop rethrows it
-      failed_ = std::current_exception();
-      satisfied_ = true;
-    }
-    if (!satisfied_) return;
+    if (!waiting_) return;
+    woken_ = true;
   }
   // Woken with the lock held, the loop (pinned to this core in lockstep) would run at once, find the lock taken,
   // and sleep again until this thread let go: two more switches a delivery.
@@ -264,22 +255,20 @@ void Bus::Notify() {
 bool Bus::WaitUntil(const std::function<bool()>& pred, std::chrono::steady_clock::duration timeout) {
   const auto deadline = std::chrono::steady_clock::now() + timeout;
   std::unique_lock<std::mutex> lock(mutex_);
-  satisfied_ = pred();
-  waiting_for_ = &pred;
-  // However this returns (pred() may throw), no arrival may call pred() once it is gone.
-  struct Forget {
+  struct Waiting {  // however this returns (pred() may throw)
     Bus* bus;
-    ~Forget() { bus->waiting_for_ = nullptr; }
-  } forget{this};
-  while (!satisfied_) {
+    ~Waiting() { bus->waiting_ = false; }
+  } waiting{this};
+  waiting_ = true;
+  for (;;) {
+    woken_ = false;
+    if (pred()) return true;
     const auto now = std::chrono::steady_clock::now();
-    if (now >= deadline) break;
+    if (now >= deadline) return false;
     // In slices, so that a predicate that also looks at a signal flag or the clock sees it when no sample arrives.
-    arrived_.wait_for(lock, std::min<std::chrono::steady_clock::duration>(deadline - now, std::chrono::milliseconds(20)));
-    if (!satisfied_) satisfied_ = pred();
+    arrived_.wait_for(lock, std::min<std::chrono::steady_clock::duration>(deadline - now, std::chrono::milliseconds(20)),
+                      [this] { return woken_; });
   }
-  if (failed_) std::rethrow_exception(std::exchange(failed_, nullptr));
-  return satisfied_;
 }
 
 }  // namespace caging::dds

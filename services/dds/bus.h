@@ -1,6 +1,8 @@
 // A thin RAII layer over Fast DDS 2.9 for the services: one participant per process (a Bus), typed writers, and
-// typed readers whose listeners copy samples into a mailbox that the process's own loop drains (the loop's wait
-// condition, checked as samples arrive, decides when the loop wakes).
+// typed readers whose listeners only copy samples, stamped with their arrival time, into a mailbox that the
+// process's own loop drains. Nothing of the process runs on Fast DDS's threads: a listener wakes the loop when its
+// reader has had the arrivals the loop asked to be woken for (Reader::WakeAfter), and the loop checks its wait
+// condition on its own thread.
 //
 // QoS comes from one profile file (deploy/qos/caging_profiles.xml), never from code: a participant profile per
 // transport ("caging_shm", "caging_udp") and the endpoint profiles "control" and "announce".
@@ -25,7 +27,6 @@
 #include <condition_variable>
 #include <cstdint>
 #include <deque>
-#include <exception>
 #include <functional>
 #include <limits>
 #include <map>
@@ -121,11 +122,10 @@ class Bus {
   // The topic of that name, created (and its type registered) on first use.
   eprosima::fastdds::dds::Topic* TopicFor(const std::string& name, eprosima::fastdds::dds::TopicDataType* type);
 
-  // Readers call it when samples arrived: it checks the condition the process's loop waits for, and wakes the loop
-  // if it holds.
-  void Notify();
-  // Waits until pred() holds or the timeout passes. pred() is checked under the bus's lock: after every arrival, on
-  // the thread the sample came in on (so it must not block: it drains queues and looks at flags), and every 20 ms.
+  // A reader calls it, on Fast DDS's thread, when it has had the arrivals it wakes the loop for.
+  void Wake();
+  // Waits until pred() holds or the timeout passes. pred() is checked under the bus's lock, on the calling thread:
+  // at once, each time a reader wakes it, and every 20 ms (for a predicate that also looks at a flag or the clock).
   bool WaitUntil(const std::function<bool()>& pred, std::chrono::steady_clock::duration timeout);
   std::mutex& mutex() { return mutex_; }
   DelayLine& delay_line() { return delay_line_; }
@@ -138,9 +138,8 @@ class Bus {
   std::map<std::string, eprosima::fastdds::dds::TypeSupport> types_;
   std::mutex mutex_;
   std::condition_variable arrived_;
-  const std::function<bool()>* waiting_for_ = nullptr;  // the condition WaitUntil waits for, while it waits
-  bool satisfied_ = false;                              // it held, on an arrival
-  std::exception_ptr failed_;                           // it threw on an arrival: WaitUntil rethrows
+  bool waiting_ = false;  // a WaitUntil is waiting
+  bool woken_ = false;    // a reader woke it since it last checked its condition
   DelayLine delay_line_;
 };
 
@@ -205,11 +204,16 @@ class Writer : public eprosima::fastdds::dds::DataWriterListener {
   std::set<eprosima::fastdds::dds::InstanceHandle_t> matched_readers_;
 };
 
-// Keeps every sample that arrives, in order, until the loop takes it (guarded by the bus's mutex).
+// Keeps every sample that arrives, in order, with the time it came, until the loop takes it (guarded by the bus's
+// mutex).
 template <class PubSubType>
 class Reader : public eprosima::fastdds::dds::DataReaderListener {
  public:
   using Sample = typename PubSubType::type;
+  // A sample as it came: the message itself, and when this process received it (the steady clock).
+  struct Received : Sample {
+    std::chrono::steady_clock::time_point arrived;
+  };
   Reader(Bus& bus, const std::string& topic, const std::string& profile) : bus_(bus), subscriber_(bus.subscriber()) {
     eprosima::fastdds::dds::StatusMask mask = eprosima::fastdds::dds::StatusMask::data_available();
     mask << eprosima::fastdds::dds::StatusMask::requested_deadline_missed();
@@ -223,16 +227,29 @@ class Reader : public eprosima::fastdds::dds::DataReaderListener {
   Reader(const Reader&) = delete;
   Reader& operator=(const Reader&) = delete;
 
-  // Listener thread: copy, queue, and let the bus see whether the loop's condition now holds.
+  // Listener thread: copy, stamp, queue, and wake the loop once the arrivals it asked for are in. Nothing else.
   void on_data_available(eprosima::fastdds::dds::DataReader* reader) override {
     Sample sample;
     eprosima::fastdds::dds::SampleInfo info;
+    bool wake = false;
     while (reader->take_next_sample(&sample, &info) == ReturnCode_t::RETCODE_OK) {
       if (!info.valid_data) continue;
+      const auto now = std::chrono::steady_clock::now();
       std::lock_guard<std::mutex> lock(bus_.mutex());
-      queue_.push_back(std::move(sample));  // the next take fills it again
+      queue_.push_back(Received{std::move(sample), now});  // the next take fills it again
+      ++arrivals_;
+      wake = wake || (wake_after_ > 0 && arrivals_ >= wake_after_);
     }
-    bus_.Notify();
+    if (wake) bus_.Wake();
+  }
+
+  // Under the bus's lock: wake the loop's WaitUntil once `count` samples have come from now on (and at every one
+  // after that); 0: never for this reader (its samples are taken when another's wake the loop). By default every
+  // arrival wakes it. Waking a thread is the dearest part of a delivery on a small host: a loop that needs several
+  // samples says how many.
+  void WakeAfter(long count) {
+    wake_after_ = count;
+    arrivals_ = 0;
   }
 
   // A DEADLINE missed on some instance (a robot, say): counted, for the process to report.
@@ -249,14 +266,16 @@ class Reader : public eprosima::fastdds::dds::DataReaderListener {
   }
 
   // Under the bus's lock (inside WaitUntil's predicate, or with the lock held).
-  std::deque<Sample>& queue() { return queue_; }
+  std::deque<Received>& queue() { return queue_; }
   eprosima::fastdds::dds::DataReader* raw() const { return reader_; }
 
  private:
   Bus& bus_;
   eprosima::fastdds::dds::Subscriber* subscriber_;
   eprosima::fastdds::dds::DataReader* reader_ = nullptr;
-  std::deque<Sample> queue_;
+  std::deque<Received> queue_;
+  long arrivals_ = 0;    // since the last WakeAfter
+  long wake_after_ = 1;  // see WakeAfter
   std::atomic<long> deadline_misses_{0};
 };
 

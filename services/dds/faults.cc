@@ -4,6 +4,7 @@
 #include <cstdlib>
 
 #include "caging/io/command_line.h"
+#include "replication/participant.h"
 
 namespace caging::wire {
 
@@ -45,20 +46,20 @@ FaultSpec ParseFaultSpec(const std::string& text, int robots, bool standby) {
   const auto duration = take('+');
   const auto at = take('@');
   f.participant = rest;
-  if (f.participant.rfind("robot-", 0) == 0) {
-    const std::string id = f.participant.substr(6);
-    if (id.empty() || id.find_first_not_of("0123456789") != std::string::npos || id.size() > 6 ||
-        std::stoi(id) >= robots) {
-      throw UsageError("--fault " + text + ": the scene has robots robot-0..robot-" + std::to_string(robots - 1));
-    }
-    f.robot = std::stoi(id);
-  } else if ((f.participant == "coordinator-2" || f.participant == "environment-2") && !standby) {
-    throw UsageError("--fault " + text + ": there is no " + f.participant + " without --standby");
-  } else if (f.participant != "environment" && f.participant != "coordinator" && f.participant != "coordinator-2" &&
-             f.participant != "environment-2") {
+  using replication::ParticipantId;
+  const std::optional<ParticipantId> id = ParticipantId::Parse(f.participant);
+  // The participants a launch has: the robots, and of each replicated role the first, and with --standby a second.
+  if (!id || !(id->role == replication::Role::kRobot || (id->replicated() && id->number <= 2))) {
     throw UsageError("--fault " + text + ": unknown participant '" + f.participant +
                      "' (robot-K, environment, coordinator, and with --standby coordinator-2, environment-2)");
   }
+  if (id->role == replication::Role::kRobot && id->robot() >= robots) {
+    throw UsageError("--fault " + text + ": the scene has robots robot-0..robot-" + std::to_string(robots - 1));
+  }
+  if (id->replicated() && id->number == 2 && !standby) {
+    throw UsageError("--fault " + text + ": there is no " + f.participant + " without --standby");
+  }
+  f.robot = id->robot();
   if (at) f.at_s = Number(text, "the time", *at);
   if (duration) f.duration_s = Number(text, "the duration", *duration);
   if (value) f.value = Number(text, "the value", *value);
@@ -89,7 +90,11 @@ bool IsMeasurementFault(ParticipantFault kind) {
 bool IsMeasurementFault(const FaultSpec& fault) { return IsMeasurementFault(fault.kind); }
 
 std::vector<std::string> CommandAddressees(const FaultSpec& fault) {
-  if (IsMeasurementFault(fault)) return {"coordinator", "coordinator-2"};
+  using replication::ParticipantId;
+  using replication::Role;
+  if (IsMeasurementFault(fault)) {
+    return {ParticipantId::Member(Role::kCoordinator, 1).Name(), ParticipantId::Member(Role::kCoordinator, 2).Name()};
+  }
   return {fault.participant};
 }
 

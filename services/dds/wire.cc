@@ -192,12 +192,12 @@ std::uint64_t ProcessStartUnixNs() {
   return started;
 }
 
-void Announce(dds::Writer<msg::AnnouncePubSubType>& writer, const std::string& participant, const std::string& role,
-              int robot_id, std::uint64_t digest) {
+void Announce(dds::Writer<msg::AnnouncePubSubType>& writer, const replication::ParticipantId& who,
+              std::uint64_t digest) {
   msg::Announce a;
-  a.participant(participant);
-  a.role(role);
-  a.robot_id(robot_id);
+  a.participant(who.Name());
+  a.role(replication::RoleName(who.role));
+  a.robot_id(who.robot());
   a.config_digest(digest);
   a.pid(static_cast<int32_t>(getpid()));
   a.started_unix_ns(ProcessStartUnixNs());
@@ -210,7 +210,7 @@ void Participants::Add(const msg::Announce& a) {
   Known& known = by_name_[a.participant().to_string()];
   if (a.started_unix_ns() < known.started_unix_ns) return;
   known.started_unix_ns = a.started_unix_ns();
-  known.role = a.role().to_string();
+  known.role = replication::RoleNamed(a.role().to_string());
   std::copy(a.guid_prefix().begin(), a.guid_prefix().end(), std::begin(known.prefix.value));
 }
 
@@ -365,16 +365,6 @@ void Period::Wait() {
     return;
   }
   std::this_thread::sleep_until(next_);
-}
-
-void Period::WaitTakingIn(dds::Bus& bus, const std::function<void()>& drain) {
-  bus.WaitUntil(
-      [&] {
-        drain();
-        return false;
-      },
-      next() - std::chrono::steady_clock::now());
-  Wait();
 }
 
 std::chrono::steady_clock::time_point Period::NextAt(double fraction) const {
@@ -534,8 +524,8 @@ void PinToCpu(int cpu) {
   }
 }
 
-std::string CpuIdleDriver() {
-  std::ifstream in("/sys/devices/system/cpu/cpuidle/current_driver");
+std::string CpuIdleDriver(const std::string& file) {
+  std::ifstream in(file);
   std::string driver;
   in >> driver;
   return driver;

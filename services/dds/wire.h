@@ -21,6 +21,8 @@
 #include "caging/model/obstacles.h"
 #include "caging/scene/scene.h"
 #include "caging/model/team_state.h"
+#include "replication/lead.h"
+#include "replication/participant.h"
 
 namespace caging::wire {
 
@@ -84,8 +86,9 @@ Scene LoadServiceScene(const std::string& path);
 // The wall-clock time this process first asked (taken once, at its first call).
 std::uint64_t ProcessStartUnixNs();
 
-void Announce(dds::Writer<msg::AnnouncePubSubType>& writer, const std::string& participant, const std::string& role,
-              int robot_id, std::uint64_t digest);
+// Says who this process is (its name, role and robot id as replication::ParticipantId makes them), with its scene.
+void Announce(dds::Writer<msg::AnnouncePubSubType>& writer, const replication::ParticipantId& who,
+              std::uint64_t digest);
 
 // The participants that announced themselves (the newest process of each name: a restarted one replaces the one
 // before), to tell whether those a writer waits for read what it sends. Counting a writer's matched readers would
@@ -97,14 +100,14 @@ class Participants {
   template <class PubSubType>
   bool EveryRobotMatchedBy(const dds::Writer<PubSubType>& writer, int robots) const {
     for (int i = 0; i < robots; ++i) {
-      const auto it = by_name_.find("robot-" + std::to_string(i));
+      const auto it = by_name_.find(replication::ParticipantId::Robot(i).Name());
       if (it == by_name_.end() || !writer.MatchedReaderOf(it->second.prefix)) return false;
     }
     return true;
   }
-  // Whether `writer` has matched a reader of a participant in `role` ("environment", "coordinator", "recorder").
+  // Whether `writer` has matched a reader of a participant in `role`.
   template <class PubSubType>
-  bool SomeMatchedBy(const dds::Writer<PubSubType>& writer, const std::string& role) const {
+  bool SomeMatchedBy(const dds::Writer<PubSubType>& writer, replication::Role role) const {
     for (const auto& [name, known] : by_name_) {
       if (known.role == role && writer.MatchedReaderOf(known.prefix)) return true;
     }
@@ -113,7 +116,7 @@ class Participants {
 
  private:
   struct Known {
-    std::string role;
+    std::optional<replication::Role> role;
     eprosima::fastrtps::rtps::GuidPrefix_t prefix;
     std::uint64_t started_unix_ns = 0;
   };
@@ -156,44 +159,16 @@ ObjectState ObjectOf(const Sample& m) {
   return ObjectState{Eigen::Vector2d(m.object_position()[0], m.object_position()[1]),
                      Eigen::Vector2d(m.object_velocity()[0], m.object_velocity()[1])};
 }
-// The participant name of member `member` of a replicated role: "coordinator" for the first, "coordinator-2" for
-// the second, as caging-launch names their logs and --fault names them.
-inline std::string MemberName(const std::string& role, std::uint32_t member) {
-  return member == 1 ? role : role + "-" + std::to_string(member);
-}
-
-// Who leads among the replicas of one role (the coordinators, the environment's replicas): the one of the highest
-// term, and of one term the lowest member number (the coordinator id, the replica number). A standby that takes over
-// leads under a term one higher than the leader it took over from; a replica that hears one ahead of itself follows
-// it. So a leader that was only stalled, not dead, and comes back is behind, whatever its tick, and nobody mixes
-// its samples with the new leader's.
-struct Lead {
-  std::uint32_t term = 0;
-  std::uint32_t member = 0;
-};
-inline bool Ahead(const Lead& a, const Lead& b) { return a.term > b.term || (a.term == b.term && a.member < b.member); }
+// Who leads among the replicas of one role (replication/lead.h), as each message says.
+using replication::Ahead;
+using replication::Lead;
+using replication::LeadFilter;
 inline Lead LeadOf(const msg::TeamCommand& c) { return {c.coordinator_term(), c.coordinator_id()}; }
 inline Lead LeadOf(const msg::StepStatus& s) { return {s.coordinator_term(), s.coordinator_id()}; }
 inline Lead LeadOf(const msg::TeamMeasurement& m) { return {m.term(), m.replica()}; }
 inline Lead LeadOf(const msg::MissionEnd& e) { return {e.coordinator_term(), e.coordinator_id()}; }
 // The coordinator a robot follows, as its state says (term 0: none yet).
 inline Lead LeadOf(const msg::RobotState& s) { return {s.coordinator_term(), s.coordinator_id()}; }
-
-// Of the samples of one role's replicas, those of the one that leads: none behind the most advanced lead seen. A
-// replica that was stopped and comes back still publishing under its old term is not listened to.
-class LeadFilter {
- public:
-  bool Accept(const Lead& lead) {
-    if (Ahead(highest_, lead)) return false;
-    highest_ = lead;
-    return true;
-  }
-  // The most advanced lead seen (before any: one behind every lead).
-  const Lead& highest() const { return highest_; }
-
- private:
-  Lead highest_{0, std::numeric_limits<std::uint32_t>::max()};  // behind every lead
-};
 
 // How many periods before the one a standby environment replica is in the leader's measurement `m` is of, told by
 // the robot states it was made from: the fewest, over the robots that have reported in this period (`reported[i]`),
@@ -237,8 +212,8 @@ const char* ControlProfile(Mode mode);
 // --realtime-priority P puts the process on the SCHED_RR scheduler at the priority asked for, so that a period's work
 // is not queued behind other processes of the host. Round-robin, not SCHED_FIFO: Fast DDS 2.9's flow-controller
 // thread busy-waits for a writer's mutex (FlowControllerImpl::run). Under SCHED_FIFO, a spinner and the mutex's
-// holder at the same priority never take turns, and two spinners in two processes held both cores for good (seen
-// twice in 12-robot realtime launches; the host was starved for more than 10 minutes). Under SCHED_RR a thread
+// holder at the same priority never take turns, and two spinners in two processes can hold both cores for good (a
+// 12-robot realtime launch starved the host so for minutes). Under SCHED_RR a thread
 // that uses up its time slice (100 ms by default) without blocking is put behind the others of its priority, so the
 // holder runs and the spin ends; the control loops block every period and never use up a slice.
 // Realtime missions only: a lockstep process computes all the time and would starve the host, so a priority with
@@ -277,7 +252,7 @@ std::map<int, double> BatchWaitShares(const std::vector<int>& cpus, std::chrono:
 
 // The kernel's cpuidle driver (as /sys/devices/system/cpu/cpuidle/current_driver names it: "haltpoll", "none"),
 // or "" where it cannot be read.
-std::string CpuIdleDriver();
+std::string CpuIdleDriver(const std::string& file = "/sys/devices/system/cpu/cpuidle/current_driver");
 
 // The sample interval, in microseconds, of the kernel's DAMON memory monitor where it runs (a kdamond under
 // ADMIN, /sys/kernel/mm/damon/admin: kdamonds/K/state "on", each context's monitoring_attrs/intervals/sample_us;
@@ -326,12 +301,11 @@ class MissionCpuTime {
 class Period {
  public:
   explicit Period(double dt_s);
+  // What arrives meanwhile waits in the readers' queues, stamped with its arrival (dds::Reader::Received): whether
+  // a sample came before or after a boundary is told by its stamp, not by when the process takes it in. One that
+  // came before belongs to the period before, however late it is, and the process's own wake-up on the boundary
+  // may come after the first samples of the new period.
   void Wait();
-  // The same, taking in what arrives meanwhile (`drain`, called on the listener's thread as samples come, under
-  // the bus's lock), so that the process knows whether a sample came before or after the boundary: one that came
-  // before belongs to the period before, however late it is, and the process's own wake-up on the boundary may
-  // come after the first samples of the new period.
-  void WaitTakingIn(dds::Bus& bus, const std::function<void()>& drain);
   // The boundary the current period began on.
   std::chrono::steady_clock::time_point start() const { return next_; }
   std::chrono::steady_clock::time_point next() const { return next_ + dt_; }

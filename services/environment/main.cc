@@ -32,35 +32,29 @@
 
 #include "caging/model/obstacles.h"
 #include "caging/plant/physics.h"
+#include "replication/environment_replica.h"
 #include "wire.h"
 
 namespace {
 
 using namespace caging;
 using Clock = std::chrono::steady_clock;
+using replication::EnvironmentReplica;
 
 // How long a standby waits for the leader's object after its own measurement is due, in periods. The leader
 // publishes within a fraction of a millisecond of the robots' states; past this the period's measurement would
 // come too late for the robots' commands (they wait half a period), so the standby measures itself.
 constexpr double kLeaderWaitPeriods = 0.3;
-// A process whose periods came more than this many periods apart was stopped or starved: what it holds is old.
-// A leader that was goes on (a host stall stops everyone alike); if a standby led meanwhile, its higher term makes
-// the readers ignore the old leader's samples until that one hears it and follows.
-constexpr double kAwayPeriods = 2.5;
-// A standby leads only after this many periods in a row in step with the leader: a process just started (its
-// first periods are slow) would otherwise take a late object for a dead leader.
-constexpr int kInStepPeriods = 10;
-// A standby not in step leads when no measurement of the leader has come for this many periods while it ran:
-// the leader died or froze while this one was coming in step (after its start, a stall, or a hand-back), and
-// without it nobody would measure again. A live leader publishes every period, and a process that was itself
-// away counts afresh.
-constexpr int kLeaderGonePeriods = 2 * kInStepPeriods;
 // A robot whose state has not come for this many periods is not waited for: it publishes on every boundary.
 constexpr double kSilentRobotPeriods = 2.0;
 // How far into the period the environment waits for a robot's late state before it measures with the one before.
 // The coordinator waits for the measurement to the middle of the period and the robots for the command until then:
 // measuring at the middle, as they give up, would leave every robot without its command, not only the late one.
 constexpr double kGiveUpOnLateRobots = 0.4;
+
+replication::ParticipantId Self(std::uint32_t replica) {
+  return replication::ParticipantId::Member(replication::Role::kEnvironment, replica);
+}
 
 struct Options {
   wire::ServiceOptions service;
@@ -77,7 +71,7 @@ class Environment {
         n_(scene.robots()),
         mode_(options.mode),
         replica_(options.replica),
-        name_(wire::MemberName("environment", options.replica)),
+        name_(Self(options.replica).Name()),
         model_(scene.robot),
         obstacles_(scene.obstacles, scene.obstacle_height_m),
         physics_(model_, obstacles_, scene.object, scene.contact),
@@ -94,7 +88,7 @@ class Environment {
         faults_(bus_, name_),
         state_file_(options.state_path),
         stats_file_(options.service.stats_file),
-        leading_(!options.standby),
+        replication_(options.replica, options.standby, scene.dt_s, Clock::now()),
         team_(n_),
         contact_(Eigen::VectorXd::Zero(3 * n_)),
         have_(n_),
@@ -103,16 +97,16 @@ class Environment {
         reported_(n_) {
     proximity_.Resize(n_, obstacles_.size());
     object_.position = scene.object_start;
-    wire::Announce(announce_, name_, "environment", -1, scene.digest);
+    wire::Announce(announce_, Self(options.replica), scene.digest);
   }
 
   int Run() {
     if (!AwaitReaders()) return 3;
-    if (!leading_) std::cerr << name_ << ": standing by as replica " << replica_ << "\n";
+    if (!replication_.leading()) std::cerr << name_ << ": standing by as replica " << replica_ << "\n";
     // A restart: the object is where it was, at rest. While this process was down the world stood still for the
     // robots too (each worked out its contact with the object as last seen), and they braked to a stop: an
     // object resumed at its old speed would run into the robots ahead of it. A standby takes the leader's instead.
-    if (const auto saved = state_file_.Load(2); saved && leading_) {
+    if (const auto saved = state_file_.Load(2); saved && replication_.leading()) {
       object_.position = Eigen::Vector2d((*saved)[0], (*saved)[1]);
       std::cerr << name_ << ": resumed the object from the state file at (" << (*saved)[0] << ", " << (*saved)[1]
                 << ")\n";
@@ -139,8 +133,8 @@ class Environment {
         std::lock_guard<std::mutex> lock(bus_.mutex());
         for (auto& q = announcements_.queue(); !q.empty(); q.pop_front()) participants.Add(q.front());
       }
-      if (participants.SomeMatchedBy(measurement_out_, "coordinator") &&
-          participants.SomeMatchedBy(measurement_out_, "recorder") &&
+      if (participants.SomeMatchedBy(measurement_out_, replication::Role::kCoordinator) &&
+          participants.SomeMatchedBy(measurement_out_, replication::Role::kRecorder) &&
           (mode_ != wire::Mode::kRealtime || wire::MatchedHere(measurement_out_))) {
         return true;
       }
@@ -156,19 +150,19 @@ class Environment {
   // the newest in realtime), the other replicas' measurements, and the mission's end.
   void Drain(std::optional<std::uint64_t> wanted, int* missing) {
     for (auto& q = states_.queue(); !q.empty(); q.pop_front()) {
-      const msg::RobotState& s = q.front();
+      const auto& s = q.front();
       ++received_;
       const int i = static_cast<int>(s.robot_id());
       if (i < 0 || i >= n_ || !wire::IsFinite(s) || (wanted && (s.tick() != *wanted || have_[i]))) continue;
       if (s.coordinator_term() > 0) followed_.Accept(wire::LeadOf(s));
       wire::FromMessage(s, &team_);
       states_used_[i] = s;
-      heard_[i] = Clock::now();
+      heard_[i] = s.arrived;
       if (!have_[i] && missing) --*missing;
       have_[i] = true;
     }
     if (replicas_) {
-      for (auto& q = replicas_->queue(); !q.empty(); q.pop_front()) HearReplica(q.front());
+      for (auto& q = replicas_->queue(); !q.empty(); q.pop_front()) HearReplica(q.front(), q.front().arrived);
     }
     for (auto& q = mission_end_.queue(); !q.empty(); q.pop_front()) {
       // A coordinator replaced while it was away may end the mission it no longer leads: not when the robots
@@ -190,18 +184,13 @@ class Environment {
   }
 
   // Another replica's measurement: a leader ahead of this one is followed; its newest is kept for its object.
-  void HearReplica(const msg::TeamMeasurement& m) {
+  void HearReplica(const msg::TeamMeasurement& m, Clock::time_point arrived) {
     if (m.replica() == replica_ || wire::WhatIsWrong(m, n_, obstacles_.size()) != nullptr) return;
-    const bool ahead = wire::Ahead(wire::LeadOf(m), {term_, replica_});
-    if (leading_ && ahead) {
-      leading_ = false;
+    const EnvironmentReplica::Heard heard = replication_.HearReplica(wire::LeadOf(m), arrived);
+    if (heard == EnvironmentReplica::Heard::kSteppedBack) {
       std::cerr << name_ << ": replica " << m.replica() << " leads (term " << m.term() << "): following it\n";
     }
-    if (!leading_ && m.term() >= term_) {
-      term_ = m.term();
-      leader_measurement_ = m;
-      leader_heard_ = Clock::now();
-    }
+    if (heard != EnvironmentReplica::Heard::kIgnored) leader_measurement_ = m;
   }
 
   // Measures period `tick_` (publishing it when this replica leads) and advances the object over it.
@@ -209,7 +198,8 @@ class Environment {
     physics_.ComputeContacts(team_, object_, &contact_, &push_);
     if (publish) {
       obstacles_.QueryAll(team_, &proximity_);
-      msg::TeamMeasurement measurement = wire::ToMessage(tick_, states_used_, object_, proximity_, contact_, replica_, term_);
+      msg::TeamMeasurement measurement = wire::ToMessage(tick_, states_used_, object_, proximity_, contact_, replica_,
+                                                          replication_.term());
       measurement_out_.Write(measurement);
       ++sent_;
     }
@@ -228,6 +218,7 @@ class Environment {
       const bool ready = bus_.WaitUntil(
           [&] {
             Drain(tick_, &missing);
+            states_.WakeAfter(missing);  // woken once, when the states of every robot may be in
             return finished_ || missing == 0 || wire::StopRequested();
           },
           tick_ == 0 ? wire::kStartTimeout : wire::kStepTimeout);
@@ -245,14 +236,11 @@ class Environment {
   int RunRealtime() {
     wire::Period period(scene_.dt_s);
     const auto leader_wait = std::chrono::nanoseconds(static_cast<long long>(kLeaderWaitPeriods * scene_.dt_s * 1e9));
-    const auto away = std::chrono::nanoseconds(static_cast<long long>(kAwayPeriods * scene_.dt_s * 1e9));
     const auto silent = std::chrono::nanoseconds(static_cast<long long>(kSilentRobotPeriods * scene_.dt_s * 1e9));
     long reported_misses = 0;
-    std::optional<Clock::time_point> last_round;
     while (!finished_ && !wire::StopRequested()) {
       faults_.Poll();
-      const bool was_away = last_round && Clock::now() - *last_round > away;
-      last_round = Clock::now();
+      replication_.RoundStarted(Clock::now());
       bus_.WaitUntil(
           [&] {
             Drain(std::nullopt, nullptr);
@@ -260,11 +248,7 @@ class Environment {
           },
           period.NextAt(kGiveUpOnLateRobots) - Clock::now());
       if (finished_ || wire::StopRequested()) break;
-      // A standby that was stopped holds an old object: it is in step again only after taking the leader's anew.
-      if (was_away) {
-        in_step_ = 0;
-        leader_heard_ = Clock::now();  // what looked silent may only not have been taken in yet
-      }
+      replication_.InputsTaken(Clock::now());
       // Until every robot has been heard from once there is no world to measure.
       if (std::all_of(have_.begin(), have_.end(), [](bool b) { return b; })) RunPeriod(leader_wait, period.start());
       if (tick_ == 1) misses_at_start_ = states_.deadline_misses();  // the first measurement: the mission runs
@@ -274,7 +258,7 @@ class Environment {
                   << " so far)\n";
       }
       // Once per period: the next states come on the next boundary. What comes before it is late for this one.
-      period.WaitTakingIn(bus_, [&] { Drain(std::nullopt, nullptr); });
+      period.Wait();
     }
     return 0;
   }
@@ -316,11 +300,10 @@ class Environment {
   }
 
   // One realtime period's measurement: the leader's own; a standby's from the leader's object of the period,
-  // unless that does not come in time, and then it leads.
+  // unless that does not come in time, and then it leads (EnvironmentReplica decides).
   void RunPeriod(std::chrono::nanoseconds leader_wait, Clock::time_point period_start) {
-    if (leading_) {
-      if (term_ == 0) term_ = 1;
-      MeasureAndAdvance(true);
+    if (replication_.leading()) {
+      Carry(replication_.LeadPeriod());
       return;
     }
     const auto periods_before = [&] {
@@ -336,63 +319,54 @@ class Environment {
           return before ? *before <= 0 : !taken();  // with no robot reported, a new one is this period's
         },
         leader_wait);
-    if (heard && leader_measurement_) {
-      cut_off_ = false;
-      ++in_step_;
-      if (taken()) return;  // in the period before, held up past its boundary (wire::PeriodsBefore)
-      AdvanceFromLeader(*leader_measurement_, 0);
-      MeasureAndAdvance(false);
-      return;
+    EnvironmentReplica::StandbyInputs in;
+    in.have_leader = leader_measurement_.has_value();
+    in.leaders_of_period = heard && in.have_leader;
+    if (in.have_leader) {
+      in.taken = taken();
+      const std::vector<bool>& reported = ReportedSince(period_start);
+      in.hears_no_robot = std::none_of(reported.begin(), reported.end(), [](bool r) { return r; });
+      if (!in.leaders_of_period) in.periods_before = periods_before().value_or(in.taken ? periods_since_adopted_ : 1);
     }
-    if (!leader_measurement_) return;
-    // No robot heard in this period either: this replica is cut off from them itself (a partition, a stall of its
-    // host), and the leader's silence says nothing of the leader. Led from here, under a higher term, the object
-    // would be moved by the robots' last states alone, and would outrank the leader the robots do reach once they
-    // are heard again. It is out of step until it has the leader's object again, as after a stall of its own.
-    const std::vector<bool>& reported = ReportedSince(period_start);
-    const bool hears_no_robot = std::none_of(reported.begin(), reported.end(), [](bool r) { return r; });
-    if (hears_no_robot && !cut_off_) {
+    const EnvironmentReplica::Decision d = replication_.StandbyPeriod(in, Clock::now());
+    if (d.entered_cut_off) {
       std::cerr << name_ << ": neither the leader's object nor any robot's state came in tick " << tick_
                 << ": cut off from them, not taking over\n";
     }
-    cut_off_ = hears_no_robot;
-    if (cut_off_) {
-      in_step_ = 0;
-      return;
-    }
-    // Not this period's in time: the object of this period from the leader's newest, advanced over the periods
-    // since it was made. Unless the leader has been silent for long and this replica is not in step: then nobody
-    // has measured since that newest, and while nobody measures the object stands still, as while an environment
-    // without a standby is down (advanced, it would jump on in the log by all of those periods' motion at once).
-    const int before = periods_before().value_or(taken() ? periods_since_adopted_ : 1);
-    const bool in_step = in_step_ >= kInStepPeriods;
-    const double silent_periods = std::chrono::duration<double>(Clock::now() - leader_heard_).count() / scene_.dt_s;
-    const bool leader_gone = !in_step && silent_periods >= kLeaderGonePeriods;
-    AdvanceFromLeader(*leader_measurement_, leader_gone ? 0 : before);
-    if (!in_step && !leader_gone) {
-      // Not in step yet. The period before's (a leader late by up to a period, or this process) brings it on, so
-      // that a standby can come in step with a late leader and then replace it; an older one starts it over.
-      if (before <= 1) {
-        ++in_step_;
-        MeasureAndAdvance(false);
+    if (d.action == EnvironmentReplica::Action::kTakeOver) {
+      std::cerr << name_ << ": taking over at tick " << tick_ << " (term " << replication_.term()
+                << "): the leader's object of this period did not come";
+      if (d.leader_gone) {
+        std::cerr << ", nor any of the leader's for " << std::lround(d.silent_periods) << " periods, and this replica "
+                  << "was not in step; the object of its newest, of " << in.periods_before << " period(s) before, "
+                  << "where it stood since\n";
       } else {
-        in_step_ = 0;
+        std::cerr << "; the object from its newest, of " << in.periods_before << " period(s) before\n";
       }
-      return;
     }
-    leading_ = true;
-    ++term_;
-    ++takeovers_;
-    std::cerr << name_ << ": taking over at tick " << tick_ << " (term " << term_ << "): the leader's object of this "
-              << "period did not come";
-    if (leader_gone) {
-      std::cerr << ", nor any of the leader's for " << std::lround(silent_periods) << " periods, and this replica "
-                << "was not in step; the object of its newest, of " << before << " period(s) before, where it stood "
-                << "since\n";
-    } else {
-      std::cerr << "; the object from its newest, of " << before << " period(s) before\n";
+    Carry(d);
+  }
+
+  // Does what the replication decided for the period.
+  void Carry(const EnvironmentReplica::Decision& d) {
+    using Action = EnvironmentReplica::Action;
+    switch (d.action) {
+      case Action::kNothing: return;
+      case Action::kMeasure: MeasureAndAdvance(true); return;
+      case Action::kFollow:
+        AdvanceFromLeader(*leader_measurement_, 0);
+        MeasureAndAdvance(false);
+        return;
+      case Action::kCatchUp:
+        AdvanceFromLeader(*leader_measurement_, d.periods);
+        MeasureAndAdvance(false);
+        return;
+      case Action::kStartOver: AdvanceFromLeader(*leader_measurement_, d.periods); return;
+      case Action::kTakeOver:
+        AdvanceFromLeader(*leader_measurement_, d.periods);
+        MeasureAndAdvance(true);
+        return;
     }
-    MeasureAndAdvance(true);
   }
 
   void WriteFigures() const {
@@ -400,7 +374,7 @@ class Environment {
     wire::WriteFigures(stats_file_, {{"ticks", static_cast<double>(tick_)},
                                      {"samples_sent", static_cast<double>(sent_)},
                                      {"states_received", static_cast<double>(received_)},
-                                     {"takeovers", static_cast<double>(takeovers_)},
+                                     {"takeovers", static_cast<double>(replication_.takeovers())},
                                      // While the mission ran: from the first measurement to its end.
                                      {"deadline_misses", misses},
                                      {"deadline_misses_total", static_cast<double>(states_.deadline_misses())},
@@ -426,11 +400,7 @@ class Environment {
   wire::StateFile state_file_;
   std::string stats_file_;
 
-  bool leading_;
-  int in_step_ = 0;                               // a standby's periods in a row with the leader's object
-  bool cut_off_ = false;                          // a standby that last heard neither the leader nor a robot
-  Clock::time_point leader_heard_ = Clock::now();  // a standby's last new leader measurement (or its own return)
-  std::uint32_t term_ = 0;                        // of the leadership it follows or holds; 0 before any
+  EnvironmentReplica replication_;
   std::optional<msg::TeamMeasurement> leader_measurement_;  // the leader's newest
   std::optional<msg::TeamMeasurement> adopted_;             // the last of them whose object was taken
   int periods_since_adopted_ = 0;                           // that the object was advanced over since
@@ -450,7 +420,6 @@ class Environment {
   bool finished_ = false;
   wire::LeadFilter followed_;  // of the coordinators the robots' states say they follow, the most advanced
   wire::MissionCpuTime mission_cpu_;  // from the first measurement to the end
-  long takeovers_ = 0;
 };
 
 }  // namespace
@@ -474,7 +443,7 @@ int main(int argc, char** argv) {
       throw UsageError("--standby and --replica need --mode realtime (a lockstep mission stops with any participant)");
     }
     scene = wire::LoadServiceScene(options.service.config);
-    wire::EnterScheduling(options.mode, options.service, wire::MemberName("environment", options.replica));
+    wire::EnterScheduling(options.mode, options.service, Self(options.replica).Name());
   } catch (const std::exception& e) {
     std::cerr << "caging-environment: " << e.what() << "\n";
     return 2;

@@ -31,7 +31,7 @@ struct Child {
 // index 0, so that the measurement passes between them on one core; robot i runs on index 1 + i, round-robin from
 // the next core on; the recorder and the standbys on index 1. Nowhere in particular when pinning is off. On a
 // single CPU each process is pinned to it all the same, for the SCHED_BATCH that comes with a pinned lockstep
-// process (3 robots on one CPU: 296-325 us a tick against 391-423 on the normal scheduler, 2026-12-22).
+// process (a woken batch thread lets the one that woke it finish its delivery: a tick takes some 25 % less).
 struct CpuPlan {
   std::vector<int> allowed;
   std::optional<int> For(int index) const {
@@ -42,17 +42,14 @@ struct CpuPlan {
 
 // --pin-cpus auto: the CPUs the launcher may use, but those where a woken SCHED_BATCH thread pinned there would
 // wait for other work (wire::BatchWaitShares, over a tenth of a second before the processes start), said on
-// stderr. Such a thread waits for whatever runs on its CPU to block or use up its slice, and a CPU that another
-// process holds stretched every tick. A 3-robot mission with a busy loop on the second CPU (2026-12-22): 3.5 ms a
-// tick pinned over both CPUs, 0.29 pinned to the free one, 0.45 not pinned. The probe waited 3-4 % of the time on
-// an idle CPU (for the CPU to wake), 74 % beside that loop, 5-6 % beside another mission (its processes block
-// soon), 2-3 % beside a busy loop on SCHED_IDLE (which a woken batch thread preempts: pinned over both the mission
-// took 177-195 us a tick). Work that leaves the CPU free much of the time costs less than leaving the CPU out: a
-// loop busy for 30 % of every 20 ms (the probe waiting 25 %), 0.24 ms a tick pinned over both against 0.30 on the
-// free one; busy for 60 % (45-50 %), 0.42 against 0.31. Load that comes after the start is seen once it slows the
-// mission down for good (TickRateWatch): the CPUs are probed again then, with the mission running (beside it the
-// probe waited 65-70 % on the CPU a busy loop had taken), and a CPU left out is probed again every second, to be
-// taken back once it is free. `allowed`: the launcher's own CPUs.
+// stderr. Such a thread waits for whatever runs on its CPU to block or use up its slice, so a CPU that another
+// process holds stretches every tick (a busy loop on one of two CPUs made a 3-robot tick twelve times slower pinned
+// over both than pinned to the free one). The probe waits a few per cent of the time on an idle CPU (for the CPU
+// to wake) or beside another mission (its processes block soon), most of the time beside a busy loop. Work that
+// leaves the CPU free much of the time costs less than leaving the CPU out, so only a CPU where the probe waits
+// for most of its time is left out. Load that comes after the start is seen once it slows the mission down for
+// good (TickRateWatch): the CPUs are probed again then, with the mission running, and a CPU left out is probed
+// again every second, to be taken back once it is free. `allowed`: the launcher's own CPUs.
 std::vector<int> PinnableCpus(const std::vector<int>& allowed, bool say_what_is_left_out = true);
 
 // CPUs as a person and taskset write them: "0,1".

@@ -1,7 +1,9 @@
 #include "fault_tracker.h"
 
 #include <algorithm>
+#include <optional>
 
+#include "replication/participant.h"
 #include "wire.h"
 
 namespace caging {
@@ -10,18 +12,21 @@ namespace {
 
 constexpr double kForever = 1e300;
 
-bool IsCoordinator(const std::string& participant) { return participant.rfind("coordinator", 0) == 0; }
+using replication::ParticipantId;
+using replication::Role;
 
-std::uint32_t CoordinatorId(const std::string& participant) { return participant == "coordinator" ? 1 : 2; }
+// The id a participant name stands for; the launcher's names are all ids (a name that is none has no role here).
+std::optional<ParticipantId> IdOf(const std::string& participant) { return ParticipantId::Parse(participant); }
 
-int RobotOf(const std::string& participant) {
-  return participant.rfind("robot-", 0) == 0 ? std::stoi(participant.substr(6)) : -1;
+// The coordinator's member number, the environment replica's, of a name; 0 for another role.
+std::uint32_t MemberOf(const std::string& participant, Role role) {
+  const std::optional<ParticipantId> id = IdOf(participant);
+  return id && id->role == role ? id->number : 0;
 }
 
-// The environment replica a participant name is: 1 for "environment", K for "environment-K", 0 for none.
-std::uint32_t EnvironmentReplica(const std::string& participant) {
-  if (participant == "environment") return 1;
-  return participant.rfind("environment-", 0) == 0 ? static_cast<std::uint32_t>(std::stoul(participant.substr(12))) : 0;
+int RobotOf(const std::string& participant) {
+  const std::optional<ParticipantId> id = IdOf(participant);
+  return id ? id->robot() : -1;
 }
 
 bool Lists(const std::vector<int32_t>& robots, int robot) {
@@ -39,8 +44,8 @@ std::vector<size_t> FaultTracker::Due(double t) const {
 }
 
 std::string FaultTracker::Leading(const std::string& participant) const {
-  if (participant == "environment") return wire::MemberName("environment", leading_environment_);
-  if (participant == "coordinator") return wire::MemberName("coordinator", leading_coordinator_);
+  if (participant == "environment") return ParticipantId::Member(Role::kEnvironment, leading_environment_).Name();
+  if (participant == "coordinator") return ParticipantId::Member(Role::kCoordinator, leading_coordinator_).Name();
   return participant;
 }
 
@@ -95,10 +100,12 @@ void FaultTracker::Leads(const std::string& participant) {
 
 FaultTracker::Open FaultTracker::Opened(size_t report, const std::string& participant, int robot,
                                         double recover_after_s, double detect_before_s, bool late_counts) const {
-  Open open{report, participant, robot, IsCoordinator(participant) ? CoordinatorId(participant) : 0,
-            recover_after_s, detect_before_s, late_counts};
-  const std::uint32_t replica = EnvironmentReplica(participant);
-  open.standby = participant == "coordinator-2" || (replica != 0 && replica != leading_environment_);
+  Open open{report, participant, robot, MemberOf(participant, Role::kCoordinator), recover_after_s, detect_before_s,
+            late_counts};
+  // One of a replicated role that does not lead now.
+  const std::uint32_t replica = MemberOf(participant, Role::kEnvironment);
+  open.standby = (open.coordinator_id != 0 && open.coordinator_id != leading_coordinator_) ||
+                 (replica != 0 && replica != leading_environment_);
   return open;
 }
 
@@ -139,14 +146,14 @@ bool FaultTracker::Affected(const Open& fault, const msg::StepStatus& s) const {
   if (fault.robot >= 0) {
     return Lists(s.missing_robots(), fault.robot) || (fault.late_counts && Lists(s.late_robots(), fault.robot));
   }
-  if (EnvironmentReplica(fault.participant) != 0) return s.environment_missing();
+  if (MemberOf(fault.participant, Role::kEnvironment) != 0) return s.environment_missing();
   return false;
 }
 
 void FaultTracker::ObserveStatus(const msg::StepStatus& s, double t) {
   if (s.coordinator_id() != leading_coordinator_ && (s.coordinator_id() == 1 || s.coordinator_id() == 2)) {
     leading_coordinator_ = s.coordinator_id();
-    Leads(wire::MemberName("coordinator", leading_coordinator_));
+    Leads(ParticipantId::Member(Role::kCoordinator, leading_coordinator_).Name());
   }
   for (auto it = open_.begin(); it != open_.end();) {
     FaultReport& report = reports_[it->report];
@@ -185,11 +192,11 @@ void FaultTracker::ObserveRobotState(const msg::RobotState& state, double t) {
 void FaultTracker::ObserveMeasurement(const msg::TeamMeasurement& measurement, double t) {
   if (measurement.replica() == leading_environment_) return;
   leading_environment_ = measurement.replica();
-  Leads(wire::MemberName("environment", leading_environment_));
+  Leads(ParticipantId::Member(Role::kEnvironment, leading_environment_).Name());
   // Another replica leads: the one that led before was noticed gone.
   for (const Open& open : open_) {
     FaultReport& report = reports_[open.report];
-    const std::uint32_t replica = EnvironmentReplica(open.participant);
+    const std::uint32_t replica = MemberOf(open.participant, Role::kEnvironment);
     if (replica != 0 && replica != leading_environment_ && !open.standby && !report.detected_s &&
         t <= open.detect_before_s) {
       report.detected_s = t;

@@ -182,19 +182,24 @@ class Team {
   // --record-only).
   void Start() {
     if (o_.record_only) return;
+    using replication::ParticipantId;
+    using replication::Role;
     const std::vector<std::string> agent_args = {"--agent", AgentName(o_.agent), "--seed", std::to_string(o_.seed)};
-    SpawnChild("coordinator", "caging-coordinator", agent_args, 0);
+    SpawnChild(ParticipantId::Member(Role::kCoordinator, 1).Name(), "caging-coordinator", agent_args, 0);
     if (o_.standby) {
       std::vector<std::string> args = agent_args;
       args.insert(args.end(), {"--id", "2", "--standby"});
-      SpawnChild("coordinator-2", "caging-coordinator", args, 1);
+      SpawnChild(ParticipantId::Member(Role::kCoordinator, 2).Name(), "caging-coordinator", args, 1);
     }
-    SpawnChild("environment", "caging-environment", {}, 0);
-    if (o_.standby) SpawnChild("environment-2", "caging-environment", {"--replica", "2", "--standby"}, 1);
+    SpawnChild(ParticipantId::Member(Role::kEnvironment, 1).Name(), "caging-environment", {}, 0);
+    if (o_.standby) {
+      SpawnChild(ParticipantId::Member(Role::kEnvironment, 2).Name(), "caging-environment",
+                 {"--replica", "2", "--standby"}, 1);
+    }
     for (int i = 0; i < o_.scene.robots(); ++i) {
       std::vector<std::string> args = {"--id", std::to_string(i)};
       if (o_.standby) args.insert(args.end(), {"--coordinator-id", "1,2"});
-      SpawnChild("robot-" + std::to_string(i), "caging-robot", args, 1 + i);
+      SpawnChild(ParticipantId::Robot(i).Name(), "caging-robot", args, 1 + i);
     }
   }
 
@@ -244,10 +249,11 @@ class Team {
     for (Child& c : children_) {
       if (!c.restart_at || std::chrono::steady_clock::now() < *c.restart_at) continue;
       std::vector<std::string> args = c.args;
-      if (c.name.rfind("robot-", 0) == 0) args.insert(args.end(), {"--replaces", std::to_string(c.pid)});
+      const std::optional<replication::ParticipantId> id = replication::ParticipantId::Parse(c.name);
+      if (id && id->role == replication::Role::kRobot) args.insert(args.end(), {"--replaces", std::to_string(c.pid)});
       // A coordinator or an environment comes back as a standby when another one can lead; the one it follows
       // may be ahead.
-      if ((c.name.rfind("coordinator", 0) == 0 || c.name.rfind("environment", 0) == 0) && o_.standby &&
+      if (id && id->replicated() && o_.standby &&
           std::find(args.begin(), args.end(), "--standby") == args.end()) {
         args.push_back("--standby");
       }
@@ -374,7 +380,7 @@ class WireRecorder {
         team_(team),
         idle_cpus_polling_(idle_cpus_polling),
         damon_sample_us_(damon_sample_us),
-        bus_("recorder", options.service.bus),
+        bus_(replication::ParticipantId{replication::Role::kRecorder, 0}.Name(), options.service.bus),
         announce_(bus_, wire::kAnnounceTopic, "announce"),
         // Lockstep: the robots' states of a tick are those its measurement carries (the environment waits for
         // every robot's state of the tick). Realtime: those a measurement carries may be older than a robot's
@@ -400,6 +406,11 @@ class WireRecorder {
         watch_rate_(options.mode == wire::Mode::kLockstep && options.pin == "auto" && !options.record_only &&
                     !team.plan().allowed.empty()) {
     proximity_.Resize(n_, static_cast<int>(scene_.obstacles.size()));
+    // The loop wakes when a status comes: a period is recorded once it is reported, and the states and
+    // measurements it names came before it (RecordToTheEnd).
+    std::lock_guard<std::mutex> lock(bus_.mutex());
+    measurements_.WakeAfter(0);
+    if (states_) states_->WakeAfter(0);
   }
 
   // Records the mission to its end, or until it cannot go on, and writes its summary: the launcher's exit code.
@@ -478,11 +489,11 @@ class WireRecorder {
   // The coordinator and the environment start the mission once the recorder has announced itself and their
   // writers have matched its readers. It announces itself only once its readers have matched those writers too:
   // a reader drops what comes from a writer it has not matched yet, and a writer of the control profile does not
-  // send it again once the mission has gone on (its history keeps the last 8 samples). So it lost the first
-  // periods, and recorded none, in 2 of some 35 lockstep missions.
+  // send it again once the mission has gone on (its history keeps the last 8 samples): announced earlier, it
+  // could lose the first periods and record none.
   void AnnounceOnceMatched() {
     if (announced_ || measurements_.matched() == 0 || status_.matched() == 0) return;
-    wire::Announce(announce_, "recorder", "recorder", -1, scene_.digest);
+    wire::Announce(announce_, replication::ParticipantId{replication::Role::kRecorder, 0}, scene_.digest);
     announced_ = true;
   }
 
@@ -522,7 +533,7 @@ class WireRecorder {
       } else {
         // Faults are read on arrival, in order with the robots' states; the record waits for its samples.
         ObserveRealtimeStatus(q.front());
-        periods_.Add(q.front(), std::chrono::steady_clock::now());
+        periods_.Add(q.front(), q.front().arrived);
       }
     }
     return reported;

@@ -197,7 +197,7 @@ class Replay {
   }
 
   int Run() {
-    wire::Announce(announce_, kParticipant, kParticipant, -1, run_.config.config_digest());
+    wire::Announce(announce_, replication::ParticipantId{replication::Role::kReplay, 0}, run_.config.config_digest());
     if (options_.wait_readers > 0 && !WaitForReaders()) return 3;
 
     const auto& periods = run_.periods;

@@ -69,7 +69,7 @@ class Robot {
       : scene_(scene),
         id_(id),
         mode_(mode),
-        name_("robot-" + std::to_string(id)),
+        name_(replication::ParticipantId::Robot(id).Name()),
         coordinators_(std::move(coordinators)),
         replaces_(replaces),
         model_(scene.robot),
@@ -94,7 +94,7 @@ class Robot {
     } else {
       last_object_ = ObjectState{scene.object_start, Eigen::Vector2d::Zero()};
     }
-    wire::Announce(announce_, name_, "robot", id, scene.digest);
+    wire::Announce(announce_, replication::ParticipantId::Robot(id), scene.digest);
   }
 
   // Waits for the readers of its states, the environment's and the recorder's (reliable, volatile topics reach only
@@ -108,8 +108,9 @@ class Robot {
     wire::Participants participants;
     // (In lockstep the recorder reads the states in the measurements.)
     const bool recorder_reads = mode_ == wire::Mode::kRealtime;
-    while (!participants.SomeMatchedBy(state_out_, "environment") ||
-           (recorder_reads && !participants.SomeMatchedBy(state_out_, "recorder")) || commands_.matched() < 1) {
+    while (!participants.SomeMatchedBy(state_out_, replication::Role::kEnvironment) ||
+           (recorder_reads && !participants.SomeMatchedBy(state_out_, replication::Role::kRecorder)) ||
+           commands_.matched() < 1) {
       {
         std::lock_guard<std::mutex> lock(bus_.mutex());
         for (auto& q = announcements_.queue(); !q.empty(); q.pop_front()) {
@@ -394,7 +395,7 @@ int main(int argc, char** argv) {
     if (id >= scene.robots()) {
       throw UsageError("--id " + std::to_string(id) + ": the scene has robots 0.." + std::to_string(scene.robots() - 1));
     }
-    wire::EnterScheduling(mode, options, "robot-" + std::to_string(id));
+    wire::EnterScheduling(mode, options, replication::ParticipantId::Robot(id).Name());
   } catch (const std::exception& e) {
     std::cerr << "caging-robot: " << e.what() << "\n";
     return 2;
@@ -406,7 +407,7 @@ int main(int argc, char** argv) {
     robot.WriteFigures(options.stats_file, robot.deadline_misses());
     return code;
   } catch (const std::exception& e) {
-    std::cerr << "robot-" << id << ": " << e.what() << "\n";
+    std::cerr << replication::ParticipantId::Robot(id).Name() << ": " << e.what() << "\n";
     return 3;
   }
 }

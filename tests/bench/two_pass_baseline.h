@@ -77,6 +77,9 @@ class TwoPassController {
   // Reserves the workspace for every stack it will be given so that no step allocates.
   TwoPassController(const RobotinoModel& model, int robots, HierarchyParams params,
                       const std::vector<const TaskStack*>& stacks, const TaskContext& context_for_sizes);
+  // It refers to the model it was built with: neither copied nor moved.
+  TwoPassController(const TwoPassController&) = delete;
+  TwoPassController& operator=(const TwoPassController&) = delete;
 
   // external_force: the world-frame contact force on each robot (3n), used only if feed_forward is set.
   void Compute(const TaskStack& stack, const TeamState& state, const TaskContext& context,

@@ -3,6 +3,8 @@
 #pragma once
 
 #include <fcntl.h>
+#include <pthread.h>
+#include <sched.h>
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -192,6 +194,19 @@ inline std::string WithoutWallTime(const std::string& summary) {
 }
 
 // A number in a flat JSON object (a process's figures); NaN when it is not there.
+// Whether this host lets a process take the SCHED_RR priority the launcher asks for realtime missions (20): where
+// it refuses (no CAP_SYS_NICE, no rtprio limit), the processes run on the normal scheduler and say so.
+inline bool HostGrantsRealtimePriority() {
+  bool granted = false;
+  std::thread probe([&] {
+    sched_param param{};
+    param.sched_priority = 20;
+    granted = pthread_setschedparam(pthread_self(), SCHED_RR, &param) == 0;
+  });
+  probe.join();
+  return granted;
+}
+
 inline double Figure(const std::string& json, const std::string& key) {
   std::smatch m;
   if (!std::regex_search(json, m, std::regex("\"" + key + "\": ([-0-9.e+]+)"))) return std::nan("");

@@ -357,14 +357,15 @@ TEST(Realtime, RunsAtTheScenesRateAndCountsMissedDeadlines) {
   // A DEADLINE (five periods) is missed only when a process stalls for 50 ms. On an idle machine that does not
   // happen (0 of about 6250 periods in every run seen); on a busy shared 2-core machine a few stalls do, each
   // counted. The bound allows those few and still fails a process that falls silent for longer or often.
+  const double priority = HostGrantsRealtimePriority() ? 20.0 : 0.0;
   for (const char* who : {"coordinator", "environment", "robot-0", "robot-1", "robot-2"}) {
     const std::string figures = ReadFile(dir / "out" / "logs" / (std::string(who) + ".json"));
     const double misses = Figure(figures, "deadline_misses");
-    EXPECT_GE(misses, 0.0) << who << ": " << figures;
+    ASSERT_FALSE(std::isnan(misses)) << who << " reported no deadline_misses: " << figures;
     EXPECT_LE(misses, 12.0) << who << " missed deadlines in more than 0.2 % of the periods: " << figures;
-    // The launcher's default: round-robin realtime scheduling at priority 20 (0 would be the normal scheduler,
-    // which the process falls back to, saying so, when the system refuses it).
-    EXPECT_EQ(Figure(figures, "realtime_priority"), 20.0) << who << ": " << figures;
+    // The launcher's default: round-robin realtime scheduling at priority 20, or the normal scheduler (0), which
+    // the process falls back to, saying so, where this host refuses it.
+    EXPECT_EQ(Figure(figures, "realtime_priority"), priority) << who << ": " << figures;
     EXPECT_EQ(Figure(figures, "cpu"), -1.0) << "a realtime mission is not pinned unless asked: " << figures;
   }
   for (const char* robot : {"robot-0", "robot-1", "robot-2"}) {
@@ -394,9 +395,9 @@ TEST(Realtime, AStateThatMissedItsPeriodIsNotTakenAsTheNextOnes) {
   const Scene scene = LoadScene(ConfigPath("paper_scene.textproto"));
   dds::Bus bus("test-team", TestBusOptions(domain));
   dds::Writer<msg::AnnouncePubSubType> announce(bus, wire::kAnnounceTopic, "announce");
-  for (int i = 0; i < 3; ++i) wire::Announce(announce, "robot-" + std::to_string(i), "robot", i, scene.digest);
-  wire::Announce(announce, "coordinator", "coordinator", -1, scene.digest);
-  wire::Announce(announce, "recorder", "recorder", -1, scene.digest);
+  for (int i = 0; i < 3; ++i) wire::Announce(announce, replication::ParticipantId::Robot(i), scene.digest);
+  wire::Announce(announce, replication::ParticipantId{replication::Role::kCoordinator, 1}, scene.digest);
+  wire::Announce(announce, replication::ParticipantId{replication::Role::kRecorder, 0}, scene.digest);
   dds::Writer<msg::RobotStatePubSubType> states(bus, wire::kRobotStateTopic, wire::ControlProfile(wire::Mode::kRealtime));
   dds::Writer<msg::MissionEndPubSubType> mission_end(bus, wire::kMissionEndTopic, "announce");
   dds::Reader<msg::TeamMeasurementPubSubType> measurements(bus, wire::kEnvironmentTopic, "control");
@@ -623,7 +624,7 @@ TEST(BadInput, RobotRejectsBadCommandsAndAppliesOnlyTheValidOne) {
   dds::Bus bus("test-driver", options);
   // This participant stands for the environment and the recorder, the readers of the robot's state.
   dds::Writer<msg::AnnouncePubSubType> announce(bus, wire::kAnnounceTopic, "announce");
-  wire::Announce(announce, "recorder", "recorder", -1, scene.digest);
+  wire::Announce(announce, replication::ParticipantId{replication::Role::kRecorder, 0}, scene.digest);
   dds::Reader<msg::RobotStatePubSubType> states(bus, wire::kRobotStateTopic, "control");
   // A reader that is not the environment's (a monitor's) does not count: a state sent before the environment
   // reads it would be lost to it.
@@ -650,7 +651,7 @@ TEST(BadInput, RobotRejectsBadCommandsAndAppliesOnlyTheValidOne) {
     std::lock_guard<std::mutex> lock(bus.mutex());
     EXPECT_TRUE(states.queue().empty()) << "the robot started without the environment";
   }
-  wire::Announce(announce, "environment", "environment", -1, scene.digest);
+  wire::Announce(announce, replication::ParticipantId{replication::Role::kEnvironment, 1}, scene.digest);
   const auto first = next_state(0);
   ASSERT_TRUE(first) << ReadFile(dir / "robot.out");
   while (commands.matched() < 1) {
@@ -723,8 +724,8 @@ TEST(BadInput, EnvironmentTakesTheEndOnlyFromACoordinatorNotBehindTheOneTheRobot
   dds::Reader<msg::TeamMeasurementPubSubType> measurements(bus, wire::kEnvironmentTopic, "control");
   dds::Writer<msg::RobotStatePubSubType> states(bus, wire::kRobotStateTopic, "control");
   dds::Writer<msg::MissionEndPubSubType> mission_end(bus, wire::kMissionEndTopic, "announce");
-  wire::Announce(announce, "coordinator", "coordinator", -1, scene.digest);
-  wire::Announce(announce, "recorder", "recorder", -1, scene.digest);
+  wire::Announce(announce, replication::ParticipantId{replication::Role::kCoordinator, 1}, scene.digest);
+  wire::Announce(announce, replication::ParticipantId{replication::Role::kRecorder, 0}, scene.digest);
   Process environment = Start({Bin("caging-environment"), "--config", ConfigPath("paper_scene.textproto"), "--domain",
                                std::to_string(domain)},
                               dir / "environment.out");
@@ -919,9 +920,9 @@ TEST(TwoHosts, LockstepMissionOverALinkThatKeepsGoingDownEqualsTheOneProcessSimu
 
 // The same link, with the recorder across it, beside the robots. A lockstep tick does not wait for the recorder, so
 // the writers move on past a sample the link lost it, and their history (the last 8) no longer has it when it is
-// asked for again: by hand, 2 of 2 such missions lost one (at periods 88 and 190). The recorder says so once the
-// mission's end has come and no period has for 2 s, exit code 3; with --record-only it waited for ever before.
-// Either way its log never differs from caging-sim's as far as it goes.
+// asked for again: such a mission usually loses one. The recorder says so once the mission's end has come and no
+// period has for 2 s, exit code 3, rather than wait for ever. Either way its log never differs from caging-sim's
+// as far as it goes.
 TEST(TwoHosts, ALockstepRecorderAcrossALinkThatKeepsGoingDownSaysWhatItLostRatherThanWaitForever) {
   const int domain = 56;
   const fs::path dir = ScratchDirectory("two_hosts_flapping_recorder");
@@ -948,7 +949,7 @@ TEST(TwoHosts, ALockstepRecorderAcrossALinkThatKeepsGoingDownSaysWhatItLostRathe
     EXPECT_NE(summary.find("\"the verdict covers only the "), std::string::npos) << summary;
     EXPECT_EQ(summary.find("not at its goal"), std::string::npos) << summary;
   }
-  // The link may take the very first period's sample: then the log is its header alone (seen once in CI).
+  // The link may take the very first period's sample: then the log is its header alone.
   const std::string sim_log = ReadFile(dir / "sim" / "steps.csv"), hosts_log = ReadFile(dir / "out" / "steps.csv");
   const std::size_t header_size = sim_log.find('\n') + 1;
   ASSERT_GT(header_size, 1u) << "caging-sim's log has no header line";

@@ -642,6 +642,9 @@ TEST(Faults, FrozenRobotIsDetectedWithinFivePeriodsAndTheMissionSucceeds) {
 // it would spin through the fault's 5 s, and an endless loop for good, holding a CPU from every process of the
 // normal scheduler.
 TEST(Faults, RunawayRobotIsEndedByTheKernelAndRestartedWhereItWas) {
+  if (!HostGrantsRealtimePriority()) {
+    GTEST_SKIP() << "this host refuses SCHED_RR: nothing ends a runaway at the normal scheduler's priority";
+  }
   const MissionRun run = Launch(66, "runaway_robot", {"--fault", "spin:robot-1@" + At() + "+5"});
   const std::optional<Fault> fault = TheOneFaultHandled(run, "spin", "robot-1", kDetectionBound);
   ASSERT_TRUE(fault);
@@ -662,9 +665,9 @@ TEST(Faults, RunawayRobotIsEndedByTheKernelAndRestartedWhereItWas) {
 // started by hand across them: the coordinator, the environment, the robots and the recorder on one host, and the
 // standby coordinator and environment on the other. Nothing passes either way, and both sides run on. The standbys
 // hear neither their leaders nor the robots: they are the ones cut off, and stay standbys, as a standby that hears
-// no robot does not take over. Before, both took over under term 2 on their side of the cut, the environment
-// moving the object by the robots' last states alone; once the link was back everyone followed the higher term,
-// and the object and the robots came apart (2 of 2 missions by hand: a robot 17 cm into the object, not caged).
+// no robot does not take over. Had they taken over under term 2 on their side of the cut, the environment would
+// move the object by the robots' last states alone, and once the link was back everyone would follow the higher
+// term: the object and the robots would come apart (a robot 17 cm into the object, not caged).
 TEST(Faults, StandbysCutOffFromTheRobotsDoNotTakeOver) {
   const int domain = 60;
   const fs::path dir = ScratchDirectory("two_hosts_standbys_cut_off");

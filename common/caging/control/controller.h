@@ -52,6 +52,9 @@ class TaskStackController {
   // Reserves the workspace for every stack it will be given so that no step allocates.
   TaskStackController(const RobotinoModel& model, int robots, HierarchyParams params,
                       const std::vector<const TaskStack*>& stacks, const TaskContext& context_for_sizes);
+  // It refers to the model it was built with: neither copied nor moved.
+  TaskStackController(const TaskStackController&) = delete;
+  TaskStackController& operator=(const TaskStackController&) = delete;
 
   // external_force: the world-frame contact force on each robot (3n), used only if feed_forward is set.
   void Compute(const TaskStack& stack, const TeamState& state, const TaskContext& context,

@@ -30,6 +30,9 @@ class Mission {
  public:
   Mission(const Scene& scene, AgentKind agent, std::uint64_t seed);
   Mission(const Scene& scene, AgentKind agent, std::uint64_t seed, MeasurementChannel measurement);
+  // Its plant refers to its own model and obstacles: neither copied nor moved.
+  Mission(const Mission&) = delete;
+  Mission& operator=(const Mission&) = delete;
 
   const Scene& scene() const { return control_.scene(); }
   bool finished() const { return control_.finished(); }

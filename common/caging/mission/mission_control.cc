@@ -137,7 +137,7 @@ void MissionControl::Hold(StepRecord* record) {
   record->phase_error_norm = control_.phase_error_norm;
   record->wrench_requested.setZero(3 * scene_.robots());
   record->wheel_torques.setZero(3 * scene_.robots());
-  record->errors = TaskErrorLog{};
+  record->errors.Clear();
   record->held = true;
   decided_ = phase_;
 }
@@ -183,7 +183,7 @@ bool MissionControl::ParkedAndAtRest(const TeamState& team) const {
 
 void MissionControl::FillTaskErrors(const PhaseStack& stack, const TeamState& team, TaskErrorLog* log) {
   const int n = team.robots();
-  *log = TaskErrorLog{};
+  log->Clear();
   for (const auto& task : stack.levels) {
     if (!task->in_phase_error()) continue;
     task->Evaluate(team, context_, 0.0, &log_rows_);

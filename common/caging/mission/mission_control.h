@@ -32,6 +32,9 @@ namespace caging {
 class MissionControl {
  public:
   MissionControl(const Scene& scene, AgentKind agent, std::uint64_t seed);
+  // Its task context points at its own table: neither copied nor moved.
+  MissionControl(const MissionControl&) = delete;
+  MissionControl& operator=(const MissionControl&) = delete;
 
   const Scene& scene() const { return scene_; }
   const RobotinoModel& model() const { return model_; }

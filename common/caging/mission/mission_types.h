@@ -37,6 +37,20 @@ struct TaskErrorLog {
   Eigen::VectorXd circle;        // n
   Eigen::Vector2d cooperative = Eigen::Vector2d::Zero();
   Eigen::VectorXd regulation;    // 3n
+
+  // Every vector at its size for a team of `robots`, so that no period's log allocates.
+  void Resize(int robots) {
+    obstacle_margin.setZero(robots);
+    collision_margin.setZero(robots);
+    permissible_margin.setZero(robots);
+    circle.setZero(robots);
+    regulation.setZero(3 * robots);
+  }
+  // No task's errors, keeping the vectors' storage. What a flag does not mark is not the period's.
+  void Clear() {
+    has_obstacle = has_collision = has_permissible = has_circle = has_cooperative = has_regulation = false;
+    cooperative.setZero();
+  }
 };
 
 struct StepRecord {

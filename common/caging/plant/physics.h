@@ -49,6 +49,9 @@ class PhysicsWorld {
  public:
   PhysicsWorld(const RobotinoModel& model, const ObstacleField& obstacles, ObjectParams object,
                ContactParams contact);
+  // It refers to the model and the obstacles it was built with: neither copied nor moved.
+  PhysicsWorld(const PhysicsWorld&) = delete;
+  PhysicsWorld& operator=(const PhysicsWorld&) = delete;
 
   // One period: the three steps below for the whole team. wheel_torques: 3n, clipped per wheel. Writes the
   // contact force on each robot over the period (world frame, 3n with zero torque rows). Does not allocate.

@@ -24,6 +24,7 @@
 #include <set>
 #include <string>
 #include <thread>
+#include <tuple>
 #include <vector>
 
 #include "busy_loop.h"
@@ -171,40 +172,6 @@ TEST(TeamCommand, ACommandForAnotherTeamOrWithANumberNotFiniteIsRefusedSayingWhy
   EXPECT_STREQ(wire::WhatIsWrong(c, 2), "not finite");
 }
 
-// The names the launcher gives the logs and --fault takes: a process's own messages must use the same.
-TEST(MemberName, TheFirstMemberHasTheRolesNameAndTheOthersTheirNumber) {
-  EXPECT_EQ(wire::MemberName("environment", 1), "environment");
-  EXPECT_EQ(wire::MemberName("environment", 2), "environment-2");
-  EXPECT_EQ(wire::MemberName("coordinator", 2), "coordinator-2");
-}
-
-// Leadership among replicas: the highest term leads, and of one term the lowest member number.
-TEST(Lead, TheHighestTermLeadsAndOfOneTermTheLowestMember) {
-  EXPECT_TRUE(wire::Ahead({2, 2}, {1, 1}));   // a standby that took over leads its old leader
-  EXPECT_FALSE(wire::Ahead({1, 1}, {2, 2}));
-  EXPECT_TRUE(wire::Ahead({3, 1}, {2, 2}));   // the old leader that took over again in turn
-  EXPECT_TRUE(wire::Ahead({2, 1}, {2, 2}));   // two that took over from the same leader: the lower number
-  EXPECT_FALSE(wire::Ahead({2, 2}, {2, 1}));
-  EXPECT_FALSE(wire::Ahead({2, 1}, {2, 1}));  // nobody is ahead of itself
-}
-
-TEST(LeadFilter, TakesTheSamplesOfTheLeaderSeenLastAndNoneOfOneItReplaced) {
-  wire::LeadFilter filter;
-  EXPECT_TRUE(filter.Accept({1, 1}));
-  EXPECT_TRUE(filter.Accept({1, 1}));   // the same leader's next sample
-  EXPECT_TRUE(filter.Accept({2, 2}));   // a takeover
-  EXPECT_FALSE(filter.Accept({1, 1}));  // the one replaced, reporting on after it
-  EXPECT_FALSE(filter.Accept({2, 3}));  // one of the same term, but behind
-  EXPECT_TRUE(filter.Accept({2, 2}));
-  EXPECT_TRUE(filter.Accept({3, 1}));
-  EXPECT_FALSE(filter.Accept({2, 2}));
-}
-
-TEST(LeadFilter, TakesTheFirstSampleOfAnyLeader) {
-  wire::LeadFilter filter;
-  EXPECT_TRUE(filter.Accept({0, 7}));  // a sample of a participant that never led (replay: term 0)
-}
-
 // A standby environment replica takes the leader's object from the leader's measurement of the period it is in
 // only, told by the robots' states it was made from, and on taking over advances the leader's newest over the
 // periods since.
@@ -301,6 +268,34 @@ TEST(ParticipantFault, EveryKindIsReadFromItsNameAndRecordedAsAKindOfItsOwn) {
   EXPECT_THROW(wire::ParseFaultSpec("crash:robot-1@30", 3, false), UsageError) << "nobody injects a crash";
 }
 
+// A fault names a participant of the launch: robot-K of the scene, the first environment and coordinator, and with
+// --standby the second of each. Anything else is refused, naming the spec and what is wrong.
+TEST(FaultSpec, NamesAParticipantOfTheLaunchOrIsRefusedSayingWhy) {
+  EXPECT_EQ(wire::ParseFaultSpec("stale:robot-2@3+1", 3, false).robot, 2);
+  EXPECT_EQ(wire::ParseFaultSpec("kill:environment@3", 3, false).robot, -1);
+  EXPECT_EQ(wire::ParseFaultSpec("kill:coordinator-2@3", 3, true).participant, "coordinator-2");
+  const auto refused = [](const std::string& text, bool standby) {
+    try {
+      wire::ParseFaultSpec(text, 3, standby);
+    } catch (const UsageError& e) {
+      return std::string(e.what());
+    }
+    return std::string("accepted");
+  };
+  for (const auto& [text, standby, why] : std::vector<std::tuple<std::string, bool, std::string>>{
+           {"kill:robot-3@3", false, "--fault kill:robot-3@3: the scene has robots robot-0..robot-2"},
+           {"kill:robot-01@3", false, "unknown participant 'robot-01'"},
+           {"kill:robot-x@3", false, "unknown participant 'robot-x'"},
+           {"kill:coordinator-2@3", false, "there is no coordinator-2 without --standby"},
+           {"kill:environment-2@3", false, "there is no environment-2 without --standby"},
+           {"kill:coordinator-3@3", true, "unknown participant 'coordinator-3'"},
+           {"kill:environment-1@3", true, "unknown participant 'environment-1'"},
+           {"kill:recorder@3", true, "unknown participant 'recorder'"},
+           {"drop:environment@3+1=0.5", false, "drop names the robot whose states are lost (robot-K)"}}) {
+    EXPECT_NE(refused(text, standby).find(why), std::string::npos) << text << ": " << refused(text, standby);
+  }
+}
+
 TEST(MissionCpuTime, CountsTheCpuUsedFromStartToStopAndNothingAfter) {
   wire::MissionCpuTime cpu;
   EXPECT_EQ(cpu.seconds(), 0.0) << "not started";
@@ -353,11 +348,15 @@ TEST(IdleCpuPolling, HoldsTheHostsCpuLatencyTargetAtZeroWhileItLivesAndDropsItAf
   EXPECT_EQ(CpuLatencyTargetUs(), before);
 }
 
-TEST(CpuIdleDriver, NamesWhatTheKernelSays) {
-  std::ifstream in("/sys/devices/system/cpu/cpuidle/current_driver");
-  std::string said;
-  std::getline(in, said);
-  EXPECT_EQ(wire::CpuIdleDriver(), said);
+TEST(CpuIdleDriver, IsTheDriversNameOrNothingWhereTheFileCannotBeRead) {
+  const std::filesystem::path file =
+      std::filesystem::temp_directory_path() / ("caging_cpuidle_" + std::to_string(getpid()));
+  std::ofstream(file) << "haltpoll\n";
+  EXPECT_EQ(wire::CpuIdleDriver(file.string()), "haltpoll");
+  std::ofstream(file) << "";
+  EXPECT_EQ(wire::CpuIdleDriver(file.string()), "");
+  std::filesystem::remove(file);
+  EXPECT_EQ(wire::CpuIdleDriver(file.string()), "") << "no such file";
 }
 
 // A DAMON admin tree as the kernel lays it out: kdamonds/K/state, kdamonds/K/contexts/C/monitoring_attrs/intervals.
@@ -395,19 +394,19 @@ TEST(DamonSampleInterval, IsTheShortestOfTheMonitorsThatRun) {
   EXPECT_EQ(wire::DamonSampleIntervalUs(tree.path()), 200000) << "one without a context samples nothing";
 }
 
-TEST(DamonSampleInterval, ReadsThisHostsKernel) {
-  const long long sample_us = wire::DamonSampleIntervalUs();
-  EXPECT_GE(sample_us, 0);
+// Where this host's kernel runs a monitor, its default tree is read: an interval no longer than the first
+// context's.
+TEST(DamonSampleInterval, ReadsThisHostsKernelWhereAMonitorRuns) {
   std::ifstream state("/sys/kernel/mm/damon/admin/kdamonds/0/state");
+  std::ifstream interval("/sys/kernel/mm/damon/admin/kdamonds/0/contexts/0/monitoring_attrs/intervals/sample_us");
   std::string said;
-  if (state >> said && said == "on") {
-    std::ifstream interval("/sys/kernel/mm/damon/admin/kdamonds/0/contexts/0/monitoring_attrs/intervals/sample_us");
-    long long first = 0;
-    if (interval >> first) {
-      EXPECT_GT(sample_us, 0);
-      EXPECT_LE(sample_us, first);
-    }
+  long long first = 0;
+  if (!(state >> said) || said != "on" || !(interval >> first)) {
+    GTEST_SKIP() << "no DAMON monitor runs on this host (kdamonds/0 not on)";
   }
+  const long long sample_us = wire::DamonSampleIntervalUs();
+  EXPECT_GT(sample_us, 0);
+  EXPECT_LE(sample_us, first);
 }
 
 // A process that runs at a realtime priority (as wire::EnterScheduling puts it) and never blocks is ended by the

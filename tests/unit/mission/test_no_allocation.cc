@@ -1,5 +1,5 @@
-// The control step (every task, both cascade passes, the wheel torques) and the plant step must not allocate:
-// they are what runs at 100 Hz on a robot. This binary replaces malloc, calloc and realloc (which operator new
+// The control step (every task, both passes of the hierarchy, the wheel torques), the plant step and a whole
+// mission's period must not allocate: they are what runs at 100 Hz. This binary replaces malloc, calloc and realloc (which operator new
 // uses too) with counting versions, and counts only inside the scopes under test.
 #include <gtest/gtest.h>
 
@@ -11,6 +11,7 @@
 #include "caging/io/config.h"
 #include "caging/control/controller.h"
 #include "caging/mission/measurement_faults.h"
+#include "caging/mission/mission.h"
 #include "caging/decision/phases.h"
 #include "caging/plant/physics.h"
 #include "test_files.h"
@@ -117,6 +118,34 @@ TEST_P(NoAllocationTest, ControlAndPlantStepsDoNotAllocate) {
   }
   // The steps measured must have exercised the inequality levels, or this test would prove less than it says.
   EXPECT_GT(most_inequality_rows, 0);
+}
+
+// A whole mission, period by period (the coordinator's control with its record and decision, the plant, the
+// recorder's observation): no period allocates but those that enter a phase (the waiting phase's parking
+// assignment) and the first (the record's vectors take their sizes).
+TEST_P(NoAllocationTest, AMissionsPeriodsDoNotAllocate) {
+  const Scene scene = LoadScene(ConfigPath(GetParam()));
+  Mission mission(scene, AgentKind::kFsm, 1);
+  long periods = 0, allocating = 0, entering = 0;
+  std::string where;
+  while (!mission.finished() && periods < 20000) {
+    const PhaseId before = mission.phase();
+    long seen = 0;
+    {
+      AllocationCounter counter;
+      mission.Step();
+      seen = counter.count();
+    }
+    const bool entered = mission.phase() != before;
+    entering += entered;
+    if (seen > 0 && periods > 0 && !entered) {
+      if (allocating == 0) where = "period " + std::to_string(periods) + " in " + PhaseName(before);
+      ++allocating;
+    }
+    ++periods;
+  }
+  EXPECT_EQ(allocating, 0) << allocating << " of " << periods << " periods allocated, the first at " << where;
+  EXPECT_GE(entering, 3) << "the mission did not go through its phases";
 }
 
 TEST(NoAllocation, MeasurementChannelObserveDoesNotAllocate) {
