@@ -6,11 +6,12 @@ find_package(Threads REQUIRED)
 add_executable(caging-experiment experiment/main.cc)
 target_link_libraries(caging-experiment PRIVATE caging_io Threads::Threads)
 
-# Who is who in a mission (participant ids), who leads among a role's replicas, and the replicas' state machines:
-# plain values and an injected clock, no transport (unit tested).
+# Who is who in a mission (participant ids), who leads among a role's replicas, the replicas' state machines, and
+# what a participant keeps across its restarts: plain values and an injected clock, no transport (unit tested).
 add_library(caging_replication STATIC replication/coordinator_leadership.cc replication/environment_replica.cc
-  replication/participant.cc)
+  replication/participant.cc replication/saved_state.cc)
 target_include_directories(caging_replication PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(caging_replication PUBLIC caging_core)
 
 if(CAGING_BUILD_DDS)
   # The DDS layer: a thin RAII wrapper, the wire conversions, and the processes.

@@ -26,9 +26,10 @@ target_link_libraries(caging_unit_tests PRIVATE caging_io GTest::gtest_main)
 target_compile_definitions(caging_unit_tests PRIVATE CAGING_CONFIG_DIR="${PROJECT_SOURCE_DIR}/config")
 gtest_discover_tests(caging_unit_tests PROPERTIES LABELS unit)
 
-# Participant ids, and the replicas' leadership state machines on the tests' own clock.
+# Participant ids, the replicas' leadership state machines on the tests' own clock, the saved states.
 add_executable(caging_replication_unit_tests unit/replication/test_coordinator_leadership.cc
-  unit/replication/test_environment_replica.cc unit/replication/test_lead.cc unit/replication/test_participant.cc)
+  unit/replication/test_environment_replica.cc unit/replication/test_lead.cc unit/replication/test_participant.cc
+  unit/replication/test_saved_state.cc)
 target_link_libraries(caging_replication_unit_tests PRIVATE caging_replication GTest::gtest_main)
 gtest_discover_tests(caging_replication_unit_tests PROPERTIES LABELS unit)
 

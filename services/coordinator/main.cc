@@ -35,6 +35,7 @@
 #include "caging/mission/measurement_faults.h"
 #include "caging/mission/mission_control.h"
 #include "replication/coordinator_leadership.h"
+#include "replication/saved_state.h"
 #include "wire.h"
 
 namespace {
@@ -92,6 +93,13 @@ class Coordinator {
         leadership_(options.id, options.standby, scene.dt_s, Clock::now()) {
     proximity_.Resize(n_, static_cast<int>(scene.obstacles.size()));
     record_.errors.Resize(n_);  // no period's record allocates
+    // Other coordinators' statuses (and this one's own, which the reader gets too) are taken in when a
+    // measurement wakes the loop: their arrival stamps say when they came, and waking for them would cost every
+    // period a wake-up.
+    if (status_in_) {
+      std::lock_guard<std::mutex> lock(bus_.mutex());
+      status_in_->WakeAfter(0);
+    }
     wire::Announce(announce_, Self(options.id), scene.digest);
   }
 
@@ -342,25 +350,14 @@ class Coordinator {
 
   void ResumeFromStateFile() {
     if (leadership_.following()) return;  // a standby resumes from the leader
-    // The layout SaveState writes: steps, phase, decided phase, entry times, parking slots, term, wall-clock time
-    // of the save.
-    const size_t size = 3 + kPhaseCount + 1 + static_cast<size_t>(n_) + 2;
-    const auto saved = state_file_.Load(size);
+    const auto values = state_file_.Load(replication::SavedMission::Values(n_));
+    const auto saved = values ? replication::SavedMission::FromValues(*values, n_) : std::nullopt;
     if (!saved) return;
-    MissionOutcome outcome;
-    outcome.steps = static_cast<long>((*saved)[0]);
-    outcome.phase = static_cast<PhaseId>(static_cast<int>((*saved)[1]));
-    const auto decided = static_cast<PhaseId>(static_cast<int>((*saved)[2]));
-    for (int p = 0; p <= kPhaseCount; ++p) {
-      if ((*saved)[3 + p] >= 0) outcome.entry_times_s[p] = (*saved)[3 + p];
-    }
-    for (int i = 0; i < n_; ++i) outcome.parking_slots.push_back(static_cast<int>((*saved)[4 + kPhaseCount + i]));
     resumed_from_state_file_ = true;
-    leadership_.ResumeTerm(static_cast<std::uint32_t>((*saved)[size - 2]));  // the robots follow it still
-    const double saved_unix_s = (*saved)[size - 1];
+    leadership_.ResumeTerm(saved->term);  // the robots follow it still
     const double now_unix_s = std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
-    const std::chrono::duration<double> since(std::max(0.0, now_unix_s - saved_unix_s));
-    Resume(outcome, decided, std::chrono::duration_cast<Clock::duration>(since));
+    const std::chrono::duration<double> since(std::max(0.0, now_unix_s - saved->saved_unix_s));
+    Resume(saved->outcome, saved->decided, std::chrono::duration_cast<Clock::duration>(since));
     std::cerr << name_ << ": resumed the mission from " << options_.state_file << " at tick " << tick_ << " in phase "
               << PhaseName(control_.phase()) << " (" << gap_periods_ << " periods held)\n";
   }
@@ -370,13 +367,12 @@ class Coordinator {
   // refused by the robots ("for another tick") and the mission's clock would end a period behind the wall clock.
   void SaveState() {
     if (options_.state_file.empty()) return;
-    const MissionOutcome outcome = control_.Outcome();
-    saved_.assign({static_cast<double>(outcome.steps), static_cast<double>(static_cast<int>(outcome.phase)),
-                   static_cast<double>(static_cast<int>(control_.decided_phase()))});
-    for (int p = 0; p <= kPhaseCount; ++p) saved_.push_back(outcome.entry_times_s[p] ? *outcome.entry_times_s[p] : -1.0);
-    for (int slot : outcome.parking_slots) saved_.push_back(slot);
-    saved_.push_back(leadership_.lead().term);
-    saved_.push_back(std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count());
+    replication::SavedMission saved;
+    saved.outcome = control_.Outcome();
+    saved.decided = control_.decided_phase();
+    saved.term = leadership_.lead().term;
+    saved.saved_unix_s = std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
+    saved.ToValues(&saved_);
     state_file_.Save(saved_);
   }
 

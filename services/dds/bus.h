@@ -5,7 +5,8 @@
 // condition on its own thread.
 //
 // QoS comes from one profile file (deploy/qos/caging_profiles.xml), never from code: a participant profile per
-// transport ("caging_shm", "caging_udp") and the endpoint profiles "control" and "announce".
+// transport ("caging_shm", "caging_udp") and the endpoint profiles ("control", "control_realtime", "status",
+// "watch", "announce").
 #pragma once
 
 #include <fastdds/dds/core/status/StatusMask.hpp>

@@ -33,6 +33,7 @@
 #include "caging/model/obstacles.h"
 #include "caging/plant/physics.h"
 #include "replication/environment_replica.h"
+#include "replication/saved_state.h"
 #include "wire.h"
 
 namespace {
@@ -106,10 +107,12 @@ class Environment {
     // A restart: the object is where it was, at rest. While this process was down the world stood still for the
     // robots too (each worked out its contact with the object as last seen), and they braked to a stop: an
     // object resumed at its old speed would run into the robots ahead of it. A standby takes the leader's instead.
-    if (const auto saved = state_file_.Load(2); saved && replication_.leading()) {
-      object_.position = Eigen::Vector2d((*saved)[0], (*saved)[1]);
-      std::cerr << name_ << ": resumed the object from the state file at (" << (*saved)[0] << ", " << (*saved)[1]
-                << ")\n";
+    const auto values = state_file_.Load(replication::SavedObject::kValues);
+    if (const auto saved = values ? replication::SavedObject::FromValues(*values) : std::nullopt;
+        saved && replication_.leading()) {
+      object_.position = saved->position;
+      std::cerr << name_ << ": resumed the object from the state file at (" << saved->position.x() << ", "
+                << saved->position.y() << ")\n";
     }
     const int code = mode_ == wire::Mode::kLockstep ? RunLockstep() : RunRealtime();
     if (code != 0) return code;
@@ -205,7 +208,7 @@ class Environment {
     }
     physics_.AdvanceObject(scene_.dt_s, push_, &object_);
     ++periods_since_adopted_;
-    saved_object_.assign({object_.position.x(), object_.position.y()});
+    replication::SavedObject{object_.position}.ToValues(&saved_object_);
     state_file_.Save(saved_object_);
     ++tick_;
     mission_cpu_.Start();  // the first measurement: the mission runs
@@ -244,7 +247,9 @@ class Environment {
       bus_.WaitUntil(
           [&] {
             Drain(std::nullopt, nullptr);
-            return finished_ || wire::StopRequested() || EveryLiveRobotFresh(period.start(), silent);
+            const int waited_for = LiveRobotsNotFresh(period.start(), silent);
+            states_.WakeAfter(waited_for);  // woken once, when their states may all be in
+            return finished_ || wire::StopRequested() || waited_for == 0;
           },
           period.NextAt(kGiveUpOnLateRobots) - Clock::now());
       if (finished_ || wire::StopRequested()) break;
@@ -263,17 +268,16 @@ class Environment {
     return 0;
   }
 
-  // Whether every robot has reported in this period, but for those silent for longer than `silent` (killed,
+  // How many robots have not reported in this period, but for those silent for longer than `silent` (killed,
   // frozen): waiting for them would hold the others' measurements to the middle of the period, past when those
   // robots stop waiting for them. A state is of the period when it came after the period's boundary: one of a
   // robot that was late for the period before, taken in after that period's measurement, is not this period's,
   // and measuring as soon as it is in would measure that robot a period behind from then on.
-  bool EveryLiveRobotFresh(Clock::time_point period_start, std::chrono::nanoseconds silent) const {
+  int LiveRobotsNotFresh(Clock::time_point period_start, std::chrono::nanoseconds silent) const {
     const auto now = Clock::now();
-    for (int i = 0; i < n_; ++i) {
-      if (heard_[i] < period_start && now - heard_[i] <= silent) return false;
-    }
-    return true;
+    int not_fresh = 0;
+    for (int i = 0; i < n_; ++i) not_fresh += heard_[i] < period_start && now - heard_[i] <= silent;
+    return not_fresh;
   }
 
   // Brings the object to the start of the period `periods` after that of the leader's measurement `m`: on from
@@ -310,6 +314,10 @@ class Environment {
       return wire::PeriodsBefore(*leader_measurement_, states_used_, ReportedSince(period_start), scene_.dt_s);
     };
     const auto taken = [&] { return Taken(*leader_measurement_); };
+    {
+      std::lock_guard<std::mutex> lock(bus_.mutex());
+      states_.WakeAfter(1);  // each state may tell which period the leader's measurement is of
+    }
     const bool heard = bus_.WaitUntil(
         [&] {
           Drain(std::nullopt, nullptr);

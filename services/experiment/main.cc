@@ -200,10 +200,10 @@ std::optional<ExperimentOptions> ParseExperimentOptions(int argc, char** argv) {
     throw caging::UsageError("--grid-dt must be a positive number of seconds, got '" + flags.Get("--grid-dt", "") +
                              "'");
   }
-  for (const std::string& name : Split(flags.Get("--agents", "dtmc,fsm,dtmc-recovering"), ',')) {
+  for (const std::string& name : Split(flags.Get("--agents", caging::AgentNames(",")), ',')) {
     AgentKind kind;
     if (!caging::ParseAgentName(name, &kind)) {
-      throw caging::UsageError("--agents: '" + name + "' is not one of dtmc, fsm, dtmc-recovering");
+      throw caging::UsageError("--agents: '" + name + "' is not one of " + caging::AgentNames());
     }
     if (std::find(o.agents.begin(), o.agents.end(), kind) != o.agents.end()) {
       throw caging::UsageError("--agents: '" + name + "' given twice");

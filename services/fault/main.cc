@@ -1,6 +1,6 @@
 // caging-fault: injects a fault into a running distributed mission, as caging-launch --fault does.
 //
-//   caging-fault --fault SPEC [--robots N] [--domain D] [--transport shm|udp] [--discovery-server IP:PORT]
+//   caging-fault --fault SPEC --config FILE [--domain D] [--transport shm|udp] [--discovery-server IP:PORT]
 //                [--profiles FILE]
 //
 // SPEC is KIND:PARTICIPANT[@T][+DURATION][=VALUE] (services/dds/faults.h). With @T it waits until the mission's

@@ -8,7 +8,8 @@
 // status listing the environment missing; a coordinator fault at the first robot state holding a safe stop, or
 // the first status of another coordinator. Recovered: at the first status after that which was not held and lists
 // the participant neither missing nor late (for drop and stale, not before their window ends). A stale state (a
-// stuck sensor that keeps sending) is not noticed by the coordinator: it stays undetected. A death nobody injected
+// stuck sensor that keeps sending) is noticed by the coordinator's StuckMeasurementCheck, which lists the robot
+// late. A death nobody injected
 // (kind crash) is injected when the supervisor reaps it and detected and recovered as a kill is. A standby's death
 // (coordinator-2, or an environment replica that was not leading) is detected when the supervisor reaps it, and is
 // over when it runs again. A standby's freeze is detected when the kernel tells the supervisor it stopped, and

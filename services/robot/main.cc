@@ -29,6 +29,7 @@
 
 #include "caging/model/obstacles.h"
 #include "caging/plant/physics.h"
+#include "replication/saved_state.h"
 #include "wire.h"
 
 namespace {
@@ -87,9 +88,10 @@ class Robot {
     // A restart: the robot is where the hardware is. Its drives stopped with the process that commanded them, so
     // it stands still there (the twist saved is that of the last period run). The object is wherever the mission
     // took it: unknown until a command reports it, not at its start.
-    if (const auto saved = state_file_.Load(9)) {
-      for (int k = 0; k < 3; ++k) team_.q(3 * id + k) = (*saved)[k];
-      std::cerr << name_ << ": resumed from " << state_file << " at (" << (*saved)[0] << ", " << (*saved)[1]
+    const auto values = state_file_.Load(replication::SavedRobot::kValues);
+    if (const auto saved = values ? replication::SavedRobot::FromValues(*values) : std::nullopt) {
+      team_.q.segment<3>(3 * id) = saved->pose;
+      std::cerr << name_ << ": resumed from " << state_file << " at (" << saved->pose.x() << ", " << saved->pose.y()
                 << "), at rest\n";
     } else {
       last_object_ = ObjectState{scene.object_start, Eigen::Vector2d::Zero()};
@@ -328,8 +330,7 @@ class Robot {
                  team_.qdot.segment<3>(3 * id_));
     applied_ = model_.ClipWheelTorques(torques);
     ++figures_.ticks;
-    saved_.assign({team_.q(3 * id_), team_.q(3 * id_ + 1), team_.q(3 * id_ + 2), team_.qdot(3 * id_),
-                   team_.qdot(3 * id_ + 1), team_.qdot(3 * id_ + 2), applied_.x(), applied_.y(), applied_.z()});
+    replication::SavedRobot{team_.q.segment<3>(3 * id_), team_.qdot.segment<3>(3 * id_), applied_}.ToValues(&saved_);
     state_file_.Save(saved_);
   }
 

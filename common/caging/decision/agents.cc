@@ -8,6 +8,10 @@ namespace caging {
 
 double PhaseMeasure(double phase_error_norm) { return 1.0 - std::exp(-phase_error_norm); }
 
+namespace {
+constexpr AgentKind kAgentKinds[] = {AgentKind::kDtmc, AgentKind::kFsm, AgentKind::kDtmcRecovering};
+}  // namespace
+
 const char* AgentName(AgentKind kind) {
   switch (kind) {
     case AgentKind::kDtmc: return "dtmc";
@@ -18,13 +22,19 @@ const char* AgentName(AgentKind kind) {
 }
 
 bool ParseAgentName(const std::string& name, AgentKind* kind) {
-  for (AgentKind k : {AgentKind::kDtmc, AgentKind::kFsm, AgentKind::kDtmcRecovering}) {
+  for (AgentKind k : kAgentKinds) {
     if (name == AgentName(k)) {
       *kind = k;
       return true;
     }
   }
   return false;
+}
+
+std::string AgentNames(const char* separator) {
+  std::string names;
+  for (AgentKind k : kAgentKinds) names += (names.empty() ? "" : separator) + std::string(AgentName(k));
+  return names;
 }
 
 TransitionRow DtmcTransition(double alpha, double p_stay) {
@@ -40,10 +50,7 @@ DtmcAgent::DtmcAgent(double p_stay, std::uint64_t seed) : p_stay_(p_stay), rng_(
 }
 
 bool DtmcAgent::Advance(double alpha) {
-  // A uniform double in [0, 1) from the top 53 bits: unlike std::uniform_real_distribution, the same on every
-  // standard library.
-  const double u = static_cast<double>(rng_() >> 11) * 0x1.0p-53;
-  return u < DtmcTransition(alpha, p_stay_).advance;
+  return Uniform01(rng_) < DtmcTransition(alpha, p_stay_).advance;
 }
 
 double RegressionGrowth(double previous_error_norm, double exit_error_norm, double margin) {
@@ -68,7 +75,7 @@ RecoveringDtmcAgent::RecoveringDtmcAgent(double p_stay, std::uint64_t seed, doub
   }
 }
 
-double RecoveringDtmcAgent::Uniform() { return static_cast<double>(rng_() >> 11) * 0x1.0p-53; }
+double RecoveringDtmcAgent::Uniform() { return Uniform01(rng_); }
 
 bool RecoveringDtmcAgent::Advance(double alpha) { return Uniform() < DtmcTransition(alpha, p_stay_).advance; }
 

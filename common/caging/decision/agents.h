@@ -7,6 +7,8 @@
 #include <random>
 #include <string>
 
+#include "caging/model/random.h"
+
 namespace caging {
 
 // alpha = 1 - exp(-|e_S|_2), eq. (35).
@@ -17,6 +19,8 @@ enum class AgentKind { kDtmc, kFsm, kDtmcRecovering };
 const char* AgentName(AgentKind kind);
 // The kind named by AgentName; false if `name` names none.
 bool ParseAgentName(const std::string& name, AgentKind* kind);
+// Every kind's name, in order, joined by `separator`: "dtmc, fsm, dtmc-recovering".
+std::string AgentNames(const char* separator = ", ");
 
 // What an agent decides in a control period: stay in the current phase, advance to the next one, or go back to the
 // previous one (only the recovering DTMC does).

@@ -63,7 +63,7 @@ AgentKind CommandLine::GetAgent(const std::string& flag, AgentKind fallback) con
   if (it == values_.end()) return fallback;
   AgentKind kind = fallback;
   if (!ParseAgentName(it->second, &kind)) {
-    throw UsageError(flag + " must be one of dtmc, fsm, dtmc-recovering, got '" + it->second + "'");
+    throw UsageError(flag + " must be one of " + AgentNames() + ", got '" + it->second + "'");
   }
   return kind;
 }

@@ -159,7 +159,7 @@ MeasurementChannel::MeasurementChannel(int robots, std::vector<MeasurementFault>
   for (const MeasurementFault& fault : faults_) ValidateFault(fault, robots);
 }
 
-double MeasurementChannel::Uniform() { return static_cast<double>(rng_() >> 11) * 0x1.0p-53; }
+double MeasurementChannel::Uniform() { return Uniform01(rng_); }
 
 double MeasurementChannel::Gaussian() {
   // Box-Muller with one of its two outputs: u1 in (0, 1] keeps the logarithm finite.

@@ -29,6 +29,7 @@
 
 #include <Eigen/Core>
 
+#include "caging/model/random.h"
 #include "caging/model/team_state.h"
 
 namespace caging {
