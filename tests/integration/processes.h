@@ -71,6 +71,21 @@ inline const SceneEdits kRobotsStartedAroundTheObject = {
     {"robot_start { x: 1.5 y: 8.0 theta_rad: 0.0 }", "robot_start { x: 6.748 y: 6.2 theta_rad: 0.0 }"},
     {"robot_start { x: 3.0 y: 1.5 theta_rad: 0.0 }", "robot_start { x: 11.252 y: 6.2 theta_rad: 0.0 }"}};
 
+// The same, and the object's goal, with the parking slots about it, 8 m on from its start, short of the obstacles
+// the scene carries it between: a realtime mission with the FSM, seed 1, in manipulation from 6.8 s to 23.5 s and
+// done at 28.3 s, some 28 s of wall-clock time where the scene as shipped takes 73 s.
+inline const SceneEdits kShortMission = [] {
+  SceneEdits edits = kRobotsStartedAroundTheObject;
+  edits.push_back({"goal { x: 31.0 y: 6.0 }", "goal { x: 17.0 y: 7.0 }"});
+  edits.push_back({"parking { x: 31.0 y: 10.5 theta_rad: 1.5707963267948966 }",
+                   "parking { x: 17.0 y: 11.5 theta_rad: 1.5707963267948966 }"});
+  edits.push_back({"parking { x: 27.1 y: 3.75 theta_rad: 3.6651914291880923 }",
+                   "parking { x: 13.1 y: 4.75 theta_rad: 3.6651914291880923 }"});
+  edits.push_back({"parking { x: 34.9 y: 3.75 theta_rad: -0.5235987755982988 }",
+                   "parking { x: 20.9 y: 4.75 theta_rad: -0.5235987755982988 }"});
+  return edits;
+}();
+
 // A process started from the test, with its output in a file.
 struct Process {
   pid_t pid = -1;

@@ -340,7 +340,8 @@ TEST(Lockstep, ACpuLeftOutAtTheStartIsTakenBackOnceTheWorkOnItEnds) {
 TEST(Realtime, RunsAtTheScenesRateAndCountsMissedDeadlines) {
   const int domain = 78;
   const fs::path dir = ScratchDirectory("realtime");
-  Process launch = Start({Bin("caging-launch"), "--config", ConfigPath("paper_scene.textproto"), "--out",
+  // The short mission (kShortMission): some 21 s with the default agent.
+  Process launch = Start({Bin("caging-launch"), "--config", EditedScene(dir, kShortMission).string(), "--out",
                           (dir / "out").string(), "--domain", std::to_string(domain), "--mode", "realtime", "--quiet"},
                          dir / "launch.out");
   const auto start = std::chrono::steady_clock::now();
@@ -355,14 +356,14 @@ TEST(Realtime, RunsAtTheScenesRateAndCountsMissedDeadlines) {
   ASSERT_TRUE(std::regex_search(summary, m, std::regex("\"sim_time_s\": ([0-9.]+)")));
   EXPECT_GE(wall, 0.95 * std::stod(m[1].str()));
   // A DEADLINE (five periods) is missed only when a process stalls for 50 ms. On an idle machine that does not
-  // happen (0 of about 6250 periods in every run seen); on a busy shared 2-core machine a few stalls do, each
-  // counted. The bound allows those few and still fails a process that falls silent for longer or often.
+  // happen; on a busy shared 2-core machine a few stalls do, each counted. The bound allows those few and still
+  // fails a process that falls silent for longer or often.
   const double priority = HostGrantsRealtimePriority() ? 20.0 : 0.0;
   for (const char* who : {"coordinator", "environment", "robot-0", "robot-1", "robot-2"}) {
     const std::string figures = ReadFile(dir / "out" / "logs" / (std::string(who) + ".json"));
     const double misses = Figure(figures, "deadline_misses");
     ASSERT_FALSE(std::isnan(misses)) << who << " reported no deadline_misses: " << figures;
-    EXPECT_LE(misses, 12.0) << who << " missed deadlines in more than 0.2 % of the periods: " << figures;
+    EXPECT_LE(misses, 12.0) << who << " missed more than 12 deadlines: " << figures;
     // The launcher's default: round-robin realtime scheduling at priority 20, or the normal scheduler (0), which
     // the process falls back to, saying so, where this host refuses it.
     EXPECT_EQ(Figure(figures, "realtime_priority"), priority) << who << ": " << figures;

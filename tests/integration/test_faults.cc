@@ -1,8 +1,8 @@
 // Faults injected into real distributed missions: processes killed with SIGKILL, frozen with SIGSTOP, delayed by
 // their fault hook, while the mission is in its manipulation phase. The missions run the default scene with its
-// robots started around the object (kRobotsStartedAroundTheObject: manipulation from 6.8 s to 47.1 s in a realtime
-// run with the FSM, done at 51.9 s, where from the scene's own start they take 73 s), and the faults come 3.2 s
-// into the manipulation phase (kFaultAt), as they came at 30 s from the scene's own start. Each test on a domain
+// robots started around the object and its goal 8 m on (FaultScene: manipulation from 6.8 s to 23.5 s with the
+// FSM, seed 1, done at 28.3 s, where the scene as shipped takes 73 s), and the faults come 3.2 s into the
+// manipulation phase (kFaultAt). Each test on a domain
 // id of its own; each mission is seeded; nothing may be left behind. The missions run on the default transport,
 // shared memory, except the delayed one, which runs over UDP as across hosts.
 //
@@ -39,8 +39,8 @@ std::string At(double after = 0) {
   return text.str();
 }
 
-// The scene of the missions, into dir.
-fs::path FaultScene(const fs::path& dir) { return EditedScene(dir, kRobotsStartedAroundTheObject); }
+// The scene of the missions, into dir (kShortMission).
+fs::path FaultScene(const fs::path& dir) { return EditedScene(dir, kShortMission); }
 
 struct Fault {
   std::string kind, participant;
@@ -713,7 +713,7 @@ TEST(Faults, StandbysCutOffFromTheRobotsDoNotTakeOver) {
 // The deploy tool against a running mission: caging-fault delays every sample robot-0 publishes; and, from the
 // launcher, the coordinator loses half of robot-1's states for 3 s (the paper's loss of partial state information)
 // and then sees robot-2's state stuck for 2 s (a sensor that keeps sending an old value). Its verdict is not read,
-// so it runs the published DTMC, the default agent (manipulation from 3.0 s to 40.0 s with seed 1).
+// so it runs the published DTMC, the default agent (manipulation from 3.0 s to 16.5 s with seed 1, done at 21.3 s).
 TEST(Faults, DelayedParticipantAndLostOrStuckMeasurementsAreNoticedByTheCoordinator) {
   const int domain = 85;
   const fs::path dir = ScratchDirectory("delay_tool");
@@ -722,8 +722,8 @@ TEST(Faults, DelayedParticipantAndLostOrStuckMeasurementsAreNoticedByTheCoordina
                             "delay:robot-0@" + At(2) + "+2=0.03"},
                            dir / "fault.out");
   const MissionRun run = Launch(domain, "delay",
-                                {"--transport", "udp", "--fault", "drop:robot-1@" + At(12) + "+3=0.5", "--fault",
-                                 "stale:robot-2@" + At(20) + "+2"},
+                                {"--transport", "udp", "--fault", "drop:robot-1@" + At(4) + "+3=0.5", "--fault",
+                                 "stale:robot-2@" + At(7.5) + "+2"},
                                 "dtmc");
   EXPECT_EQ(injector.WaitFor(std::chrono::seconds(30)), 0) << ReadFile(dir / "fault.out");
   EXPECT_TRUE(run.code == 0 || run.code == 1) << run.output;
