@@ -53,7 +53,9 @@ constexpr int kSilentRounds = 3;
 replication::ParticipantId Self(std::uint32_t id) {
   return replication::ParticipantId::Member(replication::Role::kCoordinator, id);
 }
-replication::ParticipantId Environment() { return replication::ParticipantId::Member(replication::Role::kEnvironment, 1); }
+replication::ParticipantId Environment() {
+  return replication::ParticipantId::Member(replication::Role::kEnvironment, 1);
+}
 
 struct Options {
   wire::ServiceOptions service;
@@ -344,7 +346,8 @@ class Coordinator {
     const MissionOutcome outcome = wire::OutcomeFromStatus(*leader_, options_.agent, options_.seed, scene_.dt_s);
     Resume(outcome, static_cast<PhaseId>(leader_->next_phase()), leader_silent_for);
     std::cerr << name_ << ": coordinator " << leader_->coordinator_id() << " silent; taking over at tick " << tick_
-              << " in phase " << PhaseName(control_.phase()) << " under term " << leadership_.lead().term << " (" << gap_periods_
+              << " in phase " << PhaseName(control_.phase()) << " under term " << leadership_.lead().term << " ("
+              << gap_periods_
               << " periods held)\n";
   }
 
@@ -493,7 +496,8 @@ class Coordinator {
   // periods_ago: the period reported is that many before the one the newest samples are of (a period nobody
   // controlled, reported after a restart or a takeover).
   void PublishStatus(const std::vector<int>& missing, std::uint64_t periods_ago = 0) {
-    msg::StepStatus s = wire::ToStatus(tick_, leadership_.lead(), record_, control_.decided_phase(), control_.Outcome());
+    msg::StepStatus s =
+        wire::ToStatus(tick_, leadership_.lead(), record_, control_.decided_phase(), control_.Outcome());
     for (int who : missing) {
       if (who < 0) {
         s.environment_missing(true);

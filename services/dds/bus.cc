@@ -266,8 +266,8 @@ bool Bus::WaitUntil(const std::function<bool()>& pred, std::chrono::steady_clock
     const auto now = std::chrono::steady_clock::now();
     if (now >= deadline) return false;
     // In slices, so that a predicate that also looks at a signal flag or the clock sees it when no sample arrives.
-    arrived_.wait_for(lock, std::min<std::chrono::steady_clock::duration>(deadline - now, std::chrono::milliseconds(20)),
-                      [this] { return woken_; });
+    const auto slice = std::min<std::chrono::steady_clock::duration>(deadline - now, std::chrono::milliseconds(20));
+    arrived_.wait_for(lock, slice, [this] { return woken_; });
   }
 }
 

@@ -5,8 +5,9 @@
 // program of this project answers that one call from a copy kept per thread.
 //
 // How: this definition of `syscall` is in the executable, which the dynamic linker searches before the C library,
-// so Fast DDS's calls bind to it (`tests/unit/dds/test_thread_id.cc` checks that). Every other system call goes on to the C
-// library's `syscall`, and so does the first gettid of each thread (through `gettid()`, which does not come here).
+// so Fast DDS's calls bind to it (`tests/unit/dds/test_thread_id.cc` checks that). Every other system call goes on to
+// the C library's `syscall`, and so does the first gettid of each thread (through `gettid()`, which does not come
+// here).
 #include <dlfcn.h>
 #include <pthread.h>
 #include <sys/syscall.h>

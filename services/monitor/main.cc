@@ -190,7 +190,8 @@ class Monitor {
     first = true;
     for (const auto& [id, tick] : robot_tick_) {
       o << (first ? "" : ", ") << "{\"id\": " << id << ", \"alive\": "
-        << (alive.count(replication::ParticipantId::Robot(id).Name()) ? "true" : "false") << ", \"last_tick\": " << tick << "}";
+        << (alive.count(replication::ParticipantId::Robot(id).Name()) ? "true" : "false")
+        << ", \"last_tick\": " << tick << "}";
       first = false;
     }
     o << "], \"phase\": ";

@@ -264,7 +264,8 @@ int MaxInequalityRows(int robots, const std::vector<const TaskStack*>& stacks, c
 }  // namespace
 
 TwoPassController::TwoPassController(const RobotinoModel& model, int robots, HierarchyParams params,
-                                         const std::vector<const TaskStack*>& stacks, const TaskContext& context_for_sizes)
+                                         const std::vector<const TaskStack*>& stacks,
+                                         const TaskContext& context_for_sizes)
     : model_(model),
       robots_(robots),
       cascade_(3 * robots, MaxInequalityRows(robots, stacks, context_for_sizes), params) {

@@ -73,7 +73,8 @@ void FillControlOutput(const RobotinoModel& model, const TeamState& state, const
 }
 
 TaskStackController::TaskStackController(const RobotinoModel& model, int robots, HierarchyParams params,
-                                         const std::vector<const TaskStack*>& stacks, const TaskContext& context_for_sizes)
+                                         const std::vector<const TaskStack*>& stacks,
+                                         const TaskContext& context_for_sizes)
     : model_(model),
       robots_(robots),
       hierarchy_(3 * robots, std::max(kLimitRowsPerRobot * robots, MaxLevelRows(robots, stacks, context_for_sizes)),

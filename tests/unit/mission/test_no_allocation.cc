@@ -1,6 +1,6 @@
 // The control step (every task, both passes of the hierarchy, the wheel torques), the plant step and a whole
-// mission's period must not allocate: they are what runs at 100 Hz. This binary replaces malloc, calloc and realloc (which operator new
-// uses too) with counting versions, and counts only inside the scopes under test.
+// mission's period must not allocate: they are what runs at 100 Hz. This binary replaces malloc, calloc and realloc
+// (which operator new uses too) with counting versions, and counts only inside the scopes under test.
 #include <gtest/gtest.h>
 
 #include <atomic>

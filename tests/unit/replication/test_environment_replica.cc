@@ -104,7 +104,9 @@ TEST(EnvironmentReplica, AStandbyComingInStepCatchesUpWithALateLeaderAndStartsOv
   EXPECT_EQ(d.periods, 1);
   EXPECT_FALSE(standby.leading());
   // Six more in step: ten in a row counting the catch-up.
-  for (int k = 0; k < 6; ++k) EXPECT_EQ(standby.StandbyPeriod(LeadersOfPeriod(), At(t + 2 + k)).action, Action::kFollow);
+  for (int k = 0; k < 6; ++k) {
+    EXPECT_EQ(standby.StandbyPeriod(LeadersOfPeriod(), At(t + 2 + k)).action, Action::kFollow);
+  }
   EXPECT_EQ(standby.state(), State::kInStep);
   // An older object resets the count.
   EnvironmentReplica fresh = InStepStandby(3, &t);
