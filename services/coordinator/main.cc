@@ -94,7 +94,6 @@ class Coordinator {
         rounds_unheard_(n_, 0),
         leadership_(options.id, options.standby, scene.dt_s, Clock::now()) {
     proximity_.Resize(n_, static_cast<int>(scene.obstacles.size()));
-    record_.errors.Resize(n_);  // no period's record allocates
     // Other coordinators' statuses (and this one's own, which the reader gets too) are taken in when a
     // measurement wakes the loop: their arrival stamps say when they came, and waking for them would cost every
     // period a wake-up.

@@ -15,17 +15,14 @@ constexpr double kForever = 1e300;
 using replication::ParticipantId;
 using replication::Role;
 
-// The id a participant name stands for; the launcher's names are all ids (a name that is none has no role here).
-std::optional<ParticipantId> IdOf(const std::string& participant) { return ParticipantId::Parse(participant); }
-
 // The coordinator's member number, the environment replica's, of a name; 0 for another role.
 std::uint32_t MemberOf(const std::string& participant, Role role) {
-  const std::optional<ParticipantId> id = IdOf(participant);
+  const std::optional<ParticipantId> id = ParticipantId::Parse(participant);
   return id && id->role == role ? id->number : 0;
 }
 
 int RobotOf(const std::string& participant) {
-  const std::optional<ParticipantId> id = IdOf(participant);
+  const std::optional<ParticipantId> id = ParticipantId::Parse(participant);
   return id ? id->robot() : -1;
 }
 

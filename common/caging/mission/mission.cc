@@ -21,7 +21,6 @@ Mission::Mission(const Scene& scene, AgentKind agent, std::uint64_t seed, Measur
   obstacles_.QueryAll(team_, &proximity_);
   recorder_.ObserveState(team_, object_, proximity_, control_.phase());
   transitions_.reserve(16);  // a step allocates only past this many transitions
-  record_.errors.Resize(scene.robots());
 }
 
 const StepRecord& Mission::Step() {

@@ -183,6 +183,7 @@ bool MissionControl::ParkedAndAtRest(const TeamState& team) const {
 
 void MissionControl::FillTaskErrors(const PhaseStack& stack, const TeamState& team, TaskErrorLog* log) {
   const int n = team.robots();
+  if (log->regulation.size() != 3 * n) log->Resize(n);  // once per record: then no period's log allocates
   log->Clear();
   for (const auto& task : stack.levels) {
     if (!task->in_phase_error()) continue;
