@@ -78,12 +78,28 @@ if(CAGING_BUILD_DDS)
   add_dependencies(caging_integration_tests caging-sim caging-launch caging-robot caging-environment
     caging-coordinator caging-monitor caging-fault caging-replay caging-pingpong)
   # The launcher's recording parts, without DDS traffic.
-  add_executable(caging_launch_unit_tests unit/launch/test_mission_clock.cc unit/launch/test_period_matcher.cc
+  add_executable(caging_launch_unit_tests unit/launch/test_mission_clock.cc unit/nodes/test_period_matcher.cc
     unit/launch/test_fault_tracker.cc
     unit/launch/test_tick_rate_watch.cc)
   target_link_libraries(caging_launch_unit_tests PRIVATE caging_launch_parts GTest::gtest_main)
   target_include_directories(caging_launch_unit_tests PRIVATE ${PROJECT_SOURCE_DIR}/services/launch)
   gtest_discover_tests(caging_launch_unit_tests PROPERTIES LABELS unit)
+  # The nodes without a process or middleware: each node's behaviour, and whole missions over the in-process
+  # transport against caging-sim.
+  add_executable(caging_node_tests unit/nodes/test_coordinator_node.cc unit/nodes/test_environment_node.cc
+    unit/nodes/test_in_process_mission.cc
+    unit/nodes/test_robot_node.cc)
+  target_link_libraries(caging_node_tests PRIVATE caging_nodes GTest::gtest_main)
+  target_compile_definitions(caging_node_tests PRIVATE
+    CAGING_SIM_BINARY="$<TARGET_FILE:caging-sim>"
+    CAGING_CONFIG_DIR="${PROJECT_SOURCE_DIR}/config")
+  add_dependencies(caging_node_tests caging-sim)
+  gtest_discover_tests(caging_node_tests TEST_FILTER "*InProcessMission*" PROPERTIES LABELS e2e)
+  gtest_discover_tests(caging_node_tests TEST_FILTER "-*InProcessMission*" PROPERTIES LABELS unit)
+  add_executable(caging_node_allocation_tests unit/nodes/test_nodes_no_allocation.cc)
+  target_link_libraries(caging_node_allocation_tests PRIVATE caging_nodes GTest::gtest_main)
+  target_compile_definitions(caging_node_allocation_tests PRIVATE CAGING_CONFIG_DIR="${PROJECT_SOURCE_DIR}/config")
+  gtest_discover_tests(caging_node_allocation_tests PROPERTIES LABELS unit)
   # The team samples' conversions and checks, without DDS traffic.
   add_library(caging_syscall_seen_by_a_library SHARED unit/dds/syscall_seen_by_a_library.cc)
   add_executable(caging_wire_unit_tests unit/dds/test_wire.cc unit/dds/test_thread_id.cc)

@@ -26,11 +26,6 @@ namespace caging::dds {
 
 namespace fdds = eprosima::fastdds::dds;
 
-std::uint64_t NowNs() {
-  return static_cast<std::uint64_t>(
-      std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch()).count());
-}
-
 std::string DefaultProfilesFile() {
   std::error_code error;
   const std::filesystem::path exe = std::filesystem::read_symlink("/proc/self/exe", error);

@@ -76,9 +76,6 @@ class SharedMemoryLock {
 // semaphore. Files other participants still use, of this mission or any other, are mapped and stay.
 void RemoveSharedMemoryDebris();
 
-// The steady clock in nanoseconds, for latency stamps.
-std::uint64_t NowNs();
-
 // The fault hook that delays what a participant publishes: while a delay is set, every write is held back by it
 // and sent, in order, by a thread of its own. Off (the normal case) it costs one atomic load per write.
 class DelayLine {
@@ -161,8 +158,9 @@ class Writer : public eprosima::fastdds::dds::DataWriterListener {
   Writer(const Writer&) = delete;
   Writer& operator=(const Writer&) = delete;
 
-  bool Write(Sample& sample) {
-    if (!bus_.delay_line().active()) return writer_->write(&sample);
+  // (Fast DDS's write takes a mutable pointer; it only reads the sample.)
+  bool Write(const Sample& sample) {
+    if (!bus_.delay_line().active()) return writer_->write(const_cast<Sample*>(&sample));
     bus_.delay_line().Defer([writer = writer_, copy = sample]() mutable { writer->write(&copy); });
     return true;
   }

@@ -63,20 +63,6 @@ void LimitRunaway(const std::string& who) {
   }
 }
 
-std::vector<double> ToVector(const Eigen::VectorXd& v) { return std::vector<double>(v.data(), v.data() + v.size()); }
-
-Eigen::VectorXd FromVector(const std::vector<double>& v) {
-  return Eigen::Map<const Eigen::VectorXd>(v.data(), static_cast<Eigen::Index>(v.size()));
-}
-
-template <class Numbers>
-bool AllFinite(const Numbers& numbers) {
-  for (double x : numbers) {
-    if (!std::isfinite(x)) return false;
-  }
-  return true;
-}
-
 }  // namespace
 
 bool LauncherGone() {
@@ -214,140 +200,6 @@ void Participants::Add(const msg::Announce& a) {
   std::copy(a.guid_prefix().begin(), a.guid_prefix().end(), std::begin(known.prefix.value));
 }
 
-msg::RobotState ToMessage(int robot, std::uint64_t tick, const TeamState& team, const Eigen::Vector3d& applied) {
-  msg::RobotState m;
-  m.robot_id(static_cast<uint32_t>(robot));
-  m.tick(tick);
-  for (int k = 0; k < 3; ++k) {
-    m.q()[k] = team.q(3 * robot + k);
-    m.qdot()[k] = team.qdot(3 * robot + k);
-    m.applied_wheel_torques()[k] = applied(k);
-  }
-  m.stamp_ns(dds::NowNs());
-  return m;
-}
-
-void FromMessage(const msg::RobotState& m, TeamState* team) {
-  const int i = static_cast<int>(m.robot_id());
-  for (int k = 0; k < 3; ++k) {
-    team->q(3 * i + k) = m.q()[k];
-    team->qdot(3 * i + k) = m.qdot()[k];
-  }
-}
-
-msg::TeamMeasurement ToMessage(std::uint64_t tick, const std::vector<msg::RobotState>& states, const ObjectState& object,
-                               const ProximityTable& table, const Eigen::VectorXd& contact_force, std::uint32_t replica,
-                               std::uint32_t term) {
-  msg::TeamMeasurement m;
-  m.tick(tick);
-  m.replica(replica);
-  m.term(term);
-  m.states(states);
-  SetWorld(object, contact_force, &m);
-  m.obstacles(static_cast<uint32_t>(table.obstacles()));
-  m.proximities().reserve(static_cast<size_t>(table.robots() * table.obstacles()));
-  for (int i = 0; i < table.robots(); ++i) {
-    for (int k = 0; k < table.obstacles(); ++k) {
-      const Proximity& p = table.at(i, k);
-      msg::Proximity w;
-      w.distance_m(p.distance_m);
-      w.nearest_point({p.nearest_point.x(), p.nearest_point.y()});
-      w.normal({p.normal.x(), p.normal.y()});
-      w.radius_of_curvature_m(std::isinf(p.radius_of_curvature_m) ? -1.0 : p.radius_of_curvature_m);
-      m.proximities().push_back(w);
-    }
-  }
-  m.stamp_ns(dds::NowNs());
-  return m;
-}
-
-void FromMessage(const msg::TeamMeasurement& m, ProximityTable* table, Eigen::VectorXd* contact_force) {
-  for (int i = 0; i < table->robots(); ++i) {
-    for (int k = 0; k < table->obstacles(); ++k) {
-      const msg::Proximity& w = m.proximities()[static_cast<size_t>(i * table->obstacles() + k)];
-      Proximity& p = table->at(i, k);
-      p.distance_m = w.distance_m();
-      p.nearest_point = Eigen::Vector2d(w.nearest_point()[0], w.nearest_point()[1]);
-      p.normal = Eigen::Vector2d(w.normal()[0], w.normal()[1]);
-      p.radius_of_curvature_m =
-          w.radius_of_curvature_m() < 0 ? std::numeric_limits<double>::infinity() : w.radius_of_curvature_m();
-    }
-    contact_force->segment<3>(3 * i) = Eigen::Vector3d(m.contact_force()[2 * i], m.contact_force()[2 * i + 1], 0.0);
-  }
-}
-
-msg::StepStatus ToStatus(std::uint64_t tick, const Lead& coordinator, const StepRecord& r, PhaseId next,
-                         const MissionOutcome& outcome) {
-  msg::StepStatus m;
-  m.tick(tick);
-  m.coordinator_id(coordinator.member);
-  m.coordinator_term(coordinator.term);
-  m.finished(false);
-  m.phase(static_cast<uint8_t>(r.phase));
-  m.next_phase(static_cast<uint8_t>(next));
-  m.alpha(r.alpha);
-  m.phase_error(r.phase_error_norm);
-  m.wrench_requested(ToVector(r.wrench_requested));
-  m.wheel_torques(ToVector(r.wheel_torques));
-  const TaskErrorLog& e = r.errors;
-  if (e.has_obstacle) m.obstacle_margin(ToVector(e.obstacle_margin));
-  if (e.has_collision) m.collision_margin(ToVector(e.collision_margin));
-  if (e.has_permissible) m.permissible_margin(ToVector(e.permissible_margin));
-  if (e.has_circle) m.circle(ToVector(e.circle));
-  if (e.has_cooperative) m.cooperative({e.cooperative.x(), e.cooperative.y()});
-  if (e.has_regulation) m.regulation(ToVector(e.regulation));
-  m.parking_slots(std::vector<int32_t>(outcome.parking_slots.begin(), outcome.parking_slots.end()));
-  m.held(r.held);
-  for (int p = 0; p <= kPhaseCount; ++p) m.entry_times_s()[p] = outcome.entry_times_s[p] ? *outcome.entry_times_s[p] : -1.0;
-  return m;
-}
-
-void FromStatus(const msg::StepStatus& m, StepRecord* r) {
-  r->step = static_cast<long>(m.tick());
-  r->phase = static_cast<PhaseId>(m.phase());
-  r->alpha = m.alpha();
-  r->phase_error_norm = m.phase_error();
-  r->wrench_requested = FromVector(m.wrench_requested());
-  r->wheel_torques = FromVector(m.wheel_torques());
-  r->held = m.held();
-  TaskErrorLog& e = r->errors;
-  e = TaskErrorLog{};
-  e.has_obstacle = !m.obstacle_margin().empty();
-  e.has_collision = !m.collision_margin().empty();
-  e.has_permissible = !m.permissible_margin().empty();
-  e.has_circle = !m.circle().empty();
-  e.has_cooperative = !m.cooperative().empty();
-  e.has_regulation = !m.regulation().empty();
-  if (e.has_obstacle) e.obstacle_margin = FromVector(m.obstacle_margin());
-  if (e.has_collision) e.collision_margin = FromVector(m.collision_margin());
-  if (e.has_permissible) e.permissible_margin = FromVector(m.permissible_margin());
-  if (e.has_circle) e.circle = FromVector(m.circle());
-  if (e.has_cooperative) e.cooperative = Eigen::Vector2d(m.cooperative()[0], m.cooperative()[1]);
-  if (e.has_regulation) e.regulation = FromVector(m.regulation());
-}
-
-MissionOutcome OutcomeFromStatus(const msg::StepStatus& m, AgentKind agent, std::uint64_t seed, double dt_s) {
-  MissionOutcome o;
-  o.agent = agent;
-  o.seed = seed;
-  o.steps = static_cast<long>(m.tick());
-  o.time_s = o.steps * dt_s;
-  o.phase = static_cast<PhaseId>(m.phase());
-  for (int p = 0; p <= kPhaseCount; ++p) {
-    if (m.entry_times_s()[p] >= 0) o.entry_times_s[p] = m.entry_times_s()[p];
-  }
-  o.parking_slots.assign(m.parking_slots().begin(), m.parking_slots().end());
-  return o;
-}
-
-Mode ParseMode(const std::string& text) {
-  if (text == "lockstep") return Mode::kLockstep;
-  if (text == "realtime") return Mode::kRealtime;
-  throw UsageError("--mode must be 'lockstep' or 'realtime', got '" + text + "'");
-}
-
-const char* ControlProfile(Mode mode) { return mode == Mode::kLockstep ? "control" : "control_realtime"; }
-
 Period::Period(double dt_s) : dt_(std::chrono::nanoseconds(static_cast<long long>(std::llround(dt_s * 1e9)))) {
   // Periods start at multiples of dt of the steady clock, so that the processes of one host tick together.
   const auto now = std::chrono::steady_clock::now().time_since_epoch();
@@ -373,106 +225,13 @@ std::chrono::steady_clock::time_point Period::NextAt(double fraction) const {
   return std::chrono::steady_clock::time_point(point > now ? point : point + dt_);
 }
 
-std::optional<int> PeriodsBefore(const msg::TeamMeasurement& m, const std::vector<msg::RobotState>& newest,
-                                 const std::vector<bool>& reported, double dt_s) {
-  std::optional<int> fewest;
-  for (size_t i = 0; i < reported.size() && i < m.states().size(); ++i) {
-    if (!reported[i]) continue;
-    const auto apart_ns = static_cast<std::int64_t>(newest[i].stamp_ns() - m.states()[i].stamp_ns());  // signed
-    const int periods = static_cast<int>(std::lround(static_cast<double>(apart_ns) / (dt_s * 1e9)));
-    if (!fewest || periods < *fewest) fewest = periods;
-  }
-  return fewest;
-}
-
 std::pair<double, double> MedianAndP99(std::vector<double>* v) {
   if (v->empty()) return {0.0, 0.0};
   std::sort(v->begin(), v->end());
   return {(*v)[(v->size() - 1) / 2], (*v)[static_cast<size_t>(0.99 * (v->size() - 1))]};
 }
 
-const char* WhatIsWrong(const msg::TeamCommand& c, int robots) {
-  if (c.wheel_torques().size() != static_cast<size_t>(3 * robots) || c.state_stamps_ns().size() != static_cast<size_t>(robots) ||
-      c.contact_force().size() != static_cast<size_t>(2 * robots)) {
-    return "for a team of another size";
-  }
-  return AllFinite(c.wheel_torques()) && AllFinite(c.contact_force()) && AllFinite(c.object_position()) &&
-                 AllFinite(c.object_velocity())
-             ? nullptr
-             : "not finite";
-}
 
-const char* WhatIsWrong(const msg::TeamMeasurement& m, int robots, int obstacles) {
-  if (m.obstacles() != static_cast<uint32_t>(obstacles) || m.proximities().size() != static_cast<size_t>(robots * obstacles) ||
-      m.contact_force().size() != static_cast<size_t>(2 * robots) || m.states().size() != static_cast<size_t>(robots)) {
-    return "for a team of another size";
-  }
-  for (size_t i = 0; i < m.states().size(); ++i) {
-    if (m.states()[i].robot_id() != i) return "robot states out of order";
-    if (!IsFinite(m.states()[i])) return "not finite";
-  }
-  if (!AllFinite(m.contact_force()) || !AllFinite(m.object_position()) || !AllFinite(m.object_velocity())) {
-    return "not finite";
-  }
-  for (const msg::Proximity& p : m.proximities()) {
-    if (!std::isfinite(p.distance_m()) || !AllFinite(p.nearest_point()) || !AllFinite(p.normal()) ||
-        !std::isfinite(p.radius_of_curvature_m())) {
-      return "not finite";
-    }
-  }
-  return nullptr;
-}
-
-bool IsFinite(const msg::RobotState& s) { return AllFinite(s.q()) && AllFinite(s.qdot()); }
-
-
-namespace {
-
-std::uint64_t Checksum(const unsigned char* bytes, size_t size) {
-  std::uint64_t h = 1469598103934665603ULL;  // FNV-1a
-  for (size_t k = 0; k < size; ++k) h = (h ^ bytes[k]) * 1099511628211ULL;
-  return h;
-}
-
-}  // namespace
-
-StateFile::StateFile(const std::string& path) : path_(path) {
-  if (path.empty()) return;
-  fd_ = open(path.c_str(), O_RDWR | O_CREAT, 0644);
-  if (fd_ < 0) throw std::runtime_error(path + ": cannot open the state file");
-}
-
-StateFile::~StateFile() {
-  if (fd_ >= 0) close(fd_);
-}
-
-std::optional<std::vector<double>> StateFile::Load(size_t count) const {
-  if (fd_ < 0) return std::nullopt;
-  const size_t payload = count * sizeof(double);
-  std::vector<unsigned char> bytes(payload + sizeof(std::uint64_t));
-  if (pread(fd_, bytes.data(), bytes.size(), 0) != static_cast<ssize_t>(bytes.size())) return std::nullopt;
-  std::uint64_t stored = 0;
-  std::memcpy(&stored, bytes.data() + payload, sizeof stored);
-  if (stored != Checksum(bytes.data(), payload)) return std::nullopt;
-  std::vector<double> values(count);
-  std::memcpy(values.data(), bytes.data(), payload);
-  for (double v : values) {
-    if (!std::isfinite(v)) return std::nullopt;
-  }
-  return values;
-}
-
-void StateFile::Save(const std::vector<double>& values) {
-  if (fd_ < 0) return;
-  const size_t payload = values.size() * sizeof(double);
-  buffer_.resize(payload + sizeof(std::uint64_t));
-  std::memcpy(buffer_.data(), values.data(), payload);
-  const std::uint64_t sum = Checksum(buffer_.data(), payload);
-  std::memcpy(buffer_.data() + payload, &sum, sizeof sum);
-  if (pwrite(fd_, buffer_.data(), buffer_.size(), 0) != static_cast<ssize_t>(buffer_.size())) {
-    throw std::runtime_error(path_ + ": cannot write the state file");
-  }
-}
 
 FaultHook::FaultHook(dds::Bus& bus, const std::string& participant)
     : bus_(bus), participant_(participant), commands_(bus, kFaultTopic, "control") {}

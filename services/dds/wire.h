@@ -1,6 +1,7 @@
-// Between the core's types and the DDS messages (idl/caging/messages.idl), and the shared pieces of the services:
-// topic names, participant names, the flags every process takes. Every double is copied as it is, so what a
-// process computes from received data is what caging-sim computes from memory.
+// What every Fast DDS process of the mission shares around its node (the messages themselves and their
+// conversions: wire/messages.h): stop signals, the flags every process takes, announcing itself and telling who
+// reads what it writes, the scheduling of its threads, the host's probes, its wall-clock period, its fault hook and
+// its figures.
 #pragma once
 
 #include <sys/types.h>
@@ -15,6 +16,7 @@
 #include <vector>
 
 #include "bus.h"
+#include "dds_transport.h"
 #include "caging/io/command_line.h"
 #include "caging/messagesPubSubTypes.h"
 #include "caging/mission/mission_types.h"
@@ -23,17 +25,11 @@
 #include "caging/model/team_state.h"
 #include "replication/lead.h"
 #include "replication/participant.h"
+#include "replication/state_file.h"
+#include "wire/messages.h"
 
 namespace caging::wire {
 
-// Topic names.
-inline const char* kAnnounceTopic = "caging/announce";
-inline const char* kRobotStateTopic = "caging/robot_state";
-inline const char* kEnvironmentTopic = "caging/environment";
-inline const char* kCommandTopic = "caging/command";
-inline const char* kStatusTopic = "caging/status";
-inline const char* kMissionEndTopic = "caging/mission_end";
-inline const char* kFaultTopic = "caging/fault";
 
 // SIGINT and SIGTERM ask a service to stop: its loops look at StopRequested() and end cleanly, so that its
 // participant leaves the bus and its shared memory properly. A process caging-launch started (it finds the
@@ -50,11 +46,6 @@ bool StopRequested();
 constexpr auto kStartTimeout = std::chrono::seconds(120);
 constexpr auto kStepTimeout = std::chrono::seconds(10);
 
-// The largest scene the messages carry (their sequence bounds).
-constexpr int kMaxRobots = 256;
-constexpr int kMaxObstacles = 64;
-// Robots times obstacles: one TeamMeasurement carries every robot's proximity to every obstacle.
-constexpr int kMaxProximities = 1024;
 
 // Flags every process takes: --config FILE --domain D --transport shm|udp --discovery-server IP:PORT
 // --profiles FILE --stats FILE --realtime-priority P --cpu K. Throws UsageError.
@@ -129,76 +120,9 @@ bool MatchedHere(const dds::Writer<PubSubType>& writer) {
   return writer.MatchedReaderOf(writer.raw()->get_publisher()->get_participant()->guid().guidPrefix);
 }
 
-// Conversions.
-msg::RobotState ToMessage(int robot, std::uint64_t tick, const TeamState& team, const Eigen::Vector3d& applied);
-void FromMessage(const msg::RobotState& m, TeamState* team);
-// The environment's measurement of period `tick`: `states` robot i's at i.
-msg::TeamMeasurement ToMessage(std::uint64_t tick, const std::vector<msg::RobotState>& states, const ObjectState& object,
-                               const ProximityTable& table, const Eigen::VectorXd& contact_force, std::uint32_t replica,
-                               std::uint32_t term);
-// The whole team's proximities and contact forces (the table sized for the scene; the message checked first).
-void FromMessage(const msg::TeamMeasurement& m, ProximityTable* table, Eigen::VectorXd* contact_force);
-// The object and every robot's contact force, into a measurement or a command (which passes them on).
-template <class Sample>
-void SetWorld(const ObjectState& object, const Eigen::VectorXd& contact_force, Sample* m) {
-  m->object_position({object.position.x(), object.position.y()});
-  m->object_velocity({object.velocity.x(), object.velocity.y()});
-  m->contact_force().clear();
-  for (Eigen::Index i = 0; i < contact_force.size() / 3; ++i) {
-    m->contact_force().push_back(contact_force(3 * i));
-    m->contact_force().push_back(contact_force(3 * i + 1));
-  }
-}
-// Robot i's contact force, of a measurement or a command (the message checked first).
-template <class Sample>
-Eigen::Vector2d ContactForceOn(const Sample& m, int robot) {
-  return Eigen::Vector2d(m.contact_force()[2 * robot], m.contact_force()[2 * robot + 1]);
-}
-template <class Sample>
-ObjectState ObjectOf(const Sample& m) {
-  return ObjectState{Eigen::Vector2d(m.object_position()[0], m.object_position()[1]),
-                     Eigen::Vector2d(m.object_velocity()[0], m.object_velocity()[1])};
-}
-// Who leads among the replicas of one role (replication/lead.h), as each message says.
-using replication::Ahead;
-using replication::Lead;
-using replication::LeadFilter;
-inline Lead LeadOf(const msg::TeamCommand& c) { return {c.coordinator_term(), c.coordinator_id()}; }
-inline Lead LeadOf(const msg::StepStatus& s) { return {s.coordinator_term(), s.coordinator_id()}; }
-inline Lead LeadOf(const msg::TeamMeasurement& m) { return {m.term(), m.replica()}; }
-inline Lead LeadOf(const msg::MissionEnd& e) { return {e.coordinator_term(), e.coordinator_id()}; }
-// The coordinator a robot follows, as its state says (term 0: none yet).
-inline Lead LeadOf(const msg::RobotState& s) { return {s.coordinator_term(), s.coordinator_id()}; }
 
-// How many periods before the one a standby environment replica is in the leader's measurement `m` is of, told by
-// the robot states it was made from: the fewest, over the robots that have reported in this period (`reported[i]`),
-// of robot i's periods from its state in `m` to the one the standby holds (`newest[i]`), by the robot's own stamps
-// (one clock, whichever host the replicas run on). 0: of this period. None when no robot has reported in it:
-// nothing tells the periods apart then.
-//
-// The standby takes the leader's object from its measurement of this period only. One of the period before, come
-// late, taken for this period's would hold the object a period behind from then on (in every next period the
-// leader's measurement of the one before is in when it looks), and on taking over it would set the object back by
-// a period's motion, 6 mm at 0.6 m/s, into the robots pushing it. A standby held up past a period's boundary takes
-// in the next period's states and measurement before it turns to that period: it took this period's already.
-std::optional<int> PeriodsBefore(const msg::TeamMeasurement& m, const std::vector<msg::RobotState>& newest,
-                                 const std::vector<bool>& reported, double dt_s);
 
-// The control part of a record, the phase the period's decision leads to (`next`), the parking slots and entry
-// times.
-msg::StepStatus ToStatus(std::uint64_t tick, const Lead& coordinator, const StepRecord& record, PhaseId next,
-                         const MissionOutcome& outcome);
-void FromStatus(const msg::StepStatus& m, StepRecord* record);
-// The mission as the status's period left it, before that period is closed: its step, the phase it ran, the entry
-// times and parking slots. The period's decision is the status's next_phase (MissionControl::ResumeWithinPeriod).
-MissionOutcome OutcomeFromStatus(const msg::StepStatus& m, AgentKind agent, std::uint64_t seed, double dt_s);
 
-// How the processes keep time: lockstep (a period runs when its inputs are in: deterministic, as fast as the
-// machine allows) or realtime (every process on its own wall-clock timer at the scene's dt, using the latest data).
-enum class Mode { kLockstep, kRealtime };
-Mode ParseMode(const std::string& text);  // throws UsageError
-// The endpoint profile of the control topics for a mode ("control", or "control_realtime" with a DEADLINE).
-const char* ControlProfile(Mode mode);
 
 // Applies the scheduling the flags ask for to this process: its calling thread, and every thread it starts
 // afterwards (call it before the Bus, whose Fast DDS threads deliver the samples).
@@ -324,33 +248,7 @@ class Period {
 // Median and 99th percentile of a sample (sorted in place); 0 when empty.
 std::pair<double, double> MedianAndP99(std::vector<double>* values);
 
-// Whether every number a process would act on is finite.
-bool IsFinite(const msg::RobotState& state);
-// Why a team's sample cannot be used by a scene of `robots` robots and `obstacles` obstacles ("not finite", "for a
-// team of another size", "robot states out of order"), or nullptr when it can.
-const char* WhatIsWrong(const msg::TeamCommand& command, int robots);
-const char* WhatIsWrong(const msg::TeamMeasurement& measurement, int robots, int obstacles);
 
-// What survives a participant's process: the physical state it simulates (a robot's pose and twist, the object),
-// kept in a small file written every period, so that a restarted process resumes where the hardware is rather
-// than where the scene started it. A write is one pwrite() of a few dozen bytes with a checksum: a process killed
-// at any moment leaves either the previous or the new state, never half of one.
-class StateFile {
- public:
-  // An empty path keeps nothing (Load() finds nothing, Save() does nothing).
-  explicit StateFile(const std::string& path);
-  ~StateFile();
-  StateFile(const StateFile&) = delete;
-  StateFile& operator=(const StateFile&) = delete;
-  // The values last saved, if the file holds exactly `count` of them intact.
-  std::optional<std::vector<double>> Load(size_t count) const;
-  void Save(const std::vector<double>& values);
-
- private:
-  std::string path_;
-  int fd_ = -1;
-  std::vector<unsigned char> buffer_;
-};
 
 // The fault hook every participant carries: it reads the fault commands addressed to it (FaultCommand on
 // kFaultTopic) and applies a delay to everything it publishes for the given duration. Measurement faults (drop,

@@ -50,14 +50,12 @@
 #include <optional>
 #include <tuple>
 
-#include "caging/mission/mission_recorder.h"
 #include "caging/io/run_output.h"
-#include "caging/recording/run_recording.h"
 #include "child_processes.h"
 #include "fault_tracker.h"
 #include "faults.h"
 #include "mission_clock.h"
-#include "period_matcher.h"
+#include "nodes/recorder_node.h"
 #include "tick_rate_watch.h"
 #include "wire.h"
 
@@ -76,9 +74,6 @@ constexpr const char* kUsage =
     "                     [--transport shm|udp] [--discovery-server IP:PORT] [--profiles FILE] [--quiet]\n"
     "                     [--record-only] [--standby] [--fault SPEC]... [--max-restarts N]\n"
     "                     [--realtime-priority P] [--pin-cpus auto|on|off] [--cpu-idle poll|halt]\n";
-
-// Everything crossing the wire for one tick, as the recorder collects it.
-using Tick = PeriodSamples;
 
 // What the command line asks for, checked.
 struct LaunchOptions {
@@ -393,19 +388,12 @@ class WireRecorder {
         fault_out_(bus_, wire::kFaultTopic, "control"),
         faults_(options.planned_faults, scene_.dt_s),
         // The recording is made from what crosses the wire, as the log is.
-        recording_(options.out_dir, scene_, {options.service.config, options.agent, options.seed, "caging-launch"}),
+        node_(scene_, {options.out_dir, {options.service.config, options.agent, options.seed, "caging-launch"},
+                       options.mode, !options.quiet}),
         mission_clock_(scene_.dt_s),
-        recorder_(scene_),
-        log_(options.out_dir, n_),
-        team_state_(n_),
-        contact_(Eigen::VectorXd::Zero(3 * n_)),
         start_(std::chrono::steady_clock::now()),
-        progress_every_(static_cast<std::uint64_t>(scene_.periods_per_second())),
-        // Realtime: a period waits up to five periods after its status for the samples it names.
-        periods_(n_, std::chrono::nanoseconds(static_cast<long long>(5 * scene_.dt_s * 1e9))),
         watch_rate_(options.mode == wire::Mode::kLockstep && options.pin == "auto" && !options.record_only &&
                     !team.plan().allowed.empty()) {
-    proximity_.Resize(n_, static_cast<int>(scene_.obstacles.size()));
     // The loop wakes when a status comes: a period is recorded once it is reported, and the states and
     // measurements it names came before it (RecordToTheEnd).
     std::lock_guard<std::mutex> lock(bus_.mutex());
@@ -426,12 +414,13 @@ class WireRecorder {
       std::cerr << "caging-launch: stopped: " << e.what() << "\n";
     }
     if (wire::StopRequested() && failure.empty()) failure = "interrupted";
-    log_.Close();
+    node_.CloseLog();
     team_.Stop(failure.empty() ? std::chrono::milliseconds(5000) : std::chrono::milliseconds(3000));
     const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
-    MissionSummary summary = numerical ? SummarizeAtFault(*numerical, wall) : Summarize(wall);
+    MissionSummary summary = numerical ? node_.SummarizeAtFault(*numerical, o_.agent, o_.seed, wall, faults_.reports())
+                                       : node_.Summarize(o_.agent, o_.seed, wall, faults_.reports());
     if (numerical) {
-      recording_.AddFault(NumericalFaultEvent(*numerical, numerical->step() * scene_.dt_s, "caging-launch",
+      node_.recording().AddFault(NumericalFaultEvent(*numerical, numerical->step() * scene_.dt_s, "caging-launch",
                                               static_cast<std::uint32_t>(summary.faults.size() + 1)));
     }
     int exit_code = 0;
@@ -447,7 +436,7 @@ class WireRecorder {
     }
     WriteSummary(o_.out_dir, summary);
     WriteFigures();
-    FinishRecording(summary);
+    node_.Finish(summary);
     if (!o_.quiet) PrintVerdict(summary, wall);
     return exit_code == 0 ? (summary.success ? 0 : 1) : exit_code;
   }
@@ -462,12 +451,9 @@ class WireRecorder {
       // through the other samples of the period, and wakes at least every 10 ms to supervise (restarts and
       // faults are due on that clock).
       bus_.WaitUntil([&] { return TakeSamples() || wire::StopRequested(); }, std::chrono::milliseconds(10));
-      if (o_.mode == wire::Mode::kLockstep) {
-        RecordLockstepTicks();
-      } else {
-        RecordRealtimePeriods();
-      }
-      if (finished_ && next_ >= finished_->tick()) {
+      node_.Record(std::chrono::steady_clock::now());
+      WatchTheTickRate();
+      if (node_.complete()) {
         mission_cpu_.Stop();
         return "";
       }
@@ -497,92 +483,43 @@ class WireRecorder {
     announced_ = true;
   }
 
-  // Under the bus's lock: takes in what came. Lockstep: by tick, which every process shares. Realtime: to the
-  // matcher, by arrival. True when a status came.
+  // Under the bus's lock: hands the node what came, and the fault tracker what it watches. True when a status came.
   bool TakeSamples() {
     bool reported = false;
-    const bool by_tick = o_.mode == wire::Mode::kLockstep;
     if (states_) {  // realtime
       for (auto& q = states_->queue(); !q.empty(); q.pop_front()) {
-        periods_.Add(q.front());
+        node_.Receive(q.front());
         TickClock();
         faults_.ObserveRobotState(q.front(), SentAt(q.front().stamp_ns()));
       }
     }
     for (auto& q = measurements_.queue(); !q.empty(); q.pop_front()) {
-      if (wire::WhatIsWrong(q.front(), n_, static_cast<int>(scene_.obstacles.size()))) continue;
-      if (!environment_lead_.Accept(wire::LeadOf(q.front()))) continue;
-      if (by_tick) {
-        Tick& tick = ticks_[q.front().tick()];
-        tick.measurement = q.front();
-        for (const msg::RobotState& s : q.front().states()) tick.states[static_cast<int>(s.robot_id())] = s;
-      } else {
-        periods_.Add(q.front());
-      }
-      faults_.ObserveMeasurement(q.front(), SentAt(q.front().stamp_ns()));
+      if (node_.Receive(q.front())) faults_.ObserveMeasurement(q.front(), SentAt(q.front().stamp_ns()));
     }
     for (auto& q = status_.queue(); !q.empty(); q.pop_front(), reported = true) {
-      // A replaced coordinator reports on until it hears of its successor: its statuses, and an end of the
-      // mission from it, are not the mission's.
-      if (!coordinator_lead_.Accept(wire::LeadOf(q.front()))) continue;
+      const auto& s = q.front();
+      if (!node_.Receive(s, s.arrived)) continue;
       mission_cpu_.Start();
-      if (q.front().finished()) {
-        finished_ = q.front();
-      } else if (by_tick) {
-        ticks_[q.front().tick()].status = q.front();
-      } else {
-        // Faults are read on arrival, in order with the robots' states; the record waits for its samples.
-        ObserveRealtimeStatus(q.front());
-        periods_.Add(q.front(), q.front().arrived);
-      }
+      // Realtime: faults are read on arrival, in order with the robots' states; the record waits for its samples.
+      if (!s.finished() && o_.mode == wire::Mode::kRealtime) ObserveRealtimeStatus(s);
     }
     return reported;
   }
 
-  // Record k needs its status and the states of k + 1 (the torques the robots applied over k).
-  void RecordLockstepTicks() {
-    if (!observed_initial_ && ticks_.count(0) && CompleteState(ticks_[0])) {
-      ObserveState(ticks_[0], PhaseId::kFormation);
-      observed_initial_ = true;
-    }
-    while (observed_initial_ && ticks_.count(next_) && ticks_[next_].status && ticks_.count(next_ + 1) &&
-           CompleteState(ticks_[next_ + 1])) {
-      Tick& now = ticks_[next_];
-      Tick& after = ticks_[next_ + 1];
-      WriteRecord(*now.status, now, after, after);
-      ticks_.erase(next_);
-      ++next_;
-    }
-    if (watch_rate_ && observed_initial_) {
-      const auto now = std::chrono::steady_clock::now();
-      if (const auto slow = rate_watch_.Observe(now, next_)) {
-        // Other work came onto a CPU the mission is pinned to after the start (--pin-cpus auto).
-        std::cerr << "caging-launch: the mission slowed from " << std::lround(slow->fastest_ticks_per_s) << " to "
-                  << std::lround(slow->now_ticks_per_s) << " ticks a second by tick " << next_
-                  << ": other work on a CPU it is pinned to? probing the CPUs again\n";
-        team_.Replan();
-        last_cpu_probe_ = now;
-      } else if (team_.LeavesCpusOut() && now - last_cpu_probe_ >= kFreedCpuProbeEvery) {
-        team_.TakeBackFreedCpus();
-        last_cpu_probe_ = now;
-      }
-    }
-  }
-
-  // Realtime: a period is recorded from the samples its status names (PeriodMatcher).
-  void RecordRealtimePeriods() {
-    if (!observed_initial_ && CompleteState(periods_.latest())) {
-      ObserveState(periods_.latest(), PhaseId::kFormation);
-      observed_initial_ = true;
-    }
-    while (observed_initial_) {
-      const std::optional<PeriodMatcher::Period> period = periods_.Next(next_, std::chrono::steady_clock::now());
-      if (!period) break;
-      const msg::StepStatus& s = period->status;
-      if (s.held()) ++held_steps_;
-      if (!period->complete) ++incomplete_periods_;
-      WriteRecord(s, period->now, period->after, period->now);
-      next_ = s.tick() + 1;
+  // A lockstep mission placed by --pin-cpus auto that slows down for good: other work came onto a CPU it is
+  // pinned to after the start.
+  void WatchTheTickRate() {
+    if (!watch_rate_ || !node_.started()) return;
+    const auto now = std::chrono::steady_clock::now();
+    if (const auto slow = rate_watch_.Observe(now, node_.next())) {
+      std::cerr << "caging-launch: the mission slowed from " << std::lround(slow->fastest_ticks_per_s) << " to "
+                << std::lround(slow->now_ticks_per_s) << " ticks a second by tick " << node_.next()
+                << ": other work on a CPU it is pinned to? probing the CPUs again\n";
+      team_.Replan();
+      last_cpu_probe_ = now;
+    } else if (team_.LeavesCpusOut() && now - last_cpu_probe_ >= kFreedCpuProbeEvery) {
+      team_.TakeBackFreedCpus();
+      last_cpu_probe_ = now;
     }
   }
 
@@ -594,69 +531,23 @@ class WireRecorder {
     if (team_.AllEnded()) {
       if (!all_ended_at_) all_ended_at_ = now;
       if (now - *all_ended_at_ > std::chrono::seconds(2)) {
-        return "every process ended, but the recorder has periods up to " + std::to_string(next_) +
-               " only (the mission's end was " + (finished_ ? "at " + std::to_string(finished_->tick()) : "not heard") +
+        return "every process ended, but the recorder has periods up to " + std::to_string(node_.next()) +
+               " only (the mission's end was " + (node_.end() ? "at " + std::to_string(node_.end()->tick()) : "not heard") +
                ")";
       }
     }
     // A sample the recorder needed was lost, and is no longer in its writer's history (a lockstep tick does not
     // wait for the recorder, so over a lossy link the writer moves on). --record-only has no process of its own
     // whose end tells.
-    if (finished_) {
-      if (!after_the_end_ || after_the_end_->first != next_) after_the_end_.emplace(next_, now);
+    if (node_.end()) {
+      if (!after_the_end_ || after_the_end_->first != node_.next()) after_the_end_.emplace(node_.next(), now);
       if (now - after_the_end_->second > std::chrono::seconds(2)) {
-        return "the mission ended at tick " + std::to_string(finished_->tick()) +
-               ", but the recorder has periods up to " + std::to_string(next_) +
+        return "the mission ended at tick " + std::to_string(node_.end()->tick()) +
+               ", but the recorder has periods up to " + std::to_string(node_.next()) +
                " only: a sample it needed never came (lost on the way, and gone from its writer's history)";
       }
     }
     return std::nullopt;
-  }
-
-  // The record of one period: the coordinator's account of it, the states at its start (`now`) and the torques
-  // the robots applied over it (reported with the states of `after`). `observed`: the state the verdict observes
-  // at the period's end, every sample of it of one period (lockstep: `after`; realtime: `now`, as the measurement
-  // of the robots' next states is not named yet).
-  void WriteRecord(const msg::StepStatus& status_message, const Tick& now, const Tick& after, const Tick& observed) {
-    wire::FromStatus(status_message, &record_);
-    last_recorded_ = status_message;
-    record_.time_s = static_cast<double>(status_message.tick()) * scene_.dt_s;
-    TeamOf(now, &team_state_);
-    const ObjectState object = wire::ObjectOf(*now.measurement);
-    // The measurement of the period before again (replica, term, tick): nothing newer was measured for this one.
-    const auto round = std::make_tuple(now.measurement->replica(), now.measurement->term(), now.measurement->tick());
-    record_.object_age = last_round_ == round ? record_.object_age + 1 : 0;
-    last_round_ = round;
-    FillStateRecord(team_state_, object, &record_);
-    for (const auto& [i, s] : after.states) {
-      for (int k = 0; k < 3; ++k) record_.wheel_torques(3 * i + k) = s.applied_wheel_torques()[k];
-    }
-    // Nothing non-finite reaches the recorder or the log: the verdict is then of the state it arose in.
-    fault_object_ = object;
-    CheckRecordFinite(record_);
-    recorder_.ObservePeriod(team_state_, object, record_.phase);
-    log_.Append(record_);
-    // A phase change shows as a record in another phase than the one before: a period's decision (its status's
-    // next_phase) takes effect as the next period begins, and the waiting phase ends only there.
-    if (last_phase_ && *last_phase_ != record_.phase) {
-      recording_.AddPhaseTransition(record_.time_s, *last_phase_, record_.phase);
-    }
-    last_phase_ = record_.phase;
-    recording_.AddStep(record_);
-    if (!o_.quiet && status_message.tick() % progress_every_ == 0) {
-      std::fputs(ProgressLine(record_, scene_.object_goal).c_str(), stderr);
-    }
-    ObserveState(observed, record_.phase);
-  }
-
-  bool CompleteState(const Tick& t) const { return static_cast<int>(t.states.size()) == n_ && t.measurement; }
-  static void TeamOf(const Tick& t, TeamState* into) {
-    for (const auto& [i, s] : t.states) wire::FromMessage(s, into);
-  }
-  void ObserveState(const Tick& t, PhaseId phase) {
-    TeamOf(t, &team_state_);
-    if (t.measurement) wire::FromMessage(*t.measurement, &proximity_, &contact_);
-    recorder_.ObserveState(team_state_, wire::ObjectOf(*t.measurement), proximity_, phase);
   }
 
   // Faults are read from the statuses as they come, on the clock the statuses start (MissionClock).
@@ -697,7 +588,7 @@ class WireRecorder {
         }
       }
       faults_.Injected(k, mission_time_, f.participant);
-      recording_.AddFault(ToFaultEvent(faults_.reports().back(), static_cast<std::uint32_t>(faults_.reports().size())));
+      node_.recording().AddFault(ToFaultEvent(faults_.reports().back(), static_cast<std::uint32_t>(faults_.reports().size())));
       if (!o_.quiet) std::fprintf(stderr, "caging-launch: t=%.2f s: injected %s\n", mission_time_, f.text.c_str());
     }
     const auto now = std::chrono::steady_clock::now();
@@ -711,70 +602,16 @@ class WireRecorder {
     }
   }
 
-  // The verdict of a mission stopped by a numerical fault in the period of `last_recorded_`: as caging-sim's, of the
-  // state that period began in, with the periods before it done.
-  MissionSummary SummarizeAtFault(const NumericalFault& fault, double wall) {
-    MissionOutcome outcome = wire::OutcomeFromStatus(*last_recorded_, o_.agent, o_.seed, scene_.dt_s);
-    outcome.steps = fault.step();
-    outcome.time_s = fault.step() * scene_.dt_s;
-    MissionSummary summary = recorder_.Summarize(outcome, team_state_, fault_object_, wall);
-    summary.held_steps = held_steps_;
-    summary.faults = faults_.reports();
-    return summary;
-  }
-
-  // The verdict: of the whole mission when it was recorded to its end, else of the periods recorded, and it says
-  // so.
-  MissionSummary Summarize(double wall) {
-    const AgentKind agent = o_.agent;
-    MissionSummary summary;
-    if (finished_ && next_ >= finished_->tick()) {
-      const Tick& last = o_.mode == wire::Mode::kLockstep ? ticks_[finished_->tick()] : periods_.latest();
-      TeamState final_team(n_);
-      TeamOf(last, &final_team);
-      summary = recorder_.Summarize(wire::OutcomeFromStatus(*finished_, agent, o_.seed, scene_.dt_s), final_team,
-                                    last.measurement ? wire::ObjectOf(*last.measurement) : ObjectState{}, wall);
-    } else {
-      // Of the run as far as it is known: to its end, or to the last period recorded (its phase entries so far).
-      MissionOutcome outcome;
-      if (finished_) {
-        outcome = wire::OutcomeFromStatus(*finished_, agent, o_.seed, scene_.dt_s);
-      } else if (last_recorded_) {
-        outcome = wire::OutcomeFromStatus(*last_recorded_, agent, o_.seed, scene_.dt_s);
-        outcome.steps = static_cast<long>(next_);
-        outcome.time_s = next_ * scene_.dt_s;
-      } else {
-        outcome.agent = agent;
-        outcome.seed = o_.seed;
-      }
-      summary = recorder_.SummarizeRecordedPart(outcome, n_, static_cast<long>(next_), wall);
-    }
-    summary.held_steps = held_steps_;
-    summary.faults = faults_.reports();
-    return summary;
-  }
-
   // The recorder's own figures: periods recorded with the newest seen for a sample that never came, and how the
   // host was.
   void WriteFigures() {
     wire::WriteFigures((out_ / "logs" / "recorder.json").string(),
-                       {{"periods", static_cast<double>(next_)},
-                        {"incomplete_periods", static_cast<double>(incomplete_periods_)},
+                       {{"periods", static_cast<double>(node_.next())},
+                        {"incomplete_periods", static_cast<double>(node_.incomplete_periods())},
                         {"idle_cpu_polling", idle_cpus_polling_ && idle_cpus_polling_->held() ? 1.0 : 0.0},
                         {"damon_sample_us", static_cast<double>(damon_sample_us_)},
                         {"pinned_cpus", static_cast<double>(team_.plan().allowed.size())},
                         {"mission_cpu_s", mission_cpu_.seconds()}});
-  }
-
-  void FinishRecording(const MissionSummary& summary) {
-    if (finished_ && last_phase_ && static_cast<PhaseId>(finished_->phase()) != *last_phase_) {
-      recording_.AddPhaseTransition(static_cast<double>(finished_->tick()) * scene_.dt_s, *last_phase_,
-                                    static_cast<PhaseId>(finished_->phase()));
-    }
-    for (size_t k = 0; k < summary.faults.size(); ++k) {  // as they ended: detection and recovery known now
-      recording_.AddFault(ToFaultEvent(summary.faults[k], static_cast<std::uint32_t>(k + 1)));
-    }
-    recording_.Finish(summary);
   }
 
   void PrintVerdict(const MissionSummary& summary, double wall) const {
@@ -806,35 +643,13 @@ class WireRecorder {
   bool announced_ = false;
 
   FaultTracker faults_;
-  RunRecording recording_;
+  nodes::RecorderNode node_;
   MissionClock mission_clock_;  // the faults'
   double mission_time_ = 0;     // on it, as of the last TickClock
   std::vector<std::pair<std::chrono::steady_clock::time_point, pid_t>> to_continue_;  // frozen, until then
-  long held_steps_ = 0;
-
-  MissionRecorder recorder_;
-  StepLogWriter log_;
-  std::map<std::uint64_t, Tick> ticks_;  // lockstep
-  std::uint64_t next_ = 0;               // the next tick whose record is written
-  std::optional<msg::StepStatus> finished_;
-  TeamState team_state_;
-  ProximityTable proximity_;
-  Eigen::VectorXd contact_;
-  StepRecord record_;
   const std::chrono::steady_clock::time_point start_;
-  const std::uint64_t progress_every_;
-  bool observed_initial_ = false;
-  std::optional<PhaseId> last_phase_;                // of the last record written
-  std::optional<msg::StepStatus> last_recorded_;     // the status of the last record written
-  ObjectState fault_object_;  // the object of the period being recorded, for the verdict at a numerical fault
-  std::optional<std::tuple<std::uint32_t, std::uint32_t, std::uint64_t>> last_round_;  // its measurement's
-
-  wire::LeadFilter environment_lead_;  // the leading environment replica's samples only
-  wire::LeadFilter coordinator_lead_;  // the leading coordinator's statuses only
-  std::uint64_t next_observed_ = 0;    // realtime: the next period whose status the faults are read from
-  PeriodMatcher periods_;
+  std::uint64_t next_observed_ = 0;   // realtime: the next period whose status the faults are read from
   wire::MissionCpuTime mission_cpu_;  // from the first status to the end
-  long incomplete_periods_ = 0;       // recorded with the newest seen for a sample that never came
 
   // A lockstep mission placed by --pin-cpus auto that slows down for good: the CPUs are probed again (Team::Replan).
   // One that leaves a CPU out: it is probed again every second, and taken back once free (Team::TakeBackFreedCpus).

@@ -80,7 +80,7 @@ struct TopicFigures {
   std::vector<double> latency_us;
   void Add(std::uint64_t stamp_ns) {
     ++samples;
-    if (stamp_ns > 0) latency_us.push_back((static_cast<double>(caging::dds::NowNs()) - static_cast<double>(stamp_ns)) * 1e-3);
+    if (stamp_ns > 0) latency_us.push_back((static_cast<double>(wire::NowNs()) - static_cast<double>(stamp_ns)) * 1e-3);
   }
   double Percentile(double p) {
     if (latency_us.empty()) return 0;

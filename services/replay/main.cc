@@ -137,7 +137,7 @@ msg::RobotState ToRobotState(const RecordedPeriod& p, const RecordedPeriod* befo
     m.applied_wheel_torques({b.wheel_torques_nm(0), b.wheel_torques_nm(1), b.wheel_torques_nm(2)});
   }
   m.holding(false);  // the recording does not say whether a period was held
-  m.stamp_ns(caging::dds::NowNs());
+  m.stamp_ns(wire::NowNs());
   return m;
 }
 
@@ -151,7 +151,7 @@ msg::TeamMeasurement ToMeasurement(const RecordedPeriod& p, const std::vector<ms
   m.object_position({p.object.position().x(), p.object.position().y()});
   m.object_velocity({p.object.velocity().x(), p.object.velocity().y()});
   m.obstacles(0);
-  m.stamp_ns(caging::dds::NowNs());
+  m.stamp_ns(wire::NowNs());
   return m;
 }
 

@@ -1,4 +1,4 @@
-// What a participant keeps across its own restarts (wire::StateFile stores the values, with a checksum): the
+// What a participant keeps across its own restarts (replication::StateFile stores the values, with a checksum): the
 // physical state it simulates or the mission's progress, as declared records. Each record says its fields in one
 // place: what a process saves and what a restarted one reads are made from it, never by offsets in the file.
 #pragma once

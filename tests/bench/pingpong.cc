@@ -49,7 +49,7 @@ template <class Send, class Answered>
 int TimeRoundTrips(Bus& bus, long count, const Send& send, const Answered& answered) {
   std::vector<double> rtt_us;
   for (long k = 0; k < count + 100 && !wire::StopRequested(); ++k) {
-    const std::uint64_t sent = caging::dds::NowNs();
+    const std::uint64_t sent = wire::NowNs();
     send(static_cast<std::uint64_t>(k));
     if (!bus.WaitUntil([&] { return answered(static_cast<std::uint64_t>(k)) || wire::StopRequested(); },
                        std::chrono::seconds(5)) ||
@@ -57,7 +57,7 @@ int TimeRoundTrips(Bus& bus, long count, const Send& send, const Answered& answe
       std::cerr << "caging-pingpong: no answer to round trip " << k << "\n";
       return 3;
     }
-    if (k >= 100) rtt_us.push_back((static_cast<double>(caging::dds::NowNs()) - static_cast<double>(sent)) * 1e-3);
+    if (k >= 100) rtt_us.push_back((static_cast<double>(wire::NowNs()) - static_cast<double>(sent)) * 1e-3);
   }
   send(kLastTick);
   auto [p50, p99] = wire::MedianAndP99(&rtt_us);
@@ -116,7 +116,7 @@ int Ping(Bus& bus, long count) {
       bus, count,
       [&](std::uint64_t k) {
         back = false;
-        msg::RobotState s = wire::ToMessage(0, k, team, Eigen::Vector3d::Zero());
+        msg::RobotState s = wire::ToMessage(0, k, team, Eigen::Vector3d::Zero(), wire::NowNs());
         pings.Write(s);
       },
       [&](std::uint64_t k) {
@@ -140,7 +140,7 @@ int FanHub(Bus& bus, int robots, long count) {
       [&](std::uint64_t k) {
         std::fill(answered.begin(), answered.end(), false);
         missing = robots;
-        msg::TeamCommand c = CommandFor(k, robots, caging::dds::NowNs());
+        msg::TeamCommand c = CommandFor(k, robots, wire::NowNs());
         commands.Write(c);
       },
       [&](std::uint64_t k) {
@@ -204,7 +204,7 @@ int main(int argc, char** argv) {
     const TeamState team(robots);
     return AnswerEach<msg::TeamCommandPubSubType, msg::RobotStatePubSubType>(
         bus, wire::kCommandTopic, wire::kRobotStateTopic,
-        [&](const msg::TeamCommand& c) { return wire::ToMessage(id, c.tick(), team, Eigen::Vector3d::Zero()); });
+        [&](const msg::TeamCommand& c) { return wire::ToMessage(id, c.tick(), team, Eigen::Vector3d::Zero(), wire::NowNs()); });
   } catch (const std::exception& e) {
     std::cerr << "caging-pingpong: " << e.what() << "\n";
     return 3;

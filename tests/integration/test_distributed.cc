@@ -399,7 +399,7 @@ TEST(Realtime, AStateThatMissedItsPeriodIsNotTakenAsTheNextOnes) {
   for (int i = 0; i < 3; ++i) wire::Announce(announce, replication::ParticipantId::Robot(i), scene.digest);
   wire::Announce(announce, replication::ParticipantId{replication::Role::kCoordinator, 1}, scene.digest);
   wire::Announce(announce, replication::ParticipantId{replication::Role::kRecorder, 0}, scene.digest);
-  dds::Writer<msg::RobotStatePubSubType> states(bus, wire::kRobotStateTopic, wire::ControlProfile(wire::Mode::kRealtime));
+  dds::Writer<msg::RobotStatePubSubType> states(bus, wire::kRobotStateTopic, caging::dds::ControlProfile(wire::Mode::kRealtime));
   dds::Writer<msg::MissionEndPubSubType> mission_end(bus, wire::kMissionEndTopic, "announce");
   dds::Reader<msg::TeamMeasurementPubSubType> measurements(bus, wire::kEnvironmentTopic, "control");
   Process environment = Start({Bin("caging-environment"), "--config", ConfigPath("paper_scene.textproto"), "--mode",
@@ -420,7 +420,7 @@ TEST(Realtime, AStateThatMissedItsPeriodIsNotTakenAsTheNextOnes) {
   // Robot i's state of `tick`, sent `after` the boundary of the period; returns how late after it it went out.
   auto send = [&](int robot, std::uint64_t tick, Clock::time_point boundary, std::chrono::microseconds after) {
     std::this_thread::sleep_until(boundary + after);
-    msg::RobotState s = wire::ToMessage(robot, tick, team, Eigen::Vector3d::Zero());
+    msg::RobotState s = wire::ToMessage(robot, tick, team, Eigen::Vector3d::Zero(), wire::NowNs());
     states.Write(s);
     return Clock::now() - boundary;
   };
@@ -735,7 +735,7 @@ TEST(BadInput, EnvironmentTakesTheEndOnlyFromACoordinatorNotBehindTheOneTheRobot
   for (int i = 0; i < scene.robots(); ++i) team.q.segment<3>(3 * i) = scene.robot_start[static_cast<size_t>(i)];
   auto send_states = [&](std::uint64_t tick) {
     for (int i = 0; i < scene.robots(); ++i) {
-      msg::RobotState state = wire::ToMessage(i, tick, team, Eigen::Vector3d::Zero());
+      msg::RobotState state = wire::ToMessage(i, tick, team, Eigen::Vector3d::Zero(), wire::NowNs());
       state.coordinator_id(2);
       state.coordinator_term(2);
       states.Write(state);

@@ -776,8 +776,8 @@ TEST(Faults, AnEarlierMissionsStateFilesAreNotResumed) {
   const int domain = 80;
   const fs::path dir = ScratchDirectory("stale_state");
   fs::create_directories(dir / "out" / "state");
-  wire::StateFile(dir / "out" / "state" / "robot-0.state").Save({40, 40, 0, 0, 0, 0, 0, 0, 0});
-  wire::StateFile(dir / "out" / "state" / "environment.state").Save({40, 40});
+  replication::StateFile(dir / "out" / "state" / "robot-0.state").Save({40, 40, 0, 0, 0, 0, 0, 0, 0});
+  replication::StateFile(dir / "out" / "state" / "environment.state").Save({40, 40});
   const fs::path scene = EditedScene(dir, "max_sim_time_s: 120", "max_sim_time_s: 1");
   Process launch = Start({Bin("caging-launch"), "--config", scene.string(), "--out", (dir / "out").string(),
                           "--domain", std::to_string(domain), "--mode", "realtime", "--transport", "udp", "--quiet"},

@@ -58,7 +58,19 @@ MissionControl::MissionControl(const Scene& scene, AgentKind agent, std::uint64_
 }
 
 MissionOutcome MissionControl::Outcome() const {
-  return MissionOutcome{agent_kind_, seed_, steps_, time_s(), phase_, entry_times_, parking_slot_};
+  MissionOutcome outcome;
+  CopyOutcomeTo(&outcome);
+  return outcome;
+}
+
+void MissionControl::CopyOutcomeTo(MissionOutcome* into) const {
+  into->agent = agent_kind_;
+  into->seed = seed_;
+  into->steps = steps_;
+  into->time_s = time_s();
+  into->phase = phase_;
+  into->entry_times_s = entry_times_;
+  into->parking_slots.assign(parking_slot_.begin(), parking_slot_.end());
 }
 
 bool MissionControl::finished() const {

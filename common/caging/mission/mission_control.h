@@ -54,6 +54,8 @@ class MissionControl {
   // Parking slot of each robot (identity until the waiting phase is entered).
   const std::vector<int>& parking_slots() const { return parking_slot_; }
   MissionOutcome Outcome() const;
+  // The same into `into`, whose parking slots keep their storage (a realtime period allocates nothing).
+  void CopyOutcomeTo(MissionOutcome* into) const;
 
   // The period's control from the state at its start. Fills the record's control part (step, time, phase, alpha,
   // phase error, requested wrench, commanded wheel torques, task errors) and draws the agent's decision.

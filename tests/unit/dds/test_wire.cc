@@ -1,4 +1,4 @@
-// The team samples on the wire (services/dds/wire.h): what the environment measures comes out of the message as
+// The team samples on the wire (services/wire/messages.h): what the environment measures comes out of the message as
 // it went in (the robots' states, the object, every robot's part where that robot takes it), and a sample that
 // cannot be used says why. The faults a user injects, as they are spelt and recorded. And the process's hold on
 // the host's idle CPUs, and what it reads of the kernel's memory monitor.
@@ -66,14 +66,14 @@ std::vector<msg::RobotState> SomeStates(std::uint64_t first_tick) {
     team.qdot(k) = -0.25 * k;
   }
   std::vector<msg::RobotState> states;
-  for (int i = 0; i < 3; ++i) states.push_back(wire::ToMessage(i, first_tick + i, team, Eigen::Vector3d(i, 1, 2)));
+  for (int i = 0; i < 3; ++i) states.push_back(wire::ToMessage(i, first_tick + i, team, Eigen::Vector3d(i, 1, 2), wire::NowNs()));
   return states;
 }
 
 const ObjectState kSomeObject{Eigen::Vector2d(1.5, -2.5), Eigen::Vector2d(0.25, 0.125)};
 
 msg::TeamMeasurement SomeMeasurement() {
-  return wire::ToMessage(7, SomeStates(10), kSomeObject, SomeProximities(), SomeContactForces(), 3, 2);
+  return wire::ToMessage(7, SomeStates(10), kSomeObject, SomeProximities(), SomeContactForces(), 3, 2, wire::NowNs());
 }
 
 TEST(TeamMeasurement, TheStatesTheObjectAndEveryRobotsProximitiesAndContactForceComeBackAsTheyWent) {
@@ -183,7 +183,7 @@ TEST(PeriodsBefore, CountsThePeriodsFromTheStatesAMeasurementWasMadeFromToTheNew
     return states;
   };
   const auto measured_from = [](const std::vector<msg::RobotState>& states) {
-    return wire::ToMessage(7, states, kSomeObject, SomeProximities(), SomeContactForces(), 1, 1);
+    return wire::ToMessage(7, states, kSomeObject, SomeProximities(), SomeContactForces(), 1, 1, wire::NowNs());
   };
   const std::vector<msg::RobotState> now = states_of_period(5);
   const std::vector<bool> all = {true, true, true};

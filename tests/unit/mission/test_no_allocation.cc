@@ -1,13 +1,11 @@
 // The control step (every task, both passes of the hierarchy, the wheel torques), the plant step and a whole
-// mission's period must not allocate: they are what runs at 100 Hz. This binary replaces malloc, calloc and realloc
-// (which operator new uses too) with counting versions, and counts only inside the scopes under test.
+// mission's period must not allocate: they are what runs at 100 Hz (allocation_counter.h counts).
 #include <gtest/gtest.h>
 
-#include <atomic>
 #include <cmath>
-#include <cstdlib>
 #include <filesystem>
 
+#include "../allocation_counter.h"
 #include "caging/io/config.h"
 #include "caging/control/controller.h"
 #include "caging/mission/measurement_faults.h"
@@ -16,47 +14,11 @@
 #include "caging/plant/physics.h"
 #include "test_files.h"
 
-extern "C" {
-void* __libc_malloc(size_t size);
-void* __libc_calloc(size_t count, size_t size);
-void* __libc_realloc(void* ptr, size_t size);
-}
-
-namespace {
-std::atomic<bool> counting{false};
-std::atomic<long> allocations{0};
-}  // namespace
-
-extern "C" {
-void* malloc(size_t size) {
-  if (counting.load(std::memory_order_relaxed)) allocations.fetch_add(1, std::memory_order_relaxed);
-  return __libc_malloc(size);
-}
-void* calloc(size_t count, size_t size) {
-  if (counting.load(std::memory_order_relaxed)) allocations.fetch_add(1, std::memory_order_relaxed);
-  return __libc_calloc(count, size);
-}
-void* realloc(void* ptr, size_t size) {
-  if (counting.load(std::memory_order_relaxed)) allocations.fetch_add(1, std::memory_order_relaxed);
-  return __libc_realloc(ptr, size);
-}
-}
-
 namespace caging {
 namespace {
 
+using testing::AllocationCounter;
 using testing::ConfigPath;
-
-// Counts the heap allocations made while it lives.
-class AllocationCounter {
- public:
-  AllocationCounter() {
-    allocations = 0;
-    counting = true;
-  }
-  ~AllocationCounter() { counting = false; }
-  long count() const { return allocations.load(); }
-};
 
 TEST(AllocationCounterTest, SeesAnAllocation) {
   // The counter itself must work, or the tests below prove nothing.

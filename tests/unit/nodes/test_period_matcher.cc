@@ -1,5 +1,5 @@
-// The realtime recorder's matching of a status to the samples it names (services/launch/period_matcher.h).
-#include "period_matcher.h"
+// The realtime recorder's matching of a status to the samples it names (services/nodes/period_matcher.h).
+#include "nodes/period_matcher.h"
 
 #include <gtest/gtest.h>
 

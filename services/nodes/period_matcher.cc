@@ -1,4 +1,4 @@
-#include "period_matcher.h"
+#include "nodes/period_matcher.h"
 
 namespace caging {
 

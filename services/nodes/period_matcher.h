@@ -3,7 +3,8 @@
 // the newest of everything at that moment belongs to a later period than some of the statuses it then writes. So
 // the coordinator's status names, for the period it ran, the tick of each robot's state and the environment's
 // round (term, tick) it computed from (the measurement that carries those states), and a record is made of those
-// states, that measurement, and the torques each robot reports applying over the period (in its next state). What has not come within the wait (a sample lost with its process) is taken as the newest seen.
+// states, that measurement, and the torques each robot reports applying over the period (in its next state).
+// What has not come within the wait (a sample lost with its process) is taken as the newest seen.
 #pragma once
 
 #include <chrono>
@@ -13,7 +14,7 @@
 #include <optional>
 #include <vector>
 
-#include "caging/messagesPubSubTypes.h"
+#include "caging/messages.h"
 
 namespace caging {
 
