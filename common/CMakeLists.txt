@@ -18,6 +18,7 @@ add_library(caging_core STATIC
   caging/scene/scene.cc
   caging/decision/agents.cc
   caging/decision/phases.cc
+  caging/mission/fault_spec.cc
   caging/mission/measurement_faults.cc
   caging/mission/mission.cc
   caging/mission/mission_control.cc

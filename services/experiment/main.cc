@@ -11,6 +11,7 @@
 // the thread count or the scheduling. Exit code: 0 done, 2 bad input, 3 a run stopped on an unexpected error.
 #include <algorithm>
 #include <atomic>
+#include <cctype>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -41,18 +42,18 @@ constexpr const char* kUsage =
     "                         [--threads K] [--quiet]\n"
     "  LIST of agents: comma-separated dtmc, fsm, dtmc-recovering (default: all three)\n"
     "  LIST of failure models: ';'-separated, each 'none' or fault specs joined by '+', a spec\n"
-    "    drop:robot=I|all,t0=S,t1=S,p=P | freeze:robot=I|all,t0=S,t1=S |\n"
-    "    spurious:robot=I|all,t0=S,t1=S,p=P,sigma_xy=M,sigma_theta=RAD\n";
+    "    drop:TARGET@T+D=P | stale:TARGET@T+D | spurious:TARGET@T+D=P,sigma_xy=M,sigma_theta=RAD\n"
+    "    TARGET robot-K or robots (every robot); the window T <= t < T + D (s)\n";
 
 // The documented set (docs/experiment.md): the paper's window 5..10 s, and a window over the end of the formation
 // phase and the grip phase, where the phase errors are small and a wrong measurement can decide a transition.
 constexpr const char* kDefaultFaults =
     "none;"
-    "drop:robot=0,t0=5,t1=10,p=0.5;"
-    "freeze:robot=0,t0=5,t1=10;"
-    "drop:robot=0,t0=14,t1=24,p=0.5;"
-    "freeze:robot=0,t0=14,t1=16;"
-    "spurious:robot=all,t0=14,t1=24,p=0.1,sigma_xy=0.05,sigma_theta=0.05";
+    "drop:robot-0@5+5=0.5;"
+    "stale:robot-0@5+5;"
+    "drop:robot-0@14+10=0.5;"
+    "stale:robot-0@14+2;"
+    "spurious:robots@14+10=0.1,sigma_xy=0.05,sigma_theta=0.05";
 
 struct FailureModel {
   std::string name;  // as given
@@ -68,6 +69,20 @@ std::vector<std::string> Split(const std::string& text, char separator) {
     if (at == std::string::npos) return parts;
     start = at + 1;
   }
+}
+
+// A failure model's fault specs: joined by '+', which a spec's +DURATION also uses; a '+' that begins a spec is
+// followed by a kind's letter, a duration by a digit.
+std::vector<std::string> SplitSpecs(const std::string& model) {
+  std::vector<std::string> specs(1);
+  for (size_t k = 0; k < model.size(); ++k) {
+    if (model[k] == '+' && k + 1 < model.size() && std::isalpha(static_cast<unsigned char>(model[k + 1]))) {
+      specs.emplace_back();
+    } else {
+      specs.back() += model[k];
+    }
+  }
+  return specs;
 }
 
 std::uint64_t SplitMix64(std::uint64_t x) {
@@ -217,9 +232,9 @@ std::optional<ExperimentOptions> ParseExperimentOptions(int argc, char** argv) {
       if (other.name == name) throw caging::UsageError("--faults: model '" + name + "' given twice");
     }
     if (name != "none") {
-      for (const std::string& spec : Split(name, '+')) {
+      for (const std::string& spec : SplitSpecs(name)) {
         try {
-          MeasurementFault fault = caging::ParseFaultSpec(spec);
+          MeasurementFault fault = caging::ParseMeasurementFault(spec);
           caging::ValidateFault(fault, o.scene.robots());
           model.faults.push_back(fault);
         } catch (const caging::FaultSpecError& e) {

@@ -100,7 +100,7 @@ void CoordinatorNode::InjectFaults(const std::vector<msg::FaultCommand>& command
     MeasurementFault f;
     // The fault hook hands on drop and stale only.
     f.kind = ParticipantFaultNamed(c.kind().to_string()) == ParticipantFault::kDrop ? FaultKind::kDrop
-                                                                                     : FaultKind::kFreeze;
+                                                                                    : FaultKind::kStale;
     f.robot = c.robot();
     f.t0_s = control_.time_s();
     f.t1_s = f.t0_s + c.duration_s();

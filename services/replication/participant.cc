@@ -2,6 +2,8 @@
 
 #include <limits>
 
+#include "caging/mission/mission_types.h"
+
 namespace caging::replication {
 
 namespace {
@@ -47,9 +49,11 @@ std::optional<ParticipantId> ParticipantId::Parse(const std::string& name) {
   const std::optional<std::uint32_t> number = numbered ? Number(name.substr(dash + 1)) : std::nullopt;
   if (numbered && !number) return std::nullopt;
   switch (*role) {
-    case Role::kRobot:
-      if (!number) return std::nullopt;
-      return Robot(static_cast<int>(*number));
+    case Role::kRobot: {
+      const std::optional<int> robot = RobotNamed(name);
+      if (!robot) return std::nullopt;
+      return Robot(*robot);
+    }
     case Role::kEnvironment:
     case Role::kCoordinator:
       if (!numbered) return Member(*role, 1);
@@ -65,7 +69,7 @@ std::optional<ParticipantId> ParticipantId::Parse(const std::string& name) {
 
 std::string ParticipantId::Name() const {
   switch (role) {
-    case Role::kRobot: return "robot-" + std::to_string(number);
+    case Role::kRobot: return RobotName(static_cast<int>(number));
     case Role::kEnvironment:
     case Role::kCoordinator:
       return number <= 1 ? RoleName(role) : std::string(RoleName(role)) + "-" + std::to_string(number);

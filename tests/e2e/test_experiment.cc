@@ -11,7 +11,7 @@ namespace caging::testing {
 namespace {
 
 constexpr const char* kModels =
-    "none;drop:robot=0,t0=14,t1=24,p=0.5;spurious:robot=all,t0=14,t1=24,p=0.1,sigma_xy=0.05,sigma_theta=0.05";
+    "none;drop:robot-0@14+10=0.5;spurious:robots@14+10=0.1,sigma_xy=0.05,sigma_theta=0.05";
 
 struct ExperimentRun {
   int exit_code = -1;
@@ -110,9 +110,11 @@ TEST(Experiment, BadFlagsAreRefusedWithExitCodeTwo) {
   };
   for (const Case& c : {Case{"--seeds 0" + config, "--seeds"}, Case{"--seeds x" + config, "--seeds"},
                         Case{"--agents dtmc,mdp" + config, "'mdp'"}, Case{"--agents fsm,fsm" + config, "twice"},
-                        Case{"--faults 'drop:t0=1,t1=2'" + config, "missing p"},
-                        Case{"--faults 'freeze:robot=7,t0=1,t1=2'" + config, "robot must be"},
-                        Case{"--faults 'jam:t0=1'" + config, "drop, freeze or spurious"},
+                        Case{"--faults 'drop:robot-0@1+1'" + config, "=PROBABILITY"},
+                        Case{"--faults 'stale:robot-7@1+1'" + config, "robot must be"},
+                        Case{"--faults 'jam:robot-0@1+1'" + config, "unknown kind 'jam'"},
+                        Case{"--faults 'kill:robot-0@1'" + config, "not a measurement fault"},
+                        Case{"--faults 'stale:robot-0+1'" + config, "needs the window's start @T"},
                         Case{"--grid-dt -1" + config, "--grid-dt"}, Case{"--threads 0" + config, "--threads"},
                         Case{"--bogus 1" + config, "--bogus"}, Case{"--config /nonexistent.textproto", "nonexistent"},
                         Case{"", "--config"}}) {

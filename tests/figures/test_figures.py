@@ -77,7 +77,7 @@ class Figures(unittest.TestCase):
     def test_caging_experiments_own_output_gives_the_experiment_figures(self):
         results = os.path.join(WORK, "experiment")
         run = subprocess.run([EXPERIMENT_TOOL, "--config", CONFIG, "--out", results, "--seeds", "3", "--quiet",
-                              "--faults", "none;drop:robot=0,t0=14,t1=24,p=0.5"], capture_output=True, text=True)
+                              "--faults", "none;drop:robot-0@14+10=0.5"], capture_output=True, text=True)
         self.assertEqual(run.returncode, 0, run.stderr)
         out = os.path.join(WORK, "figures_from_tool")
         r = figures(self.run_dir, "--out", out, "--experiment", os.path.join(results, "experiment.json"))
@@ -85,9 +85,9 @@ class Figures(unittest.TestCase):
         for name in EXPERIMENT_FIGURES:
             self.assertRealPicture(os.path.join(out, name))
         r = figures(self.run_dir, "--out", out, "--experiment", os.path.join(results, "experiment.json"),
-                    "--failure-model", "freeze:robot=9")
+                    "--failure-model", "stale:robot-9@1+1")
         self.assertEqual(r.returncode, 2)
-        self.assertIn("no failure model 'freeze:robot=9'", r.stderr)
+        self.assertIn("no failure model 'stale:robot-9@1+1'", r.stderr)
 
     def test_a_bad_experiment_file_is_refused_naming_the_field(self):
         with open(EXPERIMENT) as f:

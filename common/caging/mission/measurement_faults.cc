@@ -2,33 +2,13 @@
 
 #include <algorithm>
 
-#include <cerrno>
 #include <cmath>
-#include <cstdio>
-#include <cstdlib>
 #include <map>
 #include <utility>
 
 namespace caging {
 
 namespace {
-
-double ParseNumber(const std::string& text, const std::string& key, const std::string& spec) {
-  const char* begin = text.c_str();
-  char* end = nullptr;
-  errno = 0;
-  const double value = std::strtod(begin, &end);
-  if (text.empty() || end != begin + text.size() || errno == ERANGE || !std::isfinite(value)) {
-    throw FaultSpecError("fault '" + spec + "': " + key + " must be a finite number, got '" + text + "'");
-  }
-  return value;
-}
-
-std::string Number(double value) {
-  char buffer[32];
-  std::snprintf(buffer, sizeof buffer, "%.17g", value);
-  return buffer;
-}
 
 bool InScope(const MeasurementFault& fault, int robot) { return fault.robot < 0 || fault.robot == robot; }
 
@@ -39,7 +19,7 @@ bool InWindow(const MeasurementFault& fault, double t) { return t >= fault.t0_s 
 const char* FaultKindName(FaultKind kind) {
   switch (kind) {
     case FaultKind::kDrop: return "drop";
-    case FaultKind::kFreeze: return "freeze";
+    case FaultKind::kStale: return "stale";
     case FaultKind::kSpurious: return "spurious";
   }
   return "?";
@@ -50,7 +30,7 @@ namespace {
 // What is wrong with a fault for a team of `robots`, or "" if nothing is.
 std::string Problem(const MeasurementFault& fault, int robots) {
   if (fault.robot < -1 || fault.robot >= robots) {
-    return "robot must be 'all' or an index below the team's " + std::to_string(robots) + " robots";
+    return "the robot must be robots (every one) or robot-K with K below the team's " + std::to_string(robots);
   }
   if (!std::isfinite(fault.t0_s) || !std::isfinite(fault.t1_s) || !(fault.t0_s >= 0) || !(fault.t1_s > fault.t0_s)) {
     return "needs finite times 0 <= t0 < t1";
@@ -70,80 +50,37 @@ void ValidateFault(const MeasurementFault& fault, int robots) {
   if (!problem.empty()) throw FaultSpecError("fault '" + FaultSpecString(fault) + "': " + problem);
 }
 
-MeasurementFault ParseFaultSpec(const std::string& spec) {
-  const size_t colon = spec.find(':');
-  const std::string kind = spec.substr(0, colon);
+MeasurementFault MeasurementFaultOf(const FaultSpec& spec) {
+  const auto fail = [&](const std::string& what) { return FaultSpecError("fault '" + spec.text + "': " + what); };
   MeasurementFault fault;
-  if (kind == "drop") {
-    fault.kind = FaultKind::kDrop;
-  } else if (kind == "freeze") {
-    fault.kind = FaultKind::kFreeze;
-  } else if (kind == "spurious") {
-    fault.kind = FaultKind::kSpurious;
-  } else {
-    throw FaultSpecError("fault '" + spec + "': the kind must be drop, freeze or spurious, got '" + kind + "'");
+  switch (spec.kind) {
+    case ParticipantFault::kDrop: fault.kind = FaultKind::kDrop; break;
+    case ParticipantFault::kStale: fault.kind = FaultKind::kStale; break;
+    case ParticipantFault::kSpurious: fault.kind = FaultKind::kSpurious; break;
+    default: throw fail("not a measurement fault: drop, stale or spurious");
   }
-  std::map<std::string, std::string> values;
-  if (colon != std::string::npos) {
-    const std::string body = spec.substr(colon + 1);
-    size_t start = 0;
-    while (start <= body.size()) {
-      size_t comma = body.find(',', start);
-      if (comma == std::string::npos) comma = body.size();
-      const std::string item = body.substr(start, comma - start);
-      const size_t equals = item.find('=');
-      if (equals == std::string::npos || equals == 0) {
-        throw FaultSpecError("fault '" + spec + "': expected key=value, got '" + item + "'");
-      }
-      const std::string key = item.substr(0, equals);
-      if (!values.emplace(key, item.substr(equals + 1)).second) {
-        throw FaultSpecError("fault '" + spec + "': " + key + " given twice");
-      }
-      start = comma + 1;
-    }
-  }
-  // The keys each kind takes; every one is required except robot (default: every robot).
-  std::vector<std::string> keys = {"robot", "t0", "t1"};
-  if (fault.kind != FaultKind::kFreeze) keys.push_back("p");
-  if (fault.kind == FaultKind::kSpurious) {
-    keys.push_back("sigma_xy");
-    keys.push_back("sigma_theta");
-  }
-  for (const auto& [key, value] : values) {
-    bool known = false;
-    for (const std::string& k : keys) known = known || k == key;
-    if (!known) throw FaultSpecError("fault '" + spec + "': unknown key '" + key + "' for " + kind);
-  }
-  for (const std::string& k : keys) {
-    if (k != "robot" && values.count(k) == 0) throw FaultSpecError("fault '" + spec + "': missing " + k);
-  }
-  if (values.count("robot") && values["robot"] != "all") {
-    const std::string& text = values["robot"];
-    char* end = nullptr;
-    const long robot = std::strtol(text.c_str(), &end, 10);
-    if (text.empty() || *end != '\0' || robot < 0 || robot > 1000000) {
-      throw FaultSpecError("fault '" + spec + "': robot must be 'all' or a non-negative index, got '" + text + "'");
-    }
-    fault.robot = static_cast<int>(robot);
-  }
-  fault.t0_s = ParseNumber(values["t0"], "t0", spec);
-  fault.t1_s = ParseNumber(values["t1"], "t1", spec);
-  if (values.count("p")) fault.probability = ParseNumber(values["p"], "p", spec);
-  if (values.count("sigma_xy")) fault.sigma_xy_m = ParseNumber(values["sigma_xy"], "sigma_xy", spec);
-  if (values.count("sigma_theta")) fault.sigma_theta_rad = ParseNumber(values["sigma_theta"], "sigma_theta", spec);
+  if (!spec.at_s) throw fail("needs the window's start @T");
+  fault.robot = MeasuredRobot(spec.target).value_or(-1);  // the grammar checked the target
+  fault.t0_s = *spec.at_s;
+  fault.t1_s = *spec.at_s + spec.duration_s;
+  fault.probability = fault.kind == FaultKind::kStale ? 1.0 : spec.value;
+  fault.sigma_xy_m = spec.sigma_xy_m;
+  fault.sigma_theta_rad = spec.sigma_theta_rad;
   // Ranges that need no team size (the robot index is checked against the team by the channel).
   const std::string problem = Problem(fault, 1000001);
-  if (!problem.empty()) throw FaultSpecError("fault '" + spec + "': " + problem);
+  if (!problem.empty()) throw fail(problem);
   return fault;
 }
 
+MeasurementFault ParseMeasurementFault(const std::string& text) { return MeasurementFaultOf(ParseFaultSpec(text)); }
+
 std::string FaultSpecString(const MeasurementFault& fault) {
   std::string s = FaultKindName(fault.kind);
-  s += ":robot=" + (fault.robot < 0 ? std::string("all") : std::to_string(fault.robot));
-  s += ",t0=" + Number(fault.t0_s) + ",t1=" + Number(fault.t1_s);
-  if (fault.kind != FaultKind::kFreeze) s += ",p=" + Number(fault.probability);
+  s += ":" + (fault.robot < 0 ? std::string("robots") : RobotName(fault.robot));
+  s += "@" + FaultNumber(fault.t0_s) + "+" + FaultNumber(fault.t1_s - fault.t0_s);
+  if (fault.kind != FaultKind::kStale) s += "=" + FaultNumber(fault.probability);
   if (fault.kind == FaultKind::kSpurious) {
-    s += ",sigma_xy=" + Number(fault.sigma_xy_m) + ",sigma_theta=" + Number(fault.sigma_theta_rad);
+    s += ",sigma_xy=" + FaultNumber(fault.sigma_xy_m) + ",sigma_theta=" + FaultNumber(fault.sigma_theta_rad);
   }
   return s;
 }
@@ -195,7 +132,7 @@ const TeamState& MeasurementChannel::Observe(long step, double t, const TeamStat
             faulted_[i] = 1;
           }
           break;
-        case FaultKind::kFreeze: {
+        case FaultKind::kStale: {
           const int slot = static_cast<int>(f) * n + i;
           if (!frozen_taken_[f]) {
             frozen_.q.segment<3>(3 * slot) = observed_.q.segment<3>(3 * i);
@@ -219,7 +156,7 @@ const TeamState& MeasurementChannel::Observe(long step, double t, const TeamStat
         }
       }
     }
-    if (fault.kind == FaultKind::kFreeze) frozen_taken_[f] = 1;
+    if (fault.kind == FaultKind::kStale) frozen_taken_[f] = 1;
   }
   // What was received this period is what a later dropped sample falls back on.
   held_.q = observed_.q;

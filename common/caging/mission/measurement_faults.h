@@ -4,11 +4,11 @@
 // the contact forces and the object are the environment's own measurements and stay true.
 //
 // Three models (docs/experiment.md gives them in full), each active on the window t0 <= t < t1 for one robot or
-// all of them:
+// all of them, and spelt in the one fault grammar (fault_spec.h) as KIND:robot-K@t0+(t1 - t0)[=p], robots for all:
 //   drop      each robot's sample is lost with probability p, independently per robot and period; the deciding
 //             part uses the last sample it received (hold-last-value: pose and velocity of that period).
 //             The paper's "loss of partial state information" (its Section 8.6) is this model for one robot.
-//   freeze    the robot's sample is stuck at its value at the first period of the window (pose and velocity).
+//   stale     the robot's sample is stuck at its value at the first period of the window (pose and velocity).
 //   spurious  with probability p per robot and period the measured pose is offset by independent Gaussian errors
 //             of standard deviations sigma_xy (on x and on y) and sigma_theta; the velocity is true.
 // Outside every window the measurement is the true state; a channel without faults returns the truth itself and
@@ -29,12 +29,13 @@
 
 #include <Eigen/Core>
 
+#include "caging/mission/fault_spec.h"
 #include "caging/model/random.h"
 #include "caging/model/team_state.h"
 
 namespace caging {
 
-enum class FaultKind { kDrop, kFreeze, kSpurious };
+enum class FaultKind { kDrop, kStale, kSpurious };
 const char* FaultKindName(FaultKind kind);
 
 struct MeasurementFault {
@@ -46,16 +47,11 @@ struct MeasurementFault {
   double sigma_theta_rad = 0; // spurious: on the heading
 };
 
-class FaultSpecError : public std::invalid_argument {
- public:
-  using std::invalid_argument::invalid_argument;
-};
-
-// Parses "KIND:key=value,key=value,...", KIND one of drop, freeze, spurious; keys robot (an index or "all"),
-// t0, t1 (s), p, sigma_xy (m), sigma_theta (rad). Unknown keys, missing or malformed values, t1 <= t0, p outside
-// [0, 1], negative or non-finite sigmas are errors that name the spec. Throws FaultSpecError.
-MeasurementFault ParseFaultSpec(const std::string& spec);
-// The spec ParseFaultSpec reads back to the same fault ("%.17g" numbers).
+// The measurement fault a spec of the fault grammar names: drop, stale or spurious, of robot-K or robots, on the
+// window @T+DURATION (both required). Throws FaultSpecError naming the spec.
+MeasurementFault MeasurementFaultOf(const FaultSpec& spec);
+MeasurementFault ParseMeasurementFault(const std::string& text);
+// The spec ParseMeasurementFault reads back to the same fault.
 std::string FaultSpecString(const MeasurementFault& fault);
 // Checks a fault against a team of `robots` (its robot index exists, ranges as in ParseFaultSpec).
 void ValidateFault(const MeasurementFault& fault, int robots);

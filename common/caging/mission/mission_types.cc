@@ -1,5 +1,6 @@
 #include "caging/mission/mission_types.h"
 
+#include <algorithm>
 #include <cmath>
 #include <utility>
 
@@ -10,7 +11,7 @@ namespace {
 constexpr std::pair<ParticipantFault, const char*> kParticipantFaultNames[] = {
     {ParticipantFault::kKill, "kill"}, {ParticipantFault::kFreeze, "freeze"}, {ParticipantFault::kDelay, "delay"},
     {ParticipantFault::kDrop, "drop"}, {ParticipantFault::kStale, "stale"},   {ParticipantFault::kSpin, "spin"},
-    {ParticipantFault::kCrash, "crash"}};
+    {ParticipantFault::kCrash, "crash"}, {ParticipantFault::kSpurious, "spurious"}};
 
 }  // namespace
 
@@ -26,6 +27,23 @@ std::optional<ParticipantFault> ParticipantFaultNamed(const std::string& name) {
     if (name == spelt) return k;
   }
   return std::nullopt;
+}
+
+std::string RobotName(int robot) { return "robot-" + std::to_string(robot); }
+
+std::optional<int> RobotNamed(const std::string& name) {
+  const std::string prefix = "robot-";
+  const std::string digits = name.substr(std::min(name.size(), prefix.size()));
+  if (name.compare(0, prefix.size(), prefix) != 0 || digits.empty() || digits.size() > 9 ||
+      (digits.size() > 1 && digits[0] == '0')) {
+    return std::nullopt;
+  }
+  int robot = 0;
+  for (char c : digits) {
+    if (c < '0' || c > '9') return std::nullopt;
+    robot = robot * 10 + (c - '0');
+  }
+  return robot;
 }
 
 NumericalFault::NumericalFault(long step, double time_s, const std::string& quantity)

@@ -77,11 +77,17 @@ struct StepRecord {
 
 // What a participant of a distributed run went through: a fault a user injected (caging-launch --fault KIND:...),
 // or a death nobody injected (crash).
-enum class ParticipantFault { kKill, kFreeze, kDelay, kDrop, kStale, kSpin, kCrash };
-// As --fault and summary.json spell it: "kill", "freeze", "delay", "drop", "stale", "spin", "crash".
+enum class ParticipantFault { kKill, kFreeze, kDelay, kDrop, kStale, kSpin, kCrash, kSpurious };
+// As faults are spelt (fault_spec.h) and summary.json names them: "kill", "freeze", "delay", "drop", "stale",
+// "spin", "crash", "spurious".
 const char* ParticipantFaultName(ParticipantFault kind);
 // The kind so spelt, if any.
 std::optional<ParticipantFault> ParticipantFaultNamed(const std::string& name);
+
+// A robot's name wherever robots are named (participants, faults, reports): "robot-K".
+std::string RobotName(int robot);
+// K of "robot-K" (decimal, no sign, no leading zeros), if the name is one.
+std::optional<int> RobotNamed(const std::string& name);
 
 // A fault a run went through: what was done to whom, and when the system noticed and got over it (mission time,
 // s). Detection and recovery are empty when they did not happen.

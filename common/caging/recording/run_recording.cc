@@ -72,6 +72,7 @@ recording::FaultEvent ToFaultEvent(const FaultReport& fault, std::uint32_t id) {
     case ParticipantFault::kStale: event.set_kind(Kind::KIND_MEASUREMENT_FREEZE); break;
     case ParticipantFault::kSpin: event.set_kind(Kind::KIND_RUNAWAY); break;
     case ParticipantFault::kCrash: event.set_kind(Kind::KIND_CRASH); break;
+    case ParticipantFault::kSpurious: event.set_kind(Kind::KIND_SPURIOUS_READING); break;
   }
   event.set_participant(fault.participant);
   event.set_detail(fault.detail);

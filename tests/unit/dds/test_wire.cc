@@ -239,7 +239,7 @@ TEST(ParticipantFault, EveryKindIsReadFromItsNameAndRecordedAsAKindOfItsOwn) {
   const std::vector<ParticipantFault> kinds = {ParticipantFault::kKill,  ParticipantFault::kFreeze,
                                                ParticipantFault::kDelay, ParticipantFault::kDrop,
                                                ParticipantFault::kStale, ParticipantFault::kSpin,
-                                               ParticipantFault::kCrash};
+                                               ParticipantFault::kCrash, ParticipantFault::kSpurious};
   std::set<std::string> names;
   std::set<int> recorded;
   for (const ParticipantFault kind : kinds) {
@@ -291,7 +291,10 @@ TEST(FaultSpec, NamesAParticipantOfTheLaunchOrIsRefusedSayingWhy) {
            {"kill:coordinator-3@3", true, "unknown participant 'coordinator-3'"},
            {"kill:environment-1@3", true, "unknown participant 'environment-1'"},
            {"kill:recorder@3", true, "unknown participant 'recorder'"},
-           {"drop:environment@3+1=0.5", false, "drop names the robot whose states are lost (robot-K)"}}) {
+           {"drop:environment@3+1=0.5", false, "drop names the robot whose states are faulted"},
+           {"drop:robots@3+1=0.5", false, "drop names one robot, robot-K"},
+           {"spurious:robot-0@3+1=0.5,sigma_xy=1,sigma_theta=1", false, "spurious readings are caging-experiment's"},
+           {"delay:robot-0@3+1", false, "--fault: fault 'delay:robot-0@3+1': delay needs =SECONDS > 0"}}) {
     EXPECT_NE(refused(text, standby).find(why), std::string::npos) << text << ": " << refused(text, standby);
   }
 }

@@ -89,7 +89,7 @@ TEST(MeasurementFaults, DropRateMatchesItsProbability) {
 }
 
 TEST(MeasurementFaults, FreezeHoldsTheValueAtT0) {
-  MeasurementChannel channel(2, {Fault(FaultKind::kFreeze, 0, 0.05, 0.15)}, 1);
+  MeasurementChannel channel(2, {Fault(FaultKind::kStale, 0, 0.05, 0.15)}, 1);
   const std::vector<TeamState> seen = Measure(channel, 2, 30);
   const TeamState at_t0 = Truth(2, 5 * kDt);
   for (int k = 0; k < 30; ++k) {
@@ -105,7 +105,7 @@ TEST(MeasurementFaults, FreezeHoldsTheValueAtT0) {
 }
 
 TEST(StuckMeasurementCheck, FlagsAFrozenMovingRobotFromItsSecondFrozenPeriod) {
-  MeasurementChannel channel(2, {Fault(FaultKind::kFreeze, 0, 0.05, 0.15)}, 1);
+  MeasurementChannel channel(2, {Fault(FaultKind::kStale, 0, 0.05, 0.15)}, 1);
   const std::vector<TeamState> seen = Measure(channel, 2, 30);
   StuckMeasurementCheck check(2);
   for (int k = 0; k < 30; ++k) {
@@ -197,27 +197,56 @@ TEST(MeasurementFaults, RepeatedStepReturnsTheSameMeasurementWithoutDrawing) {
 }
 
 TEST(MeasurementFaults, SpecsRoundTripAndBadSpecsNameTheProblem) {
-  const MeasurementFault f = ParseFaultSpec("spurious:robot=2,t0=5,t1=10,p=0.25,sigma_xy=0.05,sigma_theta=0.01");
+  const MeasurementFault f = ParseMeasurementFault("spurious:robot-2@5+5=0.25,sigma_xy=0.05,sigma_theta=0.01");
   EXPECT_EQ(f.kind, FaultKind::kSpurious);
   EXPECT_EQ(f.robot, 2);
   EXPECT_EQ(f.t0_s, 5);
   EXPECT_EQ(f.t1_s, 10);
   EXPECT_EQ(f.probability, 0.25);
-  EXPECT_EQ(FaultSpecString(ParseFaultSpec(FaultSpecString(f))), FaultSpecString(f));
-  EXPECT_EQ(ParseFaultSpec("freeze:t0=1,t1=2").robot, -1);
-  for (const char* bad : {"jam:t0=1,t1=2", "drop:t0=1,t1=2", "drop:t0=1,t1=2,p=1.5", "drop:t0=2,t1=1,p=0.5",
-                          "drop:t0=1,t1=2,p=0.5,sigma_xy=1", "freeze:t0=1,t1=2,p=0.5", "drop:t0=x,t1=2,p=0.5",
-                          "drop:robot=-1,t0=1,t1=2,p=0.5", "spurious:t0=1,t1=2,p=0.5,sigma_xy=-1,sigma_theta=0",
-                          "drop:t0=1,t1=nan,p=0.5", "drop:t0=1,t0=1,t1=2,p=0.5", "drop"}) {
+  EXPECT_EQ(f.sigma_xy_m, 0.05);
+  EXPECT_EQ(f.sigma_theta_rad, 0.01);
+  EXPECT_EQ(FaultSpecString(f), "spurious:robot-2@5+5=0.25,sigma_xy=0.05,sigma_theta=0.01");
+  EXPECT_EQ(FaultSpecString(ParseMeasurementFault(FaultSpecString(f))), FaultSpecString(f));
+  const MeasurementFault stale = ParseMeasurementFault("stale:robots@1+0.5");
+  EXPECT_EQ(stale.kind, FaultKind::kStale);
+  EXPECT_EQ(stale.robot, -1);
+  EXPECT_EQ(stale.t1_s, 1.5);
+  EXPECT_EQ(FaultSpecString(stale), "stale:robots@1+0.5");
+  for (const char* bad : {"jam:robot-0@1+1", "drop:robot-0@1+1", "drop:robot-0@1+1=1.5", "drop:robot-0@1=0.5",
+                          "drop:robot-0@1+1=0.5,sigma_xy=1", "stale:robot-0@1+1=0.5", "drop:robot-0@x+1=0.5",
+                          "drop:robot--1@1+1=0.5", "spurious:robots@1+1=0.5,sigma_xy=-1,sigma_theta=0",
+                          "spurious:robots@1+1=0.5,sigma_xy=1", "drop:robot-0@1+nan=0.5", "drop:robot-01@1+1=0.5",
+                          "drop:environment@1+1=0.5", "drop:robot-0+1=0.5", "kill:robot-0@1", "drop"}) {
     try {
-      ParseFaultSpec(bad);
+      ParseMeasurementFault(bad);
       ADD_FAILURE() << "accepted " << bad;
     } catch (const FaultSpecError& e) {
       EXPECT_NE(std::string(e.what()).find(bad), std::string::npos) << e.what();
     }
   }
   // A robot the team does not have.
-  EXPECT_THROW(MeasurementChannel(3, {ParseFaultSpec("freeze:robot=3,t0=1,t1=2")}, 1), FaultSpecError);
+  EXPECT_THROW(MeasurementChannel(3, {ParseMeasurementFault("stale:robot-3@1+1")}, 1), FaultSpecError);
+}
+
+TEST(FaultGrammar, EveryKindWithTheValuesItTakes) {
+  const FaultSpec kill = ParseFaultSpec("kill:robot-1@30");
+  EXPECT_EQ(kill.kind, ParticipantFault::kKill);
+  EXPECT_EQ(kill.target, "robot-1");
+  EXPECT_EQ(kill.at_s, 30.0);
+  const FaultSpec delay = ParseFaultSpec("delay:environment@20+5=0.03");
+  EXPECT_EQ(delay.kind, ParticipantFault::kDelay);
+  EXPECT_EQ(delay.duration_s, 5.0);
+  EXPECT_EQ(delay.value, 0.03);
+  EXPECT_FALSE(ParseFaultSpec("freeze:coordinator-2+2").at_s) << "@T is the tool's to require";
+  for (const char* bad : {"kill:robot-1@30+1", "freeze:robot-1@30", "delay:robot-1@1+1", "spin:robot-1@1+1=2",
+                          "crash:robot-1@1", "kill:@1", "kill:robot-1@-1", "delay:robot-1@1+1=0.1,sigma_xy=1",
+                          "kill"}) {
+    EXPECT_THROW(ParseFaultSpec(bad), FaultSpecError) << bad;
+  }
+  EXPECT_EQ(FaultNumber(0.1), "0.1");
+  EXPECT_EQ(FaultNumber(10), "10");
+  EXPECT_EQ(FaultNumber(2.5e-7), "2.5e-07");
+  EXPECT_EQ(FaultNumber(1.0 / 3.0), "0.3333333333333333");
 }
 
 }  // namespace

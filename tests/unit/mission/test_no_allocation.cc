@@ -112,9 +112,9 @@ TEST_P(NoAllocationTest, AMissionsPeriodsDoNotAllocate) {
 
 TEST(NoAllocation, MeasurementChannelObserveDoesNotAllocate) {
   // Every model, inside and outside its window, on a 6-robot team.
-  std::vector<MeasurementFault> faults = {ParseFaultSpec("drop:robot=all,t0=0.1,t1=0.5,p=0.5"),
-                                          ParseFaultSpec("freeze:robot=2,t0=0.2,t1=0.4"),
-                                          ParseFaultSpec("spurious:robot=all,t0=0,t1=0.6,p=0.5,sigma_xy=0.1,sigma_theta=0.1")};
+  std::vector<MeasurementFault> faults = {
+      ParseMeasurementFault("drop:robots@0.1+0.4=0.5"), ParseMeasurementFault("stale:robot-2@0.2+0.2"),
+      ParseMeasurementFault("spurious:robots@0+0.6=0.5,sigma_xy=0.1,sigma_theta=0.1")};
   MeasurementChannel channel(6, faults, 3);
   TeamState truth(6);
   long seen = 0;
