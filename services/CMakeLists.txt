@@ -24,7 +24,7 @@ if(CAGING_BUILD_DDS)
     nodes/recorder_node.cc nodes/robot_node.cc transport/in_process.cc)
   target_link_libraries(caging_nodes PUBLIC caging_wire)
   # The DDS layer: a thin RAII wrapper, the Fast DDS transport, what every process shares, and the processes.
-  add_library(caging_dds STATIC dds/bus.cc dds/faults.cc dds/wire.cc)
+  add_library(caging_dds STATIC dds/bus.cc dds/faults.cc dds/scheduling.cc dds/wire.cc)
   target_include_directories(caging_dds PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/dds)
   target_link_libraries(caging_dds PUBLIC caging_wire caging_nodes)
   # Fast DDS's thread-id system calls answered per thread (dds/thread_id.cc). Only Fast DDS's library refers to

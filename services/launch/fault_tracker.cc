@@ -169,7 +169,9 @@ void FaultTracker::ObserveStatus(const msg::StepStatus& s, double t) {
       ++it;
       continue;
     }
-    if (!s.held() && !Affected(*it, s) && t >= it->recover_after_s) {
+    // Over once a status sent after it was noticed says so: one sent before (the recorder may take it in after the
+    // sample that showed the fault, a takeover's measurement taken in before the coordinator's last status) is not.
+    if (!s.held() && !Affected(*it, s) && t >= it->recover_after_s && t >= *report.detected_s) {
       report.recovered_s = t;
       it = open_.erase(it);
     } else {

@@ -806,7 +806,7 @@ TEST(Faults, BadFaultSpecsAreRefusedBeforeAnythingStarts) {
            {"spin:robot-1@3+1=2", "spin takes no =VALUE"},
            {"kill:coordinator-2@3", "there is no coordinator-2 without --standby"},
            {"freeze:environment-2@3+1", "there is no environment-2 without --standby"},
-           {"kill:robot-1@-3", "the time must be a non-negative number"}}) {
+           {"kill:robot-1@-3", "the time must be a finite number >= 0"}}) {
     SCOPED_TRACE(spec);
     ExpectRefused({Bin("caging-launch"), "--config", ConfigPath("paper_scene.textproto"), "--out",
                    (dir / "out").string(), "--mode", "realtime", "--fault", spec},

@@ -116,6 +116,20 @@ TEST(FaultTracker, TheEnvironmentAndTheCoordinatorAreTheOnesLeading) {
   EXPECT_EQ(tracker.Leading("robot-1"), "robot-1");
 }
 
+TEST(FaultTracker, AStatusSentBeforeTheTakeoverThatShowedTheFaultIsNoRecovery) {
+  // The leading environment killed; the standby's first measurement (sent at 10.0149) is taken in before the
+  // coordinator's status of the period (sent at 10.0147): that status says nothing of the takeover.
+  FaultTracker tracker({wire::ParseFaultSpec("kill:environment@10", 3, true)}, kDt);
+  tracker.Injected(0, 10.0, tracker.Leading("environment"));
+  tracker.ObserveMeasurement(Measurement(2, 2, 1001), 10.0149);
+  EXPECT_DOUBLE_EQ(*tracker.reports()[0].detected_s, 10.0149);
+  tracker.ObserveStatus(Status(1001), 10.0147);
+  EXPECT_FALSE(tracker.reports()[0].recovered_s);
+  tracker.ObserveStatus(Status(1002), 10.0247);
+  ExpectOrdered(tracker.reports()[0]);
+  EXPECT_DOUBLE_EQ(*tracker.reports()[0].recovered_s, 10.0247);
+}
+
 TEST(FaultTracker, ADelayedStandbyThatTakesOverIsDetectedAsALeaderIs) {
   FaultTracker tracker({wire::ParseFaultSpec("delay:environment-2@5+2=0.011", 3, true)}, kDt);
   tracker.Injected(0, 5.0, tracker.Leading("environment-2"));
