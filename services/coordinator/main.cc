@@ -204,28 +204,26 @@ class CoordinatorProcess {
   // lockstep), until `done()` or the deadline. False when the deadline passed first.
   template <class Done>
   bool Await(Done done, Clock::time_point deadline) {
-    for (;;) {
-      const bool done_before = done();  // what came is taken in even so
-      const bool came = bus_.WaitUntil(
-          [&] {
-            for (auto& q = measurements_.queue(); !q.empty(); q.pop_front()) {
-              measurements_in_.push_back(std::move(q.front()));
-            }
-            if (status_in_) {
-              for (auto& q = status_in_->queue(); !q.empty(); q.pop_front()) statuses_in_.push_back(std::move(q.front()));
-            }
-            return done_before || !measurements_in_.empty() || wire::StopRequested();
-          },
-          deadline - Clock::now());
-      NoteStart();
-      for (const auto& m : measurements_in_) node_.Receive(m, m.arrived);
-      for (const auto& s : statuses_in_) node_.Receive(s, s.arrived);
-      measurements_in_.clear();
-      statuses_in_.clear();
-      NoteProgress();
-      if (done_before || done() || wire::StopRequested()) return true;
-      if (!came) return false;
-    }
+    return caging::dds::AwaitNode(
+        bus_,
+        [&] {
+          for (auto& q = measurements_.queue(); !q.empty(); q.pop_front()) {
+            measurements_in_.push_back(std::move(q.front()));
+          }
+          if (status_in_) {
+            for (auto& q = status_in_->queue(); !q.empty(); q.pop_front()) statuses_in_.push_back(std::move(q.front()));
+          }
+          return !measurements_in_.empty();
+        },
+        [&] {
+          NoteStart();
+          for (const auto& m : measurements_in_) node_.Receive(m, m.arrived);
+          for (const auto& s : statuses_in_) node_.Receive(s, s.arrived);
+          measurements_in_.clear();
+          statuses_in_.clear();
+          NoteProgress();
+        },
+        done, wire::StopRequested, deadline);
   }
 
   // Before a period may run: the DEADLINE misses counted from the first period of control on.

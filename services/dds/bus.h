@@ -141,6 +141,25 @@ class Bus {
   DelayLine delay_line_;
 };
 
+// How a process's loop waits for its node's inputs. `take()` runs under the bus's lock, on this thread: it moves
+// what the readers hold into the process's inbox and says whether the loop is to look (something came that the node
+// needs); `deliver()` then hands the inbox to the node outside the lock (a node may send as it takes a sample in,
+// and a write under the lock would block this process's listeners); until `done()` or the deadline. What came is
+// taken in even when `done()` holds at once. False when the deadline passed first; true on a stop request too
+// (`stop()`), which the caller tells apart.
+template <class Take, class Deliver, class Done, class Stop>
+bool AwaitNode(Bus& bus, Take take, Deliver deliver, Done done, Stop stop,
+               std::chrono::steady_clock::time_point deadline) {
+  for (;;) {
+    const bool done_before = done();
+    const bool came = bus.WaitUntil([&] { return take() || done_before || stop(); },
+                                    deadline - std::chrono::steady_clock::now());
+    deliver();
+    if (done_before || done() || stop()) return true;
+    if (!came) return false;
+  }
+}
+
 template <class PubSubType>
 class Writer : public eprosima::fastdds::dds::DataWriterListener {
  public:

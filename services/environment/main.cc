@@ -124,31 +124,29 @@ class EnvironmentProcess {
   // delivery on a small host). False when the deadline passed first.
   template <class Done, class Wanted>
   bool Await(Done done, Clock::time_point deadline, Wanted states_wanted) {
-    for (;;) {
-      const bool done_before = done();  // what came is taken in even so
-      const int wanted = states_wanted();
-      const bool came = bus_.WaitUntil(
-          [&] {
-            for (auto& q = states_.queue(); !q.empty(); q.pop_front()) states_in_.push_back(std::move(q.front()));
-            if (replicas_) {
-              for (auto& q = replicas_->queue(); !q.empty(); q.pop_front()) replicas_in_.push_back(std::move(q.front()));
-            }
-            for (auto& q = mission_end_.queue(); !q.empty(); q.pop_front()) ends_in_.push_back(std::move(q.front()));
-            if (states_in_.empty()) states_.WakeAfter(wanted);
-            return done_before || !states_in_.empty() || !replicas_in_.empty() || !ends_in_.empty() ||
-                   wire::StopRequested();
-          },
-          deadline - Clock::now());
-      for (const auto& s : states_in_) node_.Receive(s, s.arrived);
-      for (const auto& m : replicas_in_) node_.Receive(m, m.arrived);
-      for (const msg::MissionEnd& e : ends_in_) node_.Receive(e);
-      states_in_.clear();
-      replicas_in_.clear();
-      ends_in_.clear();
-      NoteProgress();
-      if (done_before || done() || wire::StopRequested()) return true;
-      if (!came) return false;
-    }
+    int wanted = states_wanted();  // how many states to wake for: as many as the node still waits for
+    return caging::dds::AwaitNode(
+        bus_,
+        [&] {
+          for (auto& q = states_.queue(); !q.empty(); q.pop_front()) states_in_.push_back(std::move(q.front()));
+          if (replicas_) {
+            for (auto& q = replicas_->queue(); !q.empty(); q.pop_front()) replicas_in_.push_back(std::move(q.front()));
+          }
+          for (auto& q = mission_end_.queue(); !q.empty(); q.pop_front()) ends_in_.push_back(std::move(q.front()));
+          if (states_in_.empty()) states_.WakeAfter(wanted);
+          return !states_in_.empty() || !replicas_in_.empty() || !ends_in_.empty();
+        },
+        [&] {
+          for (const auto& s : states_in_) node_.Receive(s, s.arrived);
+          for (const auto& m : replicas_in_) node_.Receive(m, m.arrived);
+          for (const msg::MissionEnd& e : ends_in_) node_.Receive(e);
+          states_in_.clear();
+          replicas_in_.clear();
+          ends_in_.clear();
+          NoteProgress();
+          wanted = states_wanted();
+        },
+        done, wire::StopRequested, deadline);
   }
 
   int RunLockstep() {

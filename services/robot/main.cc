@@ -164,19 +164,17 @@ class RobotProcess {
   // takes one), until `done()` or the deadline. False when the deadline passed first.
   template <class Done>
   bool AwaitCommands(Done done, std::chrono::steady_clock::time_point deadline) {
-    for (;;) {
-      const bool done_before = done();  // what came is taken in even so
-      const bool came = bus_.WaitUntil(
-          [&] {
-            for (auto& q = commands_.queue(); !q.empty(); q.pop_front()) inbox_.push_back(std::move(q.front()));
-            return done_before || !inbox_.empty() || wire::StopRequested();
-          },
-          deadline - std::chrono::steady_clock::now());
-      for (const msg::TeamCommand& c : inbox_) node_.Receive(c);
-      inbox_.clear();
-      if (done_before || done() || wire::StopRequested()) return true;
-      if (!came) return false;
-    }
+    return caging::dds::AwaitNode(
+        bus_,
+        [&] {
+          for (auto& q = commands_.queue(); !q.empty(); q.pop_front()) inbox_.push_back(std::move(q.front()));
+          return !inbox_.empty();
+        },
+        [&] {
+          for (const msg::TeamCommand& c : inbox_) node_.Receive(c);
+          inbox_.clear();
+        },
+        done, wire::StopRequested, deadline);
   }
 
   // The mission's CPU time runs from the first command applied; the DEADLINE misses counted end with the mission

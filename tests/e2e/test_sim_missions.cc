@@ -6,6 +6,7 @@
 #include <map>
 #include <vector>
 
+#include "../run_outputs.h"
 #include "sim_runner.h"
 
 namespace caging::testing {
@@ -140,10 +141,6 @@ INSTANTIATE_TEST_SUITE_P(
       std::string name = info.param.config.substr(0, info.param.config.find('.')) + "_" + info.param.agent;
       return name;
     });
-
-std::string WithoutWallTime(const std::string& summary) {
-  return std::regex_replace(summary, std::regex("\\n  \"wall_time_s\": [^\\n]*"), "");
-}
 
 TEST(Determinism, SameSeedGivesTheSameBytes) {
   const std::string config = ConfigPath("paper_scene.textproto");

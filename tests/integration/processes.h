@@ -204,10 +204,6 @@ inline std::set<std::string> SharedMemoryFilesAddedSince(const std::set<std::str
   return added;
 }
 
-inline std::string WithoutWallTime(const std::string& summary) {
-  return std::regex_replace(summary, std::regex("\\n  \"wall_time_s\": [^\\n]*"), "");
-}
-
 // A number in a flat JSON object (a process's figures); NaN when it is not there.
 // Whether this host lets a process take the SCHED_RR priority the launcher asks for realtime missions (20): where
 // it refuses (no CAP_SYS_NICE, no rtprio limit), the processes run on the normal scheduler and say so.

@@ -24,6 +24,7 @@
 #include "bus.h"
 #include "busy_loop.h"
 #include "processes.h"
+#include "run_outputs.h"
 #include "caging/io/config.h"
 #include "caging/recording/mcap_reader.h"
 #include "caging/plant/physics.h"
@@ -32,16 +33,9 @@
 namespace caging::testing {
 namespace {
 
-// Every message of a recording but /config's, as topic and bytes, in order; and whether the file was complete.
-std::vector<std::string> RecordedMessages(const fs::path& path) {
-  McapReader reader(path.string());
-  std::vector<std::string> messages;
-  McapReader::Message m;
-  while (reader.Next(&m)) {
-    const std::string& topic = reader.channel(m.channel_id).topic;
-    if (topic != "/config") messages.push_back(topic + " " + std::to_string(m.log_time_ns) + " " + m.data);
-  }
-  EXPECT_TRUE(reader.complete()) << path;
+// A whole mission's recording: every message but /config's, a record a period.
+std::vector<std::string> MissionMessages(const fs::path& path) {
+  std::vector<std::string> messages = RecordedMessages(path);
   EXPECT_GT(messages.size(), 18000u) << path;
   return messages;
 }
@@ -85,8 +79,8 @@ TEST(Lockstep, MissionSucceedsAndEqualsTheOneProcessSimulatorByteForByte) {
   EXPECT_NE(ReadFile(dir / "launch" / "summary.json").find("\"success\": true"), std::string::npos);
   // The recording made from the wire carries what caging-sim's carries from memory, period by period (only
   // /config differs: it names the program that wrote it).
-  const std::vector<std::string> sim_messages = RecordedMessages(dir / "sim" / "run.mcap");
-  const std::vector<std::string> launch_messages = RecordedMessages(dir / "launch" / "run.mcap");
+  const std::vector<std::string> sim_messages = MissionMessages(dir / "sim" / "run.mcap");
+  const std::vector<std::string> launch_messages = MissionMessages(dir / "launch" / "run.mcap");
   EXPECT_EQ(sim_messages.size(), launch_messages.size());
   for (size_t k = 0; k < std::min(sim_messages.size(), launch_messages.size()); ++k) {
     if (sim_messages[k] == launch_messages[k]) continue;
@@ -676,12 +670,10 @@ TEST(BadInput, RobotRejectsBadCommandsAndAppliesOnlyTheValidOne) {
     wire::SetWorld(ObjectState{scene.object_start, Eigen::Vector2d::Zero()}, contact, &c);
     commands.Write(c);
   };
-  command(0, 1, 0.5, std::nan(""), robots);                 // not finite
-  command(0, 1, 0.5, 0.0, robots, false, std::nan(""));     // not finite
-  command(0, 1, 0.5, 0.0, robots + 1);                      // another team
-  command(0, 9, 0.5, 0.0, robots);                          // another coordinator
-  command(5, 1, 0.5, 0.0, robots);                          // another tick
-  command(0, 1, 0.25, 0.0, robots);                         // the valid one
+  // Which commands a robot takes is its node's (tests/unit/nodes/test_robot_node.cc, every case); over the wire,
+  // one rejected, the valid one applied, and the end taken from its coordinator only.
+  command(0, 1, 0.5, std::nan(""), robots);  // not finite
+  command(0, 1, 0.25, 0.0, robots);          // the valid one
   const auto second = next_state(1);
   ASSERT_TRUE(second) << ReadFile(dir / "robot.out");
   EXPECT_EQ(second->applied_wheel_torques()[0], 0.25);
@@ -694,22 +686,17 @@ TEST(BadInput, RobotRejectsBadCommandsAndAppliesOnlyTheValidOne) {
     EXPECT_EQ(second->q()[k], q(k)) << k;
     EXPECT_EQ(second->qdot()[k], qdot(k)) << k;
   }
-  command(1, 1, 0.0, 0.0, robots, false, 0.0, 1);  // of a term before the one followed: rejected
   command(1, 9, 0.0, 0.0, robots, true);  // the end, from another coordinator: rejected
-  command(1, 1, 0.0, 0.0, robots, true, 0.0, 1);  // the end, from a term before the one followed: rejected
   std::this_thread::sleep_for(std::chrono::milliseconds(200));
   int status = 0;
   EXPECT_EQ(waitpid(robot.pid, &status, WNOHANG), 0) << "ended by an unexpected coordinator";
   command(7, 1, 0.0, 0.0, robots, true);  // the end, for whatever tick: the robot stops
   EXPECT_EQ(robot.WaitFor(std::chrono::seconds(15)), 0) << ReadFile(dir / "robot.out");
   const std::string figures = ReadFile(dir / "robot.json");
-  EXPECT_EQ(Figure(figures, "commands_rejected"), 8.0) << figures;
+  EXPECT_EQ(Figure(figures, "commands_rejected"), 2.0) << figures;
   const std::string log = ReadFile(dir / "robot.out");
   EXPECT_NE(log.find("from coordinator 1: not finite"), std::string::npos) << log;
-  EXPECT_NE(log.find("for a team of another size"), std::string::npos) << log;
   EXPECT_NE(log.find("from an unexpected coordinator"), std::string::npos) << log;
-  EXPECT_NE(log.find("for another tick"), std::string::npos) << log;
-  EXPECT_NE(log.find("from a coordinator of an earlier term"), std::string::npos) << log;
 }
 
 // An environment on its own, driven by this test as the robots, the coordinator and the recorder: the robots'

@@ -10,31 +10,14 @@
 #include <vector>
 
 #include "../../e2e/sim_runner.h"
+#include "../../run_outputs.h"
 #include "caging/io/config.h"
-#include "caging/recording/mcap_reader.h"
 #include "nodes/in_process_mission.h"
 
 namespace caging::testing {
 namespace {
 
 namespace fs = std::filesystem;
-
-// Every message of a recording but /config's, as topic, time and bytes, in order.
-std::vector<std::string> RecordedMessages(const fs::path& path) {
-  McapReader reader(path.string());
-  std::vector<std::string> messages;
-  McapReader::Message m;
-  while (reader.Next(&m)) {
-    const std::string& topic = reader.channel(m.channel_id).topic;
-    if (topic != "/config") messages.push_back(topic + " " + std::to_string(m.log_time_ns) + " " + m.data);
-  }
-  EXPECT_TRUE(reader.complete()) << path;
-  return messages;
-}
-
-std::string WithoutWallTime(const std::string& summary) {
-  return std::regex_replace(summary, std::regex("\\n  \"wall_time_s\": [^\\n]*"), "");
-}
 
 // The nodes' mission on `config` into dir/nodes, caging-sim's into dir/sim; both outputs equal.
 // `writer`: the program the nodes' recording names (in /config, and in a fault event).
