@@ -2,6 +2,7 @@
 // scratch paths.
 #pragma once
 
+#include <gtest/gtest.h>
 #include <unistd.h>
 
 #include <filesystem>
@@ -47,6 +48,23 @@ inline std::filesystem::path ScratchDirectory(const std::string& name) {
   const std::filesystem::path path = ScratchPath(name);
   std::filesystem::create_directories(path);
   return path;
+}
+
+// The paper scene with its first robot starting at x = 1e154, written into `dir`: the phase error overflows in the
+// first period, a numerical fault. Its path, or empty if the shipped scene no longer starts that robot where this
+// expects (a test failure).
+inline std::filesystem::path SceneThatOverflows(const std::filesystem::path& dir) {
+  std::string scene = ReadFile(ConfigPath("paper_scene.textproto"));
+  const std::string first_robot = "robot_start { x: 1.0 y: 16.5";
+  const size_t at = scene.find(first_robot);
+  if (at == std::string::npos) {
+    ADD_FAILURE() << "paper_scene.textproto starts no robot at (1.0, 16.5)";
+    return {};
+  }
+  scene.replace(at, first_robot.size(), "robot_start { x: 1e154 y: 16.5");
+  const std::filesystem::path config = dir / "far.textproto";
+  std::ofstream(config) << scene;
+  return config;
 }
 
 }  // namespace caging::testing

@@ -127,12 +127,8 @@ TEST(Lockstep, ANumericalFaultEndsTheMissionWithCagingSimsVerdict) {
   // there as caging-sim does, with the same log and the same verdict naming the fault, and leaves no partial file.
   const int domain = 92;
   const fs::path dir = ScratchDirectory("lockstep_numerical_fault");
-  std::string scene = ReadFile(ConfigPath("paper_scene.textproto"));
-  const std::string first_robot = "robot_start { x: 1.0 y: 16.5";
-  ASSERT_NE(scene.find(first_robot), std::string::npos);
-  scene.replace(scene.find(first_robot), first_robot.size(), "robot_start { x: 1e154 y: 16.5");
-  const fs::path config = dir / "far.textproto";
-  std::ofstream(config) << scene;
+  const fs::path config = SceneThatOverflows(dir);
+  ASSERT_FALSE(config.empty());
   Process sim = Start({Bin("caging-sim"), "--config", config.string(), "--out", (dir / "sim").string(), "--quiet"},
                       dir / "sim.out");
   EXPECT_EQ(sim.WaitFor(std::chrono::seconds(60)), 3) << ReadFile(dir / "sim.out");

@@ -73,14 +73,9 @@ INSTANTIATE_TEST_SUITE_P(
     [](const ::testing::TestParamInfo<SceneAndAgent>& info) { return info.param.scene + "_" + info.param.agent; });
 
 TEST(InProcessMission, ANumericalFaultEndsItWithCagingSimsVerdict) {
-  // A robot that starts at x = 1e154: the phase error overflows in the first period.
   const fs::path dir = ScratchDirectory("in_process_numerical_fault");
-  std::string scene = ReadFile(ConfigPath("paper_scene.textproto"));
-  const std::string first_robot = "robot_start { x: 1.0 y: 16.5";
-  ASSERT_NE(scene.find(first_robot), std::string::npos);
-  scene.replace(scene.find(first_robot), first_robot.size(), "robot_start { x: 1e154 y: 16.5");
-  const fs::path config = dir / "far.textproto";
-  std::ofstream(config) << scene;
+  const fs::path config = SceneThatOverflows(dir);
+  ASSERT_FALSE(config.empty());
   // The fault's event names the program that stopped: caging-sim's name here, so that the bytes compare.
   ExpectTheNodesRunCagingSimsMission(config.string(), "dtmc", dir, "caging-sim");
   EXPECT_NE(ReadFile(dir / "nodes" / "summary.json").find("numerical fault"), std::string::npos);
