@@ -39,4 +39,4 @@ add_library(caging_io STATIC
   caging/recording/mcap_writer.cc
   caging/recording/run_playback.cc
   caging/recording/run_recording.cc)
-target_link_libraries(caging_io PUBLIC caging_core caging_proto)
+target_link_libraries(caging_io PUBLIC caging_core caging_proto PRIVATE CLI11::CLI11)

@@ -281,9 +281,17 @@ int main(int argc, char** argv) {
   Options options;
   Scene scene;
   try {
-    std::vector<std::string> value_flags = wire::ServiceValueFlags();
-    for (const char* f : {"--agent", "--seed", "--id", "--mode", "--state-file"}) value_flags.push_back(f);
-    const CommandLine flags(argc, argv, value_flags, {"--standby"});
+    const CommandLine flags(
+        "caging-coordinator", "The decision agent and the task hierarchy of a distributed mission.", argc, argv,
+        wire::WithServiceFlags({{"--agent", "NAME", "the decision agent: " + AgentNames() + " (default dtmc)"},
+                                {"--seed", "N", "the agent's seed (default: the scene's)"},
+                                {"--id", "ID", "this coordinator's id (default 1)"},
+                                {"--standby", "", "a hot standby: takes over when the leader falls silent"},
+                                {"--state-file", "PATH", "keeps the mission's state across its processes"}}));
+    if (flags.help_asked()) {
+      std::cout << flags.help();
+      return 0;
+    }
     options.service = wire::ReadServiceOptions(flags);
     scene = wire::LoadServiceScene(options.service.config);
     CoordinatorNode::Options& node = options.node;

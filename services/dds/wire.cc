@@ -48,11 +48,33 @@ void InstallStopSignals() {
 
 bool StopRequested() { return stop_requested != 0; }
 
-std::vector<std::string> BusValueFlags() { return {"--domain", "--transport", "--discovery-server", "--profiles"}; }
+std::vector<Flag> BusFlags() {
+  return {{"--domain", "D", "the DDS domain, 0..232 (default 0)"},
+          {"--transport", "shm|udp", "shared memory on one host, UDP across hosts (default shm)"},
+          {"--discovery-server", "IP:PORT", "discover through a Fast DDS Discovery Server rather than multicast"},
+          {"--profiles", "FILE", "the QoS profile file (default deploy/qos/caging_profiles.xml)"}};
+}
 
-std::vector<std::string> ServiceValueFlags() {
-  std::vector<std::string> flags = BusValueFlags();
-  flags.insert(flags.end(), {"--config", "--stats", "--realtime-priority", "--cpu", "--scheduler", "--cpu-idle"});
+std::vector<Flag> ServiceFlags() {
+  std::vector<Flag> flags = BusFlags();
+  flags.insert(flags.end(),
+               {{"--config", "FILE", "the scene (config/*.textproto); every participant loads the same"},
+                {"--mode", "lockstep|realtime", "a period when its inputs are in, or every dt of wall-clock time "
+                                                "(default lockstep)"},
+                {"--stats", "FILE", "where the process writes its figures at its end (JSON)"},
+                {"--realtime-priority", "P", "SCHED_RR at priority P, 1..99, realtime only (default: the normal "
+                                             "scheduler)"},
+                {"--cpu", "K", "every thread of the process on CPU K"},
+                {"--scheduler", "normal|batch", "SCHED_BATCH: woken, the process waits for the one running on "
+                                                "its CPU (default normal)"},
+                {"--cpu-idle", "poll|halt", "keep the host's idle CPUs polling while the process runs (default "
+                                            "halt)"}});
+  return flags;
+}
+
+std::vector<Flag> WithServiceFlags(std::vector<Flag> own) {
+  std::vector<Flag> flags = ServiceFlags();
+  flags.insert(flags.end(), own.begin(), own.end());
   return flags;
 }
 

@@ -55,12 +55,14 @@ struct ServiceOptions : SchedulingOptions {
   dds::BusOptions bus;
   std::string stats_file;  // where the process writes its figures at exit (JSON), empty: nowhere
 };
-std::vector<std::string> ServiceValueFlags();
+std::vector<Flag> ServiceFlags();
+// A program's own flags after every service's.
+std::vector<Flag> WithServiceFlags(std::vector<Flag> own);
 ServiceOptions ReadServiceOptions(const CommandLine& flags);
 // --cpu-idle poll|halt, absent: default_poll; anything else is a UsageError naming the flag.
 bool ReadCpuIdle(const CommandLine& flags, bool default_poll);
 // Only the bus flags (--domain, --transport, --discovery-server, --profiles): for the tools that load no scene.
-std::vector<std::string> BusValueFlags();
+std::vector<Flag> BusFlags();
 dds::BusOptions ReadBusOptions(const CommandLine& flags);
 // "1,2,3" as a set of ids; throws UsageError naming the flag.
 std::set<std::uint32_t> ParseIdList(const std::string& flag, const std::string& text);

@@ -251,9 +251,16 @@ int main(int argc, char** argv) {
   Options options;
   Scene scene;
   try {
-    std::vector<std::string> value_flags = wire::ServiceValueFlags();
-    for (const char* f : {"--mode", "--state-file", "--replica"}) value_flags.push_back(f);
-    const CommandLine flags(argc, argv, value_flags, {"--standby"});
+    const CommandLine flags(
+        "caging-environment", "The world of a distributed mission: the obstacles, the object, the contacts.", argc,
+        argv,
+        wire::WithServiceFlags({{"--replica", "R", "this replica's number, 1..9 (default 1; realtime)"},
+                                {"--standby", "", "a hot standby: takes over when the leading replica falls silent"},
+                                {"--state-file", "PATH", "keeps the object's state across its processes"}}));
+    if (flags.help_asked()) {
+      std::cout << flags.help();
+      return 0;
+    }
     options.service = wire::ReadServiceOptions(flags);
     options.mode = wire::ParseMode(flags.Get("--mode", "lockstep"));
     options.state_path = flags.Get("--state-file", "");

@@ -37,13 +37,18 @@ using caging::AgentKind;
 using caging::Interval;
 using caging::MeasurementFault;
 
-constexpr const char* kUsage =
-    "usage: caging-experiment --config FILE --out DIR [--seeds N] [--agents LIST] [--faults LIST] [--grid-dt S]\n"
-    "                         [--threads K] [--quiet]\n"
-    "  LIST of agents: comma-separated dtmc, fsm, dtmc-recovering (default: all three)\n"
-    "  LIST of failure models: ';'-separated, each 'none' or fault specs joined by '+', a spec\n"
-    "    drop:TARGET@T+D=P | stale:TARGET@T+D | spurious:TARGET@T+D=P,sigma_xy=M,sigma_theta=RAD\n"
-    "    TARGET robot-K or robots (every robot); the window T <= t < T + D (s)\n";
+const std::vector<caging::Flag> kFlags = {
+    {"--config", "FILE", "the scene (config/*.textproto)"},
+    {"--out", "DIR", "where experiment.json and experiment.md go (made if missing)"},
+    {"--seeds", "N", "runs per agent and failure model, seeds 1..N (default 200)"},
+    {"--agents", "LIST", "comma-separated agents: " + caging::AgentNames() + " (default: all three)"},
+    {"--faults", "LIST",
+     "';'-separated failure models, each 'none' or fault specs joined by '+': drop:TARGET@T+D=P, "
+     "stale:TARGET@T+D, spurious:TARGET@T+D=P,sigma_xy=M,sigma_theta=RAD; TARGET robot-K or robots, the window "
+     "T <= t < T + D in s (default: the documented set, docs/experiment.md)"},
+    {"--grid-dt", "S", "the time grid the phases are sampled on (default 0.5 s)"},
+    {"--threads", "K", "runs at once (default 2)"},
+    {"--quiet", "", "no progress on stderr"}};
 
 // The documented set (docs/experiment.md): the paper's window 5..10 s, and a window over the end of the formation
 // phase and the grip phase, where the phase errors are small and a wrong measurement can decide a transition.
@@ -199,10 +204,13 @@ struct ExperimentOptions {
 
 // Nothing for --help.
 std::optional<ExperimentOptions> ParseExperimentOptions(int argc, char** argv) {
-  const caging::CommandLine flags(argc, argv,
-                                  {"--config", "--out", "--seeds", "--agents", "--faults", "--grid-dt", "--threads"},
-                                  {"--quiet", "--help"});
-  if (flags.has("--help")) return std::nullopt;
+  const caging::CommandLine flags("caging-experiment",
+                                  "The decision agents under measurement faults, over seeds (docs/experiment.md).",
+                                  argc, argv, kFlags);
+  if (flags.help_asked()) {
+    std::cout << flags.help();
+    return std::nullopt;
+  }
   ExperimentOptions o;
   o.out_dir = flags.Required("--out");
   const std::string config_path = flags.Required("--config");
@@ -394,16 +402,13 @@ int main(int argc, char** argv) {
   try {
     options = ParseExperimentOptions(argc, argv);
   } catch (const caging::UsageError& e) {
-    std::cerr << "caging-experiment: " << e.what() << "\n" << kUsage;
+    std::cerr << "caging-experiment: " << e.what() << " (caging-experiment --help lists the flags)\n";
     return 2;
   } catch (const caging::ConfigError& e) {
     std::cerr << "caging-experiment: " << e.what() << "\n";
     return 2;
   }
-  if (!options) {
-    std::cout << kUsage;
-    return 0;
-  }
+  if (!options) return 0;  // --help
   const TimeGrid grid = MakeTimeGrid(options->scene, options->grid_dt);
   // The FSM's flag as an error norm: alpha < alpha_FSM  <=>  |e_S| < -ln(1 - alpha_FSM).
   const double premature_norm = -std::log1p(-options->scene.agent.fsm_alpha_threshold);

@@ -70,9 +70,14 @@ int main(int argc, char** argv) {
   wire::FaultSpec fault;
   Scene scene;
   try {
-    std::vector<std::string> value_flags = wire::BusValueFlags();
-    for (const char* f : {"--fault", "--config"}) value_flags.push_back(f);
-    const CommandLine flags(argc, argv, value_flags, {});
+    std::vector<Flag> declared = wire::BusFlags();
+    declared.push_back({"--config", "FILE", "the mission's scene (which robots there are)"});
+    declared.push_back({"--fault", "SPEC", "the fault, now: KIND:PARTICIPANT[+D][=V] (docs/faults.md)"});
+    const CommandLine flags("caging-fault", "Injects a fault into a running mission.", argc, argv, declared);
+    if (flags.help_asked()) {
+      std::cout << flags.help();
+      return 0;
+    }
     bus_options = wire::ReadBusOptions(flags);
     scene = wire::LoadServiceScene(flags.Required("--config"));
     fault = wire::ParseFaultSpec(flags.Required("--fault"), scene.robots(), true);

@@ -68,12 +68,33 @@ using namespace caging::launch;
 // own threads (50 and up on a PREEMPT_RT kernel).
 constexpr int kDefaultRealtimePriority = 20;
 
-constexpr const char* kUsage =
-    "usage: caging-launch --config FILE --out DIR [--mode lockstep|realtime] [--agent dtmc|fsm|dtmc-recovering]\n"
-    "                     [--seed N] [--domain D]\n"
-    "                     [--transport shm|udp] [--discovery-server IP:PORT] [--profiles FILE] [--quiet]\n"
-    "                     [--record-only] [--standby] [--fault SPEC]... [--max-restarts N]\n"
-    "                     [--realtime-priority P] [--pin-cpus auto|on|off] [--cpu-idle poll|halt]\n";
+// Every service's flags but --cpu (the launcher places its processes: --pin-cpus), and its own.
+std::vector<Flag> LaunchFlags() {
+  std::vector<Flag> flags = wire::WithServiceFlags(
+      {{"--out", "DIR", "where summary.json, steps.csv, run.mcap and every process's log and figures go"},
+       {"--agent", "NAME", "the decision agent: " + AgentNames() + " (default dtmc)"},
+       {"--seed", "N", "the agent's seed (default: the scene's)"},
+       {"--quiet", "", "no progress lines"},
+       {"--record-only", "", "start no process: record a mission started by hand (across hosts)"},
+       {"--standby", "", "hot standbys of the coordinator and the environment (realtime)"},
+       {"--fault", "SPEC", "inject a fault at a mission time, KIND:PARTICIPANT@T[+D][=V] (realtime; "
+                           "docs/faults.md)", true},
+       {"--max-restarts", "N", "restarts of a process that dies, realtime (default 3)"},
+       {"--pin-cpus", "auto|on|off", "pin every process to one CPU (default auto in lockstep, off in realtime)"}});
+  // It places and schedules its processes itself, and writes its figures into DIR/logs.
+  for (const char* placed : {"--cpu", "--scheduler", "--stats"}) {
+    flags.erase(std::find_if(flags.begin(), flags.end(), [&](const Flag& f) { return f.name == placed; }));
+  }
+  for (Flag& f : flags) {
+    if (f.name == "--realtime-priority") {
+      f.help = "its processes on SCHED_RR at priority P, 0..99, realtime only (default 20; 0: the normal scheduler)";
+    }
+    if (f.name == "--cpu-idle") {
+      f.help = "keep the host's idle CPUs polling while the mission runs (default poll; halt with --record-only)";
+    }
+  }
+  return flags;
+}
 
 // What the command line asks for, checked.
 struct LaunchOptions {
@@ -98,13 +119,12 @@ struct LaunchOptions {
 // Reads and checks the command line (a UsageError says what is wrong), and makes DIR/logs and DIR/state. Nothing
 // for --help.
 std::optional<LaunchOptions> ParseLaunchOptions(int argc, char** argv) {
-  std::vector<std::string> value_flags = wire::ServiceValueFlags();
-  for (const char* f : {"--out", "--mode", "--agent", "--seed", "--fault", "--max-restarts", "--pin-cpus"}) {
-    value_flags.push_back(f);
+  const CommandLine flags("caging-launch", "The distributed mission on this host, recorded from the wire.", argc,
+                          argv, LaunchFlags());
+  if (flags.help_asked()) {
+    std::cout << flags.help();
+    return std::nullopt;
   }
-  value_flags.erase(std::find(value_flags.begin(), value_flags.end(), "--cpu"));  // it places them: --pin-cpus
-  const CommandLine flags(argc, argv, value_flags, {"--quiet", "--help", "--record-only", "--standby"});
-  if (flags.has("--help")) return std::nullopt;
   LaunchOptions o;
   o.service = wire::ReadServiceOptions(flags);
   o.out_dir = flags.Required("--out");
@@ -711,15 +731,12 @@ int main(int argc, char** argv) {
   try {
     options = ParseLaunchOptions(argc, argv);
   } catch (const UsageError& e) {
-    std::cerr << "caging-launch: " << e.what() << "\n" << kUsage;
+    std::cerr << "caging-launch: " << e.what() << " (caging-launch --help lists the flags)\n";
     return 2;
   } catch (const std::exception& e) {
     std::cerr << "caging-launch: " << e.what() << "\n";
     return 2;
   }
-  if (!options) {
-    std::cout << kUsage;
-    return 0;
-  }
+  if (!options) return 0;  // --help
   return Launch(*options);
 }

@@ -279,9 +279,15 @@ int main(int argc, char** argv) {
   bool json = false;
   double duration_s = 2.0;
   try {
-    std::vector<std::string> value_flags = wire::BusValueFlags();
-    value_flags.push_back("--duration");
-    const CommandLine flags(argc, argv, value_flags, {"--json"});
+    std::vector<Flag> declared = wire::BusFlags();
+    declared.push_back({"--json", "", "one report as JSON after --duration, then exit (default: a live table)"});
+    declared.push_back({"--duration", "S", "how long --json watches (default 2 s)"});
+    const CommandLine flags("caging-monitor", "Watches a mission on the bus: who is there, the phase, the rates.",
+                            argc, argv, declared);
+    if (flags.help_asked()) {
+      std::cout << flags.help();
+      return 0;
+    }
     bus_options = wire::ReadBusOptions(flags);
     json = flags.has("--json");
     duration_s = flags.GetNumber("--duration", 2.0);

@@ -36,9 +36,6 @@ namespace {
 using namespace caging;
 namespace rec = recording;
 
-constexpr const char* kUsage =
-    "usage: caging-replay DIR [--rate R] [--wait-readers N] [--domain D] [--transport shm|udp]\n"
-    "                     [--discovery-server IP:PORT] [--profiles FILE]\n";
 
 // The participant and role the replay announces itself as.
 constexpr const char* kParticipant = "replay";
@@ -54,8 +51,13 @@ struct ReplayOptions {
 
 // DIR is the one argument that is neither a flag nor a flag's value. Throws UsageError.
 ReplayOptions ParseFlags(int argc, char** argv) {
-  std::vector<std::string> value_flags = wire::BusValueFlags();
-  value_flags.insert(value_flags.end(), {"--rate", "--wait-readers"});
+  std::vector<Flag> declared = wire::BusFlags();
+  declared.push_back({"--rate", "R", "the recording's time R times as fast (default 1)"});
+  declared.push_back({"--wait-readers", "N", "start once N readers of the states are matched (default 0)"});
+  std::vector<std::string> value_flags;
+  for (const Flag& f : declared) {
+    if (!f.value.empty()) value_flags.push_back(f.name);
+  }
   std::vector<char*> rest = {argv[0]};
   std::vector<std::string> positional;
   for (int k = 1; k < argc; ++k) {
@@ -68,9 +70,10 @@ ReplayOptions ParseFlags(int argc, char** argv) {
       positional.push_back(arg);
     }
   }
-  const CommandLine flags(static_cast<int>(rest.size()), rest.data(), value_flags, {"--help"});
-  if (flags.has("--help")) {
-    std::cout << kUsage;
+  const CommandLine flags("caging-replay DIR", "Plays a recorded run (DIR/run.mcap) back on DDS.",
+                          static_cast<int>(rest.size()), rest.data(), declared);
+  if (flags.help_asked()) {
+    std::cout << flags.help();
     std::exit(0);
   }
   if (positional.size() != 1) {
@@ -326,7 +329,7 @@ int main(int argc, char** argv) {
     options = ParseFlags(argc, argv);
     run = Load(options.dir);
   } catch (const UsageError& e) {
-    std::cerr << "caging-replay: " << e.what() << "\n" << kUsage;
+    std::cerr << "caging-replay: " << e.what() << " (caging-replay --help lists the flags)\n";
     return 2;
   } catch (const McapError& e) {
     std::cerr << "caging-replay: " << e.what() << "\n";

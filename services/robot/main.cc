@@ -220,9 +220,17 @@ int main(int argc, char** argv) {
   std::string state_file;
   int replaces = -1;
   try {
-    std::vector<std::string> value_flags = wire::ServiceValueFlags();
-    for (const char* f : {"--id", "--coordinator-id", "--mode", "--state-file", "--replaces"}) value_flags.push_back(f);
-    const CommandLine flags(argc, argv, value_flags, {});
+    const CommandLine flags(
+        "caging-robot", "One Robotino of a distributed mission.", argc, argv,
+        wire::WithServiceFlags({{"--id", "K", "which robot of the scene (required)"},
+                                {"--coordinator-id", "C[,C2...]", "the coordinators whose commands it applies "
+                                                                   "(default 1)"},
+                                {"--state-file", "PATH", "keeps the robot's state across its processes"},
+                                {"--replaces", "PID", "the dead process this one replaces"}}));
+    if (flags.help_asked()) {
+      std::cout << flags.help();
+      return 0;
+    }
     options = wire::ReadServiceOptions(flags);
     if (!flags.has("--id")) throw UsageError("--id is required");
     id = static_cast<int>(flags.GetUint("--id", 0));

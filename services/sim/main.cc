@@ -19,8 +19,12 @@
 
 namespace {
 
-constexpr const char* kUsage =
-    "usage: caging-sim --config FILE --out DIR [--agent dtmc|fsm|dtmc-recovering] [--seed N] [--quiet]\n";
+const std::vector<caging::Flag> kFlags = {
+    {"--config", "FILE", "the scene (config/*.textproto)"},
+    {"--out", "DIR", "where steps.csv, run.mcap and summary.json go (made if missing)"},
+    {"--agent", "NAME", "the decision agent: " + caging::AgentNames() + " (default dtmc)"},
+    {"--seed", "N", "the agent's seed (default: the scene's)"},
+    {"--quiet", "", "no progress lines"}};
 
 struct SimOptions {
   caging::Scene scene;
@@ -96,14 +100,14 @@ int RunMission(const SimOptions& o) {
 int main(int argc, char** argv) {
   SimOptions options;
   try {
-    const caging::CommandLine flags(argc, argv, {"--config", "--out", "--agent", "--seed"}, {"--quiet", "--help"});
-    if (flags.has("--help")) {
-      std::cout << kUsage;
+    const caging::CommandLine flags("caging-sim", "The whole caging mission in one process.", argc, argv, kFlags);
+    if (flags.help_asked()) {
+      std::cout << flags.help();
       return 0;
     }
     options = ParseFlags(flags);
   } catch (const caging::UsageError& e) {
-    std::cerr << "caging-sim: " << e.what() << "\n" << kUsage;
+    std::cerr << "caging-sim: " << e.what() << " (caging-sim --help lists the flags)\n";
     return 2;
   } catch (const caging::ConfigError& e) {
     std::cerr << "caging-sim: " << e.what() << "\n";

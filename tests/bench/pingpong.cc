@@ -167,9 +167,14 @@ int main(int argc, char** argv) {
   int robots = 3, id = 0;
   bool idle_cpu_polling = false;
   try {
-    std::vector<std::string> value_flags = wire::BusValueFlags();
-    value_flags.insert(value_flags.end(), {"--role", "--count", "--robots", "--id", "--cpu-idle"});
-    const CommandLine flags(argc, argv, value_flags, {});
+    std::vector<Flag> declared = wire::BusFlags();
+    declared.insert(declared.end(), {{"--role", "ping|echo|fan-hub|fan-robot", "which end of the measurement"},
+                                     {"--count", "N", "round trips (default 5000)"},
+                                     {"--robots", "N", "fan-hub and fan-robot: the team (default 3)"},
+                                     {"--id", "K", "fan-robot: which robot"},
+                                     {"--cpu-idle", "poll|halt", "keep the idle CPUs polling (default halt)"}});
+    const CommandLine flags("caging-pingpong", "The transport's floor: round trips over Fast DDS.", argc, argv,
+                            declared);
     role = flags.Required("--role");
     if (role != "ping" && role != "echo" && role != "fan-hub" && role != "fan-robot") {
       throw UsageError("--role must be 'ping', 'echo', 'fan-hub' or 'fan-robot', got '" + role + "'");

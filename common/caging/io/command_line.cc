@@ -6,24 +6,48 @@
 #include <cmath>
 #include <cstdlib>
 
+#include <CLI/CLI.hpp>
+
 namespace caging {
 
-CommandLine::CommandLine(int argc, char** argv, const std::vector<std::string>& value_flags,
-                         const std::vector<std::string>& switch_flags) {
-  auto known = [](const std::vector<std::string>& list, const std::string& f) {
-    return std::find(list.begin(), list.end(), f) != list.end();
-  };
-  for (int k = 1; k < argc; ++k) {
-    const std::string arg = argv[k];
-    if (known(switch_flags, arg)) {
-      values_[arg] = "";
-    } else if (known(value_flags, arg)) {
-      if (k + 1 >= argc) throw UsageError(arg + " needs a value");
-      values_[arg] = argv[++k];
-      all_values_[arg].push_back(values_[arg]);
-    } else {
-      throw UsageError("unknown argument '" + arg + "'");
+CommandLine::CommandLine(const std::string& program, const std::string& description, int argc, char** argv,
+                         const std::vector<Flag>& flags) {
+  CLI::App app(description, program);
+  app.allow_extras();  // refused below, in this program's words
+  std::map<std::string, std::vector<std::string>> given;
+  std::map<std::string, CLI::Option*> switches;
+  for (const Flag& f : flags) {
+    if (f.value.empty()) {
+      switches[f.name] = app.add_flag(f.name, f.help);
+      continue;
     }
+    CLI::Option* option = app.add_option(f.name, given[f.name], f.help)->type_name(f.value)->expected(1);
+    // A flag given twice that may not be: the last value (as a user re-running with one more flag means it).
+    option->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
+  }
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp&) {
+    help_asked_ = true;
+    help_ = app.help();
+    return;
+  } catch (const CLI::ArgumentMismatch& e) {
+    const std::string what = e.what();  // "--rate: 1 required R missing"
+    throw UsageError(what.substr(0, what.find(':')) + " needs a value");
+  } catch (const CLI::ParseError& e) {
+    throw UsageError(e.what());
+  }
+  if (!app.remaining().empty()) throw UsageError("unknown argument '" + app.remaining().front() + "'");
+  help_ = app.help();
+  for (const Flag& f : flags) {
+    if (f.value.empty()) {
+      if (switches[f.name]->count() > 0) values_[f.name] = "";
+      continue;
+    }
+    const std::vector<std::string>& values = given[f.name];
+    if (values.empty()) continue;
+    values_[f.name] = values.back();
+    all_values_[f.name] = values;
   }
 }
 

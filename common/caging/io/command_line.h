@@ -1,5 +1,6 @@
-// A small parser for the services' "--name value" flags: unknown flags and missing values are errors that name
-// the flag, never silently ignored.
+// The programs' "--name value" flags, parsed by CLI11 (Debian's libcli11-dev) from the flags each program declares
+// with what they are for, which --help prints. An unknown flag or a flag without its value is an error that names
+// it, never silently ignored; the typed getters refuse a value that is not what the flag takes, naming both.
 #pragma once
 
 #include <cstdint>
@@ -18,11 +19,24 @@ class UsageError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+// A flag a program takes: "--out" with a value named "DIR" in --help, or a switch ("--quiet": no value name); what
+// it is for; whether it may be given more than once (GetAll).
+struct Flag {
+  std::string name;
+  std::string value;
+  std::string help;
+  bool repeated = false;
+};
+
 class CommandLine {
  public:
-  // value_flags take a value ("--out DIR"); switch_flags do not ("--quiet"). Throws UsageError.
-  CommandLine(int argc, char** argv, const std::vector<std::string>& value_flags,
-              const std::vector<std::string>& switch_flags);
+  // `program` and `description` head --help. Throws UsageError.
+  CommandLine(const std::string& program, const std::string& description, int argc, char** argv,
+              const std::vector<Flag>& flags);
+
+  // --help was given (every program takes it): help() is what to print, and nothing else was read.
+  bool help_asked() const { return help_asked_; }
+  const std::string& help() const { return help_; }
 
   bool has(const std::string& flag) const { return values_.count(flag) > 0; }
   std::string Get(const std::string& flag, const std::string& fallback) const;
@@ -37,8 +51,10 @@ class CommandLine {
   const std::vector<std::string>& GetAll(const std::string& flag) const;
 
  private:
-  std::map<std::string, std::string> values_;  // the last value of each flag
+  std::map<std::string, std::string> values_;  // the value of each flag given ("" for a switch)
   std::map<std::string, std::vector<std::string>> all_values_;
+  bool help_asked_ = false;
+  std::string help_;
 };
 
 }  // namespace caging

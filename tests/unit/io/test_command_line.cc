@@ -14,7 +14,9 @@ CommandLine Parse(std::vector<std::string> args) {
   args.insert(args.begin(), "program");
   std::vector<char*> argv;
   for (std::string& a : args) argv.push_back(a.data());
-  return CommandLine(static_cast<int>(argv.size()), argv.data(), {"--n", "--count"}, {"--quiet"});
+  return CommandLine("program", "A test.", static_cast<int>(argv.size()), argv.data(),
+                     {{"--n", "X", "a number"}, {"--count", "N", "a count"}, {"--quiet", "", "a switch"},
+                      {"--fault", "SPEC", "given again and again", true}});
 }
 
 std::string RefusalOf(const std::vector<std::string>& args) {
@@ -44,9 +46,34 @@ TEST(CommandLine, WhatIsNotANumberOrNotFiniteIsRefusedNamingTheFlagAndTheValue) 
   EXPECT_EQ(RefusalOf({"--count", "2.5"}), "--count must be a non-negative integer, got '2.5'");
 }
 
-TEST(CommandLine, AnUnknownFlagOrAMissingValueIsRefused) {
-  EXPECT_THROW(Parse({"--bogus"}), UsageError);
-  EXPECT_THROW(Parse({"--n"}), UsageError);
+TEST(CommandLine, AnUnknownFlagOrAMissingValueIsRefusedNamingIt) {
+  for (const auto& [args, named] : std::vector<std::pair<std::vector<std::string>, std::string>>{
+           {{"--bogus"}, "unknown argument '--bogus'"}, {{"stray"}, "unknown argument 'stray'"}, {{"--n"}, "--n"}}) {
+    try {
+      Parse(args);
+      ADD_FAILURE() << "accepted " << args[0];
+    } catch (const UsageError& e) {
+      EXPECT_NE(std::string(e.what()).find(named), std::string::npos) << e.what();
+    }
+  }
+}
+
+TEST(CommandLine, AFlagGivenAgainTakesItsLastValueAndARepeatedOneKeepsEvery) {
+  const CommandLine flags = Parse({"--n", "1", "--n", "2", "--fault", "a", "--fault", "b", "--quiet"});
+  EXPECT_EQ(flags.Get("--n", ""), "2");
+  EXPECT_EQ(flags.GetAll("--fault"), (std::vector<std::string>{"a", "b"}));
+  EXPECT_TRUE(flags.has("--quiet"));
+  EXPECT_FALSE(flags.has("--count"));
+  EXPECT_EQ(Parse({"--n=3"}).Get("--n", ""), "3");
+}
+
+TEST(CommandLine, HelpIsMadeFromTheDeclaredFlags) {
+  const CommandLine flags = Parse({"--help", "--bogus"});
+  ASSERT_TRUE(flags.help_asked());
+  for (const char* shown : {"A test.", "--n X", "a number", "--count N", "--quiet", "a switch", "--help"}) {
+    EXPECT_NE(flags.help().find(shown), std::string::npos) << shown << " in\n" << flags.help();
+  }
+  EXPECT_FALSE(Parse({"--quiet"}).help_asked());
 }
 
 }  // namespace
