@@ -23,9 +23,53 @@ std::string JsonNumber(double v) {
   return Number(v, "%.17g");
 }
 
+// The length of the well-formed UTF-8 sequence at s[k] (RFC 3629: no overlong form, no surrogate, nothing past
+// U+10FFFF), or 0 where there is none.
+size_t Utf8SequenceAt(const std::string& s, size_t k) {
+  const auto byte = [&](size_t i) { return static_cast<unsigned char>(s[i]); };
+  const unsigned char lead = byte(k);
+  if (lead < 0x80) return 1;
+  size_t length = 0;
+  unsigned char low = 0x80, high = 0xBF;  // the range of the second byte
+  if (lead >= 0xC2 && lead <= 0xDF) {
+    length = 2;
+  } else if (lead >= 0xE0 && lead <= 0xEF) {
+    length = 3;
+    if (lead == 0xE0) low = 0xA0;   // overlong below
+    if (lead == 0xED) high = 0x9F;  // surrogates above
+  } else if (lead >= 0xF0 && lead <= 0xF4) {
+    length = 4;
+    if (lead == 0xF0) low = 0x90;   // overlong below
+    if (lead == 0xF4) high = 0x8F;  // past U+10FFFF above
+  } else {
+    return 0;
+  }
+  if (k + length > s.size() || byte(k + 1) < low || byte(k + 1) > high) return 0;
+  for (size_t i = 2; i < length; ++i) {
+    if (byte(k + i) < 0x80 || byte(k + i) > 0xBF) return 0;
+  }
+  return length;
+}
+
+// A JSON string: quotes and backslashes escaped, control characters as \u00XX, and a byte that is not part of
+// well-formed UTF-8 (a path or a scene name read from a file of another encoding) as U+FFFD, so that the file is
+// always valid JSON.
 std::string JsonString(const std::string& s) {
   std::string out = "\"";
-  for (char c : s) {
+  for (size_t k = 0; k < s.size();) {
+    const char c = s[k];
+    const size_t length = Utf8SequenceAt(s, k);
+    if (length == 0) {
+      out += "\\ufffd";
+      ++k;
+      continue;
+    }
+    if (length > 1) {
+      out.append(s, k, length);
+      k += length;
+      continue;
+    }
+    ++k;
     if (c == '"' || c == '\\') out += '\\';
     if (static_cast<unsigned char>(c) < 0x20 || c == 0x7f) {
       char escaped[8];

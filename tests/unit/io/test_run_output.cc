@@ -179,5 +179,18 @@ TEST(Summary, ControlCharactersAreEscapedAsJsonSays) {
   EXPECT_NE(json.find(R"(["line\u000abreak"])"), std::string::npos) << json;
 }
 
+TEST(Summary, BytesThatAreNotUtf8AreReplacedAndWellFormedUtf8IsKept) {
+  MissionSummary summary;
+  // A Latin-1 byte, a lone continuation byte, an overlong '/', a surrogate, past U+10FFFF, a truncated sequence;
+  // then two-, three- and four-byte characters.
+  summary.scene = std::string("caf\xe9|\x80|\xc0\xaf|\xed\xa0\x80|\xf4\x90\x80\x80|\xe2\x82");
+  summary.failures = {"\xc3\xa9 \xe2\x82\xac \xf0\x9f\xa4\x96"};
+  const std::string json = SummaryJson(summary, false);
+  EXPECT_NE(json.find(R"("scene": "caf\ufffd|\ufffd|\ufffd\ufffd|\ufffd\ufffd\ufffd|\ufffd\ufffd\ufffd\ufffd|\ufffd\ufffd")"),
+            std::string::npos)
+      << json;
+  EXPECT_NE(json.find("[\"\xc3\xa9 \xe2\x82\xac \xf0\x9f\xa4\x96\"]"), std::string::npos) << json;
+}
+
 }  // namespace
 }  // namespace caging
