@@ -75,9 +75,9 @@ if(CAGING_BUILD_DDS)
   target_compile_definitions(caging_integration_tests PRIVATE
     CAGING_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}"
     CAGING_CONFIG_DIR="${PROJECT_SOURCE_DIR}/config")
-  add_dependencies(caging_integration_tests caging-sim caging-launch caging-robot caging-environment
+  add_dependencies(caging_integration_tests caging-sim caging-experiment caging-launch caging-robot caging-environment
     caging-coordinator caging-monitor caging-fault caging-replay caging-pingpong)
-  # The launcher's recording parts, without DDS traffic.
+  # The launcher's parts and the realtime recorder's period matching, without DDS traffic.
   add_executable(caging_launch_unit_tests unit/launch/test_mission_clock.cc unit/nodes/test_period_matcher.cc
     unit/launch/test_fault_tracker.cc
     unit/launch/test_tick_rate_watch.cc)

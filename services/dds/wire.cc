@@ -245,7 +245,7 @@ void FaultHook::Poll(std::vector<msg::FaultCommand>* measurement_faults) {
       const auto until = now + std::chrono::nanoseconds(static_cast<long long>(f.duration_s() * 1e9));
       while (std::chrono::steady_clock::now() < until) {
       }
-    } else if (kind && IsMeasurementFault(*kind) && measurement_faults) {
+    } else if ((kind == ParticipantFault::kDrop || kind == ParticipantFault::kStale) && measurement_faults) {
       measurement_faults->push_back(f);
     } else {
       std::fprintf(stderr, "%s: ignored a fault command of kind '%s'\n", participant_.c_str(),

@@ -1,7 +1,7 @@
 // What every Fast DDS process of the mission shares around its node (the messages themselves and their
-// conversions: wire/messages.h): stop signals, the flags every process takes, announcing itself and telling who
-// reads what it writes, the scheduling of its threads, the host's probes, its wall-clock period, its fault hook and
-// its figures.
+// conversions: wire/messages.h; the scheduling of its threads and the host's probes: scheduling.h): stop signals,
+// the flags every process takes, announcing itself and telling who reads what it writes, its wall-clock period, its
+// fault hook and its figures.
 #pragma once
 
 #include <sys/types.h>
@@ -48,8 +48,8 @@ constexpr auto kStartTimeout = std::chrono::seconds(120);
 constexpr auto kStepTimeout = std::chrono::seconds(10);
 
 
-// Flags every process takes: --config FILE --domain D --transport shm|udp --discovery-server IP:PORT
-// --profiles FILE --stats FILE --realtime-priority P --cpu K. Throws UsageError.
+// The flags every process of the mission takes (ServiceFlags: the bus's, --config, --mode, --stats and the
+// scheduling's), read and checked. Throws UsageError.
 struct ServiceOptions : SchedulingOptions {
   std::string config;
   dds::BusOptions bus;

@@ -72,7 +72,8 @@ int main(int argc, char** argv) {
   try {
     std::vector<Flag> declared = wire::BusFlags();
     declared.push_back({"--config", "FILE", "the mission's scene (which robots there are)"});
-    declared.push_back({"--fault", "SPEC", "the fault, now: KIND:PARTICIPANT[+D][=V] (docs/faults.md)"});
+    declared.push_back({"--fault", "SPEC", "the fault, at mission time T or now: KIND:PARTICIPANT[@T][+D][=V] "
+                                           "(docs/faults.md)"});
     const CommandLine flags("caging-fault", "Injects a fault into a running mission.", argc, argv, declared);
     if (flags.help_asked()) {
       std::cout << flags.help();

@@ -53,7 +53,8 @@ struct ReplayOptions {
 ReplayOptions ParseFlags(int argc, char** argv) {
   std::vector<Flag> declared = wire::BusFlags();
   declared.push_back({"--rate", "R", "the recording's time R times as fast (default 1)"});
-  declared.push_back({"--wait-readers", "N", "start once N readers of the states are matched (default 0)"});
+  declared.push_back({"--wait-readers", "N", "start once N readers of each topic are matched, or after 30 s "
+                                             "(default 0)"});
   std::vector<std::string> value_flags;
   for (const Flag& f : declared) {
     if (!f.value.empty()) value_flags.push_back(f.name);

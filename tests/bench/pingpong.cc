@@ -175,6 +175,10 @@ int main(int argc, char** argv) {
                                      {"--cpu-idle", "poll|halt", "keep the idle CPUs polling (default halt)"}});
     const CommandLine flags("caging-pingpong", "The transport's floor: round trips over Fast DDS.", argc, argv,
                             declared);
+    if (flags.help_asked()) {
+      std::cout << flags.help();
+      return 0;
+    }
     role = flags.Required("--role");
     if (role != "ping" && role != "echo" && role != "fan-hub" && role != "fan-robot") {
       throw UsageError("--role must be 'ping', 'echo', 'fan-hub' or 'fan-robot', got '" + role + "'");

@@ -534,6 +534,22 @@ TEST(Shutdown, AKilledLauncherTakesEveryProcessItStartedWithIt) {
   std::cout << "the mission's processes stopped " << took_s << " s after their launcher was killed\n";
 }
 
+// Every program prints its flags, each with what it is for, and exits with 0, starting nothing.
+TEST(Help, EveryProgramListsItsFlags) {
+  const fs::path dir = ScratchDirectory("help");
+  for (const auto& [program, flag] : std::vector<std::pair<std::string, std::string>>{
+           {"caging-sim", "--agent NAME"}, {"caging-experiment", "--faults LIST"}, {"caging-robot", "--id K"},
+           {"caging-environment", "--replica R"}, {"caging-coordinator", "--standby"}, {"caging-launch", "--fault SPEC"},
+           {"caging-monitor", "--json"}, {"caging-fault", "--fault SPEC"}, {"caging-replay", "--rate R"},
+           {"caging-pingpong", "--role"}}) {
+    Process p = Start({Bin(program), "--help"}, dir / (program + ".out"));
+    EXPECT_EQ(p.WaitFor(std::chrono::seconds(10)), 0) << program << ": " << ReadFile(dir / (program + ".out"));
+    const std::string help = ReadFile(dir / (program + ".out"));
+    EXPECT_NE(help.find(flag), std::string::npos) << program << ": " << help;
+    EXPECT_NE(help.find("--help"), std::string::npos) << program << ": " << help;
+  }
+}
+
 TEST(BadInput, RobotWithAnIdNotInTheSceneIsRefused) {
   const fs::path dir = ScratchDirectory("bad_id");
   ExpectRefused({Bin("caging-robot"), "--id", "7", "--config", ConfigPath("paper_scene.textproto"), "--domain", "73"},

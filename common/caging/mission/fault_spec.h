@@ -44,8 +44,8 @@ struct FaultSpec {
 };
 
 // Throws FaultSpecError naming the spec and what is wrong with it: an unknown kind, a malformed or negative
-// number, a duration or value a kind needs missing or one it takes given, a probability outside (0, 1], a measurement
-// fault's target not robot-K or robots.
+// number, a duration or value a kind needs missing or one it does not take given, a probability outside (0, 1], a
+// measurement fault's target not robot-K or robots.
 FaultSpec ParseFaultSpec(const std::string& text);
 
 // drop, stale and spurious: done to what the deciding part sees of a robot, not to a process.

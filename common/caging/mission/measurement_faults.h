@@ -53,7 +53,8 @@ MeasurementFault MeasurementFaultOf(const FaultSpec& spec);
 MeasurementFault ParseMeasurementFault(const std::string& text);
 // The spec ParseMeasurementFault reads back to the same fault.
 std::string FaultSpecString(const MeasurementFault& fault);
-// Checks a fault against a team of `robots` (its robot index exists, ranges as in ParseFaultSpec).
+// Checks a fault against a team of `robots`: its robot index exists, 0 <= t0 < t1, p in [0, 1] (a spec's p is in
+// (0, 1]: ParseFaultSpec), sigmas finite and >= 0.
 void ValidateFault(const MeasurementFault& fault, int robots);
 
 class MeasurementChannel {
@@ -81,8 +82,8 @@ class MeasurementChannel {
   std::mt19937_64 rng_;
   TeamState observed_;
   TeamState held_;                  // the last sample received from each robot (drop)
-  TeamState frozen_;                // the value each freeze holds, per robot
-  std::vector<char> frozen_taken_;  // per fault: its freeze value has been captured
+  TeamState frozen_;                // the value each stale fault holds, per robot
+  std::vector<char> frozen_taken_;  // per fault: its stale value has been captured
   std::vector<char> faulted_;
   long last_step_ = -1;
 };

@@ -110,7 +110,7 @@ TEST(StuckMeasurementCheck, FlagsAFrozenMovingRobotFromItsSecondFrozenPeriod) {
   StuckMeasurementCheck check(2);
   for (int k = 0; k < 30; ++k) {
     check.Observe(seen[k], kDt);
-    // Period 5 is the freeze's first: its value is still that period's own.
+    // Period 5 is the stale window's first: its value is still that period's own.
     EXPECT_EQ(check.stuck(0), k >= 6 && k < 15) << k;
     EXPECT_FALSE(check.stuck(1)) << k;
   }
