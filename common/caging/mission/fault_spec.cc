@@ -1,5 +1,6 @@
 #include "caging/mission/fault_spec.h"
 
+#include <algorithm>
 #include <cerrno>
 #include <charconv>
 #include <cmath>
